@@ -1,0 +1,265 @@
+"""The couple control law: desired hip/knee motion to six regulator pressures.
+
+One control step (paper Fig. 5, eqs. 10-21):
+
+1. Couples from the reference motion by the Newton-Euler model (eqs. 8-9,
+   :mod:`.dynamics`), plus an optional PD correction on the measured state
+   (``kp``, ``kd``; zero gains reproduce the paper's pure model):
+   ``tau = ID(q_ref, qd_ref, qdd_ref) + Kp (q_ref - q) + Kd (qd_ref - qd)``.
+2. The six contractions and moment arms from the orthosis geometry (eqs. 2-7,
+   :mod:`.geometry`) at the reference pose (default: the muscles are then set for
+   the pose they should be in, so a lagging leg meets the extra force of a less
+   contracted agonist, the muscles' own position feedback) or at the measured pose.
+3. Forces over the base force R (eqs. 15-16 with the bi-articular pair,
+   :mod:`.allocation`).
+4. Pressures by the closed-form inversion of the PAM fit (eqs. 17-21,
+   :mod:`.muscle_fit`), clamped to ``[min_pressure_pa, max_pressure_pa]`` and flagged.
+
+:meth:`CoupleControlLaw.step` is the scalar hot path (pure Python, a few tens of µs);
+:meth:`CoupleControlLaw.step_batch` is its numpy twin over N states for offline sweeps.
+"""
+
+import dataclasses
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from .allocation import allocate, allocate_batch
+from .conventions import HAMSTRING, N_MUSCLES, RECTUS_FEMORIS, paper_couples
+from .errors import ConfigError, InputError
+
+CONTRACTION_SOURCES = ('reference', 'measured')
+
+
+@dataclasses.dataclass(frozen=True)
+class LawSettings:
+    """Tunable settings of the couple control law (SI units).
+
+    Attributes
+    ----------
+    base_force_n : float
+        Base (antagonist) force R, N: the joint stiffness of the paper (eq. 16).
+    kp_hip_nm_per_rad, kp_knee_nm_per_rad : float
+        Proportional feedback gains on the joint error, N·m/rad (0 = the paper's model).
+    kd_hip_nms_per_rad, kd_knee_nms_per_rad : float
+        Derivative feedback gains on the joint-rate error, N·m·s/rad.
+    max_feedback_nm : float
+        Bound on the magnitude of each joint's feedback torque, N·m, so a bad
+        measurement cannot ask for an arbitrary couple.
+    use_biarticular : bool
+        False runs the mono-articular pairs only (the paper's comparison).
+    biarticular_share : float
+        Fraction (0..1) of the feasible bi-articular help taken (see :mod:`.allocation`).
+    contraction_source : str
+        ``'reference'`` or ``'measured'``: the pose at which contractions are taken.
+    min_pressure_pa, max_pressure_pa : float
+        Regulator command range, Pa.
+    """
+
+    base_force_n: float = 100.0
+    kp_hip_nm_per_rad: float = 0.0
+    kp_knee_nm_per_rad: float = 0.0
+    kd_hip_nms_per_rad: float = 0.0
+    kd_knee_nms_per_rad: float = 0.0
+    max_feedback_nm: float = 30.0
+    use_biarticular: bool = True
+    biarticular_share: float = 0.5
+    contraction_source: str = 'reference'
+    min_pressure_pa: float = 0.0
+    max_pressure_pa: float = 600000.0
+
+    def __post_init__(self):
+        """Validate every field; raise ConfigError naming the bad one."""
+        for name in ('base_force_n', 'kp_hip_nm_per_rad', 'kp_knee_nm_per_rad',
+                     'kd_hip_nms_per_rad', 'kd_knee_nms_per_rad', 'max_feedback_nm',
+                     'min_pressure_pa', 'max_pressure_pa', 'biarticular_share'):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                    or not math.isfinite(value):
+                raise ConfigError(f'{name}: expected a finite number, got {value!r}')
+            if value < 0.0:
+                raise ConfigError(f'{name}: must be >= 0, got {value!r}')
+        if self.biarticular_share > 1.0:
+            raise ConfigError(f'biarticular_share: must be within [0, 1], got '
+                              f'{self.biarticular_share!r}')
+        if self.max_pressure_pa <= self.min_pressure_pa:
+            raise ConfigError(f'max_pressure_pa ({self.max_pressure_pa}) must exceed '
+                              f'min_pressure_pa ({self.min_pressure_pa})')
+        if self.contraction_source not in CONTRACTION_SOURCES:
+            raise ConfigError(f'contraction_source: expected one of {CONTRACTION_SOURCES}, '
+                              f'got {self.contraction_source!r}')
+        if not isinstance(self.use_biarticular, bool):
+            raise ConfigError(f'use_biarticular: expected true/false, got '
+                              f'{self.use_biarticular!r}')
+
+    def replace(self, **changes):
+        """Return a validated copy with ``changes`` applied."""
+        return dataclasses.replace(self, **changes)
+
+
+class ControlOutput(NamedTuple):
+    """Everything one control step computed (muscle tuples in conventions.MUSCLES order)."""
+
+    pressures: tuple
+    forces: tuple
+    contractions: tuple
+    clamped: tuple
+    c1: float
+    c2: float
+    tau_hip: float
+    tau_knee: float
+    singular: bool
+
+
+class CoupleControlLaw:
+    """Reference motion (and measured state) to six pressures.
+
+    Parameters
+    ----------
+    dynamics : airgait_control.model.dynamics.LegDynamics
+        The controller's model of the leg (inverse dynamics in joint coordinates).
+    geometry : airgait_control.model.geometry.LegGeometry
+        Contraction and moment-arm model of the six muscles.
+    fit : airgait_control.model.muscle_fit.PamFit
+        PAM force surface, degree <= 2 in pressure (closed-form invertible).
+    settings : LawSettings
+        Tunable settings; replace them at run time with :meth:`set_settings`.
+    """
+
+    def __init__(self, dynamics, geometry, fit, settings=None):
+        fit.check_invertible()
+        self.dynamics = dynamics
+        self.geometry = geometry
+        self.fit = fit
+        self.set_settings(settings or LawSettings())
+
+    def set_settings(self, settings):
+        """Swap in new (already validated) settings between two steps."""
+        if not isinstance(settings, LawSettings):
+            raise ConfigError(f'settings: expected LawSettings, got {type(settings).__name__}')
+        fit_lo, fit_hi = self.fit.pressure_range_pa
+        if settings.max_pressure_pa > fit_hi + 1e-9 or settings.min_pressure_pa < fit_lo - 1e-9:
+            raise ConfigError(
+                f'pressure range [{settings.min_pressure_pa}, {settings.max_pressure_pa}] Pa '
+                f"leaves the PAM fit's valid range [{fit_lo}, {fit_hi}] Pa: the inversion "
+                'would extrapolate')
+        self.settings = settings
+        self._use_measured = settings.contraction_source == 'measured'
+
+    def step(self, q_hip_ref, q_knee_ref, qd_hip_ref, qd_knee_ref, qdd_hip_ref, qdd_knee_ref,
+             q_hip, q_knee, qd_hip=0.0, qd_knee=0.0):
+        """Compute one control step (scalar hot path).
+
+        Parameters
+        ----------
+        q_hip_ref, q_knee_ref : float
+            Reference joint angles, rad.
+        qd_hip_ref, qd_knee_ref : float
+            Reference joint rates, rad/s.
+        qdd_hip_ref, qdd_knee_ref : float
+            Reference joint accelerations, rad/s².
+        q_hip, q_knee : float
+            Measured joint angles, rad.
+        qd_hip, qd_knee : float
+            Measured (estimated) joint rates, rad/s.
+
+        Returns
+        -------
+        ControlOutput
+
+        Raises
+        ------
+        InputError
+            If any input is not finite (the caller then commands nothing).
+        """
+        s = self.settings
+        values = (q_hip_ref, q_knee_ref, qd_hip_ref, qd_knee_ref, qdd_hip_ref, qdd_knee_ref,
+                  q_hip, q_knee, qd_hip, qd_knee)
+        if not all(map(math.isfinite, values)):
+            raise InputError(f'non-finite controller input: {values}')
+        tau_h, tau_k = self.dynamics.inverse_dynamics(
+            q_hip_ref, q_knee_ref, qd_hip_ref, qd_knee_ref, qdd_hip_ref, qdd_knee_ref)
+        c1, c2 = paper_couples(tau_h, tau_k)
+        lim = s.max_feedback_nm
+        fb_h = s.kp_hip_nm_per_rad * (q_hip_ref - q_hip) \
+            + s.kd_hip_nms_per_rad * (qd_hip_ref - qd_hip)
+        fb_k = s.kp_knee_nm_per_rad * (q_knee_ref - q_knee) \
+            + s.kd_knee_nms_per_rad * (qd_knee_ref - qd_knee)
+        tau_h += lim if fb_h > lim else -lim if fb_h < -lim else fb_h
+        tau_k += lim if fb_k > lim else -lim if fb_k < -lim else fb_k
+        if self._use_measured:
+            _, kk, arm_h, arm_k = self.geometry.evaluate(q_hip, q_knee)
+        else:
+            _, kk, arm_h, arm_k = self.geometry.evaluate(q_hip_ref, q_knee_ref)
+        alloc = allocate(tau_h, tau_k, arm_h, arm_k, s.base_force_n,
+                         s.biarticular_share, s.use_biarticular)
+        forces = alloc.forces
+        invert = self.fit.pressure
+        p_lo, p_hi = s.min_pressure_pa, s.max_pressure_pa
+        pressures = [0.0] * N_MUSCLES
+        clamped = [False] * N_MUSCLES
+        for i in range(N_MUSCLES):
+            p, flag = invert(forces[i], kk[i])
+            if p > p_hi:
+                p, flag = p_hi, 2
+            elif p < p_lo:
+                p, flag = p_lo, 1
+            pressures[i] = p
+            clamped[i] = flag != 0
+        if not s.use_biarticular:
+            # Mono-articular mode: the bi-articular pair is vented, not "clamped".
+            pressures[RECTUS_FEMORIS] = pressures[HAMSTRING] = p_lo
+            clamped[RECTUS_FEMORIS] = clamped[HAMSTRING] = False
+        return ControlOutput(tuple(pressures), forces, tuple(kk), tuple(clamped),
+                             c1, c2, tau_h, tau_k, alloc.singular)
+
+    def step_batch(self, reference, measured):
+        """Vectorized twin of :meth:`step` over N states (offline sweeps).
+
+        Parameters
+        ----------
+        reference : array_like, shape (N, 6)
+            Columns q_hip, q_knee (rad), qd_hip, qd_knee (rad/s), qdd_hip, qdd_knee (rad/s²).
+        measured : array_like, shape (N, 2) or (N, 4)
+            Columns q_hip, q_knee (rad) and optionally qd_hip, qd_knee (rad/s).
+
+        Returns
+        -------
+        dict of ndarray
+            ``pressures``, ``forces``, ``contractions``, ``clamped`` (N, 6);
+            ``c1``, ``c2``, ``tau`` ((N, 2)), ``singular`` (N,).
+        """
+        s = self.settings
+        ref = np.asarray(reference, dtype=float)
+        meas = np.asarray(measured, dtype=float)
+        if ref.ndim != 2 or ref.shape[1] != 6:
+            raise InputError(f'reference: expected shape (N, 6), got {ref.shape}')
+        if meas.ndim != 2 or meas.shape[1] not in (2, 4) or meas.shape[0] != ref.shape[0]:
+            raise InputError(f'measured: expected shape ({ref.shape[0]}, 2 or 4), '
+                             f'got {meas.shape}')
+        if not (np.isfinite(ref).all() and np.isfinite(meas).all()):
+            raise InputError('non-finite controller input in batch')
+        if meas.shape[1] == 2:
+            meas = np.hstack([meas, np.zeros_like(meas)])
+        tau = self.dynamics.inverse_dynamics_batch(ref[:, 0:2], ref[:, 2:4], ref[:, 4:6])
+        c1 = tau[:, 0].copy()
+        c2 = -tau[:, 1]
+        kp = np.array([s.kp_hip_nm_per_rad, s.kp_knee_nm_per_rad])
+        kd = np.array([s.kd_hip_nms_per_rad, s.kd_knee_nms_per_rad])
+        fb = kp * (ref[:, 0:2] - meas[:, 0:2]) + kd * (ref[:, 2:4] - meas[:, 2:4])
+        tau = tau + np.clip(fb, -s.max_feedback_nm, s.max_feedback_nm)
+        pose = meas[:, 0:2] if self._use_measured else ref[:, 0:2]
+        _, kk, arm_h, arm_k = self.geometry.evaluate_batch(pose[:, 0], pose[:, 1])
+        forces, singular = allocate_batch(tau, arm_h, arm_k, s.base_force_n,
+                                          s.biarticular_share, s.use_biarticular)
+        p, flag = self.fit.pressure_batch(forces, kk)
+        clamped = flag != 0
+        clamped |= p > s.max_pressure_pa
+        clamped |= p < s.min_pressure_pa
+        p = np.clip(p, s.min_pressure_pa, s.max_pressure_pa)
+        if not s.use_biarticular:
+            p[:, [RECTUS_FEMORIS, HAMSTRING]] = s.min_pressure_pa
+            clamped[:, [RECTUS_FEMORIS, HAMSTRING]] = False
+        return {'pressures': p, 'forces': forces, 'contractions': kk, 'clamped': clamped,
+                'c1': c1, 'c2': c2, 'tau': tau, 'singular': singular}

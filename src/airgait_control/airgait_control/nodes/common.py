@@ -1,0 +1,181 @@
+"""What every AIRGAIT node shares: parameter declaration, QoS per stream, the run loop."""
+
+import os
+import sys
+
+import rclpy
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_sensor_data,
+)
+
+# Potentiometer angles at up to 1 kHz: a late sample is worth less than the next one.
+SENSOR_QOS = qos_profile_sensor_data
+# Pressure commands, references and diagnostics state: every message counts.
+COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+
+_FLOAT = ParameterType.PARAMETER_DOUBLE
+
+
+class ParameterSet:
+    """Declares a node's parameters once, with description, unit, range and mutability.
+
+    ``values`` holds the current value of each declared parameter. A runtime change
+    goes through ``validate(changes) -> str | None`` (the node's own cross-field
+    rules) before it is applied; read-only parameters are enforced by rclpy.
+    """
+
+    def __init__(self, node):
+        self._node = node
+        self.values = {}
+        self._validators = []
+        self._listeners = []
+        node.add_on_set_parameters_callback(self._on_set)
+
+    def float(self, name, default, description, unit, low, high, *, read_only=False):
+        """Declare a double parameter within [low, high] and return its value."""
+        desc = ParameterDescriptor(
+            name=name, type=_FLOAT, description=f'{description} [{unit}]',
+            read_only=read_only,
+            floating_point_range=[FloatingPointRange(from_value=float(low),
+                                                     to_value=float(high), step=0.0)])
+        return self._declare(name, float(default), desc)
+
+    def int(self, name, default, description, low, high, *, read_only=False):
+        """Declare an integer parameter within [low, high] and return its value."""
+        desc = ParameterDescriptor(
+            name=name, type=ParameterType.PARAMETER_INTEGER, description=description,
+            read_only=read_only,
+            integer_range=[IntegerRange(from_value=int(low), to_value=int(high), step=1)])
+        return self._declare(name, int(default), desc)
+
+    def bool(self, name, default, description, *, read_only=False):
+        """Declare a boolean parameter and return its value."""
+        desc = ParameterDescriptor(name=name, type=ParameterType.PARAMETER_BOOL,
+                                   description=description, read_only=read_only)
+        return self._declare(name, bool(default), desc)
+
+    def string(self, name, default, description, *, choices=None, read_only=False):
+        """Declare a string parameter (optionally one of ``choices``) and return its value."""
+        text = description if not choices else f'{description} (one of {", ".join(choices)})'
+        desc = ParameterDescriptor(name=name, type=ParameterType.PARAMETER_STRING,
+                                   description=text, read_only=read_only,
+                                   additional_constraints=text if choices else '')
+        value = self._declare(name, str(default), desc)
+        if choices is not None:
+            self._validators.append(_choice_rule(name, tuple(choices)))
+            problem = _choice_rule(name, tuple(choices))({name: value})
+            if problem:
+                raise ValueError(problem)
+        return value
+
+    def add_rule(self, rule):
+        """Add ``rule(values_after_change) -> problem or None`` for runtime changes."""
+        self._validators.append(rule)
+
+    def on_change(self, listener):
+        """Call ``listener(values)`` after a runtime change was accepted."""
+        self._listeners.append(listener)
+
+    def _declare(self, name, default, desc):
+        value = self._node.declare_parameter(name, default, desc).value
+        self.values[name] = value
+        return value
+
+    def _on_set(self, params):
+        proposed = dict(self.values)
+        for p in params:
+            if p.name in self.values:
+                proposed[p.name] = p.value
+        for rule in self._validators:
+            problem = rule(proposed)
+            if problem:
+                self._node.get_logger().warning(f'rejected parameter change: {problem}')
+                return SetParametersResult(successful=False, reason=problem)
+        self.values = proposed
+        for listener in self._listeners:
+            listener(proposed)
+        return SetParametersResult(successful=True)
+
+
+def _choice_rule(name, choices):
+    def rule(values):
+        if values.get(name) not in choices:
+            return f'{name}: expected one of {", ".join(choices)}, got {values.get(name)!r}'
+        return None
+    return rule
+
+
+def resolve_config(path, default_name):
+    """Return an existing config file path: ``path`` itself, or the installed default.
+
+    An empty ``path`` means the file ``default_name`` of the installed
+    ``airgait_bringup`` share (falling back to the repository's ``config/``).
+    """
+    if path:
+        if not os.path.isfile(path):
+            raise FileNotFoundError(f'config file not found: {path}')
+        return path
+    candidates = []
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        candidates.append(os.path.join(get_package_share_directory('airgait_bringup'),
+                                       'config', default_name))
+    except Exception:  # noqa: BLE001 - not installed: look in the source tree instead
+        pass
+    here = os.path.dirname(os.path.abspath(__file__))
+    candidates.append(os.path.join(here, '..', '..', '..', '..', 'config', default_name))
+    for candidate in candidates:
+        if os.path.isfile(candidate):
+            return os.path.normpath(candidate)
+    raise FileNotFoundError(f'no {default_name} found (looked in {candidates})')
+
+
+def run_node(factory, args=None, executor_factory=SingleThreadedExecutor):
+    """Init rclpy, build the node, spin until SIGINT/SIGTERM, then tear down cleanly.
+
+    A node that cannot start (bad parameter, missing config) prints one line naming
+    the problem and the process exits with status 2 instead of a traceback.
+    """
+    rclpy.init(args=args)
+    node = None
+    status = 0
+    try:
+        node = factory()
+        executor = executor_factory()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except StartupError as exc:
+        print(f'[{exc.node_name}] cannot start: {exc}', file=sys.stderr)
+        status = 2
+    finally:
+        if node is not None:
+            shutdown = getattr(node, 'on_shutdown', None)
+            if shutdown is not None:
+                shutdown()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+class StartupError(RuntimeError):
+    """A node could not start; the message says why (bad parameter, missing file...)."""
+
+    def __init__(self, node_name, message):
+        super().__init__(message)
+        self.node_name = node_name

@@ -1,0 +1,219 @@
+"""couple_controller: joint_states + gait_reference to six pressures at a fixed rate."""
+
+import math
+
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from airgait_control.model.couple_law import CONTRACTION_SOURCES, CoupleControlLaw, LawSettings
+from airgait_control.model.errors import ConfigError, InputError
+from airgait_control.model.estimation import VelocityEstimator
+from airgait_control.model.params import load_model
+from airgait_control.nodes.common import (
+    COMMAND_QOS,
+    SENSOR_QOS,
+    ParameterSet,
+    StartupError,
+    resolve_config,
+    run_node,
+)
+from airgait_msgs.msg import CoupleControllerState, GaitReference, MusclePressures
+
+NODE_NAME = 'couple_controller'
+MODES = ('couple',)
+# Runtime-tunable parameters that map one-to-one onto LawSettings fields.
+_LAW_FIELDS = ('base_force_n', 'kp_hip_nm_per_rad', 'kp_knee_nm_per_rad',
+               'kd_hip_nms_per_rad', 'kd_knee_nms_per_rad', 'max_feedback_nm',
+               'use_biarticular', 'biarticular_share', 'contraction_source')
+
+
+class CoupleControllerNode(Node):
+    """Thin ROS shell around :class:`CoupleControlLaw`: convert, check freshness, call, publish."""
+
+    def __init__(self, *, node_name=NODE_NAME, namespace=None, **kwargs):
+        super().__init__(node_name, namespace=namespace, **kwargs)
+        try:
+            self._setup()
+        except (InvalidParameterValueException, InvalidParameterTypeException, ConfigError,
+                InputError, FileNotFoundError, ValueError) as exc:
+            self.destroy_node()
+            raise StartupError(node_name, str(exc)) from exc
+
+    def _setup(self):
+        ps = self.params = ParameterSet(self)
+        rate = ps.float('rate_hz', 200.0, 'Control rate', 'Hz', 10.0, 2000.0, read_only=True)
+        model_path = ps.string('model_config', '',
+                               'Model YAML (leg, geometry, PAM fit); empty = shipped default',
+                               read_only=True)
+        ps.string('mode', 'couple', 'Control mode', choices=MODES)
+        ps.float('base_force_n', 100.0, 'Base (antagonist) force R: the joint stiffness', 'N',
+                 0.0, 1500.0)
+        ps.float('kp_hip_nm_per_rad', 0.0, 'Hip proportional feedback gain', 'N·m/rad',
+                 0.0, 2000.0)
+        ps.float('kp_knee_nm_per_rad', 0.0, 'Knee proportional feedback gain', 'N·m/rad',
+                 0.0, 2000.0)
+        ps.float('kd_hip_nms_per_rad', 0.0, 'Hip derivative feedback gain', 'N·m·s/rad',
+                 0.0, 200.0)
+        ps.float('kd_knee_nms_per_rad', 0.0, 'Knee derivative feedback gain', 'N·m·s/rad',
+                 0.0, 200.0)
+        ps.float('max_feedback_nm', 30.0, "Bound on each joint's feedback torque", 'N·m',
+                 0.0, 200.0)
+        ps.bool('use_biarticular', True,
+                'Use the bi-articular pair (false: mono-articular pairs only)')
+        ps.float('biarticular_share', 0.5,
+                 'Share of the feasible bi-articular help taken by the bi-articular pair', '1',
+                 0.0, 1.0)
+        ps.string('contraction_source', 'reference',
+                  'Pose at which muscle contractions are taken', choices=CONTRACTION_SOURCES)
+        p_min = ps.float('min_pressure_pa', 0.0, 'Lowest regulator command', 'Pa',
+                         0.0, 1.0e6, read_only=True)
+        p_max = ps.float('max_pressure_pa', 600000.0, 'Highest regulator command', 'Pa',
+                         1.0e4, 1.0e6, read_only=True)
+        ps.float('input_timeout_s', 0.05,
+                 'Inputs older than this are stale: the controller then commands nothing', 's',
+                 0.001, 1.0)
+        vel_cut = ps.float('velocity_cutoff_hz', 20.0,
+                           'Low-pass cut-off of the joint-rate estimate', 'Hz', 0.5, 200.0,
+                           read_only=True)
+
+        model = load_model(resolve_config(model_path, 'airgait_model.yaml'))
+        self.law = CoupleControlLaw(model.dynamics, model.geometry, model.fit,
+                                    self._settings(ps.values, p_min, p_max))
+        self._p_range = (p_min, p_max)
+        ps.add_rule(self._check_runtime)
+        ps.on_change(self._apply)
+
+        self._estimator = VelocityEstimator(vel_cut)
+        self._joint = None        # (q_hip, q_knee, stamp_msg, stamp_s, receipt_ns)
+        self._ref = None          # (GaitReference, receipt_ns)
+        self._step = 0
+        self._last_status = None
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_subscription(JointState, 'joint_states', self._on_joint_states,
+                                 SENSOR_QOS)
+        self.create_subscription(GaitReference, 'gait_reference', self._on_reference,
+                                 COMMAND_QOS)
+        self._cmd_pub = self.create_publisher(MusclePressures, 'pressure_command', COMMAND_QOS)
+        self._state_pub = self.create_publisher(CoupleControllerState, 'controller_state',
+                                                COMMAND_QOS)
+        self._timer = self.create_timer(1.0 / rate, self._tick, clock=self._steady)
+        self.get_logger().info(f'couple control at {rate:g} Hz, R = '
+                               f'{ps.values["base_force_n"]:g} N, bi-articular '
+                               f'{"on" if ps.values["use_biarticular"] else "off"}')
+
+    @staticmethod
+    def _settings(values, p_min, p_max):
+        return LawSettings(min_pressure_pa=p_min, max_pressure_pa=p_max,
+                           **{name: values[name] for name in _LAW_FIELDS})
+
+    def _check_runtime(self, values):
+        try:
+            self._settings(values, *self._p_range)  # LawSettings validates on construction
+        except ConfigError as exc:
+            return str(exc)
+        return None
+
+    def _apply(self, values):
+        self.law.set_settings(self._settings(values, *self._p_range))
+
+    def _on_joint_states(self, msg):
+        try:
+            i_hip = msg.name.index('hip')
+            i_knee = msg.name.index('knee')
+            q = (float(msg.position[i_hip]), float(msg.position[i_knee]))
+        except (ValueError, IndexError):
+            self._report('joint_states without hip and knee positions; ignored')
+            return
+        if not (math.isfinite(q[0]) and math.isfinite(q[1])):
+            self._report('non-finite joint angle in joint_states; ignored')
+            return
+        stamp_s = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        if self._joint is not None:
+            self._estimator.update(q, stamp_s - self._joint[3])
+        else:
+            self._estimator.update(q, 0.0)
+        self._joint = (q[0], q[1], msg.header.stamp, stamp_s, self._steady.now().nanoseconds)
+
+    def _on_reference(self, msg):
+        self._ref = (msg, self._steady.now().nanoseconds)
+
+    def _tick(self):
+        now_ns = self._steady.now().nanoseconds
+        timeout_ns = self.params.values['input_timeout_s'] * 1e9
+        self._step += 1
+        if self._joint is None:
+            return self._idle('waiting for joint_states')
+        if self._ref is None:
+            return self._idle('waiting for gait_reference')
+        if now_ns - self._joint[4] > timeout_ns:
+            return self._idle(f'joint_states stale ({(now_ns - self._joint[4]) * 1e-6:.0f} ms)')
+        if now_ns - self._ref[1] > timeout_ns:
+            return self._idle(f'gait_reference stale ({(now_ns - self._ref[1]) * 1e-6:.0f} ms)')
+        r = self._ref[0]
+        qd_hip, qd_knee = self._estimator.rates
+        try:
+            out = self.law.step(r.hip_position_rad, r.knee_position_rad, r.hip_velocity_rad_s,
+                                r.knee_velocity_rad_s, r.hip_acceleration_rad_s2,
+                                r.knee_acceleration_rad_s2, self._joint[0], self._joint[1],
+                                qd_hip, qd_knee)
+        except InputError as exc:
+            return self._idle(f'bad input: {exc}')
+        cmd = MusclePressures()
+        cmd.header.stamp = self._joint[2]
+        cmd.pressure_pa = list(out.pressures)
+        self._cmd_pub.publish(cmd)
+        self._publish_state(True, 'ok', r, qd_hip, qd_knee, out)
+        if self._last_status != 'ok':
+            self.get_logger().info('commanding')
+            self._last_status = 'ok'
+
+    def _idle(self, reason):
+        """Command nothing this step; say why once per change and in controller_state."""
+        if reason.split(' (')[0] != (self._last_status or '').split(' (')[0]:
+            self.get_logger().warning(f'not commanding: {reason}')
+        self._last_status = reason
+        self._publish_state(False, reason, self._ref[0] if self._ref else None,
+                            *self._estimator.rates, None)
+
+    def _report(self, problem):
+        self.get_logger().warning(problem, throttle_duration_sec=1.0)
+
+    def _publish_state(self, commanding, status, ref, qd_hip, qd_knee, out):
+        msg = CoupleControllerState()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.mode = self.params.values['mode']
+        msg.commanding = commanding
+        msg.status = status
+        msg.step = self._step
+        if ref is not None:
+            msg.reference_position_rad = [ref.hip_position_rad, ref.knee_position_rad]
+            msg.reference_velocity_rad_s = [ref.hip_velocity_rad_s, ref.knee_velocity_rad_s]
+            msg.reference_acceleration_rad_s2 = [ref.hip_acceleration_rad_s2,
+                                                 ref.knee_acceleration_rad_s2]
+        if self._joint is not None:
+            msg.joint_state_stamp = self._joint[2]
+            msg.measured_position_rad = [self._joint[0], self._joint[1]]
+            msg.measured_velocity_rad_s = [qd_hip, qd_knee]
+            if ref is not None:
+                msg.tracking_error_rad = [ref.hip_position_rad - self._joint[0],
+                                          ref.knee_position_rad - self._joint[1]]
+        if out is not None:
+            msg.couple_c1_nm = out.c1
+            msg.couple_c2_nm = out.c2
+            msg.joint_torque_nm = [out.tau_hip, out.tau_knee]
+            msg.contraction = list(out.contractions)
+            msg.force_n = list(out.forces)
+            msg.pressure_pa = list(out.pressures)
+            msg.clamped = list(out.clamped)
+        self._state_pub.publish(msg)
+
+
+def main(args=None):
+    """Run couple_controller until SIGINT/SIGTERM."""
+    return run_node(CoupleControllerNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,90 @@
+"""gait_reference: publishes the desired hip and knee motion (airgait_msgs/GaitReference)."""
+
+import math
+
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.node import Node
+
+from airgait_control.model.errors import ConfigError, InputError
+from airgait_control.model.gait import GaitGenerator
+from airgait_control.nodes.common import COMMAND_QOS, ParameterSet, StartupError, run_node
+from airgait_msgs.msg import GaitReference
+
+NODE_NAME = 'gait_reference'
+
+
+class GaitReferenceNode(Node):
+    """Steps the ROS-free GaitGenerator at a fixed rate and publishes each sample."""
+
+    def __init__(self, *, node_name=NODE_NAME, namespace=None, **kwargs):
+        super().__init__(node_name, namespace=namespace, **kwargs)
+        try:
+            self._setup()
+        except (InvalidParameterValueException, InvalidParameterTypeException, ConfigError,
+                InputError, ValueError) as exc:
+            self.destroy_node()
+            raise StartupError(node_name, str(exc)) from exc
+
+    def _setup(self):
+        ps = self.params = ParameterSet(self)
+        rate = ps.float('rate_hz', 200.0, 'Publication rate of the reference', 'Hz',
+                        10.0, 2000.0, read_only=True)
+        period = ps.float('period_s', 2.0, 'Gait cycle period (the paper uses 2 s)', 's',
+                          0.5, 20.0)
+        amplitude = ps.float('amplitude_scale', 1.0,
+                             'Scale of the gait excursion about the standing pose', '1',
+                             0.0, 1.5)
+        ramp = ps.float('ramp_time_s', 2.0, 'Smooth ramp from standing to the full gait', 's',
+                        0.0, 60.0, read_only=True)
+        self.generator = GaitGenerator(period_s=period, amplitude_scale=amplitude,
+                                       ramp_time_s=ramp)
+        ps.add_rule(self._check_runtime)
+        ps.on_change(self._apply)
+        self._pub = self.create_publisher(GaitReference, 'gait_reference', COMMAND_QOS)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._nominal_dt = 1.0 / rate
+        self._last_ns = None
+        self._timer = self.create_timer(self._nominal_dt, self._tick, clock=self._steady)
+        self.get_logger().info(f'publishing gait_reference at {rate:g} Hz, period {period:g} s')
+
+    def _check_runtime(self, values):
+        for name in ('period_s', 'amplitude_scale'):
+            if not math.isfinite(values[name]):
+                return f'{name}: must be finite'
+        return None
+
+    def _apply(self, values):
+        self.generator.set_period(values['period_s'])
+        self.generator.set_amplitude(values['amplitude_scale'])
+        self.get_logger().info(f'period {values["period_s"]:g} s, amplitude '
+                               f'{values["amplitude_scale"]:g} (blending smoothly)')
+
+    def _tick(self):
+        now_ns = self._steady.now().nanoseconds
+        # A late timer advances the reference by the real elapsed time, but a long stall
+        # (debugger, overload) is capped so the reference never leaps ahead.
+        dt = self._nominal_dt if self._last_ns is None else (now_ns - self._last_ns) * 1e-9
+        dt = min(max(dt, 1e-6), 10.0 * self._nominal_dt)
+        self._last_ns = now_ns
+        s = self.generator.step(dt)
+        msg = GaitReference()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.phase = s.phase
+        msg.period_s = s.period_s
+        msg.hip_position_rad = s.hip
+        msg.hip_velocity_rad_s = s.hip_vel
+        msg.hip_acceleration_rad_s2 = s.hip_acc
+        msg.knee_position_rad = s.knee
+        msg.knee_velocity_rad_s = s.knee_vel
+        msg.knee_acceleration_rad_s2 = s.knee_acc
+        self._pub.publish(msg)
+
+
+def main(args=None):
+    """Run gait_reference until SIGINT/SIGTERM."""
+    return run_node(GaitReferenceNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,25 @@
+from setuptools import find_packages, setup
+
+package_name = 'airgait_hw'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='AIRGAIT developers',
+    maintainer_email='airgait@example.org',
+    description='The hardware boundary of the AIRGAIT orthosis: hw_bridge and its safety rules.',
+    license='Apache-2.0',
+    extras_require={'test': ['pytest']},
+    entry_points={
+        'console_scripts': [
+            'hw_bridge = airgait_hw.nodes.hw_bridge:main',
+        ],
+    },
+)

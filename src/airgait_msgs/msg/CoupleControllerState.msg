@@ -1,0 +1,34 @@
+# Everything needed to diagnose one control step of couple_controller.
+#
+# Joint 2-vectors are ordered (hip, knee); muscle 6-vectors follow MusclePressures.
+# Angles anatomical, flexion positive (airgait_control.model.conventions).
+std_msgs/Header header
+
+# Active mode: 'couple' or 'cocontraction'.
+string mode
+# True when this step published a pressure_command; False with the reason in status.
+bool commanding
+string status
+# Sequence number of the control step, and the stamp of the joint_states sample used.
+uint64 step
+builtin_interfaces/Time joint_state_stamp
+
+float64[2] reference_position_rad
+float64[2] reference_velocity_rad_s
+float64[2] reference_acceleration_rad_s2
+float64[2] measured_position_rad
+float64[2] measured_velocity_rad_s
+# reference - measured
+float64[2] tracking_error_rad
+
+# The paper's couples (eqs. 8-9, N·m): C1 at the hip, C2 at the knee (paper signs),
+# and the anatomical joint torques actually allocated (feedforward + feedback), N·m.
+float64 couple_c1_nm
+float64 couple_c2_nm
+float64[2] joint_torque_nm
+
+float64[6] contraction
+float64[6] force_n
+float64[6] pressure_pa
+# Per muscle: the force could not be produced within [min, max] pressure (clamped).
+bool[6] clamped

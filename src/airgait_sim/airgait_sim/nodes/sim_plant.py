@@ -1,0 +1,124 @@
+"""sim_plant: the simulated leg behind the same topics as hw_bridge."""
+
+import time
+
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from airgait_control.model.errors import ConfigError, InputError
+from airgait_control.model.params import read_yaml
+from airgait_control.nodes.common import (
+    COMMAND_QOS,
+    SENSOR_QOS,
+    ParameterSet,
+    StartupError,
+    resolve_config,
+    run_node,
+)
+from airgait_hw.safety import CommandGuard
+from airgait_msgs.msg import MusclePressures
+from airgait_sim.plant.leg import LegPlant, PlantDivergedError
+
+NODE_NAME = 'sim_plant'
+
+
+class SimPlantNode(Node):
+    """Integrates the plant in real time and publishes its potentiometer readings."""
+
+    def __init__(self, *, node_name=NODE_NAME, namespace=None, **kwargs):
+        super().__init__(node_name, namespace=namespace, **kwargs)
+        try:
+            self._setup()
+        except (InvalidParameterValueException, InvalidParameterTypeException, ConfigError,
+                InputError, FileNotFoundError, ValueError) as exc:
+            self.destroy_node()
+            raise StartupError(node_name, str(exc)) from exc
+
+    def _setup(self):
+        ps = self.params = ParameterSet(self)
+        model_path = ps.string('model_config', '', 'Model YAML (leg, geometry); empty = default',
+                               read_only=True)
+        sim_path = ps.string('sim_config', '', 'Plant physics YAML; empty = shipped default',
+                             read_only=True)
+        seed = ps.int('seed', -1, "Sensor-noise seed (-1: the sim config's seed)", -1,
+                      2**31 - 1, read_only=True)
+        rate = ps.float('publish_rate_hz', 1000.0, 'joint_states publication rate', 'Hz',
+                        10.0, 2000.0, read_only=True)
+        q0 = (ps.float('initial_hip_rad', 0.0, 'Initial hip angle', 'rad', -0.35, 0.79,
+                       read_only=True),
+              ps.float('initial_knee_rad', 0.0, 'Initial knee angle', 'rad', 0.0, 1.58,
+                       read_only=True))
+        max_p = ps.float('max_pressure_pa', 600000.0, 'Highest regulator set-point', 'Pa',
+                         1.0e4, 1.0e6, read_only=True)
+        safe_p = ps.float('safe_pressure_pa', 0.0, 'Vent pressure when commands stop', 'Pa',
+                          0.0, 1.0e5, read_only=True)
+        timeout = ps.float('watchdog_timeout_s', 0.05,
+                           'Vent when no valid command arrives for this long', 's',
+                           0.005, 1.0, read_only=True)
+        model_cfg = read_yaml(resolve_config(model_path, 'airgait_model.yaml'))
+        sim_cfg = read_yaml(resolve_config(sim_path, 'sim_plant_model.yaml'))
+        self.plant = LegPlant.from_config(model_cfg, sim_cfg,
+                                          seed=None if seed < 0 else seed)
+        self.plant.reset(q0=q0)
+        # Same rules as hw_bridge, so the simulated leg behaves like the real boundary.
+        self.guard = CommandGuard(max_p, safe_p, timeout)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._pub = self.create_publisher(JointState, 'joint_states', SENSOR_QOS)
+        self._true_pub = self.create_publisher(JointState, 'sim/true_joint_states', SENSOR_QOS)
+        self.create_subscription(MusclePressures, 'pressure_command', self._on_command,
+                                 COMMAND_QOS)
+        self._wall0 = None
+        self._failed = False
+        self._timer = self.create_timer(1.0 / rate, self._tick, clock=self._steady)
+        self.get_logger().info(f'simulated leg, dt {self.plant.dt * 1e3:g} ms, '
+                               f'{self.plant.method}, publishing at {rate:g} Hz')
+
+    def _on_command(self, msg):
+        problem = self.guard.accept(msg.pressure_pa, time.monotonic())
+        if problem:
+            self.get_logger().warning(f'command dropped: {problem}', throttle_duration_sec=1.0)
+
+    def _tick(self):
+        if self._failed:
+            return
+        now = time.monotonic()
+        if self._wall0 is None:
+            self._wall0 = now - self.plant.t
+        # Catch up with wall time, but never more than 50 ms at once after a stall.
+        behind = (now - self._wall0) - self.plant.t
+        n = int(behind / self.plant.dt)
+        if n > 50:
+            self._wall0 += (n - 50) * self.plant.dt
+            n = 50
+        self.plant.set_pressure_command(self.guard.update(now))
+        try:
+            self.plant.run(n)
+        except PlantDivergedError as exc:
+            self._failed = True
+            self.get_logger().error(f'plant diverged, stopping the simulation: {exc}')
+            return
+        stamp = self.get_clock().now().to_msg()
+        q_meas = self.plant.measured_angles()
+        msg = JointState()
+        msg.header.stamp = stamp
+        msg.name = ['hip', 'knee']
+        msg.position = [float(q_meas[0]), float(q_meas[1])]
+        self._pub.publish(msg)
+        st = self.plant.state
+        true = JointState()
+        true.header.stamp = stamp
+        true.name = ['hip', 'knee']
+        true.position = [float(st.q[0]), float(st.q[1])]
+        true.velocity = [float(st.qd[0]), float(st.qd[1])]
+        self._true_pub.publish(true)
+
+
+def main(args=None):
+    """Run sim_plant until SIGINT/SIGTERM."""
+    return run_node(SimPlantNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

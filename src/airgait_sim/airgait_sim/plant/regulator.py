@@ -1,0 +1,130 @@
+"""Electro-pneumatic pressure regulators: first-order lag plus dead time, saturating.
+
+Each of the six regulators is modelled as::
+
+    u_sat(t)  = clip(u(t), p_min, p_max)          (a regulator cannot exceed its range)
+    τ ṗ(t)    = u_sat(t − T_d) − p(t)             (lag τ after a pure dead time T_d)
+
+discretised *exactly* for a command held over each step (zero-order hold), so the
+step response is ``p(t) = u (1 − exp(−(t − T_d) / τ))`` at every sample and reaches
+63.2 % at ``T_d + τ`` whatever ``dt``.  The dead time is a ring buffer of commands,
+``round(T_d / dt)`` steps long.  Clipping the command before a linear lag keeps the
+output in ``[p_min, p_max]`` too.  A non-finite command on a channel is ignored and that
+channel keeps its last valid command (a regulator holds its set-point if its analogue
+input glitches); the count of ignored values is kept in :attr:`ignored_commands`.
+
+The defaults in ``config/sim_plant_model.yaml`` (τ = 0.1 s, T_d = 20 ms) are
+assumptions, not measurements of the AIRGAIT regulators.
+"""
+
+import math
+
+from airgait_control.model.errors import InputError
+
+__all__ = ['PressureRegulators']
+
+
+class PressureRegulators:
+    """A bank of identical first-order-lag + dead-time regulators.
+
+    Parameters
+    ----------
+    n : int
+        Number of channels (6 for AIRGAIT, in ``conventions.MUSCLES`` order).
+    tau_s : float
+        Time constant τ (s), > 0.
+    dead_time_s : float
+        Dead time T_d (s), ≥ 0; rounded to a whole number of steps.
+    dt_s : float
+        Step (s), > 0.
+    p_min_pa, p_max_pa : float
+        Output range (Pa).
+    initial_pa : float
+        Pressure (and held command) at start and after :meth:`reset` (Pa).
+    """
+
+    def __init__(self, n, tau_s, dead_time_s, dt_s, p_min_pa=0.0, p_max_pa=6.0e5,
+                 initial_pa=0.0):
+        for name, value in (('tau_s', tau_s), ('dead_time_s', dead_time_s), ('dt_s', dt_s),
+                            ('p_min_pa', p_min_pa), ('p_max_pa', p_max_pa),
+                            ('initial_pa', initial_pa)):
+            if not math.isfinite(value):
+                raise InputError(f'PressureRegulators.{name}: must be finite, got {value!r}')
+        if tau_s <= 0.0 or dt_s <= 0.0 or dead_time_s < 0.0:
+            raise InputError('PressureRegulators: need tau_s > 0, dt_s > 0, dead_time_s >= 0')
+        if not p_min_pa < p_max_pa:
+            raise InputError('PressureRegulators: need p_min_pa < p_max_pa')
+        self.n = int(n)
+        self.tau_s = float(tau_s)
+        self.dt_s = float(dt_s)
+        self.p_min_pa = float(p_min_pa)
+        self.p_max_pa = float(p_max_pa)
+        self.delay_steps = int(round(dead_time_s / dt_s))
+        self.dead_time_s = self.delay_steps * self.dt_s  # effective, after rounding
+        # Exact ZOH discretisation of the lag: p += alpha (u - p).
+        self.alpha = -math.expm1(-self.dt_s / self.tau_s)
+        self.ignored_commands = 0
+        self.reset(initial_pa)
+
+    def _clip(self, value):
+        lo, hi = self.p_min_pa, self.p_max_pa
+        return lo if value < lo else (hi if value > hi else value)
+
+    def reset(self, pressure_pa=0.0):
+        """Set every output, the held command and the dead-time buffer to ``pressure_pa``."""
+        if not math.isfinite(pressure_pa):
+            raise InputError(f'PressureRegulators.reset: non-finite pressure {pressure_pa!r}')
+        p = self._clip(float(pressure_pa))
+        self._p = [p] * self.n
+        self._cmd = (p,) * self.n
+        self._buf = [self._cmd] * self.delay_steps
+        self._idx = 0
+
+    def set_command(self, commands_pa):
+        """Set the six commanded pressures (Pa), clipped to the range.
+
+        Non-finite entries are ignored: that channel keeps its previous command.
+
+        Raises
+        ------
+        InputError
+            If ``commands_pa`` does not have ``n`` entries.
+        """
+        if len(commands_pa) != self.n:
+            raise InputError(f'pressure command: expected {self.n} values, got '
+                             f'{len(commands_pa)}')
+        lo, hi = self.p_min_pa, self.p_max_pa
+        old = self._cmd
+        new = []
+        for i in range(self.n):
+            v = float(commands_pa[i])
+            if v != v or v in (math.inf, -math.inf):
+                self.ignored_commands += 1
+                new.append(old[i])
+            else:
+                new.append(lo if v < lo else (hi if v > hi else v))
+        self._cmd = tuple(new)
+
+    @property
+    def command(self):
+        """The held (clipped) command (Pa), as a tuple."""
+        return self._cmd
+
+    def step(self):
+        """Advance all channels by one ``dt``; return the output pressures (Pa), a list."""
+        if self.delay_steps:
+            idx = self._idx
+            u = self._buf[idx]
+            self._buf[idx] = self._cmd
+            idx += 1
+            self._idx = 0 if idx == self.delay_steps else idx
+        else:
+            u = self._cmd
+        a = self.alpha
+        p = self._p
+        self._p = p = [pi + a * (ui - pi) for pi, ui in zip(p, u, strict=True)]
+        return p
+
+    def pressures(self):
+        """Return the current output pressures (Pa), a tuple in channel order."""
+        return tuple(self._p)
