@@ -8,9 +8,11 @@
 
 integration:
   dt_s: 0.001                 # fixed plant step (s); <= 1 ms (issue 4)
-  # semi_implicit_euler: one force/dynamics evaluation per step (the fast default, its
-  # error is measured in tests/sim/test_plant.py); rk4: four evaluations, for checks.
-  method: semi_implicit_euler
+  # velocity_verlet: one force/dynamics evaluation per step, second order, no energy
+  # drift (the fast default; errors measured in airgait_sim/plant/leg.py and checked in
+  # tests/sim/test_plant.py); semi_implicit_euler (first order) and rk4 (four
+  # evaluations per step) for comparison.
+  method: velocity_verlet
   max_speed_rad_s: 50.0       # guard: joint speeds are clipped here (never reached in use)
 
 seed: 20240604                # default seed for sensor noise (LegPlant(seed=...) overrides)

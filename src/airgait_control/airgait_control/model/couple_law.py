@@ -15,8 +15,18 @@ One control step (paper Fig. 5, eqs. 10-21):
 4. Pressures by the closed-form inversion of the PAM fit (eqs. 17-21,
    :mod:`.muscle_fit`), clamped to ``[min_pressure_pa, max_pressure_pa]`` and flagged.
 
-:meth:`CoupleControlLaw.step` is the scalar hot path (pure Python, a few tens of µs);
-:meth:`CoupleControlLaw.step_batch` is its numpy twin over N states for offline sweeps.
+Regulator-lag compensation (not in the paper; off when both times are 0).  The
+electro-pneumatic regulators follow their set-point with a dead time ``d`` and a
+first-order lag ``tau``; the paper's 0.2 s time shift is mostly that lag.  With
+``regulator_dead_time_s = d`` the reference is taken ``d`` ahead (Taylor from its
+position, rate and acceleration), and with ``regulator_tau_s = tau``
+:meth:`CoupleControlLaw.command` adds the inverse of the lag,
+``p_cmd = p + tau dp/dt`` (the rate through a ``lead_filter_s`` low-pass so sensor
+noise is not amplified without bound), before the final clamp.
+
+:meth:`CoupleControlLaw.step` is the stateless scalar hot path (pure Python, a few µs);
+:meth:`CoupleControlLaw.command` adds the stateful lag compensation (time enters as
+``dt``); :meth:`CoupleControlLaw.step_batch` is the numpy twin of ``step`` over N states.
 """
 
 import dataclasses
@@ -55,6 +65,12 @@ class LawSettings:
         ``'reference'`` or ``'measured'``: the pose at which contractions are taken.
     min_pressure_pa, max_pressure_pa : float
         Regulator command range, Pa.
+    regulator_tau_s : float
+        Regulators' first-order time constant to compensate, s (0 = off).
+    regulator_dead_time_s : float
+        Regulators' dead time to compensate by previewing the reference, s (0 = off).
+    lead_filter_s : float
+        Time constant of the low-pass on the pressure rate of the lag compensation, s.
     """
 
     base_force_n: float = 100.0
@@ -68,12 +84,16 @@ class LawSettings:
     contraction_source: str = 'reference'
     min_pressure_pa: float = 0.0
     max_pressure_pa: float = 600000.0
+    regulator_tau_s: float = 0.0
+    regulator_dead_time_s: float = 0.0
+    lead_filter_s: float = 0.01
 
     def __post_init__(self):
         """Validate every field; raise ConfigError naming the bad one."""
         for name in ('base_force_n', 'kp_hip_nm_per_rad', 'kp_knee_nm_per_rad',
                      'kd_hip_nms_per_rad', 'kd_knee_nms_per_rad', 'max_feedback_nm',
-                     'min_pressure_pa', 'max_pressure_pa', 'biarticular_share'):
+                     'min_pressure_pa', 'max_pressure_pa', 'biarticular_share',
+                     'regulator_tau_s', 'regulator_dead_time_s', 'lead_filter_s'):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) \
                     or not math.isfinite(value):
@@ -83,6 +103,11 @@ class LawSettings:
         if self.biarticular_share > 1.0:
             raise ConfigError(f'biarticular_share: must be within [0, 1], got '
                               f'{self.biarticular_share!r}')
+        if self.regulator_tau_s > 1.0 or self.regulator_dead_time_s > 0.5:
+            raise ConfigError('regulator_tau_s must be <= 1 s and regulator_dead_time_s '
+                              '<= 0.5 s: larger values mean the regulator model is wrong')
+        if self.lead_filter_s <= 0.0:
+            raise ConfigError(f'lead_filter_s: must be > 0, got {self.lead_filter_s!r}')
         if self.max_pressure_pa <= self.min_pressure_pa:
             raise ConfigError(f'max_pressure_pa ({self.max_pressure_pa}) must exceed '
                               f'min_pressure_pa ({self.min_pressure_pa})')
@@ -146,6 +171,13 @@ class CoupleControlLaw:
                 'would extrapolate')
         self.settings = settings
         self._use_measured = settings.contraction_source == 'measured'
+        if not hasattr(self, '_prev'):
+            self.reset()
+
+    def reset(self):
+        """Forget the lag compensator's history (call when commanding resumes)."""
+        self._prev = None
+        self._rate = [0.0] * N_MUSCLES
 
     def step(self, q_hip_ref, q_knee_ref, qd_hip_ref, qd_knee_ref, qdd_hip_ref, qdd_knee_ref,
              q_hip, q_knee, qd_hip=0.0, qd_knee=0.0):
@@ -178,6 +210,14 @@ class CoupleControlLaw:
                   q_hip, q_knee, qd_hip, qd_knee)
         if not all(map(math.isfinite, values)):
             raise InputError(f'non-finite controller input: {values}')
+        d = s.regulator_dead_time_s
+        if d > 0.0:
+            # Preview: what the reference will be once this command reaches the muscle.
+            half_d2 = 0.5 * d * d
+            q_hip_ref += d * qd_hip_ref + half_d2 * qdd_hip_ref
+            q_knee_ref += d * qd_knee_ref + half_d2 * qdd_knee_ref
+            qd_hip_ref += d * qdd_hip_ref
+            qd_knee_ref += d * qdd_knee_ref
         tau_h, tau_k = self.dynamics.inverse_dynamics(
             q_hip_ref, q_knee_ref, qd_hip_ref, qd_knee_ref, qdd_hip_ref, qdd_knee_ref)
         c1, c2 = paper_couples(tau_h, tau_k)
@@ -214,6 +254,49 @@ class CoupleControlLaw:
         return ControlOutput(tuple(pressures), forces, tuple(kk), tuple(clamped),
                              c1, c2, tau_h, tau_k, alloc.singular)
 
+    def command(self, dt, *args):
+        """One control step with regulator-lag compensation (stateful).
+
+        Parameters
+        ----------
+        dt : float
+            Time since the previous call, s (> 0).
+        *args
+            The arguments of :meth:`step`.
+
+        Returns
+        -------
+        ControlOutput
+            As :meth:`step`, with the compensated, clamped pressures.
+        """
+        out = self.step(*args)
+        s = self.settings
+        tau = s.regulator_tau_s
+        if tau <= 0.0:
+            return out
+        if not (dt > 0.0 and math.isfinite(dt)):
+            raise InputError(f'dt: must be > 0, got {dt!r}')
+        p = out.pressures
+        prev = self._prev if self._prev is not None else p
+        alpha = dt / (dt + s.lead_filter_s)
+        rate = self._rate
+        p_lo, p_hi = s.min_pressure_pa, s.max_pressure_pa
+        cmd = [0.0] * N_MUSCLES
+        clamped = list(out.clamped)
+        for i in range(N_MUSCLES):
+            rate[i] += alpha * ((p[i] - prev[i]) / dt - rate[i])
+            c = p[i] + tau * rate[i]
+            if c > p_hi:
+                c, clamped[i] = p_hi, True
+            elif c < p_lo:
+                c, clamped[i] = p_lo, True
+            cmd[i] = c
+        self._prev = p
+        if not s.use_biarticular:
+            cmd[RECTUS_FEMORIS] = cmd[HAMSTRING] = p_lo
+            clamped[RECTUS_FEMORIS] = clamped[HAMSTRING] = False
+        return out._replace(pressures=tuple(cmd), clamped=tuple(clamped))
+
     def step_batch(self, reference, measured):
         """Vectorized twin of :meth:`step` over N states (offline sweeps).
 
@@ -242,6 +325,11 @@ class CoupleControlLaw:
             raise InputError('non-finite controller input in batch')
         if meas.shape[1] == 2:
             meas = np.hstack([meas, np.zeros_like(meas)])
+        d = s.regulator_dead_time_s
+        if d > 0.0:
+            ref = ref.copy()
+            ref[:, 0:2] += d * ref[:, 2:4] + 0.5 * d * d * ref[:, 4:6]
+            ref[:, 2:4] += d * ref[:, 4:6]
         tau = self.dynamics.inverse_dynamics_batch(ref[:, 0:2], ref[:, 2:4], ref[:, 4:6])
         c1 = tau[:, 0].copy()
         c2 = -tau[:, 1]

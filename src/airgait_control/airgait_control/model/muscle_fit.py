@@ -189,7 +189,7 @@ def _as_samples(pressure_pa, contraction, force_n=None):
             raise InputError(f'{name}: expected a 1-D array, got shape {arr.shape}')
         bad = np.flatnonzero(~np.isfinite(arr))
         if bad.size:
-            raise InputError(f'{name}: non-finite value {arr[bad[0]]!r} at index {bad[0]}')
+            raise InputError(f'{name}: non-finite value {float(arr[bad[0]])!r} at index {bad[0]}')
         arrays.append(arr)
     sizes = {name: arr.size for (name, _), arr in zip(named, arrays, strict=True)}
     if len(set(sizes.values())) != 1:
@@ -853,21 +853,24 @@ def format_sensitivity_table(rows):
 def choose_degree(rows, max_deg_x=2, rel_gain=0.3):
     """Pick the degrees the way the paper does from a sensitivity table.
 
-    Rule (diminishing returns, gains measured against the RMSE where the walk starts):
+    Rule (diminishing returns; a step is *significant* when it lowers the RMSE by at least
+    ``rel_gain`` times the RMSE where the walk starts):
 
     1. Only rows with ``1 <= deg_x <= max_deg_x`` are candidates (``deg_x <= 2`` inverts in
        closed form).
-    2. Degree in pressure: walk the ``deg_x`` values upwards; step to the next one when, at
-       the smallest ``deg_y`` both have, its RMSE is lower by at least
-       ``rel_gain * RMSE(start)``, ``start`` being the first row of the walk.
-    3. Degree in contraction: in the chosen ``deg_x`` column walk ``deg_y`` upwards from
-       its smallest value; step to the next ``deg_y`` while it lowers the RMSE by at least
-       ``rel_gain * RMSE(smallest deg_y)``; stop at the first step that gains less.
+    2. Degree in pressure: walk the ``deg_x`` values upwards, comparing consecutive ones at
+       the smallest ``deg_y`` both have; keep the ``deg_x`` reached by the last significant
+       step (the smallest ``deg_x`` if there is none).
+    3. Degree in contraction: in that ``deg_x`` column walk ``deg_y`` upwards from its
+       smallest value (the reference RMSE); keep the smallest ``deg_y`` beyond which no
+       step is significant, i.e. the one reached by the last significant step.  Looking
+       past a small step avoids stopping early when, e.g., an even degree gains little but
+       the next odd one gains a lot.
 
-    With the paper's Table 1 and ``rel_gain = 0.3`` this gives poly23: 88.2 -> 36.7
-    (gain 0.58 of 88.2) picks deg_x = 2; then 36.7 -> 23.2 -> 11.6 gain 0.37 and 0.32 of
-    36.7, but 11.6 -> 7.4 only 0.11, so deg_y = 3.  (Measuring each step against the
-    current RMSE instead would pick poly24, since 11.6 -> 7.4 is a 36 % step.)
+    With the paper's Table 1 and ``rel_gain = 0.3`` this gives poly23: 88.2 -> 36.7 N
+    (0.58 of 88.2) picks deg_x = 2; then 36.7 -> 23.2 -> 11.6 N gain 0.37 and 0.32 of
+    36.7 N, but 11.6 -> 7.4 N only 0.11, so deg_y = 3.  (Measuring each step against the
+    current RMSE instead would pick poly24, since 11.6 -> 7.4 N is a 36 % step.)
 
     Parameters
     ----------
@@ -897,23 +900,22 @@ def choose_degree(rows, max_deg_x=2, rel_gain=0.3):
     def ys_of(dx):
         return sorted(dy for ddx, dy in table if ddx == dx)
 
-    deg_x = xs[0]
-    ref = table[(deg_x, ys_of(deg_x)[0])].rmse_n
-    for nxt in xs[1:]:
-        common = sorted(set(ys_of(deg_x)) & set(ys_of(nxt)))
+    deg_x, ref = xs[0], None
+    for here, nxt in zip(xs, xs[1:], strict=False):
+        common = sorted(set(ys_of(here)) & set(ys_of(nxt)))
         if not common:
-            break
-        here, there = table[(deg_x, common[0])].rmse_n, table[(nxt, common[0])].rmse_n
-        if here - there < rel_gain * ref:
-            break
-        deg_x = nxt
+            continue
+        before, after = table[(here, common[0])].rmse_n, table[(nxt, common[0])].rmse_n
+        if ref is None:
+            ref = before
+        if before - after >= rel_gain * ref:
+            deg_x = nxt
     ys = ys_of(deg_x)
     ref = table[(deg_x, ys[0])].rmse_n
     deg_y = ys[0]
-    for nxt in ys[1:]:
-        if table[(deg_x, deg_y)].rmse_n - table[(deg_x, nxt)].rmse_n < rel_gain * ref:
-            break
-        deg_y = nxt
+    for here, nxt in zip(ys, ys[1:], strict=False):
+        if table[(deg_x, here)].rmse_n - table[(deg_x, nxt)].rmse_n >= rel_gain * ref:
+            deg_y = nxt
     return table[(deg_x, deg_y)]
 
 

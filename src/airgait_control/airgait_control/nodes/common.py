@@ -1,7 +1,9 @@
 """What every AIRGAIT node shares: parameter declaration, QoS per stream, the run loop."""
 
 import os
+import signal
 import sys
+import threading
 
 import rclpy
 from rcl_interfaces.msg import (
@@ -19,6 +21,7 @@ from rclpy.qos import (
     ReliabilityPolicy,
     qos_profile_sensor_data,
 )
+from rclpy.signals import SignalHandlerOptions
 
 # Potentiometer angles at up to 1 kHz: a late sample is worth less than the next one.
 SENSOR_QOS = qos_profile_sensor_data
@@ -147,17 +150,27 @@ def resolve_config(path, default_name):
 def run_node(factory, args=None, executor_factory=SingleThreadedExecutor):
     """Init rclpy, build the node, spin until SIGINT/SIGTERM, then tear down cleanly.
 
-    A node that cannot start (bad parameter, missing config) prints one line naming
-    the problem and the process exits with status 2 instead of a traceback.
+    rclpy's own signal handlers shut the context down under a spinning executor, which
+    can surface as an RCLError traceback; here SIGINT and SIGTERM only set a flag that
+    the spin loop checks every 50 ms, and the node (``on_shutdown`` first, e.g. to vent)
+    and rclpy are then torn down in order.  A node that cannot start (bad parameter,
+    missing config) prints one line naming the problem and exits with status 2.
     """
-    rclpy.init(args=args)
+    stop = threading.Event()
+
+    def on_signal(signum, frame):
+        stop.set()
+
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     status = 0
     try:
         node = factory()
         executor = executor_factory()
         executor.add_node(node)
-        executor.spin()
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.05)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except StartupError as exc:
@@ -170,6 +183,8 @@ def run_node(factory, args=None, executor_factory=SingleThreadedExecutor):
                 shutdown()
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return status
 
 

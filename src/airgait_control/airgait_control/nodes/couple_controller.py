@@ -26,7 +26,8 @@ MODES = ('couple',)
 # Runtime-tunable parameters that map one-to-one onto LawSettings fields.
 _LAW_FIELDS = ('base_force_n', 'kp_hip_nm_per_rad', 'kp_knee_nm_per_rad',
                'kd_hip_nms_per_rad', 'kd_knee_nms_per_rad', 'max_feedback_nm',
-               'use_biarticular', 'biarticular_share', 'contraction_source')
+               'use_biarticular', 'biarticular_share', 'contraction_source',
+               'regulator_tau_s', 'regulator_dead_time_s', 'lead_filter_s')
 
 
 class CoupleControllerNode(Node):
@@ -67,6 +68,14 @@ class CoupleControllerNode(Node):
                  0.0, 1.0)
         ps.string('contraction_source', 'reference',
                   'Pose at which muscle contractions are taken', choices=CONTRACTION_SOURCES)
+        ps.float('regulator_tau_s', 0.1,
+                 'Regulator time constant compensated by a pressure lead (0 = off)', 's',
+                 0.0, 1.0)
+        ps.float('regulator_dead_time_s', 0.02,
+                 'Regulator dead time compensated by previewing the reference (0 = off)', 's',
+                 0.0, 0.5)
+        ps.float('lead_filter_s', 0.01, 'Low-pass on the pressure rate of the lead', 's',
+                 0.001, 1.0)
         p_min = ps.float('min_pressure_pa', 0.0, 'Lowest regulator command', 'Pa',
                          0.0, 1.0e6, read_only=True)
         p_max = ps.float('max_pressure_pa', 600000.0, 'Highest regulator command', 'Pa',
@@ -90,6 +99,7 @@ class CoupleControllerNode(Node):
         self._ref = None          # (GaitReference, receipt_ns)
         self._step = 0
         self._last_status = None
+        self._last_cmd_ns = None
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_subscription(JointState, 'joint_states', self._on_joint_states,
                                  SENSOR_QOS)
@@ -98,7 +108,8 @@ class CoupleControllerNode(Node):
         self._cmd_pub = self.create_publisher(MusclePressures, 'pressure_command', COMMAND_QOS)
         self._state_pub = self.create_publisher(CoupleControllerState, 'controller_state',
                                                 COMMAND_QOS)
-        self._timer = self.create_timer(1.0 / rate, self._tick, clock=self._steady)
+        self._period = 1.0 / rate
+        self._timer = self.create_timer(self._period, self._tick, clock=self._steady)
         self.get_logger().info(f'couple control at {rate:g} Hz, R = '
                                f'{ps.values["base_force_n"]:g} N, bi-articular '
                                f'{"on" if ps.values["use_biarticular"] else "off"}')
@@ -153,13 +164,19 @@ class CoupleControllerNode(Node):
             return self._idle(f'gait_reference stale ({(now_ns - self._ref[1]) * 1e-6:.0f} ms)')
         r = self._ref[0]
         qd_hip, qd_knee = self._estimator.rates
+        if self._last_cmd_ns is None:
+            self.law.reset()
+            dt = self._period
+        else:
+            dt = max((now_ns - self._last_cmd_ns) * 1e-9, 1e-6)
         try:
-            out = self.law.step(r.hip_position_rad, r.knee_position_rad, r.hip_velocity_rad_s,
-                                r.knee_velocity_rad_s, r.hip_acceleration_rad_s2,
-                                r.knee_acceleration_rad_s2, self._joint[0], self._joint[1],
-                                qd_hip, qd_knee)
+            out = self.law.command(
+                dt, r.hip_position_rad, r.knee_position_rad, r.hip_velocity_rad_s,
+                r.knee_velocity_rad_s, r.hip_acceleration_rad_s2, r.knee_acceleration_rad_s2,
+                self._joint[0], self._joint[1], qd_hip, qd_knee)
         except InputError as exc:
             return self._idle(f'bad input: {exc}')
+        self._last_cmd_ns = now_ns
         cmd = MusclePressures()
         cmd.header.stamp = self._joint[2]
         cmd.pressure_pa = list(out.pressures)
@@ -174,6 +191,7 @@ class CoupleControllerNode(Node):
         if reason.split(' (')[0] != (self._last_status or '').split(' (')[0]:
             self.get_logger().warning(f'not commanding: {reason}')
         self._last_status = reason
+        self._last_cmd_ns = None
         self._publish_state(False, reason, self._ref[0] if self._ref else None,
                             *self._estimator.rates, None)
 

@@ -1,0 +1,12 @@
+# sim_plant: the simulated leg, behind the same topics as hw_bridge.
+/**/sim_plant:
+  ros__parameters:
+    model_config: ''                # '' = installed config/airgait_model.yaml
+    sim_config: ''                  # '' = installed config/sim_plant_model.yaml
+    seed: -1                        # sensor-noise seed; -1 = the sim config's
+    publish_rate_hz: 1000.0         # Hz, joint_states rate
+    initial_hip_rad: 0.0            # rad, standing
+    initial_knee_rad: 0.0
+    max_pressure_pa: 600000.0       # Pa, clamp of every command
+    safe_pressure_pa: 0.0           # Pa, vent pressure when commands stop
+    watchdog_timeout_s: 0.05        # s

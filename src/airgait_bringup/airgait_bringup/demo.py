@@ -1,0 +1,180 @@
+"""`airgait demo`: walk the simulated leg on the live ROS graph and report how it tracked.
+
+gait_reference, couple_controller and sim_plant run as separate processes with the
+shipped YAML (as ``ros2 launch airgait_bringup sim.launch.py`` would start them); this
+process records ``controller_state``, stops the graph cleanly, and writes
+``metrics.json``, ``excursion.png`` (like the paper's Fig. 6), ``trace.csv`` and the
+nodes' logs into a results folder.
+"""
+
+import datetime
+import json
+import math
+import os
+import time
+
+import numpy as np
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+
+from airgait_bringup.graph import NodeGraph, NodeSpec, config_dir, install_sigterm_as_interrupt
+from airgait_bringup.recorder import COLUMNS, StateRecorder
+from airgait_control.model.metrics import tracking_metrics
+from airgait_control.model.params import read_yaml
+
+GRAPH = (('airgait_control', 'gait_reference'), ('airgait_control', 'couple_controller'),
+         ('airgait_sim', 'sim_plant'))
+
+
+class DemoError(RuntimeError):
+    """The demo could not run (a node died or never started commanding)."""
+
+
+def results_folder(root, label):
+    """Create and return ``root/<UTC timestamp>-label``."""
+    stamp = datetime.datetime.now(datetime.UTC).strftime('%Y%m%dT%H%M%SZ')
+    path = os.path.join(root, f'{stamp}-{label}')
+    os.makedirs(path, exist_ok=True)
+    return path
+
+
+def graph_specs(config, overrides=None, plant=GRAPH[2]):
+    """NodeSpecs of the sim graph with the shipped YAML and per-node overrides."""
+    overrides = overrides or {}
+    specs = []
+    for package, name in GRAPH[:2] + (plant,):
+        specs.append(NodeSpec(package, name, [os.path.join(config, f'{name}.yaml')],
+                              overrides.get(name)))
+    return specs
+
+
+def run_live(out_dir, cycles=4, period_s=None, settle_cycles=1, overrides=None,
+             start_timeout_s=60.0, log=print):
+    """Run the live graph, record it, stop it; return (recording array, period, ramp).
+
+    Raises
+    ------
+    DemoError
+        If a node exits early or the controller never starts commanding.
+    """
+    config = config_dir()
+    gait_cfg = read_yaml(os.path.join(config, 'gait_reference.yaml'))
+    gait_params = next(iter(gait_cfg.values()))['ros__parameters']
+    overrides = {k: dict(v) for k, v in (overrides or {}).items()}
+    if period_s is not None:
+        overrides.setdefault('gait_reference', {})['period_s'] = float(period_s)
+    period = float(overrides.get('gait_reference', {}).get('period_s',
+                                                           gait_params['period_s']))
+    ramp = float(gait_params.get('ramp_time_s', 0.0))
+    duration = ramp + (settle_cycles + cycles) * period
+    graph = NodeGraph(graph_specs(config, overrides), os.path.join(out_dir, 'logs'))
+    context = rclpy.Context()
+    rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    recorder = StateRecorder(context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(recorder)
+    try:
+        graph.start()
+        log(f'started {", ".join(name for _, name in GRAPH)}; waiting for the controller')
+        t_start = time.monotonic()
+        while not recorder.rows:
+            executor.spin_once(timeout_sec=0.05)
+            _check_alive(graph)
+            if time.monotonic() - t_start > start_timeout_s:
+                raise DemoError(f'controller never commanded within {start_timeout_s:g} s '
+                                f'(last status: {recorder.last_status!r})')
+        log(f'walking: {ramp:g} s ramp + {settle_cycles + cycles} cycles of {period:g} s')
+        t_walk = time.monotonic()
+        last_note = 0
+        while time.monotonic() - t_walk < duration:
+            executor.spin_once(timeout_sec=0.02)
+            _check_alive(graph)
+            elapsed = int(time.monotonic() - t_walk)
+            if elapsed >= last_note + 2:
+                last_note = elapsed
+                log(f'  {elapsed:3d} s / {duration:.0f} s')
+    finally:
+        codes = graph.stop()
+        executor.remove_node(recorder)
+        recorder.destroy_node()
+        rclpy.try_shutdown(context=context)
+    bad = {name: code for name, code in codes.items() if code not in (0, None)}
+    if bad:
+        log(f'warning: nodes exited with {bad} on shutdown (see {graph.log_dir})')
+    return recorder.array(), period, ramp
+
+
+def _check_alive(graph):
+    dead = graph.dead()
+    if dead:
+        name, code = next(iter(dead.items()))
+        raise DemoError(f'{name} exited with status {code}:\n{graph.log_tail(name)}')
+
+
+def summarize(data, period, ramp, settle_cycles=1):
+    """Tracking metrics over the steady part of a recording (after ramp + settle)."""
+    t = data[:, 0] - data[0, 0]
+    keep = t >= ramp + settle_cycles * period
+    ref = data[keep][:, 1:3]
+    meas = data[keep][:, 3:5]
+    metrics = tracking_metrics(t[keep], ref, meas, period_s=period)
+    pressures = data[keep][:, 7:13]
+    metrics.update({
+        'period_s': period,
+        'cycles_evaluated': float((t[keep][-1] - t[keep][0]) / period),
+        'peak_pressure_pa': float(pressures.max()),
+        'rms_pressure_pa': float(math.sqrt(float(np.mean(pressures ** 2)))),
+        'clamped_step_share': float(np.mean(data[keep][:, 13] > 0)),
+        'control_steps': int(keep.sum()),
+    })
+    return metrics
+
+
+def write_results(out_dir, data, metrics, title):
+    """Write trace.csv, metrics.json and excursion.png into ``out_dir``."""
+    from airgait_bringup.plots import plot_excursions
+    np.savetxt(os.path.join(out_dir, 'trace.csv'), data, delimiter=',',
+               header=','.join(COLUMNS), comments='')
+    with open(os.path.join(out_dir, 'metrics.json'), 'w', encoding='utf-8') as handle:
+        json.dump(metrics, handle, indent=2, sort_keys=True)
+    t = data[:, 0] - data[0, 0]
+    plot_excursions(os.path.join(out_dir, 'excursion.png'), t, data[:, 1:3], data[:, 3:5],
+                    title, metrics=metrics)
+
+
+def format_metrics(metrics):
+    """Two lines a person can read: RMSE and time shift per joint."""
+    lines = []
+    for joint in ('hip', 'knee'):
+        m = metrics[joint]
+        shift = m['time_shift_ms']
+        shift_text = 'n/a' if shift is None else f'{shift:7.1f} ms'
+        lines.append(f'  {joint:5s} RMSE {m["rmse_deg"]:6.2f} deg   time shift {shift_text}'
+                     f'   peak excursion error {m["peak_excursion_error_pct"]:+6.1f} %')
+    return '\n'.join(lines)
+
+
+def main(args):
+    """Entry point of ``airgait demo``."""
+    install_sigterm_as_interrupt()
+    out_dir = results_folder(args.results, 'demo')
+    print(f'airgait demo: results in {out_dir}')
+    try:
+        data, period, ramp = run_live(out_dir, cycles=args.cycles, period_s=args.period)
+    except KeyboardInterrupt:
+        print('\nairgait demo: interrupted; every node was stopped')
+        return 130
+    except (DemoError, FileNotFoundError) as exc:
+        print(f'airgait demo: failed: {exc}')
+        return 1
+    metrics = summarize(data, period, ramp)
+    metrics['results'] = out_dir
+    write_results(out_dir, data, metrics,
+                  f'Couple control, simulated leg, {period:g} s gait cycle')
+    print(f'tracking over {metrics["cycles_evaluated"]:.1f} cycles of {period:g} s '
+          f'(after the start ramp and one settling cycle):')
+    print(format_metrics(metrics))
+    print(f'  peak pressure {metrics["peak_pressure_pa"] / 1e3:.0f} kPa, clamped steps '
+          f'{100 * metrics["clamped_step_share"]:.1f} %')
+    print(f'wrote {os.path.join(out_dir, "metrics.json")} and excursion.png')
+    return 0

@@ -1,0 +1,152 @@
+"""Start and stop a graph of AIRGAIT nodes, each in its own process (what `ros2 launch` does).
+
+This machine's ROS wheels have no ``launch``; :class:`NodeGraph` runs the installed
+executables (``install/<pkg>/lib/<pkg>/<exe>``, exactly what ``ros2 run`` runs) with
+``--ros-args --params-file``.  Every child asks the kernel to send it SIGTERM if this
+process dies, so no node outlives the tool that started it, and it is stopped with
+SIGTERM (rclpy's clean shutdown path) before anything stronger.
+"""
+
+import ctypes
+import os
+import signal
+import subprocess
+import time
+
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent():
+    """Run in the child before exec: get SIGTERM when the parent goes away (Linux)."""
+    try:
+        ctypes.CDLL('libc.so.6', use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+    except OSError:  # not Linux: the parent's own cleanup still applies
+        pass
+
+
+def executable(package, name):
+    """Path of an installed node executable, as ``ros2 run package name`` would find it."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+    try:
+        prefix = get_package_prefix(package)
+    except PackageNotFoundError as exc:
+        raise FileNotFoundError(f'package {package!r} is not installed: build the workspace '
+                                'and `source ./activate`') from exc
+    path = os.path.join(prefix, 'lib', package, name)
+    if not os.access(path, os.X_OK):
+        raise FileNotFoundError(f'{path}: not an executable (is the workspace built?)')
+    return path
+
+
+def config_dir():
+    """The shipped config/ folder: the installed share of airgait_bringup, else the repo's."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        path = os.path.join(get_package_share_directory('airgait_bringup'), 'config')
+        if os.path.isdir(path):
+            return path
+    except Exception:  # noqa: BLE001 - not installed: use the source tree
+        pass
+    here = os.path.dirname(os.path.abspath(__file__))
+    return os.path.normpath(os.path.join(here, '..', '..', '..', 'config'))
+
+
+class NodeSpec:
+    """One node to start: package, executable, params files and single overrides."""
+
+    def __init__(self, package, name, params_files=(), overrides=None):
+        self.package = package
+        self.name = name
+        self.params_files = list(params_files)
+        self.overrides = dict(overrides or {})
+
+    def command(self):
+        """The argv that starts this node."""
+        argv = [executable(self.package, self.name), '--ros-args']
+        for path in self.params_files:
+            argv += ['--params-file', path]
+        for key, value in self.overrides.items():
+            if isinstance(value, bool):
+                value = 'true' if value else 'false'
+            argv += ['-p', f'{key}:={value}']
+        return argv
+
+
+class NodeGraph:
+    """A set of node processes with logs in ``log_dir``; use as a context manager."""
+
+    def __init__(self, specs, log_dir, env=None):
+        self.specs = list(specs)
+        self.log_dir = log_dir
+        self.env = dict(os.environ if env is None else env)
+        self.procs = {}
+        self._logs = {}
+
+    def start(self):
+        """Start every node; raise FileNotFoundError if an executable is missing."""
+        os.makedirs(self.log_dir, exist_ok=True)
+        commands = [(spec.name, spec.command()) for spec in self.specs]
+        for name, argv in commands:
+            log = open(os.path.join(self.log_dir, f'{name}.log'), 'wb')  # noqa: SIM115
+            self._logs[name] = log
+            # Own session: a Ctrl-C in the terminal reaches only this tool, which then
+            # stops the nodes in order instead of interrupting them mid-import.
+            self.procs[name] = subprocess.Popen(
+                argv, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                env=self.env, start_new_session=True, preexec_fn=_die_with_parent)
+        return self
+
+    def dead(self):
+        """Names and exit codes of nodes that have already exited."""
+        return {name: p.returncode for name, p in self.procs.items() if p.poll() is not None}
+
+    def log_tail(self, name, lines=15):
+        """The last lines a node printed."""
+        path = os.path.join(self.log_dir, f'{name}.log')
+        try:
+            with open(path, encoding='utf-8', errors='replace') as handle:
+                return ''.join(handle.readlines()[-lines:])
+        except OSError:
+            return ''
+
+    def stop(self, timeout_s=10.0):
+        """SIGTERM every node, wait, then SIGKILL what is left; return the exit codes."""
+        for p in self.procs.values():
+            if p.poll() is None:
+                _signal(p, signal.SIGTERM)
+        deadline = time.monotonic() + timeout_s
+        for p in self.procs.values():
+            remaining = max(deadline - time.monotonic(), 0.1)
+            try:
+                p.wait(remaining)
+            except subprocess.TimeoutExpired:
+                _signal(p, signal.SIGKILL)
+                p.wait()
+        for log in self._logs.values():
+            log.close()
+        return {name: p.returncode for name, p in self.procs.items()}
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc):
+        self.stop()
+        return False
+
+
+def _signal(proc, sig):
+    try:
+        os.killpg(proc.pid, sig)
+    except (ProcessLookupError, PermissionError):
+        try:
+            proc.send_signal(sig)
+        except ProcessLookupError:
+            pass
+
+
+def install_sigterm_as_interrupt():
+    """Make SIGTERM raise KeyboardInterrupt here, so the same cleanup runs for both."""
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+    signal.signal(signal.SIGTERM, handler)
+
