@@ -9,12 +9,15 @@ Tests, sweeps and experiments use it; the live graph must agree with it.
 
 import dataclasses
 import math
+import os
 
 import numpy as np
 
+from airgait_control.model.couple_law import CoupleControlLaw, LawSettings
 from airgait_control.model.estimation import VelocityEstimator
 from airgait_control.model.gait import GaitGenerator
 from airgait_control.model.metrics import tracking_metrics
+from airgait_control.model.params import load_model, read_yaml
 
 TRACE_COLUMNS = ('t_s', 'ref_hip_rad', 'ref_knee_rad', 'meas_hip_rad', 'meas_knee_rad',
                  'true_hip_rad', 'true_knee_rad', 'tau_hip_nm', 'tau_knee_nm',
@@ -61,6 +64,51 @@ class Trace:
                   'clamped_step_share': float(np.mean(self.data[keep][:, 15] > 0)),
                   'control_steps': int(keep.sum())})
         return m
+
+
+def node_parameters(config_dir, node_name):
+    """The ``ros__parameters`` of ``config_dir/<node_name>.yaml`` as a dict."""
+    doc = read_yaml(os.path.join(config_dir, f'{node_name}.yaml'))
+    for key, value in doc.items():
+        if key.rsplit('/', 1)[-1] == node_name and isinstance(value, dict):
+            return dict(value.get('ros__parameters', {}))
+    raise KeyError(f'{node_name}: no ros__parameters in {config_dir}/{node_name}.yaml')
+
+
+def build(config_dir, *, seed=None, law_overrides=None, mismatch=True, q0=(0.0, 0.0)):
+    """The shipped controller and plant, as the live graph would run them.
+
+    Parameters
+    ----------
+    config_dir : str
+        Folder with ``airgait_model.yaml``, ``sim_plant_model.yaml`` and the node YAMLs.
+    seed : int, optional
+        Sensor-noise seed of the plant (default: the sim config's).
+    law_overrides : dict, optional
+        LawSettings fields replacing the values of ``couple_controller.yaml``.
+    mismatch : bool
+        Keep the sim config's model-mismatch factors (False: exact body model).
+    q0 : tuple of float
+        Initial joint angles, rad.
+
+    Returns
+    -------
+    (CoupleControlLaw, LegPlant, dict)
+        The law, the reset plant and the controller's parameters used.
+    """
+    from airgait_sim.plant.leg import LegPlant
+
+    model = load_model(os.path.join(config_dir, 'airgait_model.yaml'))
+    params = node_parameters(config_dir, 'couple_controller')
+    params.update(law_overrides or {})
+    law = CoupleControlLaw(model.dynamics, model.geometry, model.fit,
+                           LawSettings.from_mapping(params))
+    sim_cfg = read_yaml(os.path.join(config_dir, 'sim_plant_model.yaml'))
+    if not mismatch:
+        sim_cfg = dict(sim_cfg, mismatch=dict(sim_cfg.get('mismatch', {}), enabled=False))
+    plant = LegPlant.from_config(model.raw, sim_cfg, seed=seed)
+    plant.reset(q0=q0)
+    return law, plant, params
 
 
 def run_closed_loop(law, plant, duration_s, *, period_s=2.0, ramp_time_s=None,

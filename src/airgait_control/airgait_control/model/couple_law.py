@@ -22,7 +22,10 @@ first-order lag ``tau``; the paper's 0.2 s time shift is mostly that lag.  With
 position, rate and acceleration), and with ``regulator_tau_s = tau``
 :meth:`CoupleControlLaw.command` adds the inverse of the lag,
 ``p_cmd = p + tau dp/dt`` (the rate through a ``lead_filter_s`` low-pass so sensor
-noise is not amplified without bound), before the final clamp.
+noise is not amplified without bound), before the final clamp.  The preview moves the
+feed-forward part only (couples and, with ``contraction_source = 'reference'``, the pose
+of the contractions): the PD error compares the measured state with the reference of the
+same instant, so a leg that follows its reference gets no feedback torque.
 
 :meth:`CoupleControlLaw.step` is the stateless scalar hot path (pure Python, a few µs);
 :meth:`CoupleControlLaw.command` adds the stateful lag compensation (time enters as
@@ -103,9 +106,11 @@ class LawSettings:
         if self.biarticular_share > 1.0:
             raise ConfigError(f'biarticular_share: must be within [0, 1], got '
                               f'{self.biarticular_share!r}')
-        if self.regulator_tau_s > 1.0 or self.regulator_dead_time_s > 0.5:
-            raise ConfigError('regulator_tau_s must be <= 1 s and regulator_dead_time_s '
-                              '<= 0.5 s: larger values mean the regulator model is wrong')
+        for name, bound in (('regulator_tau_s', 1.0), ('regulator_dead_time_s', 0.5)):
+            if getattr(self, name) > bound:
+                raise ConfigError(f'{name}: must be <= {bound:g} s, got '
+                                  f'{getattr(self, name)!r}; a larger value means the '
+                                  'regulator model is wrong')
         if self.lead_filter_s <= 0.0:
             raise ConfigError(f'lead_filter_s: must be > 0, got {self.lead_filter_s!r}')
         if self.max_pressure_pa <= self.min_pressure_pa:
@@ -117,6 +122,16 @@ class LawSettings:
         if not isinstance(self.use_biarticular, bool):
             raise ConfigError(f'use_biarticular: expected true/false, got '
                               f'{self.use_biarticular!r}')
+
+    @classmethod
+    def from_mapping(cls, values):
+        """Build settings from the fields present in ``values`` (e.g. a node's parameters).
+
+        Keys that are not settings (``rate_hz``, ``model_config``...) are ignored; a
+        field that is present must be valid.
+        """
+        names = {f.name for f in dataclasses.fields(cls)}
+        return cls(**{k: v for k, v in values.items() if k in names})
 
     def replace(self, **changes):
         """Return a validated copy with ``changes`` applied."""
@@ -210,6 +225,11 @@ class CoupleControlLaw:
                   q_hip, q_knee, qd_hip, qd_knee)
         if not all(map(math.isfinite, values)):
             raise InputError(f'non-finite controller input: {values}')
+        # Feedback on the error now (before the preview: the measurement is of now).
+        fb_h = s.kp_hip_nm_per_rad * (q_hip_ref - q_hip) \
+            + s.kd_hip_nms_per_rad * (qd_hip_ref - qd_hip)
+        fb_k = s.kp_knee_nm_per_rad * (q_knee_ref - q_knee) \
+            + s.kd_knee_nms_per_rad * (qd_knee_ref - qd_knee)
         d = s.regulator_dead_time_s
         if d > 0.0:
             # Preview: what the reference will be once this command reaches the muscle.
@@ -222,10 +242,6 @@ class CoupleControlLaw:
             q_hip_ref, q_knee_ref, qd_hip_ref, qd_knee_ref, qdd_hip_ref, qdd_knee_ref)
         c1, c2 = paper_couples(tau_h, tau_k)
         lim = s.max_feedback_nm
-        fb_h = s.kp_hip_nm_per_rad * (q_hip_ref - q_hip) \
-            + s.kd_hip_nms_per_rad * (qd_hip_ref - qd_hip)
-        fb_k = s.kp_knee_nm_per_rad * (q_knee_ref - q_knee) \
-            + s.kd_knee_nms_per_rad * (qd_knee_ref - qd_knee)
         tau_h += lim if fb_h > lim else -lim if fb_h < -lim else fb_h
         tau_k += lim if fb_k > lim else -lim if fb_k < -lim else fb_k
         if self._use_measured:
@@ -273,6 +289,10 @@ class CoupleControlLaw:
         s = self.settings
         tau = s.regulator_tau_s
         if tau <= 0.0:
+            if self._prev is not None:
+                # Compensation switched off: forget the history, or re-enabling it later
+                # would differentiate across the gap and kick the pressures.
+                self.reset()
             return out
         if not (dt > 0.0 and math.isfinite(dt)):
             raise InputError(f'dt: must be > 0, got {dt!r}')
@@ -325,6 +345,10 @@ class CoupleControlLaw:
             raise InputError('non-finite controller input in batch')
         if meas.shape[1] == 2:
             meas = np.hstack([meas, np.zeros_like(meas)])
+        kp = np.array([s.kp_hip_nm_per_rad, s.kp_knee_nm_per_rad])
+        kd = np.array([s.kd_hip_nms_per_rad, s.kd_knee_nms_per_rad])
+        # Feedback on the error now, before the preview (as in step).
+        fb = kp * (ref[:, 0:2] - meas[:, 0:2]) + kd * (ref[:, 2:4] - meas[:, 2:4])
         d = s.regulator_dead_time_s
         if d > 0.0:
             ref = ref.copy()
@@ -333,9 +357,6 @@ class CoupleControlLaw:
         tau = self.dynamics.inverse_dynamics_batch(ref[:, 0:2], ref[:, 2:4], ref[:, 4:6])
         c1 = tau[:, 0].copy()
         c2 = -tau[:, 1]
-        kp = np.array([s.kp_hip_nm_per_rad, s.kp_knee_nm_per_rad])
-        kd = np.array([s.kd_hip_nms_per_rad, s.kd_knee_nms_per_rad])
-        fb = kp * (ref[:, 0:2] - meas[:, 0:2]) + kd * (ref[:, 2:4] - meas[:, 2:4])
         tau = tau + np.clip(fb, -s.max_feedback_nm, s.max_feedback_nm)
         pose = meas[:, 0:2] if self._use_measured else ref[:, 0:2]
         _, kk, arm_h, arm_k = self.geometry.evaluate_batch(pose[:, 0], pose[:, 1])

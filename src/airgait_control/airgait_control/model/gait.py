@@ -359,8 +359,13 @@ class _Transition:
         return self._c is not None
 
     def retarget(self, t, target, duration):
+        target = float(target)
+        if target == self.target:
+            # Repeating the current command (a node re-sending its parameter every
+            # tick) must not restart the transition, or it would never finish.
+            return
         p0, v0, a0 = self.state(t)
-        self.target = float(target)
+        self.target = target
         if p0 == self.target and v0 == 0.0 and a0 == 0.0:
             self._c = None
             return

@@ -394,6 +394,7 @@ class MuscleGeometry:
         Parameters
         ----------
         joint_range : JointRange
+            Range to check over.
         max_contraction : float
             Largest allowed contraction (fraction).
         on_error : {'raise', 'warn', 'ignore'}

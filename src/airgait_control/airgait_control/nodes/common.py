@@ -31,6 +31,8 @@ COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          durability=DurabilityPolicy.VOLATILE)
 
 _FLOAT = ParameterType.PARAMETER_DOUBLE
+# Values of a node's read-only ``executor`` parameter (see run_node).
+EXECUTORS = ('single_threaded', 'events')
 
 
 class ParameterSet:
@@ -147,8 +149,21 @@ def resolve_config(path, default_name):
     raise FileNotFoundError(f'no {default_name} found (looked in {candidates})')
 
 
+def make_executor(kind):
+    """A new executor: ``'single_threaded'`` (rclpy's) or ``'events'`` (rclpy.experimental)."""
+    if kind == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    if kind == 'single_threaded':
+        return SingleThreadedExecutor()
+    raise ValueError(f'executor: expected one of {", ".join(EXECUTORS)}, got {kind!r}')
+
+
 def run_node(factory, args=None, executor_factory=SingleThreadedExecutor):
     """Init rclpy, build the node, spin until SIGINT/SIGTERM, then tear down cleanly.
+
+    A node that declares a (read-only) ``executor`` parameter is spun by the executor it
+    names (:func:`make_executor`); any other node by ``executor_factory()``.
 
     rclpy's own signal handlers shut the context down under a spinning executor, which
     can surface as an RCLError traceback; here SIGINT and SIGTERM only set a flag that
@@ -167,7 +182,10 @@ def run_node(factory, args=None, executor_factory=SingleThreadedExecutor):
     status = 0
     try:
         node = factory()
-        executor = executor_factory()
+        if node.has_parameter('executor'):
+            executor = make_executor(node.get_parameter('executor').value)
+        else:
+            executor = executor_factory()
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.05)

@@ -1,4 +1,10 @@
-"""couple_controller: joint_states + gait_reference to six pressures at a fixed rate."""
+"""couple_controller: joint_states + gait_reference to six pressures at a fixed rate.
+
+``trigger: timer`` (default) computes on a steady timer at ``rate_hz`` from the latest
+sample; ``trigger: joint_states`` computes in the joint_states callback, at most at
+``rate_hz``, so a command leaves as soon as its sample arrives (a slow watchdog timer then
+only reports missing or stale joint_states).
+"""
 
 import math
 
@@ -13,6 +19,7 @@ from airgait_control.model.estimation import VelocityEstimator
 from airgait_control.model.params import load_model
 from airgait_control.nodes.common import (
     COMMAND_QOS,
+    EXECUTORS,
     SENSOR_QOS,
     ParameterSet,
     StartupError,
@@ -23,11 +30,9 @@ from airgait_msgs.msg import CoupleControllerState, GaitReference, MusclePressur
 
 NODE_NAME = 'couple_controller'
 MODES = ('couple',)
-# Runtime-tunable parameters that map one-to-one onto LawSettings fields.
-_LAW_FIELDS = ('base_force_n', 'kp_hip_nm_per_rad', 'kp_knee_nm_per_rad',
-               'kd_hip_nms_per_rad', 'kd_knee_nms_per_rad', 'max_feedback_nm',
-               'use_biarticular', 'biarticular_share', 'contraction_source',
-               'regulator_tau_s', 'regulator_dead_time_s', 'lead_filter_s')
+TRIGGERS = ('timer', 'joint_states')
+# trigger joint_states: how often the watchdog looks for missing/stale joint_states.
+_WATCHDOG_PERIOD_S = 0.02
 
 
 class CoupleControllerNode(Node):
@@ -48,6 +53,12 @@ class CoupleControllerNode(Node):
         model_path = ps.string('model_config', '',
                                'Model YAML (leg, geometry, PAM fit); empty = shipped default',
                                read_only=True)
+        ps.string('executor', 'single_threaded', 'rclpy executor that spins this node',
+                  choices=EXECUTORS, read_only=True)
+        trigger = ps.string('trigger', 'timer',
+                            'What starts a control step: the rate_hz timer, or each '
+                            'joint_states sample (at most at rate_hz)', choices=TRIGGERS,
+                            read_only=True)
         ps.string('mode', 'couple', 'Control mode', choices=MODES)
         ps.float('base_force_n', 100.0, 'Base (antagonist) force R: the joint stiffness', 'N',
                  0.0, 1500.0)
@@ -100,6 +111,7 @@ class CoupleControllerNode(Node):
         self._step = 0
         self._last_status = None
         self._last_cmd_ns = None
+        self._last_tick_ns = None
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_subscription(JointState, 'joint_states', self._on_joint_states,
                                  SENSOR_QOS)
@@ -109,15 +121,20 @@ class CoupleControllerNode(Node):
         self._state_pub = self.create_publisher(CoupleControllerState, 'controller_state',
                                                 COMMAND_QOS)
         self._period = 1.0 / rate
-        self._timer = self.create_timer(self._period, self._tick, clock=self._steady)
-        self.get_logger().info(f'couple control at {rate:g} Hz, R = '
+        self._on_sample = trigger == 'joint_states'
+        if self._on_sample:
+            self._timer = self.create_timer(_WATCHDOG_PERIOD_S, self._watchdog,
+                                            clock=self._steady)
+        else:
+            self._timer = self.create_timer(self._period, self._tick, clock=self._steady)
+        self.get_logger().info(f'couple control at {rate:g} Hz ({trigger}), R = '
                                f'{ps.values["base_force_n"]:g} N, bi-articular '
                                f'{"on" if ps.values["use_biarticular"] else "off"}')
 
     @staticmethod
     def _settings(values, p_min, p_max):
-        return LawSettings(min_pressure_pa=p_min, max_pressure_pa=p_max,
-                           **{name: values[name] for name in _LAW_FIELDS})
+        return LawSettings.from_mapping({**values, 'min_pressure_pa': p_min,
+                                         'max_pressure_pa': p_max})
 
     def _check_runtime(self, values):
         try:
@@ -141,17 +158,30 @@ class CoupleControllerNode(Node):
             self._report('non-finite joint angle in joint_states; ignored')
             return
         stamp_s = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-        if self._joint is not None:
-            self._estimator.update(q, stamp_s - self._joint[3])
-        else:
-            self._estimator.update(q, 0.0)
-        self._joint = (q[0], q[1], msg.header.stamp, stamp_s, self._steady.now().nanoseconds)
+        gap_s = 0.0 if self._joint is None else stamp_s - self._joint[3]
+        self._estimator.update(q, gap_s)
+        now_ns = self._steady.now().nanoseconds
+        self._joint = (q[0], q[1], msg.header.stamp, stamp_s, now_ns)
+        if self._on_sample:
+            # At most at rate_hz: take the first sample within half a sample interval of
+            # one period after the previous step (so jitter does not skip a sample).
+            slack_s = 0.5 * min(max(gap_s, 0.0), self._period)
+            if self._last_tick_ns is None \
+                    or now_ns - self._last_tick_ns >= (self._period - slack_s) * 1e9:
+                self._tick()
+
+    def _watchdog(self):
+        """trigger joint_states: step (to idle and say why) when no sample starts steps."""
+        now_ns = self._steady.now().nanoseconds
+        if self._last_tick_ns is None or \
+                now_ns - self._last_tick_ns > self.params.values['input_timeout_s'] * 1e9:
+            self._tick()
 
     def _on_reference(self, msg):
         self._ref = (msg, self._steady.now().nanoseconds)
 
     def _tick(self):
-        now_ns = self._steady.now().nanoseconds
+        now_ns = self._last_tick_ns = self._steady.now().nanoseconds
         timeout_ns = self.params.values['input_timeout_s'] * 1e9
         self._step += 1
         if self._joint is None:

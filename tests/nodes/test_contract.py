@@ -1,0 +1,206 @@
+"""The message contract: names, types, QoS and the pressure order the regulators rely on."""
+
+import importlib
+import os
+import time
+
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.qos import ReliabilityPolicy
+
+from airgait_control.model import conventions
+
+
+@pytest.fixture
+def ctx():
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    yield context
+    rclpy.try_shutdown(context=context)
+
+
+def test_pressure_order_matches_conventions():
+    from airgait_msgs.msg import MusclePressures
+    for index, name in enumerate(conventions.MUSCLES):
+        assert getattr(MusclePressures, name.upper()) == index
+    assert MusclePressures.COUNT == conventions.N_MUSCLES == 6
+    assert conventions.MUSCLES == ('hip_flexor', 'hip_extensor', 'knee_extensor',
+                                   'knee_flexor', 'rectus_femoris', 'hamstring')
+    msg = MusclePressures()
+    assert len(msg.pressure_pa) == 6
+
+
+def test_message_fields_are_si_and_complete():
+    from airgait_msgs.msg import CoupleControllerState, GaitReference
+    ref = GaitReference.get_fields_and_field_types()
+    for field in ('header', 'phase', 'period_s', 'hip_position_rad', 'hip_velocity_rad_s',
+                  'hip_acceleration_rad_s2', 'knee_position_rad', 'knee_velocity_rad_s',
+                  'knee_acceleration_rad_s2'):
+        assert field in ref
+    state = CoupleControllerState.get_fields_and_field_types()
+    assert state['pressure_pa'] == 'double[6]'
+    assert state['clamped'] == 'boolean[6]'
+    assert state['contraction'] == 'double[6]'
+    assert state['force_n'] == 'double[6]'
+    for field in ('mode', 'commanding', 'status', 'reference_position_rad',
+                  'measured_position_rad', 'tracking_error_rad', 'couple_c1_nm',
+                  'couple_c2_nm', 'joint_state_stamp', 'header'):
+        assert field in state
+
+
+def _spin_until(executor, predicate, timeout_s=10.0):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+        if predicate():
+            return True
+    return False
+
+
+def test_graph_topics_types_and_qos(ctx):
+    """All four nodes in one namespace: relative names resolve into it, types match."""
+    from airgait_control.nodes.couple_controller import CoupleControllerNode
+    from airgait_control.nodes.gait_reference import GaitReferenceNode
+    from airgait_hw.nodes.hw_bridge import HwBridgeNode
+    from airgait_sim.nodes.sim_plant import SimPlantNode
+
+    ns = '/contract'
+    nodes = [GaitReferenceNode(namespace=ns, context=ctx),
+             CoupleControllerNode(namespace=ns, context=ctx),
+             SimPlantNode(namespace=ns, context=ctx),
+             HwBridgeNode(namespace='/hw', context=ctx)]
+    executor = SingleThreadedExecutor(context=ctx)
+    for node in nodes:
+        executor.add_node(node)
+    probe = nodes[1]
+    expected = {
+        f'{ns}/gait_reference': 'airgait_msgs/msg/GaitReference',
+        f'{ns}/joint_states': 'sensor_msgs/msg/JointState',
+        f'{ns}/pressure_command': 'airgait_msgs/msg/MusclePressures',
+        f'{ns}/controller_state': 'airgait_msgs/msg/CoupleControllerState',
+        '/hw/joint_states': 'sensor_msgs/msg/JointState',
+        '/hw/pressure_command': 'airgait_msgs/msg/MusclePressures',
+    }
+
+    def seen():
+        topics = dict(probe.get_topic_names_and_types())
+        return all(name in topics and typ in topics[name] for name, typ in expected.items())
+
+    try:
+        assert _spin_until(executor, seen), dict(probe.get_topic_names_and_types())
+        assert [n.get_name() for n in nodes] == ['gait_reference', 'couple_controller',
+                                                'sim_plant', 'hw_bridge']
+        # Angles as sensor data (best effort), commands reliable.
+        pubs = probe.get_publishers_info_by_topic(f'{ns}/joint_states')
+        assert pubs and pubs[0].qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+        pubs = probe.get_publishers_info_by_topic(f'{ns}/pressure_command')
+        assert pubs and pubs[0].qos_profile.reliability == ReliabilityPolicy.RELIABLE
+        subs = probe.get_subscriptions_info_by_topic(f'{ns}/pressure_command')
+        assert {s.node_name for s in subs} == {'sim_plant'}
+    finally:
+        for node in nodes:
+            executor.remove_node(node)
+            node.destroy_node()
+
+
+def test_runtime_parameters_are_validated(ctx):
+    from airgait_control.nodes.couple_controller import CoupleControllerNode
+    node = CoupleControllerNode(namespace='/params', context=ctx)
+    try:
+        ok = node.set_parameters([Parameter('base_force_n', value=150.0)])[0]
+        assert ok.successful
+        assert node.law.settings.base_force_n == 150.0
+        bad = node.set_parameters([Parameter('base_force_n', value=-1.0)])[0]
+        assert not bad.successful and 'base_force_n' in bad.reason
+        assert node.law.settings.base_force_n == 150.0
+        bad = node.set_parameters([Parameter('contraction_source', value='sideways')])[0]
+        assert not bad.successful and 'contraction_source' in bad.reason
+        frozen = node.set_parameters([Parameter('rate_hz', value=500.0)])[0]
+        assert not frozen.successful and 'read-only' in frozen.reason
+        off = node.set_parameters([Parameter('use_biarticular', value=False)])[0]
+        assert off.successful and node.law.settings.use_biarticular is False
+    finally:
+        node.destroy_node()
+
+
+def test_controller_commands_nothing_without_inputs(ctx):
+    """No joint_states: controller_state says why and no pressure_command appears."""
+    from airgait_control.nodes.couple_controller import CoupleControllerNode
+    from airgait_msgs.msg import CoupleControllerState, MusclePressures
+    ns = '/stale'
+    node = CoupleControllerNode(namespace=ns, context=ctx)
+    listener = rclpy.create_node('listener', namespace=ns, context=ctx)
+    states, commands = [], []
+    listener.create_subscription(CoupleControllerState, 'controller_state', states.append, 10)
+    listener.create_subscription(MusclePressures, 'pressure_command', commands.append, 10)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    executor.add_node(listener)
+    try:
+        assert _spin_until(executor, lambda: len(states) >= 5)
+        assert not commands
+        assert all(not s.commanding for s in states)
+        assert 'joint_states' in states[-1].status
+    finally:
+        for n in (node, listener):
+            executor.remove_node(n)
+            n.destroy_node()
+
+
+def test_gait_period_change_is_smooth(ctx):
+    from airgait_control.nodes.gait_reference import GaitReferenceNode
+    from airgait_msgs.msg import GaitReference
+    node = GaitReferenceNode(namespace='/gait', context=ctx)
+    listener = rclpy.create_node('listener', namespace='/gait', context=ctx)
+    got = []
+    listener.create_subscription(GaitReference, 'gait_reference', got.append, 100)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    executor.add_node(listener)
+    try:
+        assert _spin_until(executor, lambda: len(got) >= 50)
+        assert node.set_parameters([Parameter('period_s', value=1.0)])[0].successful
+        assert not node.set_parameters([Parameter('period_s', value=0.1)])[0].successful
+        n0 = len(got)
+        assert _spin_until(executor, lambda: len(got) >= n0 + 100)
+        hips = [m.hip_position_rad for m in got]
+        # 200 Hz samples of a < 3 rad/s motion never jump by more than a few mrad.
+        assert max(abs(a - b) for a, b in zip(hips, hips[1:], strict=False)) < 0.05
+        assert abs(got[0].hip_position_rad) < 1e-3  # starts from standing
+    finally:
+        for n in (node, listener):
+            executor.remove_node(n)
+            n.destroy_node()
+
+
+@pytest.mark.parametrize('name', ['gait_reference', 'couple_controller', 'sim_plant',
+                                  'hw_bridge'])
+def test_shipped_yaml_values_reach_the_node(name):
+    """The /**/ keys of config/*.yaml apply in any namespace, value by value."""
+    import yaml
+
+    from airgait_bringup.graph import config_dir
+    path = os.path.join(config_dir(), f'{name}.yaml')
+    with open(path, encoding='utf-8') as handle:
+        expected = next(iter(yaml.safe_load(handle).values()))['ros__parameters']
+    factories = {
+        'gait_reference': 'airgait_control.nodes.gait_reference:GaitReferenceNode',
+        'couple_controller': 'airgait_control.nodes.couple_controller:CoupleControllerNode',
+        'sim_plant': 'airgait_sim.nodes.sim_plant:SimPlantNode',
+        'hw_bridge': 'airgait_hw.nodes.hw_bridge:HwBridgeNode',
+    }
+    module, cls = factories[name].split(':')
+    factory = getattr(importlib.import_module(module), cls)
+    context = rclpy.Context()
+    rclpy.init(context=context, args=['--ros-args', '--params-file', path])
+    try:
+        node = factory(namespace='/some/ns', context=context)
+        try:
+            for key, value in expected.items():
+                assert node.get_parameter(key).value == value, key
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
