@@ -4,6 +4,9 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 from airgait_control.model.errors import ConfigError, InputError
 from airgait_control.model.gait import (
     DEFAULT_HIP,
@@ -14,8 +17,6 @@ from airgait_control.model.gait import (
     GaitSample,
     sample_batch,
 )
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 HIP_A0 = 7.41
 HIP_A = (9.59, -6.18, 0.29, -0.57, 0.00, -0.22)
@@ -274,9 +275,17 @@ def test_acceleration_has_no_jump_across_period_change():
     assert small < 0.2 * big
 
 
-def test_acceleration_has_no_jump_during_start_ramp():
+@pytest.mark.parametrize('command', [
+    None,                                   # the start ramp alone
+    lambda g: g.set_amplitude(0.4),
+    lambda g: g.stop(),
+    lambda g: g.set_period(0.7),
+])
+def test_acceleration_has_no_jump(command):
     def worst(dt):
-        _, _, _, qdd, _ = run(GaitGenerator(ramp_time_s=0.7), dt, round(1.0 / dt))
+        gen = GaitGenerator(ramp_time_s=0.7, smoothing_time_s=0.5)
+        events = {} if command is None else {round(0.5 / dt): command}
+        _, _, _, qdd, _ = run(gen, dt, round(1.5 / dt), events=events)
         return max_step_change(qdd)
     assert worst(1e-4) < 0.2 * worst(1e-3)
 
@@ -316,6 +325,33 @@ def test_retarget_in_mid_transition_stays_consistent():
     _, q, qd, qdd, _ = run(gen, dt, int(4.0 / dt), events=events)
     assert_derivatives_match(dt, q, qd, qdd)
     assert gen.period_s == pytest.approx(3.0)
+
+
+def test_reversing_a_slow_down_midway_never_stalls_the_phase():
+    # Carrying the rate of a 0.5 s -> 20 s transition into a new one toward 19.9 s
+    # would take an unguarded quintic through a negative phase rate (stride reversal).
+    dt = 0.001
+    gen = GaitGenerator(period_s=0.5, ramp_time_s=0.5, smoothing_time_s=1.0)
+    events = {1000: lambda g: g.set_period(20.0), 1620: lambda g: g.set_period(19.9)}
+    _, q, qd, qdd, phase = run(gen, dt, 4000, events=events)
+    inc = np.diff(np.unwrap(phase, period=1.0))
+    assert np.all(inc > 0.0)
+    assert np.all(np.isfinite(qdd))
+    assert gen.period_s == pytest.approx(19.9)
+
+
+def test_repeating_a_command_does_not_restart_the_transition():
+    once = GaitGenerator(period_s=2.0, ramp_time_s=0.5, smoothing_time_s=1.0)
+    again = GaitGenerator(period_s=2.0, ramp_time_s=0.5, smoothing_time_s=1.0)
+    once.set_period(1.0)
+    again.set_period(1.0)
+    for _ in range(1200):
+        a = once.step(0.001)
+        again.set_period(1.0)
+        again.set_amplitude(1.0)
+        again.start()
+        b = again.step(0.001)
+    assert a == b and once.period_s == 1.0
 
 
 @settings(max_examples=25, deadline=None)

@@ -148,9 +148,11 @@ def format_metrics(metrics):
     for joint in ('hip', 'knee'):
         m = metrics[joint]
         shift = m['time_shift_ms']
-        shift_text = 'n/a' if shift is None else f'{shift:7.1f} ms'
+        peak = m['peak_excursion_error_pct']
+        shift_text = '    n/a' if shift is None else f'{shift:7.1f} ms'
+        peak_text = '  n/a' if peak is None else f'{peak:+6.1f} %'
         lines.append(f'  {joint:5s} RMSE {m["rmse_deg"]:6.2f} deg   time shift {shift_text}'
-                     f'   peak excursion error {m["peak_excursion_error_pct"]:+6.1f} %')
+                     f'   peak excursion error {peak_text}')
     return '\n'.join(lines)
 
 

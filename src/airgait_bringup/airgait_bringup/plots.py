@@ -105,7 +105,7 @@ def plot_excursions(path, t, ref, meas, title, metrics=None):
                 linewidth=1.2, label='measured' + (f' ({label})' if label else ''))
         ax.set_ylabel(f'{joint} flexion (deg)')
         ax.grid(True, alpha=0.3)
-        ax.legend(loc='upper right', fontsize='small')
+        ax.legend(loc='best', fontsize='small')
     axes[-1].set_xlabel('time (s)')
     fig.suptitle(title)
     fig.tight_layout()

@@ -537,7 +537,13 @@ class GaitGenerator:
     # -- commands -----------------------------------------------------------------------
 
     def start(self):
-        """Blend from the start pose into the gait over ``ramp_time_s`` (C2-smooth)."""
+        """Blend from the start pose into the gait over ``ramp_time_s`` (C2-smooth).
+
+        From rest this is the quintic smoothstep ``w = 10u³ - 15u⁴ + 6u⁵``,
+        ``u = t/ramp_time_s``.  Called while a ``stop`` is still under way, the blend
+        starts from the current weight and its rate, so it may dip a few percent below
+        0 (past the start pose) before rising.  A no-op when already running.
+        """
         self._running = True
         self._w.retarget(self._t, 1.0, self._ramp_time)
 
@@ -545,7 +551,9 @@ class GaitGenerator:
         """Blend back to the start pose over ``ramp_time_s`` (C2-smooth).
 
         The phase keeps advancing underneath, so ``start()`` resumes the stride where
-        it would have been.
+        it would have been.  Called during the start ramp, the blend carries the ramp's
+        rate over and may rise a few percent further before it falls.  A no-op when
+        already stopping.
         """
         self._running = False
         self._w.retarget(self._t, 0.0, self._ramp_time)

@@ -270,7 +270,7 @@ def _time_shift(t, reference, measured, max_lag_s, period_s):
         den = y0 - 2.0 * y1 + y2
         if den < 0.0:
             delta = 0.5 * (y0 - y2) / den
-    return (i - lag_max + delta) * dt, at_limit
+    return float((i - lag_max + delta) * dt), bool(at_limit)
 
 
 def _array(x, name):

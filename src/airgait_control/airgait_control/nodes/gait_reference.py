@@ -36,7 +36,7 @@ class GaitReferenceNode(Node):
                              'Scale of the gait excursion about the standing pose', '1',
                              0.0, 1.5)
         ramp = ps.float('ramp_time_s', 2.0, 'Smooth ramp from standing to the full gait', 's',
-                        0.0, 60.0, read_only=True)
+                        0.1, 60.0, read_only=True)
         self.generator = GaitGenerator(period_s=period, amplitude_scale=amplitude,
                                        ramp_time_s=ramp)
         ps.add_rule(self._check_runtime)
