@@ -8,9 +8,9 @@
 
 integration:
   dt_s: 0.001                 # fixed plant step (s); <= 1 ms (issue 4)
-  # velocity_verlet: one force/dynamics evaluation per step, second order, no energy
-  # drift (the fast default; errors measured in airgait_sim/plant/leg.py and checked in
-  # tests/sim/test_plant.py); semi_implicit_euler (first order) and rk4 (four
+  # velocity_verlet: one force/dynamics evaluation per step, second order, negligible
+  # energy drift (the fast default; errors measured in airgait_sim/plant/leg.py and
+  # checked in tests/sim/test_plant.py); semi_implicit_euler (first order) and rk4 (four
   # evaluations per step) for comparison.
   method: velocity_verlet
   max_speed_rad_s: 50.0       # guard: joint speeds are clipped here (never reached in use)
@@ -64,12 +64,17 @@ friction:
 
 # Joint end-stops: stiff damped one-sided springs beyond the limits (anatomical angles,
 # flexion positive).  Damping acts only while in contact and the stop never pulls.
+# ASSUMPTION (hard orthosis stops with a rubber pad, damping ratio 0.5-1): a 4 rad/s impact
+# on the hip stop overshoots ~1.5 deg, a 20 rad/s knee flexion at full pressure ~3 deg.
+# Upper bounds set by the explicit 1 ms step (LegPlant refuses stiffer or more damped stops:
+# omega*dt and c*dt/inertia must stay below 0.5): hip ~2e5 N m/rad and 390 N m s/rad,
+# knee ~2e4 N m/rad and 40 N m s/rad (the shank's effective inertia is ten times smaller).
 end_stops:
   enabled: true
   hip:  {min_rad: -0.349066, max_rad: 0.785398,        # -20 deg ... +45 deg
-         stiffness_nm_per_rad: 3000.0, damping_nm_s_per_rad: 20.0}
+         stiffness_nm_per_rad: 20000.0, damping_nm_s_per_rad: 300.0}
   knee: {min_rad: 0.0, max_rad: 1.570796,              # 0 deg ... +90 deg
-         stiffness_nm_per_rad: 3000.0, damping_nm_s_per_rad: 20.0}
+         stiffness_nm_per_rad: 10000.0, damping_nm_s_per_rad: 30.0}
 
 # Model mismatch: plant = controller's airgait_model.yaml value x factor.
 # enabled: false sets every factor to 1.0 (the controller's model of the body is exact;

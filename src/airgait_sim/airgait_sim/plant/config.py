@@ -28,7 +28,7 @@ __all__ = ['EndStop', 'Friction', 'Mismatch', 'RegulatorParams', 'SensorParams',
 
 SIM_CONFIG_FILE = 'sim_plant_model.yaml'
 MODEL_CONFIG_FILE = 'airgait_model.yaml'
-METHODS = ('semi_implicit_euler', 'rk4')
+METHODS = ('velocity_verlet', 'semi_implicit_euler', 'rk4')
 
 
 @dataclass(frozen=True)
@@ -183,7 +183,7 @@ def parse_sim_config(cfg):
     integ = get_mapping(cfg, 'integration', '')
     _check_keys(integ, 'integration', ('dt_s', 'method', 'max_speed_rad_s'))
     dt = get_number(integ, 'dt_s', 'integration', positive=True, maximum=0.001)
-    method = integ.get('method', 'semi_implicit_euler')
+    method = integ.get('method', 'velocity_verlet')
     if method not in METHODS:
         raise ConfigError(f'integration.method: expected one of {METHODS}, got {method!r}')
     max_speed = get_number(integ, 'max_speed_rad_s', 'integration', positive=True,
@@ -279,24 +279,33 @@ def without_mismatch(sim_cfg):
 
 
 def default_config_dir():
-    """Return the ``config/`` directory: ``$AIRGAIT_CONFIG_DIR``, else the source tree's.
+    """Return the ``config/`` directory holding ``sim_plant_model.yaml``.
+
+    In order: ``$AIRGAIT_CONFIG_DIR``; the source tree's ``config/`` (when running from a
+    checkout); the installed share of ``airgait_bringup`` (found with
+    ``ament_index_python`` when that is importable; no rclpy involved).
 
     Raises
     ------
     ConfigError
-        If neither exists (an installed package must be given the directory explicitly,
-        e.g. the ``airgait_bringup`` share directory).
+        If none of them holds the file.
     """
     env = os.environ.get('AIRGAIT_CONFIG_DIR')
     if env:
-        if not os.path.isdir(env):
-            raise ConfigError(f'AIRGAIT_CONFIG_DIR={env!r}: not a directory')
+        if not os.path.isfile(os.path.join(env, SIM_CONFIG_FILE)):
+            raise ConfigError(f'AIRGAIT_CONFIG_DIR={env!r}: no {SIM_CONFIG_FILE} there')
         return env
     here = os.path.dirname(os.path.abspath(__file__))
     # src/airgait_sim/airgait_sim/plant -> repository root
-    root = os.path.normpath(os.path.join(here, '..', '..', '..', '..'))
-    path = os.path.join(root, 'config')
+    path = os.path.normpath(os.path.join(here, '..', '..', '..', '..', 'config'))
     if os.path.isfile(os.path.join(path, SIM_CONFIG_FILE)):
+        return path
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        path = os.path.join(get_package_share_directory('airgait_bringup'), 'config')
+    except Exception:  # noqa: BLE001 - no ROS index, or the package is not installed
+        path = None
+    if path and os.path.isfile(os.path.join(path, SIM_CONFIG_FILE)):
         return path
     raise ConfigError('config directory not found: set AIRGAIT_CONFIG_DIR or pass a path')
 

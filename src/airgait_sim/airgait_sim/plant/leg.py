@@ -1,6 +1,7 @@
-"""The simulated AIRGAIT leg: rigid 2-link dynamics, friction, end-stops, six McKibben
-muscles behind six regulators, and two potentiometers.  ROS-free; time advances in
-fixed steps ``dt``.
+"""The simulated AIRGAIT leg (the plant), ROS-free, advanced in fixed steps ``dt``.
+
+Rigid 2-link dynamics, joint friction, end-stops, six McKibben muscles behind six
+pressure regulators, and two potentiometers.
 
 What the plant shares with the controller, and what it does not
 ----------------------------------------------------------------
@@ -27,16 +28,39 @@ only while penetrating and clipped so that a stop pushes but never pulls.
 
 Integration
 -----------
-``semi_implicit_euler`` (default): ``q̇ₙ₊₁ = q̇ₙ + dt q̈(qₙ, q̇ₙ)``, ``qₙ₊₁ = qₙ + dt q̇ₙ₊₁``;
-one geometry + dynamics evaluation per step, first-order accurate but (nearly)
-symplectic, so energy does not drift secularly.  ``rk4``: classical Runge–Kutta with
-pressures held over the step, four evaluations.  Their measured errors against a
-tight ``solve_ivp`` reference are checked in ``tests/sim/test_plant.py``.
+``velocity_verlet`` (default), one force evaluation per step, reusing the one from the
+end of the previous step::
 
-Step order and timing: the dynamics over ``[tₙ, tₙ₊₁]`` use the regulator outputs at
-``tₙ``; then the regulators advance to ``tₙ₊₁`` and the potentiometers sample the new
-state if a reading is due.  :meth:`LegPlant.muscle_forces` are the forces that acted over
-the last step.
+    qₙ₊₁ = qₙ + dt q̇ₙ + ½ dt² q̈ₙ
+    q̈ₙ₊₁ = q̈(qₙ₊₁, q̇ₙ + dt q̈ₙ, Pₙ₊₁)       (rate-dependent terms at the predicted rate)
+    q̇ₙ₊₁ = q̇ₙ + ½ dt (q̈ₙ + q̈ₙ₊₁)
+
+Second order and close to symplectic for the conservative part: the energy of the free
+leg oscillates and drifts only slowly (7e-5 of the swing energy in 60 s).
+``semi_implicit_euler`` (first order, one evaluation) and ``rk4`` (classical, four
+evaluations with the pressures held over the step) are there for comparison.  Measured
+against ``solve_ivp`` (DOP853, rtol 1e-12) at ``dt`` = 1 ms over 5 s, default leg
+(``tests/sim/test_plant.py`` checks the bounds):
+
+=====================  =================  ==============  ==============================
+method                 free swing, q err  driven, q err   free swing, max |E − E0|
+=====================  =================  ==============  ==============================
+velocity_verlet        2.3e-4 rad         7.5e-5 rad      1.1e-4 J (of 4.46 J), 3e-4 J
+                                                          after 60 s
+semi_implicit_euler    2.2e-1 rad         3.0e-3 rad      1.4e-1 J
+rk4                    1.4e-9 rad         6.0e-6 rad      7.7e-10 J
+=====================  =================  ==============  ==============================
+
+(free swing: released at rest from q = (0.5, 0.8) rad, no friction, stops or pressure;
+driven: constant pressures, friction and stops on, from (0.1, 0.3) rad.)  Cost per plant
+step (regulators and sensors included, 200 Hz commands) on the 2-core development
+machine: velocity_verlet 7.5 µs, semi_implicit_euler 7.4 µs, rk4 23 µs, velocity_verlet
+with hysteresis 8.6 µs.
+
+Step order: the position update uses the accelerations at ``tₙ``; then the regulators
+advance to ``tₙ₊₁``, the forces are evaluated at the new state (these are what
+:meth:`LegPlant.muscle_forces` returns for the default method), and the potentiometers
+sample the new state if a reading is due.
 """
 
 import math
@@ -45,7 +69,9 @@ from collections import namedtuple
 import numpy as np
 
 from airgait_control.model.conventions import JOINTS, MUSCLES, N_MUSCLES
+from airgait_control.model.dynamics import LegDynamics, LegParams
 from airgait_control.model.errors import ConfigError, InputError
+from airgait_control.model.geometry import LegGeometry
 
 from .config import SimPlantConfig, parse_sim_config
 from .regulator import PressureRegulators
@@ -54,10 +80,10 @@ from .sensors import Potentiometers
 __all__ = ['LegPlant', 'PlantDivergedError', 'PlantState']
 
 PlantState = namedtuple('PlantState', ['q', 'qd', 't'])
-PlantState.__doc__ = """Plant state: ``q`` (rad) and ``qd`` (rad/s) as ``(hip, knee)``, ``t`` (s)."""
+PlantState.__doc__ = 'Plant state: ``q`` (rad), ``qd`` (rad/s) as ``(hip, knee)``; ``t`` (s).'
 
 # Bounds on ω·dt and c·dt/m for the explicit stiff terms (stop spring, stop damping,
-# smoothed Coulomb slope): semi-implicit Euler is stable below 2; 0.5 keeps a margin and
+# smoothed Coulomb slope): the explicit schemes are stable below ~2; 0.5 keeps a margin and
 # a usable accuracy for the stops.
 _STABILITY_LIMIT = 0.5
 
@@ -116,10 +142,14 @@ class LegPlant:
                        sk.damping_nm_s_per_rad)
         self._vmax = sim.max_speed_rad_s
 
-        # Rest lengths (m) from the geometry: L = l_m (1 − ε) at any pose.
-        lengths, eps, _, _ = geometry.evaluate(0.0, 0.0)
-        self.rest_lengths_m = tuple(float(L) / (1.0 - float(e)) for L, e in zip(lengths, eps,
-                                                                                 strict=True))
+        # Rest lengths (m) from the geometry (for ε̇ = −L̇ / l_m); L = l_m (1 − ε) at any
+        # pose gives them for a geometry object that does not list its muscles.
+        if hasattr(geometry, 'muscles'):
+            self.rest_lengths_m = tuple(float(m.rest_length_m) for m in geometry.muscles)
+        else:
+            lengths, eps, _, _ = geometry.evaluate(0.0, 0.0)
+            self.rest_lengths_m = tuple(float(L) / (1.0 - float(e))
+                                        for L, e in zip(lengths, eps, strict=True))
         self._inv_rest = tuple(1.0 / r for r in self.rest_lengths_m)
         self._check_stability()
 
@@ -143,9 +173,11 @@ class LegPlant:
         Parameters
         ----------
         model_cfg : Mapping
-            Parsed ``config/airgait_model.yaml`` (the controller's model: leg, orthosis,
-            geometry).  Masses and inertias are multiplied by the mismatch factors of
-            ``sim_cfg`` for the plant's body; the geometry is used as is.
+            Parsed ``config/airgait_model.yaml`` (the controller's model: ``leg``,
+            ``orthosis``, ``muscles`` geometry, ``joint_limits``).  The masses and
+            inertias of the lumped (human + orthosis) segments are multiplied by the
+            mismatch factors of ``sim_cfg`` for the plant's body; the geometry is used
+            as is.
         sim_cfg : Mapping or SimPlantConfig
             Parsed ``config/sim_plant_model.yaml``.
         seed : int, optional
@@ -156,9 +188,6 @@ class LegPlant:
         ConfigError
             Naming the key path of a bad value in either file.
         """
-        from airgait_control.model.dynamics import LegDynamics, LegParams
-        from airgait_control.model.geometry import LegGeometry
-
         sim = sim_cfg if isinstance(sim_cfg, SimPlantConfig) else parse_sim_config(sim_cfg)
         mass_f, inertia_f, _ = sim.mismatch.factors
         params = LegParams.from_dict(model_cfg)
@@ -222,16 +251,18 @@ class LegPlant:
         if not (math.isfinite(tau_hip_nm) and math.isfinite(tau_knee_nm)):
             raise InputError('set_external_torque: torques must be finite')
         self._tau_ext = (float(tau_hip_nm), float(tau_knee_nm))
+        self._acc = None  # the cached acceleration used the old torque
 
     def reset(self, q0=(0.0, 0.0), qd0=(0.0, 0.0), pressures_pa=None, seed=None):
-        """Put the leg at rest at ``q0`` (rad) with rates ``qd0`` (rad/s), time 0.
+        """Restart at time 0 from angles ``q0`` (rad) and rates ``qd0`` (rad/s).
 
         Parameters
         ----------
         q0, qd0 : sequence of 2 floats
             Initial joint angles (rad) and rates (rad/s), ``(hip, knee)``.
-        pressures_pa : float, optional
-            Regulator outputs and held commands (Pa); default the configured initial.
+        pressures_pa : float or sequence of 6 floats, optional
+            Regulator outputs, held commands and dead-time buffer (Pa), as if settled;
+            default the configured initial pressure.
         seed : int, optional
             Re-seed the sensor noise (default: continue the current stream).
         """
@@ -247,10 +278,11 @@ class LegPlant:
         if seed is not None:
             self.seed = int(seed)
             self._rng = np.random.default_rng(self.seed)
-            self.sensors._rng = self._rng
-            self.sensors._noise = []
-        self._forces = (0.0,) * N_MUSCLES
-        self._contractions = tuple(self._evaluate(self._qh, self._qk)[1])
+            self.sensors.reseed(self._rng)
+        self._acc = None
+        self._accel(self._qh, self._qk, self._vh, self._vk, self._p)
+        self._forces = self._last_f
+        self._contractions = self._last_e
         self.guard_events = 0
         self.sensors.reset(0.0, (self._qh, self._qk))
 
@@ -270,7 +302,7 @@ class LegPlant:
         for c, a, b, k, emax in self._mus:
             e = eps[i]
             pi = p[i]
-            if e > 0.0 and pi > 0.0 and e < emax:
+            if e >= 0.0 and pi > 0.0 and e < emax:  # slack below 0, no push past emax
                 u = 1.0 - k * e
                 f = c * pi * (a * u * u - b)
                 if use_hyst and self._hyst[i] > 0.0:
@@ -322,26 +354,43 @@ class LegPlant:
         """
         qh, qk, vh, vk = self._qh, self._qk, self._vh, self._vk
         dt = self.dt
-        p = self._p
-        if self.method == 'semi_implicit_euler':
-            ah, ak = self._accel(qh, qk, vh, vk, p)
+        method = self.method
+        if method == 'velocity_verlet':
+            acc = self._acc
+            if acc is None:  # after reset / a new external torque
+                acc = self._accel(qh, qk, vh, vk, self._p)
+            ah, ak = acc
+            half_dt2 = 0.5 * dt * dt
+            qh += dt * vh + half_dt2 * ah
+            qk += dt * vk + half_dt2 * ak
+            # Forces at t_{n+1} use the regulator outputs at t_{n+1} (trapezoidal in time)
+            # and the predicted rate for the rate-dependent terms (friction, Coriolis).
+            p = self._p = self.regulators.step()
+            bh, bk = self._acc = self._accel(qh, qk, vh + dt * ah, vk + dt * ak, p)
+            half_dt = 0.5 * dt
+            vh += half_dt * (ah + bh)
+            vk += half_dt * (ak + bk)
+        elif method == 'semi_implicit_euler':
+            ah, ak = self._accel(qh, qk, vh, vk, self._p)
             vh += dt * ah
             vk += dt * ak
-            vmax = self._vmax
-            if vh > vmax or vh < -vmax or vk > vmax or vk < -vmax:
-                vh, vk = self._clip_speed(vh, vk)
             qh += dt * vh
             qk += dt * vk
+            self._p = self.regulators.step()
         else:
-            qh, qk, vh, vk = self._rk4(qh, qk, vh, vk, p, dt)
+            qh, qk, vh, vk = self._rk4(qh, qk, vh, vk, self._p, dt)
+            self._p = self.regulators.step()
+        vmax = self._vmax
+        if vh > vmax or vh < -vmax or vk > vmax or vk < -vmax:
+            vh, vk = self._clip_speed(vh, vk)
         if not (math.isfinite(qh) and math.isfinite(qk) and math.isfinite(vh)
                 and math.isfinite(vk)):
+            self._acc = None
             raise PlantDivergedError(f'plant state non-finite at t = {self.t:.4f} s: '
                                      f'q = ({qh}, {qk}), qd = ({vh}, {vk})')
         self._forces = self._last_f
         self._contractions = self._last_e
         self._qh, self._qk, self._vh, self._vk = qh, qk, vh, vk
-        self._p = self.regulators.step()
         self._n += 1
         # t from the step count, so a long run does not accumulate rounding.
         self.t = t = self._n * dt
@@ -362,16 +411,16 @@ class LegPlant:
         qk += s * (vk + 2.0 * v2k + 2.0 * v3k + v4k)
         vh += s * (a1h + 2.0 * a2h + 2.0 * a3h + a4h)
         vk += s * (a1k + 2.0 * a2k + 2.0 * a3k + a4k)
-        vh, vk = self._clip_speed(vh, vk)
         # Report the forces at the start of the step, as the Euler path does.
         self._last_f, self._last_e = f1, e1
         return qh, qk, vh, vk
 
     def _clip_speed(self, vh, vk):
+        # A guard, not physics: a real leg never gets near max_speed_rad_s; if something
+        # does, clipping keeps the run finite and guard_events reports it.
         vmax = self._vmax
-        if -vmax <= vh <= vmax and -vmax <= vk <= vmax:
-            return vh, vk
         self.guard_events += 1
+        self._acc = None
         return max(-vmax, min(vmax, vh)), max(-vmax, min(vmax, vk))
 
     def run(self, n_steps):
@@ -400,11 +449,15 @@ class LegPlant:
         return self.regulators.command
 
     def muscle_forces(self):
-        """Muscle forces (N) that acted over the last step, ``MUSCLES`` order."""
+        """Muscle forces (N), ``MUSCLES`` order, as last evaluated.
+
+        For ``velocity_verlet`` these are the forces at the current state and pressures;
+        for the other methods, those at the start of the last step.
+        """
         return tuple(self._forces)
 
     def contractions(self):
-        """Muscle contractions at the start of the last step (dimensionless)."""
+        """Muscle contractions (dimensionless) where :meth:`muscle_forces` was evaluated."""
         return tuple(self._contractions)
 
     def measured_angles(self):

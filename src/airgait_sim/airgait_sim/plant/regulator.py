@@ -71,12 +71,22 @@ class PressureRegulators:
         return lo if value < lo else (hi if value > hi else value)
 
     def reset(self, pressure_pa=0.0):
-        """Set every output, the held command and the dead-time buffer to ``pressure_pa``."""
-        if not math.isfinite(pressure_pa):
+        """Set every output, the held command and the dead-time buffer to ``pressure_pa``.
+
+        Parameters
+        ----------
+        pressure_pa : float or sequence of ``n`` floats
+            One pressure for all channels or one per channel (Pa), clipped to the range.
+        """
+        values = [pressure_pa] * self.n if isinstance(pressure_pa, (int, float)) \
+            else list(pressure_pa)
+        if len(values) != self.n:
+            raise InputError(f'PressureRegulators.reset: expected {self.n} pressures, got '
+                             f'{len(values)}')
+        if not all(math.isfinite(v) for v in values):
             raise InputError(f'PressureRegulators.reset: non-finite pressure {pressure_pa!r}')
-        p = self._clip(float(pressure_pa))
-        self._p = [p] * self.n
-        self._cmd = (p,) * self.n
+        self._cmd = tuple(self._clip(float(v)) for v in values)
+        self._p = list(self._cmd)
         self._buf = [self._cmd] * self.delay_steps
         self._idx = 0
 
@@ -88,7 +98,7 @@ class PressureRegulators:
         Raises
         ------
         InputError
-            If ``commands_pa`` does not have ``n`` entries.
+            If ``commands_pa`` does not have ``n`` entries or one is not a number.
         """
         if len(commands_pa) != self.n:
             raise InputError(f'pressure command: expected {self.n} values, got '
@@ -97,7 +107,11 @@ class PressureRegulators:
         old = self._cmd
         new = []
         for i in range(self.n):
-            v = float(commands_pa[i])
+            try:
+                v = float(commands_pa[i])
+            except (TypeError, ValueError):
+                raise InputError(f'pressure command[{i}]: not a number: '
+                                 f'{commands_pa[i]!r}') from None
             if v != v or v in (math.inf, -math.inf):
                 self.ignored_commands += 1
                 new.append(old[i])

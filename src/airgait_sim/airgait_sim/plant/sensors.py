@@ -94,6 +94,12 @@ class Potentiometers:
         self.samples = 0
         self.update(t_s, q)
 
+    def reseed(self, rng):
+        """Draw the noise from ``rng`` (a :class:`numpy.random.Generator`) from now on."""
+        self._rng = rng
+        self._noise = []
+        self._k = 0
+
     def _refill(self):
         # A fresh block, scaled once; the tail of the previous block is already used.
         self._noise = (self._rng.standard_normal(_BLOCK) * self.noise_rad).tolist()
