@@ -1,3 +1,4 @@
+# PAM force fit f(pressure, contraction), eq. (1); written by airgait characterize from pam_characterization.csv.
 pam_fit:
   degree_pressure: 2
   degree_contraction: 3
@@ -12,20 +13,20 @@ pam_fit:
   - x*y^2
   - y^3
   coefficients:
-  - -0.5466953199361833
-  - 0.0031930930463438026
-  - -21.00506405041286
-  - -4.201431290018846e-11
-  - -0.013194878403088129
-  - 197.09169392320769
-  - 3.068927012646122e-10
-  - 0.00797803245704526
-  - -315.7161460035982
+  - 0.31868571629722875
+  - 0.003165892762649441
+  - 55.75960990984397
+  - 1.046300366300075e-11
+  - -0.01312406825492193
+  - -530.6760467859788
+  - 5.882590137138356e-11
+  - 0.008167975892239625
+  - 1380.0024704641119
   pressure_range_pa:
   - 0.0
   - 600000.0
   contraction_range:
   - 0.0
-  - 0.28
-  rmse_n: 4.303542909199567
-  source: 'PROVISIONAL: Tondu-Lopez law, replaced by the bench fit'
+  - 0.275
+  rmse_n: 4.597970464632575
+  source: airgait characterize config/pam_characterization.csv (virtual bench, simulated hip_flexor, Tondu-Lopez r0 10 mm, alpha0 23 deg, k 1.25, noise 5 N, seed 20240604)

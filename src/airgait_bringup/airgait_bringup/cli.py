@@ -9,6 +9,16 @@ def _demo(args):
     return demo.main(args)
 
 
+def _characterize(args):
+    from airgait_bringup import characterize
+    return characterize.main(args)
+
+
+def _bench(args):
+    from airgait_bringup import bench
+    return bench.main(args)
+
+
 def build_parser():
     """The argument parser of every sub-command."""
     parser = argparse.ArgumentParser(
@@ -21,6 +31,25 @@ def build_parser():
     demo.add_argument('--period', type=float, default=None,
                       help='gait period in s (default: config/gait_reference.yaml)')
     demo.set_defaults(func=_demo)
+
+    bench = sub.add_parser('bench', help='measure what the control stack costs (issue 7)')
+    bench.add_argument('--results', default='results', help='folder for the results')
+    bench.add_argument('--quick', action='store_true', help='a ~30 s smoke run')
+    bench.add_argument('--no-live', action='store_true',
+                       help='skip the live ROS graph (model and offline figures only)')
+    bench.set_defaults(func=_bench)
+
+    char = sub.add_parser('characterize',
+                          help='fit the PAM force surface to a characterization CSV')
+    char.add_argument('csv', help='CSV with pressure_pa|pressure_kpa|pressure_mpa, '
+                                  'contraction|contraction_pct, force_n columns')
+    char.add_argument('--degree', type=int, nargs=2, metavar=('P', 'K'),
+                      help='degrees in pressure and contraction (default: by sensitivity)')
+    char.add_argument('--yaml', help='where to write the coefficient YAML '
+                                     '(default: in the results folder)')
+    char.add_argument('--results', default='results', help='folder for the results')
+    char.add_argument('--out-dir', help='exact output folder (default: a new one in --results)')
+    char.set_defaults(func=_characterize)
     return parser
 
 

@@ -7,7 +7,6 @@ process records ``controller_state``, stops the graph cleanly, and writes
 nodes' logs into a results folder.
 """
 
-import datetime
 import json
 import math
 import os
@@ -19,6 +18,7 @@ from rclpy.executors import SingleThreadedExecutor
 
 from airgait_bringup.graph import NodeGraph, NodeSpec, config_dir, install_sigterm_as_interrupt
 from airgait_bringup.recorder import COLUMNS, StateRecorder
+from airgait_bringup.results import results_folder
 from airgait_control.model.metrics import tracking_metrics
 from airgait_control.model.params import read_yaml
 
@@ -28,14 +28,6 @@ GRAPH = (('airgait_control', 'gait_reference'), ('airgait_control', 'couple_cont
 
 class DemoError(RuntimeError):
     """The demo could not run (a node died or never started commanding)."""
-
-
-def results_folder(root, label):
-    """Create and return ``root/<UTC timestamp>-label``."""
-    stamp = datetime.datetime.now(datetime.UTC).strftime('%Y%m%dT%H%M%SZ')
-    path = os.path.join(root, f'{stamp}-{label}')
-    os.makedirs(path, exist_ok=True)
-    return path
 
 
 def graph_specs(config, overrides=None, plant=GRAPH[2]):
