@@ -180,6 +180,10 @@ def plot_fit_surface(path, p_pa, k, f_n, force_fn, title='PAM force fit', n_grid
     ax.set_xlabel('pressure (kPa)')
     ax.set_ylabel('contraction (%)')
     ax.set_zlabel('force (N)')
+    # Look from the low-contraction side so the high-force corner (full pressure, no
+    # contraction) faces the reader instead of hiding behind the surface.
+    ax.view_init(elev=25.0, azim=-60.0)
+    ax.invert_yaxis()
     ax.legend(loc='upper left', fontsize='small')
     return _save(fig, path)
 
