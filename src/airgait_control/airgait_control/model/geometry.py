@@ -440,7 +440,8 @@ class MuscleGeometry:
             problems.append(
                 f'{where}: contraction reaches {k[i]:.3f} at q_hip = {qh[i]:.3f}, '
                 f'q_knee = {qk[i]:.3f} rad, above max_contraction {max_contraction:g}; '
-                f'shorten the attachment distances (proximal_m/distal_m) or narrow '
+                f'a rest_length_m near the longest length ({length.max():.4f} m) keeps '
+                f'it lowest, else shorten the levers (proximal_m/distal_m) or narrow '
                 f'joint_limits')
         s_h, s_k = self.signs
         for joint, s, arm in (('hip', s_h, arm_h), ('knee', s_k, arm_k)):
