@@ -2,7 +2,9 @@
 # -> pressures by the inverted PAM fit (eqs. 17-21).  SI units.
 /**/couple_controller:
   ros__parameters:
+    executor: events                # events | single_threaded (read-only; make bench)
     rate_hz: 200.0                  # Hz, control rate (read-only)
+    trigger: timer                  # timer | joint_states: what starts a step (read-only)
     model_config: ''                # model YAML; '' = installed config/airgait_model.yaml
     mode: couple
     base_force_n: 100.0             # N, base (antagonist) force R = joint stiffness

@@ -4,6 +4,7 @@
 # Schwartz et al. 2008, J. Biomech. 41(8)).
 /**/gait_reference:
   ros__parameters:
+    executor: events                # events | single_threaded (read-only; make bench)
     rate_hz: 200.0            # Hz, publication rate (read-only)
     period_s: 2.0             # s, gait cycle; the paper's experiment: 2 s (0.70 m/s)
     amplitude_scale: 1.0      # 1, scale of the excursion about standing

@@ -1,6 +1,7 @@
 # sim_plant: the simulated leg, behind the same topics as hw_bridge.
 /**/sim_plant:
   ros__parameters:
+    executor: events                # events | single_threaded (read-only; make bench)
     model_config: ''                # '' = installed config/airgait_model.yaml
     sim_config: ''                  # '' = installed config/sim_plant_model.yaml
     seed: -1                        # sensor-noise seed; -1 = the sim config's

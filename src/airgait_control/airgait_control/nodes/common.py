@@ -87,6 +87,15 @@ class ParameterSet:
                 raise ValueError(problem)
         return value
 
+    def executor(self, default='events'):
+        """Declare the read-only ``executor`` parameter that :func:`run_node` spins with.
+
+        The EventsExecutor takes about half the CPU of the SingleThreadedExecutor for the
+        same node here (make bench), which is what keeps a loaded 2-core machine on rate.
+        """
+        return self.string('executor', default, 'rclpy executor that spins this node',
+                           choices=EXECUTORS, read_only=True)
+
     def add_rule(self, rule):
         """Add ``rule(values_after_change) -> problem or None`` for runtime changes."""
         self._validators.append(rule)

@@ -19,7 +19,6 @@ from airgait_control.model.estimation import VelocityEstimator
 from airgait_control.model.params import load_model
 from airgait_control.nodes.common import (
     COMMAND_QOS,
-    EXECUTORS,
     SENSOR_QOS,
     ParameterSet,
     StartupError,
@@ -53,8 +52,7 @@ class CoupleControllerNode(Node):
         model_path = ps.string('model_config', '',
                                'Model YAML (leg, geometry, PAM fit); empty = shipped default',
                                read_only=True)
-        ps.string('executor', 'single_threaded', 'rclpy executor that spins this node',
-                  choices=EXECUTORS, read_only=True)
+        ps.executor()
         trigger = ps.string('trigger', 'timer',
                             'What starts a control step: the rate_hz timer, or each '
                             'joint_states sample (at most at rate_hz)', choices=TRIGGERS,
@@ -112,6 +110,7 @@ class CoupleControllerNode(Node):
         self._last_status = None
         self._last_cmd_ns = None
         self._last_tick_ns = None
+        self._due_ns = None       # trigger joint_states: when the next step is due
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_subscription(JointState, 'joint_states', self._on_joint_states,
                                  SENSOR_QOS)
@@ -163,15 +162,17 @@ class CoupleControllerNode(Node):
         now_ns = self._steady.now().nanoseconds
         self._joint = (q[0], q[1], msg.header.stamp, stamp_s, now_ns)
         if self._on_sample:
-            # At most at rate_hz: take the first sample within half a sample interval of
-            # one period after the previous step (so jitter does not skip a sample).
-            slack_s = 0.5 * min(max(gap_s, 0.0), self._period)
-            if self._last_tick_ns is None \
-                    or now_ns - self._last_tick_ns >= (self._period - slack_s) * 1e9:
+            # Steps are due on a rate_hz grid (missed grid points are skipped, as a timer
+            # does); a step takes the first sample at most half a sample interval before
+            # its due time, so sample jitter does not skip it.
+            due = now_ns if self._due_ns is None else self._due_ns
+            if now_ns >= due - 0.5e9 * min(max(gap_s, 0.0), self._period):
+                period_ns = int(self._period * 1e9)
+                self._due_ns = due + (max(now_ns - due, 0) // period_ns + 1) * period_ns
                 self._tick()
 
     def _watchdog(self):
-        """trigger joint_states: step (to idle and say why) when no sample starts steps."""
+        """With trigger joint_states: step (to idle and say why) when samples stop coming."""
         now_ns = self._steady.now().nanoseconds
         if self._last_tick_ns is None or \
                 now_ns - self._last_tick_ns > self.params.values['input_timeout_s'] * 1e9:

@@ -28,6 +28,7 @@ class GaitReferenceNode(Node):
 
     def _setup(self):
         ps = self.params = ParameterSet(self)
+        ps.executor()
         rate = ps.float('rate_hz', 200.0, 'Publication rate of the reference', 'Hz',
                         10.0, 2000.0, read_only=True)
         period = ps.float('period_s', 2.0, 'Gait cycle period (the paper uses 2 s)', 's',

@@ -38,6 +38,7 @@ class SimPlantNode(Node):
 
     def _setup(self):
         ps = self.params = ParameterSet(self)
+        ps.executor()
         model_path = ps.string('model_config', '', 'Model YAML (leg, geometry); empty = default',
                                read_only=True)
         sim_path = ps.string('sim_config', '', 'Plant physics YAML; empty = shipped default',

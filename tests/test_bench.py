@@ -1,0 +1,126 @@
+"""`airgait bench` on tiny counts: the figures, the table and the JSON have their structure.
+
+Timings are never asserted here (they belong in the bench output); only the shape of the
+results, the analysis of a synthetic message stream, and that the numpy baseline
+computes the same step as the scalar one.
+"""
+
+import json
+import os
+
+import numpy as np
+import pytest
+from conftest import CONFIG_DIR
+
+from airgait_bringup import bench
+from airgait_bringup.cli import build_parser
+
+TINY = bench.BenchPlan(step_calls=50, batch_n=300, batch_repeats=2, plant_calls=50,
+                       offline_sim_s=0.2, offline_repeats=1, live_configs=(),
+                       live_s=1.0, live_warmup_s=0.2)
+STATS = {'median', 'p99', 'min', 'max', 'n'}
+
+
+@pytest.fixture(scope='module')
+def offline_results(tmp_path_factory):
+    out = tmp_path_factory.mktemp('bench')
+    return bench.run_bench(TINY, str(out), config=CONFIG_DIR, live=False, log=lambda _: None)
+
+
+def test_model_and_offline_figures_have_their_statistics(offline_results):
+    m = offline_results['model']
+    for key in ('step_us', 'command_us', 'numpy_step_us', 'batch_steps_per_s',
+                'plant_step_us'):
+        assert set(m[key]) == STATS, key
+        assert m[key]['min'] <= m[key]['median'] <= m[key]['p99'] <= m[key]['max']
+    assert m['step_us']['n'] == TINY.step_calls
+    assert m['batch_steps_per_s']['n'] == TINY.batch_repeats
+    assert m['numpy_over_step'] > 0.0
+    rt = offline_results['offline']['realtime_factor']
+    assert set(rt) == STATS and rt['n'] == TINY.offline_repeats
+    assert offline_results['offline']['plant_rate_hz'] == pytest.approx(1000.0)
+
+
+def test_numpy_baseline_computes_the_same_step(offline_results):
+    # The ratio is only meaningful if both versions compute the same pressures.
+    assert offline_results['model']['numpy_max_pressure_diff_pa'] < 1e-3
+
+
+def test_budgets_come_from_the_config(offline_results):
+    b = offline_results['budgets']
+    assert b['control_period_s']['500'] == pytest.approx(0.002)
+    assert b['paper_time_shift_s'] == pytest.approx(0.2)
+    regulators = bench.read_yaml(os.path.join(CONFIG_DIR, 'sim_plant_model.yaml'))['regulators']
+    assert b['regulator_tau_s'] == pytest.approx(regulators['tau_s'])
+
+
+def test_table_has_a_verdict_for_every_target(offline_results):
+    rows = offline_results['rows']
+    targeted = [row for row in rows if row['target']]
+    assert {row['figure'].split(':')[0] for row in targeted} == {'model', 'offline'}
+    assert len(targeted) == 3
+    assert all(row['verdict'] in ('PASS', 'MISS') for row in targeted)
+    text = bench.format_table(rows, offline_results['budgets'])
+    assert text.startswith('budgets: control period')
+    assert '100 ms' in text and '200 ms' in text       # regulator tau, paper's shift
+    for row in rows:
+        assert row['figure'] in text
+
+
+def test_json_round_trip(offline_results, tmp_path):
+    path = tmp_path / 'bench.json'
+    bench.write_json(str(path), offline_results)
+    data = json.loads(path.read_text(encoding='utf-8'))
+    assert set(data) >= {'environment', 'plan', 'budgets', 'targets', 'model', 'offline',
+                         'rows', 'notes'}
+    assert data['rows'][0]['figure'] == offline_results['rows'][0]['figure']
+
+
+def test_analyze_live_on_a_synthetic_stream():
+    # 500 Hz commands, each published 0.3 ms after its sample and received 0.1 ms later;
+    # one period 1 ms late.
+    n = 2001
+    t0 = 1_700_000_000_000_000_000
+    src = t0 + np.arange(n, dtype=np.int64) * 2_000_000
+    src[1000:] += 1_000_000
+    commands = np.stack([src - 300_000, src, src + 100_000], axis=1)
+    samples = t0 + np.arange(4001, dtype=np.int64) * 1_000_000
+    out = bench.analyze_live(commands, samples, 500.0)
+    assert out['commands'] == n
+    assert out['period_dev_ms']['max'] == pytest.approx(1.0)
+    assert out['period_dev_ms']['median'] == pytest.approx(0.0)
+    assert out['latency_ms']['median'] == pytest.approx(0.4)
+    assert out['controller_side_ms']['median'] == pytest.approx(0.3)
+    assert out['transport_ms']['median'] == pytest.approx(0.1)
+    assert out['joint_states_hz'] == pytest.approx(1000.0)
+    assert out['rate_hz'] == pytest.approx((n - 1) / 4.001, rel=1e-6)
+    assert out['rate_1s_hz']['median'] == pytest.approx(500.0, abs=1.0)
+
+
+def test_analyze_live_without_messages_gives_empty_statistics():
+    out = bench.analyze_live(np.empty((0, 3)), [], 200.0)
+    assert out['commands'] == 0 and out['period_dev_ms']['n'] == 0
+
+
+def test_one_short_live_run_has_every_figure(tmp_path):
+    plan = bench.BenchPlan(live_configs=((500.0, 'events', 'joint_states'),),
+                           live_s=1.0, live_warmup_s=0.2)
+    runs = bench.live_graph(str(tmp_path), plan, log=lambda _: None)
+    assert len(runs) == 1
+    run = runs[0]
+    assert 'error' not in run, run.get('error')
+    assert run['commands'] > 0
+    assert (run['executor'], run['trigger']) == ('events', 'joint_states')
+    assert set(run['cpu_share']) == {'gait_reference', 'sim_plant', 'couple_controller',
+                                     'bench'}
+    for key in ('period_dev_ms', 'latency_ms', 'controller_side_ms', 'transport_ms'):
+        assert set(run[key]) == STATS
+    rows = bench.table_rows({'budgets': bench.budgets(CONFIG_DIR), 'live': runs})
+    verdicts = [row['verdict'] for row in rows if row['target']]
+    assert len(verdicts) == 2 and set(verdicts) <= {'PASS', 'MISS'}   # period dev, latency
+    assert run['exit_code'] == 0
+
+
+def test_cli_has_the_bench_options():
+    args = build_parser().parse_args(['bench', '--quick', '--results', 'somewhere'])
+    assert args.quick and args.results == 'somewhere' and not args.no_live
