@@ -618,3 +618,20 @@ def test_output_fields(model):
     assert isinstance(out, ControlOutput)
     for name in ('pressures', 'forces', 'contractions', 'clamped'):
         assert len(getattr(out, name)) == cv.N_MUSCLES
+
+
+def test_step_batch_in_chunks_equals_scalar_steps(model):
+    """Across chunk boundaries the batch still equals the scalar step, row by row."""
+    from airgait_control.model.couple_law import BATCH_CHUNK
+    law = make_law(model, kp_hip_nm_per_rad=30.0, kd_knee_nms_per_rad=1.0,
+                   regulator_dead_time_s=0.02)
+    rng = np.random.default_rng(5)
+    n = 2 * BATCH_CHUNK + 7
+    ref, meas = random_states(model, rng, n)
+    out = law.step_batch(ref, meas)
+    assert out['pressures'].shape == (n, 6) and out['singular'].shape == (n,)
+    for i in (0, BATCH_CHUNK - 1, BATCH_CHUNK, 2 * BATCH_CHUNK, n - 1):
+        scalar = law.step(*ref[i], *meas[i])
+        assert np.allclose(out['pressures'][i], scalar.pressures, rtol=1e-9, atol=1e-6)
+        assert np.allclose(out['tau'][i], (scalar.tau_hip, scalar.tau_knee), rtol=1e-9,
+                           atol=1e-9)

@@ -48,6 +48,7 @@ TRIGGERS = ('timer', 'joint_states')
 TARGET_STEP_US = 25.0
 TARGET_NUMPY_RATIO = 5.0
 TARGET_REALTIME = 30.0
+TARGET_BATCH_STEPS_PER_S = 1.0e6
 TARGET_RATE_HZ = 500.0
 TARGET_PERIOD_DEV_P99_MS = 0.5
 TARGET_LATENCY_MEDIAN_MS = 0.5
@@ -531,8 +532,11 @@ def table_rows(results):
         rows.append(_row('model: numpy-per-step / step', 'x', median=m['numpy_over_step'],
                          target=f'>= {TARGET_NUMPY_RATIO:g}',
                          verdict=_verdict(m['numpy_over_step'] >= TARGET_NUMPY_RATIO)))
-        rows.append(_row(f'model: step_batch, N = {m["batch_n"]:.0e}', 'steps/s',
-                         m['batch_steps_per_s'], note='min/median/max over repeats'))
+        batch = m['batch_steps_per_s']
+        rows.append(_row(f'model: step_batch, N = {m["batch_n"]:.0e}', 'steps/s', batch,
+                         f'>= {TARGET_BATCH_STEPS_PER_S:.0e}',
+                         _verdict(batch['median'] >= TARGET_BATCH_STEPS_PER_S),
+                         'min/median/max over repeats'))
         rows.append(_row(f'model: plant step ({m["plant_method"]})', 'µs', m['plant_step_us'],
                          note='1 ms plant step'))
     o = results.get('offline')
@@ -687,6 +691,7 @@ def run_bench(plan, out_dir, *, config=None, live=True, log=print):
                'budgets': budgets(config), 'targets': {
                    'step_median_us': TARGET_STEP_US, 'numpy_ratio': TARGET_NUMPY_RATIO,
                    'offline_realtime': TARGET_REALTIME,
+                   'batch_steps_per_s': TARGET_BATCH_STEPS_PER_S,
                    'period_dev_p99_ms_at_500hz': TARGET_PERIOD_DEV_P99_MS,
                    'latency_median_ms': TARGET_LATENCY_MEDIAN_MS,
                    'latency_p99_ms': TARGET_LATENCY_P99_MS}}
