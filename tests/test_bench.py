@@ -58,7 +58,7 @@ def test_table_has_a_verdict_for_every_target(offline_results):
     rows = offline_results['rows']
     targeted = [row for row in rows if row['target']]
     assert {row['figure'].split(':')[0] for row in targeted} == {'model', 'offline'}
-    assert len(targeted) == 3
+    assert len(targeted) == 4  # step, numpy ratio, batch throughput, real-time factor
     assert all(row['verdict'] in ('PASS', 'MISS') for row in targeted)
     text = bench.format_table(rows, offline_results['budgets'])
     assert text.startswith('budgets: control period')
