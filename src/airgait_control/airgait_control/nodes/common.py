@@ -13,6 +13,7 @@ from rcl_interfaces.msg import (
     ParameterType,
     SetParametersResult,
 )
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import (
     DurabilityPolicy,
@@ -213,6 +214,23 @@ def run_node(factory, args=None, executor_factory=SingleThreadedExecutor):
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     return status
+
+
+def guarded_setup(node, setup, *args):
+    """Run ``setup(*args)`` in a node's constructor; turn a bad start into StartupError.
+
+    A bad parameter, a missing or malformed config file or an impossible model value
+    destroys the half-built node and raises :class:`StartupError` with the reason, which
+    :func:`run_node` prints as one line instead of a traceback.
+    """
+    from airgait_control.model.errors import ConfigError, InputError
+    try:
+        setup(*args)
+    except (InvalidParameterValueException, InvalidParameterTypeException, ConfigError,
+            InputError, FileNotFoundError, ValueError) as exc:
+        name = node.get_name()
+        node.destroy_node()
+        raise StartupError(name, str(exc)) from exc
 
 
 class StartupError(RuntimeError):

@@ -3,12 +3,10 @@
 import math
 
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 
-from airgait_control.model.errors import ConfigError, InputError
 from airgait_control.model.gait import GaitGenerator
-from airgait_control.nodes.common import COMMAND_QOS, ParameterSet, StartupError, run_node
+from airgait_control.nodes.common import COMMAND_QOS, ParameterSet, guarded_setup, run_node
 from airgait_msgs.msg import GaitReference
 
 NODE_NAME = 'gait_reference'
@@ -19,12 +17,7 @@ class GaitReferenceNode(Node):
 
     def __init__(self, *, node_name=NODE_NAME, namespace=None, **kwargs):
         super().__init__(node_name, namespace=namespace, **kwargs)
-        try:
-            self._setup()
-        except (InvalidParameterValueException, InvalidParameterTypeException, ConfigError,
-                InputError, ValueError) as exc:
-            self.destroy_node()
-            raise StartupError(node_name, str(exc)) from exc
+        guarded_setup(self, self._setup)
 
     def _setup(self):
         ps = self.params = ParameterSet(self)

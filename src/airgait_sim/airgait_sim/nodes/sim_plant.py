@@ -3,17 +3,15 @@
 import time
 
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from airgait_control.model.errors import ConfigError, InputError
 from airgait_control.model.params import read_yaml
 from airgait_control.nodes.common import (
     COMMAND_QOS,
     SENSOR_QOS,
     ParameterSet,
-    StartupError,
+    guarded_setup,
     resolve_config,
     run_node,
 )
@@ -29,12 +27,7 @@ class SimPlantNode(Node):
 
     def __init__(self, *, node_name=NODE_NAME, namespace=None, **kwargs):
         super().__init__(node_name, namespace=namespace, **kwargs)
-        try:
-            self._setup()
-        except (InvalidParameterValueException, InvalidParameterTypeException, ConfigError,
-                InputError, FileNotFoundError, ValueError) as exc:
-            self.destroy_node()
-            raise StartupError(node_name, str(exc)) from exc
+        guarded_setup(self, self._setup)
 
     def _setup(self):
         ps = self.params = ParameterSet(self)
