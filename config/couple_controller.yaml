@@ -1,13 +1,18 @@
 # couple_controller: couples (eqs. 8-9) -> forces over the base force R (eqs. 15-16)
-# -> pressures by the inverted PAM fit (eqs. 17-21).  SI units.
+# -> pressures by the inverted PAM fit (eqs. 17-21).  SI units.  mode: cocontraction runs the
+# baseline instead (AIRGAIT's earlier co-contraction position control, reconstructed: see
+# airgait_control/model/cocontraction.py); the mode can be switched at run time.
 /**/couple_controller:
   ros__parameters:
     executor: events                # events | single_threaded (read-only; make bench)
     rate_hz: 200.0                  # Hz, control rate (read-only)
     trigger: timer                  # timer | joint_states: what starts a step (read-only)
     model_config: ''                # model YAML; '' = installed config/airgait_model.yaml
-    mode: couple
-    base_force_n: 100.0             # N, base (antagonist) force R = joint stiffness
+    mode: couple                    # couple | cocontraction (changeable at run time)
+    # N, base (antagonist) force R = joint stiffness.  300 N, not 100 N: the stiffer joint
+    # tracks better at every gait speed on the simulated leg (`airgait experiment`; at the
+    # 1 s cycle hip/knee RMSE 5.2/17 deg at 100 N, 3.3/6.2 deg at 300 N; peak 0.44 MPa at 2 s).
+    base_force_n: 300.0
     kp_hip_nm_per_rad: 40.0         # N·m/rad, PD correction (0 = the paper's pure model)
     kp_knee_nm_per_rad: 20.0
     kd_hip_nms_per_rad: 2.0         # N·m·s/rad
@@ -21,6 +26,19 @@
     regulator_tau_s: 0.1            # s, first-order lag compensated by a pressure lead
     regulator_dead_time_s: 0.02     # s, dead time compensated by previewing the reference
     lead_filter_s: 0.01             # s, low-pass on the pressure rate of the lead
+    # mode cocontraction: static pressure-contraction model at the co-contraction level
+    # (pressure that pulls cocontraction_force_n at the reference contraction) plus a PID on
+    # the joint error, in Pa, added to the agonist and taken from the antagonist.  Tuned on
+    # the offline harness for the best 5 s tracking that stays stable at 2 s (ASSUMPTION:
+    # the original's values are not published).
+    cocontraction_force_n: 300.0            # N
+    cocontraction_kp_hip_pa_per_rad: 100000.0
+    cocontraction_kp_knee_pa_per_rad: 50000.0
+    cocontraction_ki_hip_pa_per_rad_s: 200000.0
+    cocontraction_ki_knee_pa_per_rad_s: 100000.0
+    cocontraction_kd_hip_pa_s_per_rad: 20000.0
+    cocontraction_kd_knee_pa_s_per_rad: 10000.0
+    cocontraction_max_correction_pa: 300000.0   # Pa, bound on each joint's correction
     min_pressure_pa: 0.0            # Pa (read-only)
     max_pressure_pa: 600000.0       # Pa (read-only), 0.6 MPa regulators
     input_timeout_s: 0.05           # s, older inputs are stale: command nothing

@@ -14,6 +14,16 @@ def _characterize(args):
     return characterize.main(args)
 
 
+def _experiment(args):
+    from airgait_bringup import experiment
+    return experiment.main(args)
+
+
+def _report(args):
+    from airgait_bringup import report
+    return report.main(args)
+
+
 def _bench(args):
     from airgait_bringup import bench
     return bench.main(args)
@@ -31,6 +41,26 @@ def build_parser():
     demo.add_argument('--period', type=float, default=None,
                       help='gait period in s (default: config/gait_reference.yaml)')
     demo.set_defaults(func=_demo)
+
+    from airgait_bringup.experiment import add_arguments
+    experiment = sub.add_parser(
+        'experiment', help="the paper's comparison: controllers x gait speeds (issue 5)")
+    add_arguments(experiment)
+    experiment.set_defaults(func=_experiment)
+
+    report = sub.add_parser('report', help='metrics and plots from a rosbag2 recording')
+    report.add_argument('bag', help='rosbag2 folder (MCAP or sqlite3) or .mcap file')
+    report.add_argument('--period', type=float,
+                        help='gait cycle in s when the bag has no gait_reference')
+    report.add_argument('--ramp', type=float,
+                        help='s left out at the start (default: ramp_time_s of '
+                             'config/gait_reference.yaml)')
+    report.add_argument('--settle-cycles', type=float, default=1.0,
+                        help='further cycles left out as transient (default 1)')
+    report.add_argument('--results', default='results', help='folder for the results')
+    report.add_argument('--out-dir', help='exact output folder (default: a new one in '
+                                          '--results)')
+    report.set_defaults(func=_report)
 
     bench = sub.add_parser('bench', help='measure what the control stack costs (issue 7)')
     bench.add_argument('--results', default='results', help='folder for the results')

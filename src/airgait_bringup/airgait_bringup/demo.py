@@ -41,8 +41,11 @@ def graph_specs(config, overrides=None, plant=GRAPH[2]):
 
 
 def run_live(out_dir, cycles=4, period_s=None, settle_cycles=1, overrides=None,
-             start_timeout_s=60.0, log=print):
+             start_timeout_s=60.0, log=print, extra_nodes=()):
     """Run the live graph, record it, stop it; return (recording array, period, ramp).
+
+    ``extra_nodes``: callables ``make(context) -> Node`` spun with the recorder from
+    before the graph starts until after it stopped (e.g. a bag recorder), then destroyed.
 
     Raises
     ------
@@ -65,7 +68,11 @@ def run_live(out_dir, cycles=4, period_s=None, settle_cycles=1, overrides=None,
     recorder = StateRecorder(context=context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(recorder)
+    extras = []
     try:
+        for make in extra_nodes:
+            extras.append(make(context))
+            executor.add_node(extras[-1])
         graph.start()
         log(f'started {", ".join(name for _, name in GRAPH)}; waiting for the controller')
         t_start = time.monotonic()
@@ -87,8 +94,9 @@ def run_live(out_dir, cycles=4, period_s=None, settle_cycles=1, overrides=None,
                 log(f'  {elapsed:3d} s / {duration:.0f} s')
     finally:
         codes = graph.stop()
-        executor.remove_node(recorder)
-        recorder.destroy_node()
+        for node in [recorder, *extras]:
+            executor.remove_node(node)
+            node.destroy_node()
         rclpy.try_shutdown(context=context)
     bad = {name: code for name, code in codes.items() if code not in (0, None)}
     if bad:

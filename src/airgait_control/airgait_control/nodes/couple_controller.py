@@ -4,6 +4,12 @@
 sample; ``trigger: joint_states`` computes in the joint_states callback, at most at
 ``rate_hz``, so a command leaves as soon as its sample arrives (a slow watchdog timer then
 only reports missing or stale joint_states).
+
+``mode`` (changeable at run time) picks the law: ``couple`` (the paper's couple control,
+:mod:`airgait_control.model.couple_law`) or ``cocontraction`` (the reconstructed baseline,
+AIRGAIT's earlier co-contraction position control, :mod:`airgait_control.model.cocontraction`,
+tuned by the ``cocontraction_*`` parameters).  A switch takes effect at the next step, which
+starts the new law from a reset state (no lead history, zero integral).
 """
 
 import math
@@ -13,6 +19,7 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from airgait_control.model.cocontraction import CoContractionLaw, CoContractionSettings
 from airgait_control.model.couple_law import CONTRACTION_SOURCES, CoupleControlLaw, LawSettings
 from airgait_control.model.errors import ConfigError, InputError
 from airgait_control.model.estimation import VelocityEstimator
@@ -28,7 +35,7 @@ from airgait_control.nodes.common import (
 from airgait_msgs.msg import CoupleControllerState, GaitReference, MusclePressures
 
 NODE_NAME = 'couple_controller'
-MODES = ('couple',)
+MODES = ('couple', 'cocontraction')
 TRIGGERS = ('timer', 'joint_states')
 # trigger joint_states: how often the watchdog looks for missing/stale joint_states.
 _WATCHDOG_PERIOD_S = 0.02
@@ -57,7 +64,8 @@ class CoupleControllerNode(Node):
                             'What starts a control step: the rate_hz timer, or each '
                             'joint_states sample (at most at rate_hz)', choices=TRIGGERS,
                             read_only=True)
-        ps.string('mode', 'couple', 'Control mode', choices=MODES)
+        ps.string('mode', 'couple',
+                  'Control law: couple control or the co-contraction baseline', choices=MODES)
         ps.float('base_force_n', 100.0, 'Base (antagonist) force R: the joint stiffness', 'N',
                  0.0, 1500.0)
         ps.float('kp_hip_nm_per_rad', 0.0, 'Hip proportional feedback gain', 'N·m/rad',
@@ -85,6 +93,21 @@ class CoupleControllerNode(Node):
                  0.0, 0.5)
         ps.float('lead_filter_s', 0.01, 'Low-pass on the pressure rate of the lead', 's',
                  0.001, 1.0)
+        # mode cocontraction (the baseline); use_biarticular applies to it too.
+        cc = CoContractionSettings()
+        ps.float('cocontraction_force_n', cc.cocontraction_force_n,
+                 'Co-contraction level: tension each muscle holds at its reference '
+                 'contraction', 'N', 0.0, 1500.0)
+        for joint in ('hip', 'knee'):
+            for gain, unit, what in (('kp', 'pa_per_rad', 'Pa/rad'),
+                                     ('ki', 'pa_per_rad_s', 'Pa/(rad·s)'),
+                                     ('kd', 'pa_s_per_rad', 'Pa·s/rad')):
+                name = f'cocontraction_{gain}_{joint}_{unit}'
+                ps.float(name, getattr(cc, name),
+                         f'Co-contraction {joint} {gain.upper()} gain on the joint error', what,
+                         0.0, 1.0e8)
+        ps.float('cocontraction_max_correction_pa', cc.cocontraction_max_correction_pa,
+                 "Bound on each joint's co-contraction pressure correction", 'Pa', 0.0, 1.0e6)
         p_min = ps.float('min_pressure_pa', 0.0, 'Lowest regulator command', 'Pa',
                          0.0, 1.0e6, read_only=True)
         p_max = ps.float('max_pressure_pa', 600000.0, 'Highest regulator command', 'Pa',
@@ -99,6 +122,9 @@ class CoupleControllerNode(Node):
         model = load_model(resolve_config(model_path, 'airgait_model.yaml'))
         self.law = CoupleControlLaw(model.dynamics, model.geometry, model.fit,
                                     self._settings(ps.values, p_min, p_max))
+        self.cocontraction_law = CoContractionLaw(model.geometry, model.fit,
+                                                  self._cc_settings(ps.values, p_min, p_max))
+        self._mode = ps.values['mode']
         self._p_range = (p_min, p_max)
         ps.add_rule(self._check_runtime)
         ps.on_change(self._apply)
@@ -126,7 +152,7 @@ class CoupleControllerNode(Node):
                                             clock=self._steady)
         else:
             self._timer = self.create_timer(self._period, self._tick, clock=self._steady)
-        self.get_logger().info(f'couple control at {rate:g} Hz ({trigger}), R = '
+        self.get_logger().info(f'{self._mode} control at {rate:g} Hz ({trigger}), R = '
                                f'{ps.values["base_force_n"]:g} N, bi-articular '
                                f'{"on" if ps.values["use_biarticular"] else "off"}')
 
@@ -135,15 +161,33 @@ class CoupleControllerNode(Node):
         return LawSettings.from_mapping({**values, 'min_pressure_pa': p_min,
                                          'max_pressure_pa': p_max})
 
+    @staticmethod
+    def _cc_settings(values, p_min, p_max):
+        return CoContractionSettings.from_mapping({**values, 'min_pressure_pa': p_min,
+                                                   'max_pressure_pa': p_max})
+
+    @property
+    def active_law(self):
+        """The law the current ``mode`` runs."""
+        return self.cocontraction_law if self._mode == 'cocontraction' else self.law
+
     def _check_runtime(self, values):
         try:
-            self._settings(values, *self._p_range)  # LawSettings validates on construction
+            # The settings classes validate on construction.
+            self._settings(values, *self._p_range)
+            self._cc_settings(values, *self._p_range)
         except ConfigError as exc:
             return str(exc)
         return None
 
     def _apply(self, values):
         self.law.set_settings(self._settings(values, *self._p_range))
+        self.cocontraction_law.set_settings(self._cc_settings(values, *self._p_range))
+        if values['mode'] != self._mode:
+            self.get_logger().info(f'mode {self._mode} -> {values["mode"]}')
+            self._mode = values['mode']
+            # The next step starts the new law from a reset state.
+            self._last_cmd_ns = None
 
     def _on_joint_states(self, msg):
         try:
@@ -195,13 +239,14 @@ class CoupleControllerNode(Node):
             return self._idle(f'gait_reference stale ({(now_ns - self._ref[1]) * 1e-6:.0f} ms)')
         r = self._ref[0]
         qd_hip, qd_knee = self._estimator.rates
+        law = self.active_law
         if self._last_cmd_ns is None:
-            self.law.reset()
+            law.reset()
             dt = self._period
         else:
             dt = max((now_ns - self._last_cmd_ns) * 1e-9, 1e-6)
         try:
-            out = self.law.command(
+            out = law.command(
                 dt, r.hip_position_rad, r.knee_position_rad, r.hip_velocity_rad_s,
                 r.knee_velocity_rad_s, r.hip_acceleration_rad_s2, r.knee_acceleration_rad_s2,
                 self._joint[0], self._joint[1], qd_hip, qd_knee)
@@ -232,7 +277,7 @@ class CoupleControllerNode(Node):
     def _publish_state(self, commanding, status, ref, qd_hip, qd_knee, out):
         msg = CoupleControllerState()
         msg.header.stamp = self.get_clock().now().to_msg()
-        msg.mode = self.params.values['mode']
+        msg.mode = self._mode
         msg.commanding = commanding
         msg.status = status
         msg.step = self._step

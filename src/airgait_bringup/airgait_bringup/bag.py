@@ -1,0 +1,197 @@
+"""rosbag2 (MCAP) recording and reading without the ``ros2 bag`` CLI (not in these wheels).
+
+Writing and reading go through the ``rosbags`` library: its rosbag2 ``Writer`` with the
+MCAP storage plugin writes what ``ros2 bag record -s mcap`` writes (``metadata.yaml``
+version 9 plus one ``.mcap`` file holding, per topic, the message definition and its
+RIHS01 type hash), so ``ros2 bag info`` and ``ros2 bag play`` on a ROS install accept
+it.  Messages are recorded as the serialized CDR bytes rclpy receives, untouched.
+
+Types come from rosbags' Jazzy type store, plus the ``airgait_msgs`` types parsed from
+their ``.msg`` files (the installed share, else ``src/airgait_msgs/msg``), whose RIHS01
+hashes equal the ones rosidl generates (``tests/experiments`` checks it).
+"""
+
+import glob
+import importlib
+import os
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+#: Subscription depth of the recorder (rosbag2 records with a deep KEEP_LAST queue too).
+RECORD_DEPTH = 1000
+
+
+def msg_dir():
+    """Folder of the ``airgait_msgs`` ``.msg`` files: the installed share, else the source."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        path = os.path.join(get_package_share_directory('airgait_msgs'), 'msg')
+        if glob.glob(os.path.join(path, '*.msg')):
+            return path
+    except Exception:  # noqa: BLE001 - not installed: use the source tree
+        pass
+    here = os.path.dirname(os.path.abspath(__file__))
+    return os.path.normpath(os.path.join(here, '..', '..', 'airgait_msgs', 'msg'))
+
+
+def typestore(msg_folder=None):
+    """The ROS 2 Jazzy type store of rosbags with every ``airgait_msgs`` type registered."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    folder = msg_folder or msg_dir()
+    paths = sorted(glob.glob(os.path.join(folder, '*.msg')))
+    if not paths:
+        raise FileNotFoundError(f'no airgait_msgs .msg files in {folder}')
+    types = {}
+    for path in paths:
+        with open(path, encoding='utf-8') as handle:
+            name = f'airgait_msgs/msg/{os.path.splitext(os.path.basename(path))[0]}'
+            types.update(get_types_from_msg(handle.read(), name))
+    store.register(types)
+    return store
+
+
+def _message_class(type_name):
+    """The rclpy message class of ``pkg/msg/Name``."""
+    package, kind, name = type_name.split('/')
+    return getattr(importlib.import_module(f'{package}.{kind}'), name)
+
+
+def _rosbags_qos(profile):
+    """A rosbags ``Qos`` (bag metadata) from an rclpy QoSProfile."""
+    from rosbags.interfaces import (
+        Qos,
+        QosDurability,
+        QosHistory,
+        QosLiveliness,
+        QosReliability,
+        QosTime,
+    )
+
+    def when(duration):
+        ns = duration.nanoseconds
+        return QosTime(ns // 1_000_000_000, ns % 1_000_000_000)
+
+    return Qos(QosHistory[profile.history.name], profile.depth,
+               QosReliability[profile.reliability.name], QosDurability[profile.durability.name],
+               when(profile.deadline), when(profile.lifespan),
+               QosLiveliness[profile.liveliness.name], when(profile.liveliness_lease_duration),
+               bool(profile.avoid_ros_namespace_conventions))
+
+
+def subscription_qos(offered):
+    """The QoS that receives from every offered profile (rosbag2's adaptive rule).
+
+    Reliable only if every publisher is reliable; transient-local only if every one is.
+    """
+    reliable = bool(offered) and all(
+        p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
+    latched = bool(offered) and all(
+        p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RECORD_DEPTH,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable
+                      else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+                      else DurabilityPolicy.VOLATILE)
+
+
+class BagRecorder(Node):
+    """Records every topic of the graph (or ``topics``) to a new rosbag2 MCAP folder.
+
+    Topics are discovered every ``discovery_period_s``; each is subscribed raw with a QoS
+    that matches its publishers and written with the receive time (ns), as ``ros2 bag
+    record`` does.  Call :meth:`close` (or destroy the node) to finish the bag.
+    """
+
+    def __init__(self, path, *, topics=None, discovery_period_s=0.1,
+                 node_name='airgait_bag_recorder', **kwargs):
+        super().__init__(node_name, **kwargs)
+        from rosbags.rosbag2 import StoragePlugin, Writer
+
+        self.path = os.fspath(path)
+        self._store = typestore()
+        self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        self._writer.open()
+        self._wanted = None if topics is None else set(topics)
+        self._subs = {}
+        self._skipped = set()
+        self.counts = {}
+        self._discover()
+        self._timer = self.create_timer(discovery_period_s, self._discover)
+
+    def _discover(self):
+        if self._writer is None:
+            return
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._subs or topic in self._skipped:
+                continue
+            if self._wanted is not None and topic not in self._wanted:
+                continue
+            offered = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
+            if not offered:
+                continue  # only subscribers so far: wait for a publisher to learn its QoS
+            type_name = types[0]
+            try:
+                cls = _message_class(type_name)
+                conn = self._writer.add_connection(
+                    topic, type_name, typestore=self._store,
+                    offered_qos_profiles=[_rosbags_qos(p) for p in offered])
+            except (ImportError, AttributeError, KeyError, ValueError) as exc:
+                self.get_logger().warning(f'not recording {topic} ({type_name}): {exc}')
+                self._skipped.add(topic)
+                continue
+            self.counts[topic] = 0
+            self._subs[topic] = self.create_subscription(
+                cls, topic, self._writer_for(topic, conn), subscription_qos(offered), raw=True)
+
+    def _writer_for(self, topic, conn):
+        clock = self.get_clock()
+
+        def on_message(data):
+            if self._writer is not None:
+                self._writer.write(conn, clock.now().nanoseconds, data)
+                self.counts[topic] += 1
+        return on_message
+
+    def close(self):
+        """Finish the bag (index and metadata.yaml); further messages are dropped."""
+        writer, self._writer = self._writer, None
+        if writer is not None:
+            writer.close()
+
+    def destroy_node(self):
+        """Close the bag, then destroy the node."""
+        self.close()
+        return super().destroy_node()
+
+
+def read_topics(path, topics=None):
+    """Read a rosbag2 folder (MCAP or sqlite3) into ``{topic: [(t_ns, msg), ...]}``.
+
+    Types are taken from the definitions stored in the bag (a lab's ``ros2 bag record``
+    stores them), falling back to :func:`typestore` for bags without them.
+
+    Parameters
+    ----------
+    path : str
+        Bag folder (with ``metadata.yaml``) or a single ``.mcap`` file.
+    topics : iterable of str, optional
+        Only these topics (default all).
+
+    Returns
+    -------
+    dict
+        Per topic, the receive times (ns) and deserialized messages in bag order.
+    """
+    from pathlib import Path
+
+    from rosbags.highlevel import AnyReader
+
+    out = {}
+    with AnyReader([Path(path)], default_typestore=typestore()) as reader:
+        conns = [c for c in reader.connections if topics is None or c.topic in set(topics)]
+        for conn, t_ns, raw in reader.messages(connections=conns):
+            out.setdefault(conn.topic, []).append((t_ns, reader.deserialize(raw, conn.msgtype)))
+    return out

@@ -1,0 +1,382 @@
+"""`airgait experiment`: the paper's comparison as a sweep anyone can rerun.
+
+Controllers {co-contraction baseline, couple control, couple control with the
+bi-articular pair off} × gait cycles {5 s, 2 s, 1 s} (the paper's 0.28, 0.70 and
+1.40 m/s) on the offline harness (:mod:`airgait_sim.harness`: the shipped controller
+config, the simulated leg with its default model mismatch, one seed for every
+condition, so all conditions meet the same plant and the same sensor noise).  Each
+condition walks a start ramp of one cycle, one settling cycle, then ``--cycles``
+evaluated cycles.
+
+The results folder gets ``table.csv``, ``results.json`` (rows, the targets of issue 5
+and whether they are met, the settings) and per condition a PNG of reference vs measured
+excursion like the paper's Fig. 6.  ``--live CONTROLLER`` runs one condition on the live
+ROS graph instead (``--record`` also writes every topic to an MCAP rosbag2 that
+``airgait report`` reads back).
+"""
+
+import csv
+import json
+import math
+import os
+import sys
+
+from airgait_bringup.graph import config_dir as shipped_config_dir
+
+#: Controller conditions: the couple_controller parameters that select each.
+CONTROLLERS = {
+    'cocontraction': {'mode': 'cocontraction'},
+    'couple': {'mode': 'couple', 'use_biarticular': True},
+    'couple_mono': {'mode': 'couple', 'use_biarticular': False},
+}
+LABELS = {
+    'cocontraction': 'Co-contraction position control (baseline)',
+    'couple': 'Couple control',
+    'couple_mono': 'Couple control, bi-articular pair off',
+}
+#: Gait cycles of the paper (s) and the treadmill speed each stands for (m/s).
+SPEEDS_M_S = {5.0: 0.28, 2.0: 0.70, 1.0: 1.40}
+PERIODS_S = tuple(SPEEDS_M_S)
+
+#: The paper's time shift at the 2 s cycle (s), and issue 5's targets.
+PAPER_SHIFT_2S_MS = 200.0
+TARGET_RMSE_1S_DEG = 3.0
+TARGET_SHIFT_1S_MS = 30.0
+TARGET_SHIFT_RATIO_1S = 5.0
+TARGET_SHIFT_2S_MS = PAPER_SHIFT_2S_MS / 5.0
+# Floor of the couple time shift in the ratio (ms): below the metric's resolution.
+_SHIFT_FLOOR_MS = 1.0
+
+ROW_FIELDS = ('controller', 'period_s', 'speed_m_s',
+              'hip_rmse_deg', 'hip_time_shift_ms', 'hip_peak_excursion_error_pct',
+              'knee_rmse_deg', 'knee_time_shift_ms', 'knee_peak_excursion_error_pct',
+              'peak_pressure_kpa', 'rms_pressure_kpa', 'clamped_step_pct',
+              'cycles', 'seed', 'source')
+
+
+def make_law(config_dir, controller, seed=None, overrides=None, mismatch=True):
+    """The law, plant and parameters of one controller condition on the harness.
+
+    ``overrides`` are couple_controller parameters on top of the shipped YAML and the
+    condition's own (:data:`CONTROLLERS`).
+    """
+    from airgait_control.model.cocontraction import CoContractionLaw, CoContractionSettings
+    from airgait_sim.harness import build
+
+    params = dict(CONTROLLERS[controller])
+    params.update(overrides or {})
+    law, plant, used = build(config_dir, seed=seed, law_overrides=params, mismatch=mismatch)
+    if used.get('mode', 'couple') == 'cocontraction':
+        law = CoContractionLaw(law.geometry, law.fit,
+                               CoContractionSettings.from_mapping(used))
+    return law, plant, used
+
+
+def metrics_row(controller, period_s, metrics, *, cycles, seed, source):
+    """One table row (flat dict of :data:`ROW_FIELDS`) from harness or live metrics."""
+    row = {'controller': controller, 'period_s': period_s,
+           'speed_m_s': SPEEDS_M_S.get(period_s), 'cycles': cycles, 'seed': seed,
+           'source': source}
+    for joint in ('hip', 'knee'):
+        m = metrics[joint]
+        row[f'{joint}_rmse_deg'] = m['rmse_deg']
+        row[f'{joint}_time_shift_ms'] = m['time_shift_ms']
+        row[f'{joint}_peak_excursion_error_pct'] = m['peak_excursion_error_pct']
+    peak, rms, clamped = (metrics.get(k) for k in ('peak_pressure_pa', 'rms_pressure_pa',
+                                                   'clamped_step_share'))
+    row['peak_pressure_kpa'] = None if peak is None else peak / 1e3
+    row['rms_pressure_kpa'] = None if rms is None else rms / 1e3
+    row['clamped_step_pct'] = None if clamped is None else 100.0 * clamped
+    return row
+
+
+def condition_name(controller, period_s):
+    """File-name stem of a condition, e.g. ``couple_2s``."""
+    return f'{controller}_{period_s:g}s'
+
+
+def run_condition(spec):
+    """Walk one condition on the harness; return its row (and write its PNG / trace).
+
+    ``spec``: dict with ``controller``, ``period_s``, ``cycles``, ``seed``,
+    ``settle_cycles``, ``config_dir``, ``out_dir`` (None: write nothing), ``plot``,
+    ``traces`` and ``overrides``.
+    """
+    from airgait_sim.harness import TRACE_COLUMNS, run_closed_loop
+
+    controller, period = spec['controller'], spec['period_s']
+    law, plant, params = make_law(spec['config_dir'], controller, spec['seed'],
+                                  spec.get('overrides'))
+    settle = spec.get('settle_cycles', 1)
+    duration = period * (1 + settle + spec['cycles'])  # the ramp is one cycle
+    trace = run_closed_loop(law, plant, duration, period_s=period,
+                            control_rate_hz=params['rate_hz'])
+    metrics = trace.metrics(settle_cycles=settle)
+    row = metrics_row(controller, period, metrics, cycles=spec['cycles'], seed=spec['seed'],
+                      source='harness')
+    out_dir = spec.get('out_dir')
+    if out_dir:
+        stem = condition_name(controller, period)
+        t = trace.t
+        keep = t >= t[0] + trace.ramp_s + settle * period
+        if spec.get('plot', True):
+            from airgait_bringup.plots import plot_excursions
+            plot_excursions(os.path.join(out_dir, f'{stem}.png'), t[keep] - t[keep][0],
+                            trace.data[keep][:, 1:3], trace.data[keep][:, 3:5],
+                            f'{LABELS[controller]}, {period:g} s gait cycle '
+                            f'({SPEEDS_M_S.get(period, math.nan):.2f} m/s), simulated leg',
+                            metrics=metrics)
+        if spec.get('traces'):
+            import numpy as np
+            os.makedirs(os.path.join(out_dir, 'traces'), exist_ok=True)
+            np.savetxt(os.path.join(out_dir, 'traces', f'{stem}.csv'), trace.data,
+                       delimiter=',', header=','.join(TRACE_COLUMNS), comments='')
+    return row
+
+
+def run_sweep(controllers=tuple(CONTROLLERS), periods=PERIODS_S, *, cycles=4, seed=1,
+              settle_cycles=1, config_dir=None, out_dir=None, jobs=1, plot=True, traces=False,
+              overrides=None, progress=True):
+    """Run every controller × period condition; return the rows in sweep order.
+
+    ``jobs`` > 1 runs conditions in that many worker processes (each condition is
+    deterministic for the seed, so the rows do not depend on ``jobs``).
+    """
+    config = config_dir or shipped_config_dir()
+    specs = [{'controller': c, 'period_s': float(p), 'cycles': cycles, 'seed': seed,
+              'settle_cycles': settle_cycles, 'config_dir': config, 'out_dir': out_dir,
+              'plot': plot, 'traces': traces, 'overrides': overrides}
+             for c in controllers for p in periods]
+    # The longest conditions first, so two workers finish together.
+    order = sorted(range(len(specs)), key=lambda i: -specs[i]['period_s'])
+    bar = _progress(len(specs), progress)
+    rows = [None] * len(specs)
+    try:
+        if jobs > 1 and len(specs) > 1:
+            import multiprocessing
+            with multiprocessing.get_context('spawn').Pool(min(jobs, len(specs))) as pool:
+                results = pool.imap_unordered(_indexed, [(i, specs[i]) for i in order])
+                for i, row in results:
+                    rows[i] = row
+                    bar.update(1)
+        else:
+            for i in order:
+                rows[i] = run_condition(specs[i])
+                bar.update(1)
+    finally:
+        bar.close()
+    return rows
+
+
+def _indexed(item):
+    i, spec = item
+    return i, run_condition(spec)
+
+
+def _progress(total, enabled):
+    if enabled:
+        try:
+            from tqdm import tqdm
+            return tqdm(total=total, desc='airgait experiment', unit='run', file=sys.stderr)
+        except ImportError:
+            pass
+
+    class _Quiet:
+        def update(self, n):
+            pass
+
+        def close(self):
+            pass
+    return _Quiet()
+
+
+def check_targets(rows):
+    """Issue 5's targets against the rows of one run: a list of checks.
+
+    Each check is ``{'target', 'joint', 'value', 'limit', 'met'}``; a target whose
+    conditions were not run is left out.
+    """
+    by = {(r['controller'], r['period_s']): r for r in rows if r['source'] == 'harness'}
+    couple_1, base_1, couple_2 = (by.get(k) for k in (('couple', 1.0), ('cocontraction', 1.0),
+                                                       ('couple', 2.0)))
+    checks = []
+
+    def add(target, joint, value, limit, met):
+        checks.append({'target': target, 'joint': joint, 'value': value, 'limit': limit,
+                       'met': bool(met)})
+
+    joints = ('hip', 'knee')
+    if couple_1:
+        for joint in joints:
+            rmse = couple_1[f'{joint}_rmse_deg']
+            add('1 s cycle, couple: RMSE <= 3 deg', joint, rmse, TARGET_RMSE_1S_DEG,
+                rmse <= TARGET_RMSE_1S_DEG)
+        for joint in joints:
+            shift = couple_1[f'{joint}_time_shift_ms']
+            add('1 s cycle, couple: |time shift| <= 30 ms', joint, shift, TARGET_SHIFT_1S_MS,
+                shift is not None and abs(shift) <= TARGET_SHIFT_1S_MS)
+    if couple_1 and base_1:
+        for joint in joints:
+            c, b = couple_1[f'{joint}_time_shift_ms'], base_1[f'{joint}_time_shift_ms']
+            ratio = None if c is None or b is None else abs(b) / max(abs(c), _SHIFT_FLOOR_MS)
+            add('1 s cycle: co-contraction |shift| / couple |shift| >= 5', joint, ratio,
+                TARGET_SHIFT_RATIO_1S, ratio is not None and ratio >= TARGET_SHIFT_RATIO_1S)
+    if couple_2:
+        for joint in joints:
+            shift = couple_2[f'{joint}_time_shift_ms']
+            add('2 s cycle, couple: |time shift| <= 40 ms (paper: 200 ms)', joint, shift,
+                TARGET_SHIFT_2S_MS, shift is not None and abs(shift) <= TARGET_SHIFT_2S_MS)
+    return checks
+
+
+def _fmt(value, spec):
+    return 'n/a' if value is None else format(value, spec)
+
+
+def format_table(rows):
+    """The results as a fixed-width text table."""
+    head = (f'{"controller":<14} {"cycle":>5} {"m/s":>5} | {"hip RMSE":>8} {"shift":>7} '
+            f'{"excur.":>7} | {"knee RMSE":>9} {"shift":>7} {"excur.":>7} | {"p peak":>6} '
+            f'{"p RMS":>6} {"clamp":>6}')
+    units = (f'{"":<14} {"s":>5} {"":>5} | {"deg":>8} {"ms":>7} {"%":>7} | {"deg":>9} '
+             f'{"ms":>7} {"%":>7} | {"kPa":>6} {"kPa":>6} {"%":>6}')
+    lines = [head, units, '-' * len(head)]
+    for r in rows:
+        lines.append(
+            f'{r["controller"]:<14} {r["period_s"]:>5g} {_fmt(r["speed_m_s"], ".2f"):>5} | '
+            f'{_fmt(r["hip_rmse_deg"], ".2f"):>8} {_fmt(r["hip_time_shift_ms"], ".1f"):>7} '
+            f'{_fmt(r["hip_peak_excursion_error_pct"], "+.1f"):>7} | '
+            f'{_fmt(r["knee_rmse_deg"], ".2f"):>9} {_fmt(r["knee_time_shift_ms"], ".1f"):>7} '
+            f'{_fmt(r["knee_peak_excursion_error_pct"], "+.1f"):>7} | '
+            f'{_fmt(r["peak_pressure_kpa"], ".0f"):>6} {_fmt(r["rms_pressure_kpa"], ".0f"):>6} '
+            f'{_fmt(r["clamped_step_pct"], ".1f"):>6}')
+    return '\n'.join(lines)
+
+
+def format_checks(checks):
+    """One line per target check."""
+    lines = []
+    for c in checks:
+        value = 'n/a' if c['value'] is None else f'{c["value"]:.2f}'
+        lines.append(f'  [{"met " if c["met"] else "MISS"}] {c["target"]} ({c["joint"]}: '
+                     f'{value}, limit {c["limit"]:g})')
+    return '\n'.join(lines)
+
+
+def write_table(out_dir, rows, checks, settings):
+    """Write table.csv, table.txt and results.json into ``out_dir``."""
+    with open(os.path.join(out_dir, 'table.csv'), 'w', newline='', encoding='utf-8') as f:
+        writer = csv.DictWriter(f, fieldnames=ROW_FIELDS, extrasaction='ignore')
+        writer.writeheader()
+        for r in rows:
+            writer.writerow({k: ('' if r.get(k) is None else r[k]) for k in ROW_FIELDS})
+    with open(os.path.join(out_dir, 'table.txt'), 'w', encoding='utf-8') as f:
+        f.write(format_table(rows) + '\n\n' + format_checks(checks) + '\n')
+    with open(os.path.join(out_dir, 'results.json'), 'w', encoding='utf-8') as f:
+        json.dump({'rows': rows, 'targets': checks, 'settings': settings}, f, indent=2)
+
+
+def _run_live(args, out_dir):
+    """One condition on the live ROS graph (optionally recorded to a bag)."""
+    from airgait_bringup.demo import DemoError, format_metrics, run_live, summarize, write_results
+
+    controller, period = args.live, args.period or 2.0
+    overrides = {'couple_controller': dict(CONTROLLERS[controller]),
+                 'gait_reference': {'period_s': period}}
+    extra = []
+    bag_path = None
+    if args.record:
+        from airgait_bringup.bag import BagRecorder
+        bag_path = os.path.join(out_dir, 'bag')
+        extra.append(lambda context: BagRecorder(bag_path, context=context))
+    try:
+        data, period, ramp = run_live(out_dir, cycles=args.cycles, overrides=overrides,
+                                      extra_nodes=extra)
+    except KeyboardInterrupt:
+        print('\nairgait experiment: interrupted; every node was stopped')
+        return 130
+    except (DemoError, FileNotFoundError) as exc:
+        print(f'airgait experiment: live run failed: {exc}')
+        return 1
+    metrics = summarize(data, period, ramp)
+    write_results(out_dir, data, metrics, f'{LABELS[controller]}, {period:g} s gait cycle, '
+                                          'live ROS graph, simulated leg')
+    row = metrics_row(controller, period, metrics, cycles=args.cycles, seed=None,
+                      source='live')
+    result = {'rows': [row], 'settings': {'live': True, 'controller': controller,
+                                          'period_s': period, 'ramp_s': ramp}}
+    print(format_table([row]))
+    print(format_metrics(metrics))
+    if bag_path:
+        from airgait_bringup.report import load, summarize_recording
+        bag_data, bag_period, info = load(bag_path)
+        bag_metrics = summarize_recording(bag_data, bag_period, ramp)
+        result['bag'] = {'path': bag_path, 'topics': info['topics'],
+                         'row': metrics_row(controller, bag_period, bag_metrics,
+                                            cycles=args.cycles, seed=None, source='bag')}
+        print(f'recorded {sum(info["topics"].values())} messages on {len(info["topics"])} '
+              f'topics to {bag_path}; read back:')
+        print(format_metrics(bag_metrics))
+    with open(os.path.join(out_dir, 'results.json'), 'w', encoding='utf-8') as f:
+        json.dump(result, f, indent=2)
+    print(f'wrote {out_dir}')
+    return 0
+
+
+def main(args):
+    """Entry point of ``airgait experiment``."""
+    from airgait_bringup.demo import results_folder
+
+    if args.live:
+        from airgait_bringup.graph import install_sigterm_as_interrupt
+        install_sigterm_as_interrupt()
+    label = f'experiment-live-{args.live}' if args.live else 'experiment'
+    out_dir = args.out_dir or results_folder(args.results, label)
+    os.makedirs(out_dir, exist_ok=True)
+    print(f'airgait experiment: results in {out_dir}')
+    if args.live:
+        return _run_live(args, out_dir)
+    controllers = args.controllers or tuple(CONTROLLERS)
+    periods = tuple(args.periods or PERIODS_S)
+    settings = {'controllers': list(controllers), 'periods_s': list(periods),
+                'cycles': args.cycles, 'settle_cycles': 1, 'seed': args.seed,
+                'plant': 'offline harness, sim_plant_model.yaml with its default mismatch',
+                'config_dir': shipped_config_dir()}
+    rows = run_sweep(controllers, periods, cycles=args.cycles, seed=args.seed,
+                     out_dir=out_dir, jobs=args.jobs, plot=not args.no_plots,
+                     traces=args.traces, progress=not args.quiet)
+    checks = check_targets(rows)
+    write_table(out_dir, rows, checks, settings)
+    print(format_table(rows))
+    if checks:
+        print('targets (issue 5):')
+        print(format_checks(checks))
+    print(f'wrote table.csv, table.txt, results.json'
+          f'{"" if args.no_plots else " and one PNG per condition"} to {out_dir}')
+    return 0
+
+
+def add_arguments(parser):
+    """The options of ``airgait experiment``."""
+    parser.add_argument('--results', default='results', help='folder for the results')
+    parser.add_argument('--out-dir', help='exact output folder (default: a new one in '
+                                          '--results)')
+    parser.add_argument('--cycles', type=int, default=4, help='gait cycles evaluated per '
+                                                              'condition (default 4)')
+    parser.add_argument('--seed', type=int, default=1, help='sensor-noise seed (default 1)')
+    parser.add_argument('--controllers', nargs='+', choices=tuple(CONTROLLERS),
+                        help='controllers to run (default all)')
+    parser.add_argument('--periods', nargs='+', type=float,
+                        help='gait cycles in s (default 5 2 1)')
+    parser.add_argument('--jobs', type=int, default=min(2, os.cpu_count() or 1),
+                        help='worker processes (default 2)')
+    parser.add_argument('--no-plots', action='store_true', help='skip the PNGs')
+    parser.add_argument('--traces', action='store_true',
+                        help="also write each condition's trace CSV")
+    parser.add_argument('--quiet', action='store_true', help='no progress bar')
+    parser.add_argument('--live', choices=tuple(CONTROLLERS),
+                        help='run this one controller on the live ROS graph instead')
+    parser.add_argument('--period', type=float, help='gait cycle of the --live run in s '
+                                                     '(default 2)')
+    parser.add_argument('--record', action='store_true',
+                        help='with --live: record every topic to an MCAP rosbag2 (bag/)')

@@ -1,0 +1,171 @@
+"""`airgait experiment` on the offline harness: the paper's ordering, targets, outputs."""
+
+import csv
+import json
+import math
+
+import pytest
+from conftest import CONFIG_DIR
+
+from airgait_bringup import experiment
+from airgait_bringup.experiment import check_targets, metrics_row, run_condition, run_sweep
+
+SEED = 3
+
+
+def _spec(controller, period_s, cycles=2, **extra):
+    return dict(controller=controller, period_s=period_s, cycles=cycles, seed=SEED,
+                settle_cycles=1, config_dir=CONFIG_DIR, out_dir=None, **extra)
+
+
+@pytest.fixture(scope='module')
+def short_sweep():
+    """Couple and co-contraction at 2 s and 1 s, two evaluated cycles each (~3 s)."""
+    rows = run_sweep(('cocontraction', 'couple'), (2.0, 1.0), cycles=2, seed=SEED,
+                     config_dir=CONFIG_DIR, jobs=1, progress=False)
+    return {(r['controller'], r['period_s']): r for r in rows}
+
+
+def _joints(row, key):
+    return [row[f'{j}_{key}'] for j in ('hip', 'knee')]
+
+
+def test_couple_tracks_better_than_cocontraction_at_1s(short_sweep):
+    couple, base = short_sweep['couple', 1.0], short_sweep['cocontraction', 1.0]
+    for c, b in zip(_joints(couple, 'rmse_deg'), _joints(base, 'rmse_deg'), strict=True):
+        assert c < b, (couple, base)
+    for c, b in zip(_joints(couple, 'time_shift_ms'), _joints(base, 'time_shift_ms'),
+                    strict=True):
+        # Issue 5 asks for 5x on the full sweep; a margin here so tuning can breathe.
+        assert 3.0 * abs(c) < b, (couple, base)
+
+
+def test_each_controller_is_within_bounds_a_broken_one_misses(short_sweep):
+    """Bounds from the working controllers; a vented, frozen or reversed controller gives
+    >= 29 deg knee RMSE or a negative / > 0.2 s shift on this plant (checked below)."""
+    couple_2, couple_1 = short_sweep['couple', 2.0], short_sweep['couple', 1.0]
+    base_2, base_1 = short_sweep['cocontraction', 2.0], short_sweep['cocontraction', 1.0]
+    assert max(_joints(couple_2, 'rmse_deg')) < 2.0, couple_2
+    assert max(abs(s) for s in _joints(couple_2, 'time_shift_ms')) < 40.0, couple_2
+    assert _joints(couple_1, 'rmse_deg') < [5.0, 9.0], couple_1
+    assert max(abs(s) for s in _joints(couple_1, 'time_shift_ms')) < 30.0, couple_1
+    # The baseline walks but lags, as the paper says of it.
+    for row, rmse_max in ((base_2, 10.0), (base_1, 20.0)):
+        assert max(_joints(row, 'rmse_deg')) < rmse_max, row
+        assert all(30.0 < s < 200.0 for s in _joints(row, 'time_shift_ms')), row
+
+
+class _Vented:
+    """A broken controller that never pressurises anything."""
+
+    def __init__(self, law):
+        self.law = law
+
+    def reset(self):
+        self.law.reset()
+
+    def command(self, dt, *args):
+        return self.law.command(dt, *args)._replace(pressures=(0.0,) * 6)
+
+
+class _Reversed(_Vented):
+    """A broken controller: right pressures, wrong muscles."""
+
+    def command(self, dt, *args):
+        out = self.law.command(dt, *args)
+        return out._replace(pressures=tuple(reversed(out.pressures)))
+
+
+@pytest.mark.parametrize('broken', [_Vented, _Reversed])
+@pytest.mark.parametrize('controller', ['couple', 'cocontraction'])
+def test_the_bounds_fail_a_broken_controller(controller, broken, monkeypatch):
+    make = experiment.make_law
+
+    def broken_law(*args, **kwargs):
+        law, plant, params = make(*args, **kwargs)
+        return broken(law), plant, params
+    monkeypatch.setattr(experiment, 'make_law', broken_law)
+    period = 1.0 if controller == 'couple' else 2.0
+    row = run_condition(_spec(controller, period))
+    shifts = _joints(row, 'time_shift_ms')
+    knee_ok = row['knee_rmse_deg'] < (9.0 if controller == 'couple' else 10.0)
+    lag_ok = all(s is not None and (abs(s) < 30.0 if controller == 'couple'
+                                    else 30.0 < s < 200.0) for s in shifts)
+    assert not (knee_ok and lag_ok), row
+
+
+def test_the_mono_articular_condition_runs_the_couple_law_without_the_pair():
+    row = run_condition(_spec('couple_mono', 2.0, cycles=1))
+    assert row['controller'] == 'couple_mono'
+    law, _, params = experiment.make_law(CONFIG_DIR, 'couple_mono')
+    assert params['use_biarticular'] is False and law.settings.use_biarticular is False
+    law, _, params = experiment.make_law(CONFIG_DIR, 'cocontraction')
+    assert type(law).__name__ == 'CoContractionLaw' and params['mode'] == 'cocontraction'
+
+
+def test_rows_do_not_depend_on_the_worker_count():
+    kwargs = dict(cycles=1, seed=SEED, config_dir=CONFIG_DIR, progress=False)
+    one = run_sweep(('couple', 'cocontraction'), (1.0,), jobs=1, **kwargs)
+    two = run_sweep(('couple', 'cocontraction'), (1.0,), jobs=2, **kwargs)
+    assert one == two
+    assert [r['controller'] for r in one] == ['couple', 'cocontraction']
+
+
+def _row(controller, period, hip_rmse, knee_rmse, hip_shift, knee_shift):
+    m = {'hip': {'rmse_deg': hip_rmse, 'time_shift_ms': hip_shift,
+                 'peak_excursion_error_pct': 0.0},
+         'knee': {'rmse_deg': knee_rmse, 'time_shift_ms': knee_shift,
+                  'peak_excursion_error_pct': 0.0},
+         'peak_pressure_pa': 4.0e5, 'rms_pressure_pa': 2.0e5, 'clamped_step_share': 0.25}
+    return metrics_row(controller, period, m, cycles=4, seed=1, source='harness')
+
+
+def test_metrics_row_units():
+    row = _row('couple', 2.0, 1.0, 2.0, 10.0, -5.0)
+    assert row['speed_m_s'] == 0.70
+    assert row['peak_pressure_kpa'] == 400.0 and row['rms_pressure_kpa'] == 200.0
+    assert row['clamped_step_pct'] == 25.0
+    assert row['knee_time_shift_ms'] == -5.0
+
+
+def test_target_checks_on_hand_made_rows():
+    rows = [_row('couple', 1.0, 2.9, 3.1, 10.0, -29.0),
+            _row('cocontraction', 1.0, 9.0, 9.0, 60.0, 100.0),
+            _row('couple', 2.0, 1.0, 1.0, 41.0, 0.0)]
+    checks = {(c['target'].split(':')[1].strip(), c['joint']): c for c in check_targets(rows)}
+    assert checks['RMSE <= 3 deg', 'hip']['met']
+    assert not checks['RMSE <= 3 deg', 'knee']['met']
+    assert checks['|time shift| <= 30 ms', 'knee']['met']      # |-29| <= 30
+    ratio = checks['co-contraction |shift| / couple |shift| >= 5', 'hip']
+    assert ratio['value'] == pytest.approx(6.0) and ratio['met']
+    ratio = checks['co-contraction |shift| / couple |shift| >= 5', 'knee']
+    assert ratio['value'] == pytest.approx(100.0 / 29.0) and not ratio['met']
+    assert not checks['|time shift| <= 40 ms (paper', 'hip']['met']
+    # A couple shift of 0 does not divide by zero: it is floored at 1 ms.
+    assert checks['|time shift| <= 40 ms (paper', 'knee']['met']
+    rows[0]['hip_time_shift_ms'] = 0.0
+    ratio = [c for c in check_targets(rows) if 'co-contraction' in c['target']][0]
+    assert ratio['value'] == pytest.approx(60.0)
+    # Targets whose conditions did not run are left out.
+    assert check_targets(rows[2:])[0]['target'].startswith('2 s cycle')
+
+
+def test_command_writes_table_json_and_plots(tmp_path, capsys):
+    from airgait_bringup.cli import main
+    status = main(['experiment', '--out-dir', str(tmp_path), '--controllers', 'couple',
+                   'cocontraction', '--periods', '1', '--cycles', '1', '--jobs', '1',
+                   '--quiet'])
+    assert status == 0
+    out = capsys.readouterr().out
+    assert 'couple' in out and 'targets (issue 5)' in out
+    with open(tmp_path / 'table.csv', newline='') as handle:
+        table = list(csv.DictReader(handle))
+    assert [r['controller'] for r in table] == ['couple', 'cocontraction']
+    assert set(experiment.ROW_FIELDS) == set(table[0])
+    doc = json.loads((tmp_path / 'results.json').read_text())
+    assert len(doc['rows']) == 2 and doc['targets']
+    assert all(math.isfinite(r['hip_rmse_deg']) for r in doc['rows'])
+    for name in ('couple_1s.png', 'cocontraction_1s.png'):
+        assert (tmp_path / name).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    text = (tmp_path / 'table.txt').read_text()
+    assert 'hip RMSE' in text and '1 s cycle, couple: RMSE <= 3 deg' in text
