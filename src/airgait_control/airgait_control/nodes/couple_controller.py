@@ -15,7 +15,6 @@ starts the new law from a reset state (no lead history, zero integral).
 import math
 
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -28,7 +27,7 @@ from airgait_control.nodes.common import (
     COMMAND_QOS,
     SENSOR_QOS,
     ParameterSet,
-    StartupError,
+    guarded_setup,
     resolve_config,
     run_node,
 )
@@ -46,12 +45,7 @@ class CoupleControllerNode(Node):
 
     def __init__(self, *, node_name=NODE_NAME, namespace=None, **kwargs):
         super().__init__(node_name, namespace=namespace, **kwargs)
-        try:
-            self._setup()
-        except (InvalidParameterValueException, InvalidParameterTypeException, ConfigError,
-                InputError, FileNotFoundError, ValueError) as exc:
-            self.destroy_node()
-            raise StartupError(node_name, str(exc)) from exc
+        guarded_setup(self, self._setup)
 
     def _setup(self):
         ps = self.params = ParameterSet(self)
