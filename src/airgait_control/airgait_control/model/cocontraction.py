@@ -59,7 +59,7 @@ import numpy as np
 
 from .conventions import HAMSTRING, N_MUSCLES, RECTUS_FEMORIS, paper_couples
 from .couple_law import ControlOutput
-from .errors import ConfigError, InputError
+from .errors import ConfigError, InputError, check_settings
 
 #: Sign of each joint's correction per muscle (+1 agonist of flexion), conventions.MUSCLES
 #: order; the bi-articular muscles take half of each joint's.
@@ -111,20 +111,9 @@ class CoContractionSettings:
 
     def __post_init__(self):
         """Validate every field; raise ConfigError naming the bad one."""
-        for name in ('cocontraction_force_n', *_GAIN_FIELDS, 'cocontraction_max_correction_pa',
-                     'min_pressure_pa', 'max_pressure_pa'):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                    or not math.isfinite(value):
-                raise ConfigError(f'{name}: expected a finite number, got {value!r}')
-            if value < 0.0:
-                raise ConfigError(f'{name}: must be >= 0, got {value!r}')
-        if self.max_pressure_pa <= self.min_pressure_pa:
-            raise ConfigError(f'max_pressure_pa ({self.max_pressure_pa}) must exceed '
-                              f'min_pressure_pa ({self.min_pressure_pa})')
-        if not isinstance(self.use_biarticular, bool):
-            raise ConfigError(f'use_biarticular: expected true/false, got '
-                              f'{self.use_biarticular!r}')
+        check_settings(self, ('cocontraction_force_n', *_GAIN_FIELDS,
+                              'cocontraction_max_correction_pa', 'min_pressure_pa',
+                              'max_pressure_pa'))
 
     @classmethod
     def from_mapping(cls, values):

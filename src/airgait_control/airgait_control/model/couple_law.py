@@ -40,7 +40,7 @@ import numpy as np
 
 from .allocation import allocate, allocate_batch
 from .conventions import HAMSTRING, N_MUSCLES, RECTUS_FEMORIS, paper_couples
-from .errors import ConfigError, InputError
+from .errors import ConfigError, InputError, check_settings
 
 CONTRACTION_SOURCES = ('reference', 'measured')
 #: Rows per chunk of :meth:`CoupleControlLaw.step_batch`.
@@ -95,16 +95,10 @@ class LawSettings:
 
     def __post_init__(self):
         """Validate every field; raise ConfigError naming the bad one."""
-        for name in ('base_force_n', 'kp_hip_nm_per_rad', 'kp_knee_nm_per_rad',
-                     'kd_hip_nms_per_rad', 'kd_knee_nms_per_rad', 'max_feedback_nm',
-                     'min_pressure_pa', 'max_pressure_pa', 'biarticular_share',
-                     'regulator_tau_s', 'regulator_dead_time_s', 'lead_filter_s'):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                    or not math.isfinite(value):
-                raise ConfigError(f'{name}: expected a finite number, got {value!r}')
-            if value < 0.0:
-                raise ConfigError(f'{name}: must be >= 0, got {value!r}')
+        check_settings(self, ('base_force_n', 'kp_hip_nm_per_rad', 'kp_knee_nm_per_rad',
+                              'kd_hip_nms_per_rad', 'kd_knee_nms_per_rad', 'max_feedback_nm',
+                              'min_pressure_pa', 'max_pressure_pa', 'biarticular_share',
+                              'regulator_tau_s', 'regulator_dead_time_s', 'lead_filter_s'))
         if self.biarticular_share > 1.0:
             raise ConfigError(f'biarticular_share: must be within [0, 1], got '
                               f'{self.biarticular_share!r}')
@@ -115,15 +109,9 @@ class LawSettings:
                                   'regulator model is wrong')
         if self.lead_filter_s <= 0.0:
             raise ConfigError(f'lead_filter_s: must be > 0, got {self.lead_filter_s!r}')
-        if self.max_pressure_pa <= self.min_pressure_pa:
-            raise ConfigError(f'max_pressure_pa ({self.max_pressure_pa}) must exceed '
-                              f'min_pressure_pa ({self.min_pressure_pa})')
         if self.contraction_source not in CONTRACTION_SOURCES:
             raise ConfigError(f'contraction_source: expected one of {CONTRACTION_SOURCES}, '
                               f'got {self.contraction_source!r}')
-        if not isinstance(self.use_biarticular, bool):
-            raise ConfigError(f'use_biarticular: expected true/false, got '
-                              f'{self.use_biarticular!r}')
 
     @classmethod
     def from_mapping(cls, values):
