@@ -16,7 +16,13 @@ import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
-from airgait_bringup.graph import NodeGraph, NodeSpec, config_dir, install_sigterm_as_interrupt
+from airgait_bringup.graph import (
+    NodeGraph,
+    NodeSpec,
+    check_stop,
+    config_dir,
+    install_sigterm_as_interrupt,
+)
 from airgait_bringup.recorder import COLUMNS, StateRecorder
 from airgait_bringup.results import results_folder
 from airgait_control.model.metrics import tracking_metrics
@@ -78,6 +84,7 @@ def run_live(out_dir, cycles=4, period_s=None, settle_cycles=1, overrides=None,
         t_start = time.monotonic()
         while not recorder.rows:
             executor.spin_once(timeout_sec=0.05)
+            check_stop()
             _check_alive(graph)
             if time.monotonic() - t_start > start_timeout_s:
                 raise DemoError(f'controller never commanded within {start_timeout_s:g} s '
@@ -87,6 +94,7 @@ def run_live(out_dir, cycles=4, period_s=None, settle_cycles=1, overrides=None,
         last_note = 0
         while time.monotonic() - t_walk < duration:
             executor.spin_once(timeout_sec=0.02)
+            check_stop()
             _check_alive(graph)
             elapsed = int(time.monotonic() - t_walk)
             if elapsed >= last_note + 2:

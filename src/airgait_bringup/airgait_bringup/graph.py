@@ -11,6 +11,7 @@ import ctypes
 import os
 import signal
 import subprocess
+import threading
 import time
 
 _PR_SET_PDEATHSIG = 1
@@ -144,9 +145,25 @@ def _signal(proc, sig):
             pass
 
 
+_STOP = threading.Event()
+
+
 def install_sigterm_as_interrupt():
-    """Make SIGTERM raise KeyboardInterrupt here, so the same cleanup runs for both."""
+    """SIGINT and SIGTERM raise KeyboardInterrupt here, and stay remembered.
+
+    The interrupt can land inside rclpy's wait, which does not always let it through;
+    the flag makes :func:`check_stop` raise it again at the tool's next loop iteration,
+    so a Ctrl-C is never lost.
+    """
     def handler(signum, frame):
+        _STOP.set()
         raise KeyboardInterrupt
-    signal.signal(signal.SIGTERM, handler)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, handler)
+
+
+def check_stop():
+    """Raise KeyboardInterrupt if SIGINT or SIGTERM arrived (see install_sigterm_as_interrupt)."""
+    if _STOP.is_set():
+        raise KeyboardInterrupt
 
