@@ -3,8 +3,10 @@
 <package format="3">
   <name>airgait_hw</name>
   <version>0.1.0</version>
-  <description>hw_bridge: potentiometer angles out, six regulator pressures in, with every
-    command clamped and the muscles vented when commands stop.</description>
+  <description>hw_bridge: the managed node between the couple controller and the orthosis.
+    Potentiometer angles out, six regulator pressures in (serial DAQ, NI-DAQmx or fake
+    back-end), every command clamped and slew limited, vented on watchdog, e-stop and
+    every failure.</description>
   <maintainer email="airgait@example.org">AIRGAIT developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -13,6 +15,13 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>airgait_msgs</exec_depend>
   <exec_depend>airgait_control</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
+  <exec_depend>python3-serial</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <!-- device: nidaqmx also needs the nidaqmx Python package and NI's driver (not in
+       rosdep); it is imported only when selected. -->
 
   <test_depend>python3-pytest</test_depend>
 

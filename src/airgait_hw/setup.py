@@ -8,7 +8,7 @@ setup(
     packages=find_packages(exclude=['test']),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
-        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name, ['package.xml', 'README.md']),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -20,6 +20,8 @@ setup(
     entry_points={
         'console_scripts': [
             'hw_bridge = airgait_hw.nodes.hw_bridge:main',
+            'hw_calibrate = airgait_hw.calibrate:main',
+            'daq_emulator = airgait_hw.devices.emulator:main',
         ],
     },
 )

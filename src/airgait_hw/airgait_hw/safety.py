@@ -2,22 +2,43 @@
 
 A patient wears the orthosis: each rule here decides what force reaches their leg.
 
-* A command must have exactly six finite values; otherwise it is dropped (counted)
-  and the last safe set-point is kept.
-* Every value is clamped to ``[0, max_pressure_pa]`` of its muscle (counted).
-* Set-points move at most ``max_slew_pa_per_s`` (optional), so a jump in the command
-  becomes a ramp at the regulator.
-* Watchdog: when no valid command arrived for ``watchdog_timeout_s``, all six go to the
-  safe (vent) pressure until valid commands resume.
-* Emergency stop: :meth:`CommandGuard.latch_estop` (soft joint limit, open wire, device
-  error) vents all six and ignores every command until :meth:`CommandGuard.reset_estop`.
+Commands (:class:`CommandGuard`)
+    * A command must be exactly six finite real numbers; otherwise it is dropped
+      (counted, the reason kept) and the last safe set-point is kept.
+    * Every value is clamped to ``[min_pressure_pa, max_pressure_pa]`` of its muscle
+      (counted).
+    * Set-points rise or fall at most ``max_slew_pa_per_s`` (optional), so a jump in the
+      command becomes a ramp at the regulator; venting is never slowed down.
+    * Watchdog: when no valid command arrived for ``watchdog_timeout_s``, all six go to the
+      safe (vent) pressure until valid commands resume (then they ramp up again).
+    * Emergency stop: :meth:`CommandGuard.latch_estop` vents all six and drops every
+      command until :meth:`CommandGuard.reset_estop`; after a reset nothing moves before
+      a new valid command arrives.
+
+Readings (:class:`SensorInterlock`), each of which latches the emergency stop
+    * a potentiometer voltage at (or beyond) an ADC rail: open wire, broken wiper or short;
+    * a joint angle outside the soft limits (:func:`within_soft_limits`);
+    * a non-finite voltage or angle.
+
+Device failures latch the emergency stop as well (hw_bridge calls
+:meth:`CommandGuard.latch_estop`): a device error (unplugged, too many lost frames, a
+fault the DAQ reports), and the device's own watchdog expiring while the bridge is active
+(the link went silent; resuming would jump back to the old set-points).
 
 Time enters as ``now_s`` (monotonic seconds) so the rules are testable without ROS.
 """
 
 import math
+import numbers
+
+from airgait_control.model.conventions import JOINTS
 
 N_CHANNELS = 6
+
+
+def _is_number(value):
+    """Return True for a real number that is not a bool (``True`` is no pressure)."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
 
 
 class CommandGuard:
@@ -35,17 +56,39 @@ class CommandGuard:
         Rate limit of each set-point, Pa/s; ``None`` or 0 disables it.
     min_pressure_pa : float
         Lowest set-point, Pa (regulators cannot make vacuum: default 0).
+    max_step_dt_s : float, optional
+        Longest time step (s) the slew limit credits to one :meth:`update`; a loop that
+        stalled longer still ramps at the limit instead of jumping. Default:
+        ``watchdog_timeout_s``.
+
+    Attributes
+    ----------
+    setpoints : tuple of 6 float
+        The set-points returned by the last :meth:`update`, Pa.
+    accepted, dropped, clamped, watchdog_trips : int
+        Counts of valid commands, dropped commands, commands with at least one clamped
+        value, and transitions from commanding to watchdog vent.
+    last_problem : str or None
+        Why the last dropped command was dropped.
+    last_clamped : tuple of 6 bool
+        Which values of the last valid command were clamped.
+    estop_reason : str or None
+        Why the emergency stop is latched (``None``: not latched).
+    vented : bool
+        True when the last :meth:`update` vented (watchdog, e-stop or no command yet).
     """
 
     def __init__(self, max_pressure_pa, safe_pressure_pa=0.0, watchdog_timeout_s=0.05,
-                 max_slew_pa_per_s=None, min_pressure_pa=0.0):
-        if isinstance(max_pressure_pa, (int, float)):
+                 max_slew_pa_per_s=None, min_pressure_pa=0.0, max_step_dt_s=None):
+        if _is_number(max_pressure_pa):
             max_pressure_pa = (float(max_pressure_pa),) * N_CHANNELS
         self.max_pa = tuple(float(v) for v in max_pressure_pa)
         if len(self.max_pa) != N_CHANNELS:
             raise ValueError(f'max_pressure_pa: expected {N_CHANNELS} values, '
                              f'got {len(self.max_pa)}')
         self.min_pa = float(min_pressure_pa)
+        if not (math.isfinite(self.min_pa) and self.min_pa >= 0.0):
+            raise ValueError(f'min_pressure_pa: must be finite and >= 0, got {min_pressure_pa!r}')
         for v in self.max_pa:
             if not (math.isfinite(v) and v > self.min_pa):
                 raise ValueError(f'max_pressure_pa: each value must be finite and > '
@@ -60,42 +103,66 @@ class CommandGuard:
         self.slew = float(max_slew_pa_per_s) if max_slew_pa_per_s else 0.0
         if not (math.isfinite(self.slew) and self.slew >= 0.0):
             raise ValueError(f'max_slew_pa_per_s: must be >= 0, got {max_slew_pa_per_s!r}')
-        self.setpoints = (self.safe_pa,) * N_CHANNELS
+        step = self.timeout_s if max_step_dt_s is None else float(max_step_dt_s)
+        if not (math.isfinite(step) and step > 0.0):
+            raise ValueError(f'max_step_dt_s: must be > 0, got {max_step_dt_s!r}')
+        self.max_step_dt_s = step
+        self.setpoints = self.vent_setpoints
         self._target = self.setpoints
         self._last_valid_s = None
         self._last_out_s = None
+        self.accepted = 0
         self.dropped = 0
         self.clamped = 0
         self.watchdog_trips = 0
+        self.last_problem = None
+        self.last_clamped = (False,) * N_CHANNELS
         self.estop_reason = None
         self.vented = True
+
+    @property
+    def vent_setpoints(self):
+        """The six safe (vent) set-points, Pa."""
+        return (self.safe_pa,) * N_CHANNELS
+
+    @property
+    def last_valid_s(self):
+        """Time (s) of the last valid command, ``None`` if none since start, reset or disarm."""
+        return self._last_valid_s
+
+    def reject(self, reason):
+        """Count a command dropped for a reason decided outside (e.g. bridge not active)."""
+        self.dropped += 1
+        self.last_problem = str(reason)
+        return self.last_problem
 
     def accept(self, pressures, now_s):
         """Offer a command; return ``None`` if taken, else why it was dropped."""
         if self.estop_reason is not None:
-            self.dropped += 1
-            return f'emergency stop latched ({self.estop_reason})'
+            return self.reject(f'emergency stop latched ({self.estop_reason})')
+        if isinstance(pressures, (str, bytes)):
+            return self.reject('command is not a sequence of numbers')
         try:
-            values = tuple(float(v) for v in pressures)
-        except (TypeError, ValueError):
-            self.dropped += 1
-            return 'command is not a sequence of numbers'
+            values = tuple(pressures)
+        except TypeError:
+            return self.reject('command is not a sequence of numbers')
         if len(values) != N_CHANNELS:
-            self.dropped += 1
-            return f'command has {len(values)} values, expected {N_CHANNELS}'
+            return self.reject(f'command has {len(values)} values, expected {N_CHANNELS}')
+        if not all(map(_is_number, values)):
+            return self.reject('command is not a sequence of numbers')
+        values = tuple(float(v) for v in values)
         if not all(map(math.isfinite, values)):
-            self.dropped += 1
-            return 'command has a non-finite value'
+            return self.reject('command has a non-finite value')
         target = []
-        clamped = False
+        mask = []
         for v, hi in zip(values, self.max_pa, strict=True):
-            if v > hi:
-                v, clamped = hi, True
-            elif v < self.min_pa:
-                v, clamped = self.min_pa, True
-            target.append(v)
-        if clamped:
+            clipped = min(max(v, self.min_pa), hi)
+            mask.append(clipped != v)
+            target.append(clipped)
+        self.last_clamped = tuple(mask)
+        if any(mask):
             self.clamped += 1
+        self.accepted += 1
         self._target = tuple(target)
         self._last_valid_s = now_s
         return None
@@ -103,12 +170,12 @@ class CommandGuard:
     def update(self, now_s):
         """Advance to ``now_s`` and return the six set-points to write (Pa)."""
         if self.estop_reason is not None:
-            target = (self.safe_pa,) * N_CHANNELS
+            target = self.vent_setpoints
             vent = True
         elif self._last_valid_s is None or now_s - self._last_valid_s > self.timeout_s:
             if not self.vented and self._last_valid_s is not None:
                 self.watchdog_trips += 1
-            target = (self.safe_pa,) * N_CHANNELS
+            target = self.vent_setpoints
             vent = True
         else:
             target = self._target
@@ -117,7 +184,8 @@ class CommandGuard:
             # Venting is never slowed down: releasing force is the safe direction.
             out = target
         else:
-            step = self.slew * max(now_s - self._last_out_s, 0.0)
+            dt = min(max(now_s - self._last_out_s, 0.0), self.max_step_dt_s)
+            step = self.slew * dt
             out = tuple(min(max(t, s - step), s + step)
                         for t, s in zip(target, self.setpoints, strict=True))
         self.vented = vent
@@ -125,16 +193,23 @@ class CommandGuard:
         self.setpoints = out
         return out
 
+    def disarm(self):
+        """Vent from the next :meth:`update` on, until a new valid command arrives."""
+        self._last_valid_s = None
+        self._target = self.vent_setpoints
+        self.setpoints = self.vent_setpoints
+        self.vented = True
+
     def latch_estop(self, reason):
-        """Vent all six and ignore commands until :meth:`reset_estop`."""
+        """Vent all six and ignore commands until :meth:`reset_estop`; keep the first reason."""
         if self.estop_reason is None:
             self.estop_reason = str(reason)
+        self.disarm()
 
     def reset_estop(self):
         """Clear a latched emergency stop; commands are needed again before anything moves."""
         self.estop_reason = None
-        self._last_valid_s = None
-        self._target = (self.safe_pa,) * N_CHANNELS
+        self.disarm()
 
 
 def within_soft_limits(q_hip, q_knee, limits):
@@ -150,3 +225,55 @@ def within_soft_limits(q_hip, q_knee, limits):
     if not knee_min <= q_knee <= knee_max:
         return f'knee angle {math.degrees(q_knee):.1f} deg outside soft limits'
     return None
+
+
+def at_adc_rail(volts, rail_low_v, rail_high_v):
+    """Return ``None`` if each potentiometer voltage lies strictly between the rails.
+
+    Otherwise return why: a wiper reading at (or beyond) a rail means an open wire, a
+    broken wiper or a short, and the angle computed from it is meaningless.
+    """
+    for name, v in zip(JOINTS, volts, strict=True):
+        if not math.isfinite(v):
+            return f'{name} potentiometer reading is not finite'
+        if v <= rail_low_v or v >= rail_high_v:
+            return (f'{name} potentiometer at the ADC rail ({v:.3f} V, valid '
+                    f'{rail_low_v:g}..{rail_high_v:g} V): open wire or short')
+    return None
+
+
+class SensorInterlock:
+    """The checks every potentiometer reading passes; a failed check latches the e-stop.
+
+    Parameters
+    ----------
+    soft_limits_rad : sequence of 4 float
+        ``(hip_min, hip_max, knee_min, knee_max)``, rad.
+    rail_low_v, rail_high_v : float
+        A reading at or below ``rail_low_v`` or at or above ``rail_high_v`` (V) counts as
+        an ADC rail (open wire or short).
+    """
+
+    def __init__(self, soft_limits_rad, rail_low_v, rail_high_v):
+        limits = tuple(float(v) for v in soft_limits_rad)
+        if len(limits) != 4 or not all(map(math.isfinite, limits)):
+            raise ValueError(f'soft limits: expected 4 finite angles (rad), got {limits!r}')
+        if not (limits[0] < limits[1] and limits[2] < limits[3]):
+            raise ValueError(f'soft limits: each minimum must be below its maximum, got '
+                             f'hip {limits[0]:g}..{limits[1]:g}, knee {limits[2]:g}..'
+                             f'{limits[3]:g} rad')
+        low, high = float(rail_low_v), float(rail_high_v)
+        if not (math.isfinite(low) and math.isfinite(high) and 0.0 <= low < high):
+            raise ValueError(f'ADC rails: need 0 <= rail_low_v < rail_high_v, got '
+                             f'{rail_low_v!r}, {rail_high_v!r}')
+        self.soft_limits_rad = limits
+        self.rail_low_v = low
+        self.rail_high_v = high
+
+    def check_volts(self, volts):
+        """Return ``None`` or why the raw reading (V) cannot be trusted."""
+        return at_adc_rail(volts, self.rail_low_v, self.rail_high_v)
+
+    def check(self, volts, angles):
+        """Return ``None`` if the reading (V) and its angles (rad) are safe, else why not."""
+        return self.check_volts(volts) or within_soft_limits(*angles, self.soft_limits_rad)

@@ -1,15 +1,25 @@
-"""Device back-ends of hw_bridge, chosen by its ``device`` parameter."""
+"""Device back-ends of hw_bridge, chosen by its ``device`` parameter.
+
+Only the selected back-end's module is imported, so ``nidaqmx`` (and its driver) is only
+needed where ``device: nidaqmx`` is used.
+"""
 
 from .base import Device, DeviceError
 from .fake import FakeDevice
 
-BACKENDS = ('fake',)
+BACKENDS = ('fake', 'serial', 'nidaqmx')
 
 
 def make_device(name, **options):
-    """Build the back-end ``name``; raise ValueError for an unknown one."""
+    """Build the back-end ``name`` with its options; raise ValueError for an unknown one."""
     if name == 'fake':
         return FakeDevice(**options)
+    if name == 'serial':
+        from .serial_daq import SerialDaq
+        return SerialDaq(**options)
+    if name == 'nidaqmx':
+        from .nidaq import NidaqmxDevice
+        return NidaqmxDevice(**options)
     raise ValueError(f'device: unknown back-end {name!r} (available: {", ".join(BACKENDS)})')
 
 

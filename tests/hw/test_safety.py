@@ -1,0 +1,262 @@
+"""Each interlock of airgait_hw.safety on its own (plain pytest, no ROS)."""
+
+import math
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from airgait_hw.safety import (
+    N_CHANNELS,
+    CommandGuard,
+    SensorInterlock,
+    at_adc_rail,
+    within_soft_limits,
+)
+
+MAX = 600000.0
+OK = (100000.0, 200000.0, 300000.0, 400000.0, 500000.0, 50000.0)
+
+
+def guard(**kw):
+    args = {'max_pressure_pa': MAX, 'safe_pressure_pa': 0.0, 'watchdog_timeout_s': 0.05}
+    args.update(kw)
+    return CommandGuard(**args)
+
+
+# -- construction -------------------------------------------------------------------------
+
+def test_positional_api_used_by_sim_plant_still_works():
+    g = CommandGuard(MAX, 1000.0, 0.05)
+    assert g.max_pa == (MAX,) * 6 and g.safe_pa == 1000.0 and g.timeout_s == 0.05
+    assert g.update(0.0) == (1000.0,) * 6
+
+
+@pytest.mark.parametrize(('kw', 'word'), [
+    ({'max_pressure_pa': (MAX,) * 5}, 'max_pressure_pa'),
+    ({'max_pressure_pa': float('nan')}, 'max_pressure_pa'),
+    ({'max_pressure_pa': -1.0}, 'max_pressure_pa'),
+    ({'safe_pressure_pa': MAX + 1.0}, 'safe_pressure_pa'),
+    ({'safe_pressure_pa': -1.0}, 'safe_pressure_pa'),
+    ({'watchdog_timeout_s': 0.0}, 'watchdog_timeout_s'),
+    ({'watchdog_timeout_s': float('inf')}, 'watchdog_timeout_s'),
+    ({'max_slew_pa_per_s': -5.0}, 'max_slew_pa_per_s'),
+    ({'max_step_dt_s': 0.0}, 'max_step_dt_s'),
+    ({'min_pressure_pa': -1.0}, 'min_pressure_pa'),
+])
+def test_bad_construction_names_the_argument(kw, word):
+    with pytest.raises(ValueError, match=word):
+        guard(**kw)
+
+
+# -- drop and keep the last safe set-point --------------------------------------------------
+
+@pytest.mark.parametrize(('bad', 'why'), [
+    ((1.0,) * 5, '5 values'),
+    ((1.0,) * 7, '7 values'),
+    ((), '0 values'),
+    ((1.0, 2.0, float('nan'), 4.0, 5.0, 6.0), 'non-finite'),
+    ((1.0, 2.0, 3.0, float('inf'), 5.0, 6.0), 'non-finite'),
+    ((1.0, 2.0, 3.0, 4.0, 5.0, -float('inf')), 'non-finite'),
+    (None, 'not a sequence'),
+    (42.0, 'not a sequence'),
+    ('abcdef', 'not a sequence'),
+    (('1e5',) * 6, 'not a sequence'),
+    ((True,) * 6, 'not a sequence'),
+    ((1.0, 2.0, 3.0, 4.0, 5.0, None), 'not a sequence'),
+])
+def test_bad_command_is_dropped_counted_and_last_safe_setpoint_kept(bad, why):
+    g = guard()
+    assert g.accept(OK, 0.0) is None
+    assert g.update(0.001) == OK
+    problem = g.accept(bad, 0.002)
+    assert problem is not None and why in problem
+    assert g.dropped == 1 and g.accepted == 1 and g.last_problem == problem
+    # The last safe command stays in force (the watchdog still counts from it).
+    assert g.update(0.003) == OK
+    assert g.update(0.0 + 0.05) == OK
+    assert g.update(0.0 + 0.0501) == (0.0,) * 6
+
+
+def test_numpy_arrays_are_accepted():
+    np = pytest.importorskip('numpy')
+    g = guard()
+    assert g.accept(np.array(OK), 0.0) is None
+    assert g.update(0.0) == OK
+
+
+# -- clamp ----------------------------------------------------------------------------------
+
+def test_clamp_to_zero_and_max_per_muscle_and_count():
+    g = guard(max_pressure_pa=(1e5, 2e5, 3e5, 4e5, 5e5, 6e5))
+    cmd = (-5.0, 2.5e5, 1e9, 4e5, -1e9, 6e5)
+    assert g.accept(cmd, 0.0) is None
+    assert g.update(0.0) == (0.0, 2e5, 3e5, 4e5, 0.0, 6e5)
+    assert g.clamped == 1
+    assert g.last_clamped == (True, True, True, False, True, False)
+    assert g.accept(OK[:3] + (1e5, 1e5, 1e5), 0.001) is None
+    assert g.clamped == 1 and g.last_clamped == (False, False, False, False, False, False)
+
+
+def test_values_at_the_bounds_are_not_clamped():
+    g = guard()
+    assert g.accept((0.0, MAX, 0.0, MAX, 0.0, MAX), 0.0) is None
+    assert g.clamped == 0
+
+
+# -- slew -------------------------------------------------------------------------------------
+
+def test_slew_limits_rise_exactly_and_vent_is_immediate():
+    g = guard(max_slew_pa_per_s=1.0e6, watchdog_timeout_s=0.5)
+    g.update(0.0)
+    assert g.accept((MAX,) * 6, 0.0) is None
+    # 1 MPa/s: 1000 Pa per ms.
+    assert g.update(0.001) == pytest.approx((1000.0,) * 6)
+    assert g.update(0.011) == pytest.approx((11000.0,) * 6)
+    t = 0.011
+    while t < 0.8:
+        t += 0.001
+        g.accept((MAX,) * 6, t)
+        out = g.update(t)
+    assert out == (MAX,) * 6
+    # Fall is rate limited as well (a command, not a vent).
+    g.accept((0.0,) * 6, t)
+    assert g.update(t + 0.001) == pytest.approx((MAX - 1000.0,) * 6)
+    # E-stop vents in one step whatever the slew limit.
+    g.accept((MAX,) * 6, t + 0.002)
+    g.update(t + 0.002)
+    g.latch_estop('test')
+    assert g.update(t + 0.003) == (0.0,) * 6
+
+
+def test_slew_credit_is_capped_after_a_stalled_loop():
+    g = guard(max_slew_pa_per_s=1.0e6, watchdog_timeout_s=1.0, max_step_dt_s=0.002)
+    g.update(0.0)
+    g.accept((MAX,) * 6, 0.0)
+    # The loop stalled 300 ms: still at most 2 ms worth of ramp.
+    assert g.update(0.3) == pytest.approx((2000.0,) * 6)
+
+
+# -- watchdog ------------------------------------------------------------------------------
+
+def test_watchdog_vents_after_timeout_and_counts_one_trip():
+    g = guard(watchdog_timeout_s=0.05)
+    assert g.update(0.0) == (0.0,) * 6 and g.vented       # no command yet
+    g.accept(OK, 1.0)
+    assert g.update(1.0) == OK and not g.vented
+    assert g.update(1.0499) == OK                         # just inside the timeout: still on
+    assert g.update(1.0501) == (0.0,) * 6 and g.vented
+    assert g.update(1.2) == (0.0,) * 6
+    assert g.watchdog_trips == 1
+    g.accept(OK, 1.3)                                       # commands resume
+    assert g.update(1.3) == OK and g.watchdog_trips == 1
+
+
+def test_watchdog_vents_to_the_safe_pressure():
+    g = guard(safe_pressure_pa=20000.0)
+    g.accept(OK, 0.0)
+    assert g.update(0.2) == (20000.0,) * 6
+
+
+def test_dropped_commands_do_not_feed_the_watchdog():
+    g = guard()
+    g.accept(OK, 0.0)
+    for k in range(1, 100):
+        g.accept((float('nan'),) * 6, k * 0.001)
+    assert g.update(0.0999) == (0.0,) * 6
+
+
+def test_disarm_needs_a_new_command():
+    g = guard()
+    g.accept(OK, 0.0)
+    g.update(0.0)
+    g.disarm()
+    assert g.update(0.001) == (0.0,) * 6
+    g.accept(OK, 0.002)
+    assert g.update(0.002) == OK
+
+
+# -- e-stop --------------------------------------------------------------------------------
+
+def test_estop_latches_drops_everything_and_keeps_first_reason():
+    g = guard()
+    g.accept(OK, 0.0)
+    g.update(0.0)
+    g.latch_estop('hip angle 70.0 deg outside soft limits')
+    g.latch_estop('second reason')
+    assert g.estop_reason == 'hip angle 70.0 deg outside soft limits'
+    for k in range(1, 50):
+        assert 'emergency stop' in g.accept(OK, k * 0.001)
+        assert g.update(k * 0.001) == (0.0,) * 6
+    assert g.dropped == 49
+    g.reset_estop()
+    assert g.estop_reason is None
+    # Nothing moves after a reset until a new command arrives.
+    assert g.update(0.06) == (0.0,) * 6
+    g.accept(OK, 0.061)
+    assert g.update(0.061) == OK
+
+
+def test_reject_counts_an_outside_reason():
+    g = guard()
+    assert g.reject('not active') == 'not active'
+    assert g.dropped == 1 and g.last_problem == 'not active'
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.tuples(
+    st.one_of(st.lists(st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                                 st.integers(-10**12, 10**12)),
+                       min_size=0, max_size=8),
+              st.none(), st.text(max_size=6)),
+    st.floats(0.0, 0.2)), max_size=40), st.booleans())
+def test_whatever_is_offered_setpoints_stay_finite_and_in_bounds(steps, slew):
+    g = guard(max_slew_pa_per_s=2.0e6 if slew else None)
+    t = 0.0
+    for cmd, dt in steps:
+        t += dt
+        g.accept(cmd, t)
+        out = g.update(t)
+        assert len(out) == N_CHANNELS
+        assert all(math.isfinite(v) and 0.0 <= v <= MAX for v in out)
+
+
+# -- readings ------------------------------------------------------------------------------
+
+def test_soft_limits():
+    limits = (-0.35, 1.05, -0.09, 1.75)
+    assert within_soft_limits(0.0, 0.5, limits) is None
+    assert within_soft_limits(-0.35, 1.75, limits) is None
+    assert 'hip' in within_soft_limits(1.06, 0.5, limits)
+    assert 'hip' in within_soft_limits(-0.36, 0.5, limits)
+    assert 'knee' in within_soft_limits(0.0, 1.76, limits)
+    assert 'knee' in within_soft_limits(0.0, -0.1, limits)
+    assert 'non-finite' in within_soft_limits(float('nan'), 0.0, limits)
+
+
+def test_adc_rails_mean_open_wire():
+    assert at_adc_rail((2.5, 2.5), 0.05, 4.95) is None
+    assert at_adc_rail((0.051, 4.949), 0.05, 4.95) is None
+    assert 'hip' in at_adc_rail((0.05, 2.5), 0.05, 4.95)
+    assert 'open wire' in at_adc_rail((0.0, 2.5), 0.05, 4.95)
+    assert 'knee' in at_adc_rail((2.5, 5.0), 0.05, 4.95)
+    assert 'not finite' in at_adc_rail((2.5, float('nan')), 0.05, 4.95)
+
+
+def test_sensor_interlock_checks_rails_before_angles():
+    s = SensorInterlock((-0.35, 1.05, -0.09, 1.75), 0.05, 4.95)
+    assert s.check((2.5, 2.5), (0.0, 0.0)) is None
+    assert 'ADC rail' in s.check((0.0, 2.5), (0.0, 0.0))
+    assert 'soft limits' in s.check((2.5, 2.5), (1.2, 0.0))
+
+
+@pytest.mark.parametrize('limits', [(0.5, 0.1, 0.0, 1.0), (0.0, 1.0, 1.0, 1.0),
+                                    (0.0, 1.0, 0.0, float('nan')), (0.0, 1.0, 0.0)])
+def test_sensor_interlock_refuses_bad_limits(limits):
+    with pytest.raises(ValueError, match='soft limits'):
+        SensorInterlock(limits, 0.05, 4.95)
+
+
+def test_sensor_interlock_refuses_bad_rails():
+    with pytest.raises(ValueError, match='rails'):
+        SensorInterlock((0.0, 1.0, 0.0, 1.0), 4.95, 0.05)

@@ -1,0 +1,45 @@
+"""A stand-in controller process: publishes a walking pressure pattern and logs each send.
+
+``python tests/hw/walker.py NAMESPACE RATE_HZ``; prints ``PUB <monotonic s>`` after every
+publish (flushed), so a test that kills it with SIGKILL knows when the last command left.
+Muscle 5 swings up to 700 kPa, above hw_bridge's 600 kPa limit, on purpose.
+"""
+
+import math
+import sys
+import time
+
+import rclpy
+
+from airgait_control.nodes.common import COMMAND_QOS
+from airgait_msgs.msg import MusclePressures
+
+
+def pattern(t):
+    """Six pressures (Pa) of a 2 s gait-like cycle, never all zero."""
+    phase = 2.0 * math.pi * t / 2.0
+    out = [2.0e5 + 1.0e5 * math.sin(phase + k * math.pi / 3.0) for k in range(5)]
+    out.append(4.0e5 + 3.0e5 * math.sin(phase))
+    return out
+
+
+def main():
+    ns, rate = sys.argv[1], float(sys.argv[2])
+    rclpy.init()
+    node = rclpy.create_node('walker', namespace=ns)
+    pub = node.create_publisher(MusclePressures, 'pressure_command', COMMAND_QOS)
+    t0 = time.monotonic()
+    next_t = t0
+    while rclpy.ok():
+        msg = MusclePressures()
+        msg.header.stamp = node.get_clock().now().to_msg()
+        now = time.monotonic()
+        msg.pressure_pa = pattern(now - t0)
+        pub.publish(msg)
+        print(f'PUB {now:.6f}', flush=True)
+        next_t += 1.0 / rate
+        time.sleep(max(0.0, next_t - time.monotonic()))
+
+
+if __name__ == '__main__':
+    main()
