@@ -8,6 +8,8 @@
   <maintainer email="airgait@example.org">AIRGAIT developers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>airgait_msgs</exec_depend>
   <exec_depend>airgait_control</exec_depend>
   <exec_depend>airgait_sim</exec_depend>
@@ -16,6 +18,10 @@
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>ros2launch</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <!-- rosbags (MCAP bags without the ros2 CLI) has no rosdep key: pip install rosbags. -->
 
   <test_depend>python3-pytest</test_depend>
 
