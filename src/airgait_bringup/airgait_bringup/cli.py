@@ -85,6 +85,10 @@ def build_parser():
 
 def main(argv=None):
     """Parse ``argv`` and run the sub-command; return its exit status."""
+    # Progress must reach a pipe or a CI log as it happens, not when the buffer fills.
+    for stream in (sys.stdout, sys.stderr):
+        if hasattr(stream, 'reconfigure'):
+            stream.reconfigure(line_buffering=True)
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
