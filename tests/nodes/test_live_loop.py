@@ -1,12 +1,14 @@
 """The live ROS graph (separate processes) walks the simulated leg like the offline harness."""
 
 import json
+import math
 import os
 import signal
 import subprocess
 import sys
 import time
 
+import numpy as np
 from conftest import CONFIG_DIR
 
 from airgait_bringup.demo import run_live, summarize
@@ -17,8 +19,25 @@ def test_live_graph_tracks_and_agrees_with_harness(tmp_path):
     data, period, ramp = run_live(str(tmp_path), cycles=2, log=lambda *_: None)
     live = summarize(data, period, ramp)
     law, plant, params = build(CONFIG_DIR, seed=11)
-    offline = run_closed_loop(law, plant, ramp + 3 * period, period_s=period,
-                              ramp_time_s=ramp, control_rate_hz=params['rate_hz']).metrics()
+    trace = run_closed_loop(law, plant, ramp + 4 * period, period_s=period, ramp_time_s=ramp,
+                            control_rate_hz=params['rate_hz'])
+    offline = trace.metrics()
+    # Same trajectory within noise: align the two runs on their (identical) reference
+    # curves, then compare what the potentiometers measured, sample by sample.
+    t_live = data[:, 0] - data[0, 0]
+    ref_live, meas_live = data[:, 1:3], data[:, 3:5]
+    t_off = trace.t
+    offsets = np.arange(0.0, 6.0, 0.001)
+    mismatch = [np.mean((np.interp(t_live + o, t_off, trace.column('ref_hip_rad'))
+                         - ref_live[:, 0]) ** 2) for o in offsets]
+    offset = offsets[int(np.argmin(mismatch))]
+    assert math.sqrt(min(mismatch)) < math.radians(0.5), math.sqrt(min(mismatch))
+    steady = t_live + offset > ramp + period
+    for j, name in enumerate(('meas_hip_rad', 'meas_knee_rad')):
+        other = np.interp(t_live[steady] + offset, t_off, trace.column(name))
+        rms = math.degrees(math.sqrt(np.mean((other - meas_live[steady, j]) ** 2)))
+        print(f'{name}: live vs harness RMS {rms:.2f} deg, offset {offset:.3f} s')
+        assert rms < 2.0, (name, rms)
     for joint in ('hip', 'knee'):
         assert live[joint]['rmse_deg'] < 4.0, live
         assert abs(live[joint]['time_shift_ms']) < 40.0, live
