@@ -169,7 +169,8 @@ def make_executor(kind):
     raise ValueError(f'executor: expected one of {", ".join(EXECUTORS)}, got {kind!r}')
 
 
-def run_node(factory, args=None, executor_factory=SingleThreadedExecutor):
+def run_node(factory, args=None, executor_factory=SingleThreadedExecutor, *, prepare=None,
+             spin=None):
     """Init rclpy, build the node, spin until SIGINT/SIGTERM, then tear down cleanly.
 
     A node that declares a (read-only) ``executor`` parameter is spun by the executor it
@@ -177,9 +178,29 @@ def run_node(factory, args=None, executor_factory=SingleThreadedExecutor):
 
     rclpy's own signal handlers shut the context down under a spinning executor, which
     can surface as an RCLError traceback; here SIGINT and SIGTERM only set a flag that
-    the spin loop checks every 50 ms, and the node (``on_shutdown`` first, e.g. to vent)
-    and rclpy are then torn down in order.  A node that cannot start (bad parameter,
-    missing config) prints one line naming the problem and exits with status 2.
+    the spin loop checks, and the node and rclpy are then torn down in order (a node
+    that must act on the way out, e.g. vent, does it in its ``destroy_node``).  A node
+    that cannot start (bad parameter, missing config) prints one line naming the
+    problem and exits with status 2.
+
+    Parameters
+    ----------
+    factory : callable
+        Builds the node (no arguments).
+    args : list of str, optional
+        Command-line arguments for rclpy.
+    executor_factory : callable
+        Executor for nodes without an ``executor`` parameter.
+    prepare : callable, optional
+        ``prepare(node)`` once the node is built, before spinning (e.g. autostart).
+    spin : callable, optional
+        ``spin(node, executor, stop) -> status`` replaces the default loop; it must
+        return when the ``stop`` event is set.
+
+    Returns
+    -------
+    int
+        The process exit status.
     """
     stop = threading.Event()
 
@@ -197,8 +218,13 @@ def run_node(factory, args=None, executor_factory=SingleThreadedExecutor):
         else:
             executor = executor_factory()
         executor.add_node(node)
-        while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.05)
+        if prepare is not None:
+            prepare(node)
+        if spin is not None:
+            status = spin(node, executor, stop)
+        else:
+            while not stop.is_set() and rclpy.ok():
+                executor.spin_once(timeout_sec=0.05)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except StartupError as exc:
@@ -206,9 +232,6 @@ def run_node(factory, args=None, executor_factory=SingleThreadedExecutor):
         status = 2
     finally:
         if node is not None:
-            shutdown = getattr(node, 'on_shutdown', None)
-            if shutdown is not None:
-                shutdown()
             node.destroy_node()
         rclpy.try_shutdown()
         for sig, handler in previous.items():

@@ -10,7 +10,6 @@ itself, which is what ``ros2 run`` and the launch files expect.
 
 import math
 import os
-import signal
 import sys
 import threading
 import time
@@ -20,10 +19,8 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -35,6 +32,7 @@ from airgait_control.nodes.common import (
     ParameterSet,
     StartupError,
     resolve_config,
+    run_node,
 )
 from airgait_hw.calibration import Calibration
 from airgait_hw.devices import BACKENDS, DeviceError, make_device
@@ -647,39 +645,15 @@ def spin_bridge(node, executor, stop):
 
 def main(args=None):
     """Run hw_bridge until SIGINT/SIGTERM or an I/O failure; it vents before it exits."""
-    stop = threading.Event()
-
-    def on_signal(signum, frame):
-        stop.set()
-
-    # rclpy's own handlers would shut the context down under the executor; here a signal
-    # only sets a flag (checked every 20 ms), then the bridge vents and closes in order.
-    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     # The I/O thread waits on the device with the GIL released; hand the GIL back to it
     # within 0.5 ms (Python's default is 5 ms) so the executor thread cannot delay a cycle.
     sys.setswitchinterval(IO_SWITCH_INTERVAL_S)
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node = None
-    status = 0
-    try:
-        node = HwBridgeNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        if node.autostart:
-            node.start()
-        status = spin_bridge(node, executor, stop)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except StartupError as exc:
-        print(f'[{exc.node_name}] cannot start: {exc}', file=sys.stderr)
-        status = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-    return status
+    return run_node(HwBridgeNode, args, prepare=_autostart, spin=spin_bridge)
+
+
+def _autostart(node):
+    if node.autostart:
+        node.start()
 
 
 if __name__ == '__main__':
