@@ -60,8 +60,10 @@ def test_controller_killed_mid_walk_vents_within_the_watchdog_time(emu, procs):
     time.sleep(1.0)
     walk = emu.applied_since(t_walk)
     # Walking: fresh set-points every bridge cycle, never above the clamp.
-    assert len(walk) > 0.5 * RATE_HZ
-    assert sum(1 for _, _, out in walk if any(out)) > 0.5 * RATE_HZ
+    # (a smoke check of walking; the bound is loose because the emulator is a Python
+    # process sharing 2 cores with the bridge and the test)
+    assert len(walk) > 0.25 * RATE_HZ
+    assert sum(1 for _, _, out in walk if any(out)) > 0.25 * RATE_HZ
     assert max(max(out) for _, _, out in emu.log) == MAX_MV    # 700 kPa asked, 600 given
 
     t_kill = time.monotonic()
