@@ -19,7 +19,8 @@
     kd_knee_nms_per_rad: 1.0
     max_feedback_nm: 30.0           # N·m, bound on each joint's feedback torque
     use_biarticular: true           # false: mono-articular pairs only (paper's comparison)
-    biarticular_share: 0.5          # 1, share of the feasible bi-articular help
+    biarticular_share: 0.8          # 1, share of the feasible bi-articular help (0.5 -> 0.8:
+                                    # 1 s knee RMSE 6.2 -> 5.5 deg, 2 s and 5 s unchanged)
     contraction_source: reference   # pose for the contractions: reference | measured
     # Regulator-lag compensation (not in the paper; 0 = off).  ASSUMPTION: the values of
     # the simulated regulators (config/sim_plant_model.yaml); measure them on hardware.
