@@ -2,9 +2,15 @@
 
 import numpy as np
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from airgait_control.nodes.common import COMMAND_QOS
 from airgait_msgs.msg import CoupleControllerState
+
+# Reliable and deep: the recorder spins between other work, and a 10-deep queue lost
+# controller_state samples under load (what a recording must never do silently).
+RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
 
 COLUMNS = ('t_s', 'ref_hip_rad', 'ref_knee_rad', 'meas_hip_rad', 'meas_knee_rad',
            'tau_hip_nm', 'tau_knee_nm', 'p0_pa', 'p1_pa', 'p2_pa', 'p3_pa', 'p4_pa', 'p5_pa',
@@ -20,7 +26,7 @@ class StateRecorder(Node):
         self.last_status = None
         self.samples = 0
         self.create_subscription(CoupleControllerState, 'controller_state', self._on_state,
-                                 COMMAND_QOS)
+                                 RECORD_QOS)
 
     def _on_state(self, msg):
         self.samples += 1

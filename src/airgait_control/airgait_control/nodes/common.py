@@ -30,6 +30,11 @@ SENSOR_QOS = qos_profile_sensor_data
 COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
+# Per-step diagnostics that get recorded: reliable with a second of history at 200 Hz, so
+# a recorder that stalls briefly still receives every step.
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
 
 _FLOAT = ParameterType.PARAMETER_DOUBLE
 # Values of a node's read-only ``executor`` parameter (see run_node).

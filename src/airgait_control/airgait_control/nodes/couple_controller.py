@@ -26,6 +26,7 @@ from airgait_control.model.params import load_model
 from airgait_control.nodes.common import (
     COMMAND_QOS,
     SENSOR_QOS,
+    STATE_QOS,
     ParameterSet,
     guarded_setup,
     resolve_config,
@@ -138,7 +139,7 @@ class CoupleControllerNode(Node):
                                  COMMAND_QOS)
         self._cmd_pub = self.create_publisher(MusclePressures, 'pressure_command', COMMAND_QOS)
         self._state_pub = self.create_publisher(CoupleControllerState, 'controller_state',
-                                                COMMAND_QOS)
+                                                STATE_QOS)
         self._period = 1.0 / rate
         self._on_sample = trigger == 'joint_states'
         if self._on_sample:
