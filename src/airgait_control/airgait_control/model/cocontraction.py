@@ -59,7 +59,8 @@ import numpy as np
 
 from .conventions import HAMSTRING, N_MUSCLES, RECTUS_FEMORIS, paper_couples
 from .couple_law import ControlOutput
-from .errors import ConfigError, InputError, check_settings
+from .errors import ConfigError, InputError
+from .settings import SettingsMixin, check_fit_range, check_settings
 
 #: Sign of each joint's correction per muscle (+1 agonist of flexion), conventions.MUSCLES
 #: order; the bi-articular muscles take half of each joint's.
@@ -72,7 +73,7 @@ _GAIN_FIELDS = ('cocontraction_kp_hip_pa_per_rad', 'cocontraction_kp_knee_pa_per
 
 
 @dataclasses.dataclass(frozen=True)
-class CoContractionSettings:
+class CoContractionSettings(SettingsMixin):
     """Tunable settings of the co-contraction baseline (SI units).
 
     Field names are the ``couple_controller`` parameter names, so a node's parameter
@@ -115,15 +116,6 @@ class CoContractionSettings:
                               'cocontraction_max_correction_pa', 'min_pressure_pa',
                               'max_pressure_pa'))
 
-    @classmethod
-    def from_mapping(cls, values):
-        """Build settings from the fields present in ``values`` (other keys are ignored)."""
-        names = {f.name for f in dataclasses.fields(cls)}
-        return cls(**{k: v for k, v in values.items() if k in names})
-
-    def replace(self, **changes):
-        """Return a validated copy with ``changes`` applied."""
-        return dataclasses.replace(self, **changes)
 
 
 class CoContractionLaw:
@@ -151,12 +143,7 @@ class CoContractionLaw:
         if not isinstance(settings, CoContractionSettings):
             raise ConfigError('settings: expected CoContractionSettings, got '
                               f'{type(settings).__name__}')
-        fit_lo, fit_hi = self.fit.pressure_range_pa
-        if settings.max_pressure_pa > fit_hi + 1e-9 or settings.min_pressure_pa < fit_lo - 1e-9:
-            raise ConfigError(
-                f'pressure range [{settings.min_pressure_pa}, {settings.max_pressure_pa}] Pa '
-                f"leaves the PAM fit's valid range [{fit_lo}, {fit_hi}] Pa: the inversion "
-                'would extrapolate')
+        check_fit_range(settings, self.fit)
         self.settings = settings
         if settings.cocontraction_ki_hip_pa_per_rad_s == 0.0:
             self._integral[0] = 0.0

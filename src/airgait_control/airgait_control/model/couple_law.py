@@ -40,7 +40,8 @@ import numpy as np
 
 from .allocation import allocate, allocate_batch
 from .conventions import HAMSTRING, N_MUSCLES, RECTUS_FEMORIS, paper_couples
-from .errors import ConfigError, InputError, check_settings
+from .errors import ConfigError, InputError
+from .settings import SettingsMixin, check_fit_range, check_settings
 
 CONTRACTION_SOURCES = ('reference', 'measured')
 #: Rows per chunk of :meth:`CoupleControlLaw.step_batch`.
@@ -48,7 +49,7 @@ BATCH_CHUNK = 4096
 
 
 @dataclasses.dataclass(frozen=True)
-class LawSettings:
+class LawSettings(SettingsMixin):
     """Tunable settings of the couple control law (SI units).
 
     Attributes
@@ -113,19 +114,6 @@ class LawSettings:
             raise ConfigError(f'contraction_source: expected one of {CONTRACTION_SOURCES}, '
                               f'got {self.contraction_source!r}')
 
-    @classmethod
-    def from_mapping(cls, values):
-        """Build settings from the fields present in ``values`` (e.g. a node's parameters).
-
-        Keys that are not settings (``rate_hz``, ``model_config``...) are ignored; a
-        field that is present must be valid.
-        """
-        names = {f.name for f in dataclasses.fields(cls)}
-        return cls(**{k: v for k, v in values.items() if k in names})
-
-    def replace(self, **changes):
-        """Return a validated copy with ``changes`` applied."""
-        return dataclasses.replace(self, **changes)
 
 
 class ControlOutput(NamedTuple):
@@ -168,12 +156,7 @@ class CoupleControlLaw:
         """Swap in new (already validated) settings between two steps."""
         if not isinstance(settings, LawSettings):
             raise ConfigError(f'settings: expected LawSettings, got {type(settings).__name__}')
-        fit_lo, fit_hi = self.fit.pressure_range_pa
-        if settings.max_pressure_pa > fit_hi + 1e-9 or settings.min_pressure_pa < fit_lo - 1e-9:
-            raise ConfigError(
-                f'pressure range [{settings.min_pressure_pa}, {settings.max_pressure_pa}] Pa '
-                f"leaves the PAM fit's valid range [{fit_lo}, {fit_hi}] Pa: the inversion "
-                'would extrapolate')
+        check_fit_range(settings, self.fit)
         self.settings = settings
         self._use_measured = settings.contraction_source == 'measured'
         if not hasattr(self, '_prev'):

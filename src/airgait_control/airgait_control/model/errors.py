@@ -79,28 +79,3 @@ def get_mapping(cfg, key, where):
         raise ConfigError(f'{path}: expected a mapping, got {type(value).__name__}')
     return value
 
-
-def check_settings(settings, nonnegative):
-    """Validate the fields every controller-settings dataclass shares.
-
-    Each field named in ``nonnegative`` must be a finite number >= 0, ``use_biarticular``
-    a bool, and ``max_pressure_pa`` above ``min_pressure_pa``.
-
-    Raises
-    ------
-    ConfigError
-        Naming the first bad field.
-    """
-    for name in nonnegative:
-        value = getattr(settings, name)
-        if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                or not math.isfinite(value):
-            raise ConfigError(f'{name}: expected a finite number, got {value!r}')
-        if value < 0.0:
-            raise ConfigError(f'{name}: must be >= 0, got {value!r}')
-    if settings.max_pressure_pa <= settings.min_pressure_pa:
-        raise ConfigError(f'max_pressure_pa ({settings.max_pressure_pa}) must exceed '
-                          f'min_pressure_pa ({settings.min_pressure_pa})')
-    if not isinstance(settings.use_biarticular, bool):
-        raise ConfigError(f'use_biarticular: expected true/false, got '
-                          f'{settings.use_biarticular!r}')
