@@ -90,11 +90,15 @@ def main(argv=None):
         if hasattr(stream, 'reconfigure'):
             stream.reconfigure(line_buffering=True)
     args = build_parser().parse_args(argv)
+    from airgait_bringup.results import ToolError
     try:
         return args.func(args)
     except KeyboardInterrupt:
-        print('\nairgait: interrupted', file=sys.stderr)
+        print(f'\nairgait {args.command}: interrupted; every node was stopped')
         return 130
+    except (ToolError, FileNotFoundError) as exc:
+        print(f'airgait {args.command}: failed: {exc}')
+        return 1
 
 
 if __name__ == '__main__':

@@ -24,7 +24,7 @@ from airgait_bringup.graph import (
     install_sigterm_as_interrupt,
 )
 from airgait_bringup.recorder import COLUMNS, StateRecorder
-from airgait_bringup.results import results_folder
+from airgait_bringup.results import ToolError, results_folder
 from airgait_control.model.metrics import tracking_metrics
 from airgait_control.model.params import read_yaml
 
@@ -32,8 +32,8 @@ GRAPH = (('airgait_control', 'gait_reference'), ('airgait_control', 'couple_cont
          ('airgait_sim', 'sim_plant'))
 
 
-class DemoError(RuntimeError):
-    """The demo could not run (a node died or never started commanding)."""
+class DemoError(ToolError):
+    """The live run failed (a node died or never started commanding)."""
 
 
 def graph_specs(config, overrides=None, plant=GRAPH[2]):
@@ -169,14 +169,9 @@ def main(args):
     install_sigterm_as_interrupt()
     out_dir = results_folder(args.results, 'demo')
     print(f'airgait demo: results in {out_dir}')
-    try:
-        data, period, ramp = run_live(out_dir, cycles=args.cycles, period_s=args.period)
-    except KeyboardInterrupt:
-        print('\nairgait demo: interrupted; every node was stopped')
-        return 130
-    except (DemoError, FileNotFoundError) as exc:
-        print(f'airgait demo: failed: {exc}')
-        return 1
+    # A Ctrl-C or a failed node ends here too: `airgait` reports it (cli.main), and
+    # run_live has already stopped every node.
+    data, period, ramp = run_live(out_dir, cycles=args.cycles, period_s=args.period)
     metrics = summarize(data, period, ramp)
     metrics['results'] = out_dir
     write_results(out_dir, data, metrics,

@@ -278,7 +278,7 @@ def write_table(out_dir, rows, checks, settings):
 
 def _run_live(args, out_dir):
     """One condition on the live ROS graph (optionally recorded to a bag)."""
-    from airgait_bringup.demo import DemoError, format_metrics, run_live, summarize, write_results
+    from airgait_bringup.demo import format_metrics, run_live, summarize, write_results
 
     controller, period = args.live, args.period or 2.0
     overrides = {'couple_controller': dict(CONTROLLERS[controller]),
@@ -289,15 +289,8 @@ def _run_live(args, out_dir):
         from airgait_bringup.bag import BagRecorder
         bag_path = os.path.join(out_dir, 'bag')
         extra.append(lambda context: BagRecorder(bag_path, context=context))
-    try:
-        data, period, ramp = run_live(out_dir, cycles=args.cycles, overrides=overrides,
-                                      extra_nodes=extra)
-    except KeyboardInterrupt:
-        print('\nairgait experiment: interrupted; every node was stopped')
-        return 130
-    except (DemoError, FileNotFoundError) as exc:
-        print(f'airgait experiment: live run failed: {exc}')
-        return 1
+    data, period, ramp = run_live(out_dir, cycles=args.cycles, overrides=overrides,
+                                  extra_nodes=extra)  # failures: reported by cli.main
     metrics = summarize(data, period, ramp)
     write_results(out_dir, data, metrics, f'{LABELS[controller]}, {period:g} s gait cycle, '
                                           'live ROS graph, simulated leg')

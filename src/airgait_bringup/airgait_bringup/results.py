@@ -1,4 +1,4 @@
-"""Results folders shared by every `airgait` tool."""
+"""Results folders and the failure type shared by every `airgait` tool."""
 
 import datetime
 import os
@@ -14,3 +14,10 @@ def results_folder(root, label):
         path = os.path.join(root, f'{stamp}-{label}-{suffix}')
     os.makedirs(path)
     return path
+
+
+class ToolError(RuntimeError):
+    """A tool could not do its job (a node died, nothing commanded...); the message says why.
+
+    ``airgait`` prints it as one line and exits with status 1.
+    """
