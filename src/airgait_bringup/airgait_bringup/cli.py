@@ -1,4 +1,4 @@
-"""The `airgait` command: demo, characterize, and (as they land) experiment, report, bench."""
+"""The `airgait` command: demo, characterize, experiment, bound, report, bench."""
 
 import argparse
 import sys
@@ -22,6 +22,11 @@ def _experiment(args):
 def _report(args):
     from airgait_bringup import report
     return report.main(args)
+
+
+def _bound(args):
+    from airgait_bringup import bound
+    return bound.main(args)
 
 
 def _bench(args):
@@ -61,6 +66,12 @@ def build_parser():
     report.add_argument('--out-dir', help='exact output folder (default: a new one in '
                                           '--results)')
     report.set_defaults(func=_report)
+
+    from airgait_bringup.bound import add_arguments as bound_arguments
+    bound = sub.add_parser('bound', help='the best tracking any controller could reach on '
+                                         'the simulated leg (optimal pressure schedule)')
+    bound_arguments(bound)
+    bound.set_defaults(func=_bound)
 
     bench = sub.add_parser('bench', help='measure what the control stack costs (issue 7)')
     bench.add_argument('--results', default='results', help='folder for the results')
