@@ -107,6 +107,10 @@ def test_optimizer_improves_on_its_start_and_respects_bounds(short_bound):
     assert b.knots_pa.shape == (20, 6)
     assert np.all(b.knots_pa >= 0.0) and np.all(b.knots_pa <= 6.0e5)
     assert all(math.isfinite(v) for v in b.true_rmse_deg)
+    # The replay on the leg without the mismatch is a different plant: other figures.
+    other = b.other_plant_metrics
+    assert all(math.isfinite(other[j]['rmse_deg']) for j in ('hip', 'knee'))
+    assert other['hip']['rmse_deg'] != pytest.approx(b.metrics['hip']['rmse_deg'], rel=1e-6)
 
 
 def test_controller_figures_are_those_of_airgait_experiment(short_bound):

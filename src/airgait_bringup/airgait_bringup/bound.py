@@ -25,7 +25,9 @@ def format_rows(bound):
              f'{"knee shift":>11s}']
     for label, m in (('couple controller, closed loop', bound.controller_metrics),
                      ('its commands of one cycle, replayed open loop', bound.start_metrics),
-                     ('optimal open-loop schedule (the bound)', bound.metrics)):
+                     ('optimal open-loop schedule (the bound)', bound.metrics),
+                     ('the same schedule, mismatch ' + ('off' if bound.mismatch else 'on'),
+                      bound.other_plant_metrics)):
         cells = []
         for joint in ('hip', 'knee'):
             shift = m[joint]['time_shift_ms']

@@ -24,7 +24,10 @@ trust-region reflective):
 
 The result is replayed from the same start for ``cycles + 2`` cycles and scored with the
 metrics of :mod:`airgait_control.model.metrics` on the potentiometer readings of the
-last two, exactly as ``airgait experiment`` scores a controller.
+last two, exactly as ``airgait experiment`` scores a controller.  It is also replayed on
+the leg with the model mismatch toggled: how far a schedule planned with perfect
+knowledge carries to a body 10 % off is what any planned (open-loop) feed-forward can
+expect, and what feedback or learning must make up.
 """
 
 import concurrent.futures
@@ -61,6 +64,8 @@ class PeriodicScheduleProblem:
         Spacing of the schedule's knots (s); divides the period.
     cycles : int
         Cycles simulated per residual evaluation, >= 1.
+    phase0 : float
+        Gait phase (cycles) of the reference at the first step.
     """
 
     plant: object
@@ -68,6 +73,7 @@ class PeriodicScheduleProblem:
     control_dt_s: float
     knot_s: float
     cycles: int = 3
+    phase0: float = 0.0
 
     def __post_init__(self):
         self.reference = np.asarray(self.reference, dtype=float)
@@ -152,6 +158,8 @@ class ScheduleBound:
     metrics: dict
     start_metrics: dict
     controller_metrics: dict
+    other_plant_metrics: dict
+    mismatch: bool
     true_rmse_deg: tuple
     at_bounds_share: float
     evaluations: int
@@ -159,12 +167,15 @@ class ScheduleBound:
     reference: np.ndarray
     replay_measured: np.ndarray
     control_dt_s: float
+    problem: PeriodicScheduleProblem = None
 
     def to_dict(self):
         """JSON-ready summary (the schedule as a list of rows, Pa)."""
         return {'period_s': self.period_s, 'knot_s': self.knot_s,
                 'optimal_schedule': self.metrics, 'controller_commands_open_loop':
                 self.start_metrics, 'couple_controller_closed_loop': self.controller_metrics,
+                'same_schedule_with_mismatch_toggled': self.other_plant_metrics,
+                'mismatch': self.mismatch,
                 'true_rmse_deg_last_cycle': list(self.true_rmse_deg),
                 'at_bounds_share': self.at_bounds_share, 'evaluations': self.evaluations,
                 'optimizer_message': self.optimizer_message,
@@ -225,6 +236,44 @@ def score(problem, knots_pa, eval_cycles=2):
     return m, meas, true_rmse
 
 
+def cycle_problem(config_dir, period_s, *, seed=1, mismatch=True, knot_s=0.02, cycles=3,
+                  law_overrides=None):
+    """The couple controller's run and the schedule problem of one of its cycles.
+
+    Walks the shipped couple controller on the harness for the run of ``airgait
+    experiment`` (ramp, one settling cycle, four scored cycles) and copies the plant at
+    the start of the third cycle.
+
+    Returns
+    -------
+    (PeriodicScheduleProblem, ndarray, dict)
+        The problem of that cycle, the controller's commands over it (n, 6), Pa, and the
+        controller's metrics (the experiment's for the same seed).
+    """
+    from airgait_sim.harness import build, run_closed_loop
+
+    if not (math.isfinite(period_s) and period_s > 0.0):
+        raise ConfigError(f'period_s: must be > 0, got {period_s!r}')
+    law, plant, params = build(config_dir, seed=seed, law_overrides=law_overrides,
+                               mismatch=mismatch)
+    dt_c = 1.0 / float(params['rate_hz'])
+    start_k = int(round(3 * period_s / dt_c))  # ramp (one cycle) + two cycles
+    snap = {}
+
+    def on_step(k, t, gait, law_):
+        if k == start_k:
+            snap['plant'] = copy.deepcopy(plant)
+            # The step's reference is sampled after advancing the gait by one step.
+            snap['phase0'] = (gait.phase + dt_c / period_s) % 1.0
+
+    trace = run_closed_loop(law, plant, 6 * period_s, period_s=period_s,
+                            control_rate_hz=params['rate_hz'], on_step=on_step)
+    rows = trace.data[start_k:start_k + int(round(period_s / dt_c))]
+    problem = PeriodicScheduleProblem(snap['plant'], rows[:, 1:3], dt_c, knot_s, cycles,
+                                      snap['phase0'])
+    return problem, rows[:, 9:15], trace.metrics(settle_cycles=1)
+
+
 def optimal_schedule(config_dir, period_s, *, seed=1, mismatch=True, knot_s=0.02, cycles=3,
                      max_evaluations=40, jobs=1, law_overrides=None, log=None):
     """Search the periodic open-loop pressure schedule that tracks the gait best.
@@ -259,31 +308,13 @@ def optimal_schedule(config_dir, period_s, *, seed=1, mismatch=True, knot_s=0.02
     """
     from scipy.optimize import least_squares
 
-    from airgait_sim.harness import build, run_closed_loop
-
-    if not (math.isfinite(period_s) and period_s > 0.0):
-        raise ConfigError(f'period_s: must be > 0, got {period_s!r}')
     if max_evaluations < 1 or jobs < 1:
         raise ConfigError('max_evaluations and jobs must be >= 1')
     log = log or (lambda text: None)
-    law, plant, params = build(config_dir, seed=seed, law_overrides=law_overrides,
-                               mismatch=mismatch)
-    dt_c = 1.0 / float(params['rate_hz'])
-    start_k = int(round(3 * period_s / dt_c))  # ramp (one cycle) + two cycles
-    snap = {}
-
-    def on_step(k, t, gait, law_):
-        if k == start_k:
-            snap['plant'] = copy.deepcopy(plant)
-
-    # The run of `airgait experiment` (ramp, one settling cycle, four scored cycles), so
-    # the controller's figures here are the experiment's for the same seed.
-    trace = run_closed_loop(law, plant, 6 * period_s, period_s=period_s,
-                            control_rate_hz=params['rate_hz'], on_step=on_step)
-    controller = trace.metrics(settle_cycles=1)
-    rows = trace.data[start_k:start_k + int(round(period_s / dt_c))]
-    problem = PeriodicScheduleProblem(snap['plant'], rows[:, 1:3], dt_c, knot_s, cycles)
-    x0 = problem.knots_from_commands(rows[:, 9:15]).ravel() / _SCALE_PA
+    problem, commands, controller = cycle_problem(
+        config_dir, period_s, seed=seed, mismatch=mismatch, knot_s=knot_s, cycles=cycles,
+        law_overrides=law_overrides)
+    x0 = problem.knots_from_commands(commands).ravel() / _SCALE_PA
     start, _, _ = score(problem, x0 * _SCALE_PA)
     log(f"start (the controller's commands, open loop): hip "
         f'{start["hip"]["rmse_deg"]:.2f} deg, knee {start["knee"]["rmse_deg"]:.2f} deg; '
@@ -318,12 +349,18 @@ def optimal_schedule(config_dir, period_s, *, seed=1, mismatch=True, knot_s=0.02
             pool.shutdown()
     knots = res.x.reshape(problem.n_knots, 6) * _SCALE_PA
     metrics, meas, true_rmse = score(problem, knots)
+    # What the perfect knowledge is worth: the same schedule on the leg with the mismatch
+    # toggled (started the same way, from its own couple-controlled cycle).
+    other, _, _ = cycle_problem(config_dir, period_s, seed=seed, mismatch=not mismatch,
+                                knot_s=knot_s, cycles=cycles, law_overrides=law_overrides)
+    other_metrics, _, _ = score(other, knots)
     span = problem.p_max_pa - problem.p_min_pa
     at_bounds = float(np.mean((knots <= problem.p_min_pa + 1e-3 * span)
                               | (knots >= problem.p_max_pa - 1e-3 * span)))
     return ScheduleBound(period_s=problem.period_s, knot_s=knot_s, knots_pa=knots,
                          metrics=metrics, start_metrics=start, controller_metrics=controller,
                          true_rmse_deg=true_rmse, at_bounds_share=at_bounds,
+                         other_plant_metrics=other_metrics, mismatch=mismatch,
                          evaluations=int(res.nfev), optimizer_message=str(res.message),
                          reference=problem.reference, replay_measured=meas,
-                         control_dt_s=dt_c)
+                         control_dt_s=problem.control_dt_s, problem=problem)
