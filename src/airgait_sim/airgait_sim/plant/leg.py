@@ -429,6 +429,35 @@ class LegPlant:
         for _ in range(int(n_steps)):
             step()
 
+    def state_vector(self, steps_per_command):
+        """The full state as one vector (for planning and linearization).
+
+        ``(q_hip, q_knee, qd_hip, qd_knee, six pressures, the commands in the dead time
+        oldest first)`` in rad, rad/s and Pa, for a controller commanding every
+        ``steps_per_command`` plant steps (``airgait_control.model.plan.STATE_LAYOUT``).
+        """
+        regs = self.regulators
+        return np.array([self._qh, self._qk, self._vh, self._vk, *regs.pressures(),
+                         *(v for c in regs.pending(steps_per_command) for v in c)])
+
+    def set_state_vector(self, x, steps_per_command):
+        """Put the plant in the state ``x`` of :meth:`state_vector` (time and noise kept).
+
+        The integrator's cached acceleration is recomputed from ``x`` (velocity Verlet
+        caches it with a predicted rate, so a restored plant differs from the original by
+        O(dt²) per step; two plants restored to the same ``x`` agree exactly).
+        """
+        x = np.asarray(x, dtype=float)
+        n_pending = self.regulators.delay_steps // int(steps_per_command)
+        if x.shape != (10 + N_MUSCLES * n_pending,) or not np.isfinite(x).all():
+            raise InputError(f'set_state_vector: expected {10 + N_MUSCLES * n_pending} '
+                             f'finite values, got shape {x.shape}')
+        self._qh, self._qk, self._vh, self._vk = (float(v) for v in x[:4])
+        self.regulators.restore(x[4:10], x[10:].reshape(n_pending, N_MUSCLES),
+                                steps_per_command)
+        self._p = list(self.regulators.pressures())
+        self._acc = None
+
     # ------------------------------------------------------------------ outputs
     @property
     def state(self):

@@ -124,6 +124,46 @@ class PressureRegulators:
         """The held (clipped) command (Pa), as a tuple."""
         return self._cmd
 
+    def pending(self, steps_per_command):
+        """Commands still in the dead time, oldest first, one per ``steps_per_command``.
+
+        For a controller that changes its command every ``steps_per_command`` steps (and
+        whose dead time is a whole number of its steps): the state the regulators carry
+        besides their outputs.
+
+        Raises
+        ------
+        InputError
+            If the dead time is not a whole number of such commands.
+        """
+        every = self._every(steps_per_command)
+        return [self._buf[(self._idx + every * j) % self.delay_steps]
+                for j in range(self.delay_steps // every)]
+
+    def restore(self, pressures_pa, pending, steps_per_command):
+        """Set the outputs (Pa) and the commands in the dead time (oldest first, Pa).
+
+        The inverse of :meth:`pressures` and :meth:`pending` (for linearization).
+        """
+        every = self._every(steps_per_command)
+        p = [float(v) for v in pressures_pa]
+        cmds = [tuple(float(v) for v in c) for c in pending]
+        if len(p) != self.n or len(cmds) != self.delay_steps // every or \
+                any(len(c) != self.n for c in cmds):
+            raise InputError('PressureRegulators.restore: wrong number of values')
+        self._p = p
+        self._buf = [c for c in cmds for _ in range(every)]
+        self._idx = 0
+        if cmds:
+            self._cmd = cmds[-1]
+
+    def _every(self, steps_per_command):
+        every = int(steps_per_command)
+        if every < 1 or self.delay_steps % every:
+            raise InputError(f'dead time of {self.delay_steps} steps is not a whole number '
+                             f'of commands every {steps_per_command!r} steps')
+        return every
+
     def step(self):
         """Advance all channels by one ``dt``; return the output pressures (Pa), a list."""
         if self.delay_steps:
