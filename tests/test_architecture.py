@@ -10,6 +10,8 @@ SRC = pathlib.Path(REPO_ROOT, 'src')
 ROS_FREE = sorted([*SRC.glob('airgait_control/airgait_control/model/*.py'),
                    *SRC.glob('airgait_sim/airgait_sim/plant/*.py'),
                    SRC / 'airgait_sim/airgait_sim/harness.py',
+                   SRC / 'airgait_sim/airgait_sim/oracle.py',
+                   SRC / 'airgait_sim/airgait_sim/planning.py',
                    SRC / 'airgait_hw/airgait_hw/safety.py'])
 ROS_MODULES = ('rclpy', 'rcl_interfaces', 'sensor_msgs', 'std_msgs', 'airgait_msgs',
                'builtin_interfaces')

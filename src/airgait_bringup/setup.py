@@ -16,6 +16,8 @@ setup(
         # config/ is a link to the repository's top-level config/ folder.
         (os.path.join('share', package_name, 'config'),
          glob('config/*.yaml') + glob('config/*.csv')),
+        # Plans of couple_controller mode: plan (`airgait plan`).
+        (os.path.join('share', package_name, 'config', 'plans'), glob('config/plans/*.npz')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

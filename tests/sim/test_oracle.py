@@ -142,3 +142,19 @@ def test_cli_reports_bad_settings_in_one_line(tmp_path, capsys):
     from airgait_bringup.cli import main
     assert main(['bound', '--knot-ms', '30', '--out-dir', str(tmp_path / 'b')]) == 1
     assert 'failed: knot_s' in capsys.readouterr().out
+
+
+def test_smoothness_adds_the_knot_changes_as_residuals(plant):
+    n = int(round(0.2 / DT_C))
+    t = np.arange(n) * DT_C
+    ref = np.column_stack([0.1 * np.sin(2 * math.pi * t / 0.2), 0.3 + 0.0 * t])
+    free = PeriodicScheduleProblem(plant, ref, DT_C, 0.05, 2)
+    smooth = PeriodicScheduleProblem(plant, ref, DT_C, 0.05, 2, smoothness=4.0)
+    x = np.arange(24, dtype=float) / 10.0          # 4 knots x 6 channels, 100 kPa units
+    r_free, r_smooth = free.residuals(x), smooth.residuals(x)
+    assert r_smooth.size == r_free.size + 24
+    assert np.array_equal(r_smooth[:r_free.size], r_free)
+    k = x.reshape(4, 6)
+    # sqrt(4) x (next knot - this knot), the last wrapping to the first.
+    assert r_smooth[r_free.size:r_free.size + 6] == pytest.approx(2.0 * (k[1] - k[0]))
+    assert r_smooth[-6:] == pytest.approx(2.0 * (k[0] - k[3]))

@@ -1,4 +1,4 @@
-"""The `airgait` command: demo, characterize, experiment, bound, report, bench."""
+"""The `airgait` command: demo, characterize, experiment, bound, plan, report, bench."""
 
 import argparse
 import sys
@@ -27,6 +27,11 @@ def _report(args):
 def _bound(args):
     from airgait_bringup import bound
     return bound.main(args)
+
+
+def _plan(args):
+    from airgait_bringup import plan
+    return plan.main(args)
 
 
 def _bench(args):
@@ -72,6 +77,12 @@ def build_parser():
                                          'the simulated leg (optimal pressure schedule)')
     bound_arguments(bound)
     bound.set_defaults(func=_bound)
+
+    from airgait_bringup.plan import add_arguments as plan_arguments
+    plan = sub.add_parser('plan', help='planned feed-forward and LQR gains for couple_controller '
+                                       'mode: plan')
+    plan_arguments(plan)
+    plan.set_defaults(func=_plan)
 
     bench = sub.add_parser('bench', help='measure what the control stack costs (issue 7)')
     bench.add_argument('--results', default='results', help='folder for the results')

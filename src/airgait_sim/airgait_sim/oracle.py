@@ -66,6 +66,12 @@ class PeriodicScheduleProblem:
         Cycles simulated per residual evaluation, >= 1.
     phase0 : float
         Gait phase (cycles) of the reference at the first step.
+    smoothness : float
+        Weight of the knot-to-knot changes of the schedule: ``sqrt(smoothness)`` times
+        each change in units of 100 kPa is one more residual, so with 1.0 a 100 kPa step
+        between knots costs as much as 1 deg of error at one control step.  0 (the
+        bound) leaves the schedule free; a plan uses it to stay playable with a few ms
+        of timing error.
     """
 
     plant: object
@@ -74,6 +80,7 @@ class PeriodicScheduleProblem:
     knot_s: float
     cycles: int = 3
     phase0: float = 0.0
+    smoothness: float = 0.0
 
     def __post_init__(self):
         self.reference = np.asarray(self.reference, dtype=float)
@@ -145,7 +152,11 @@ class PeriodicScheduleProblem:
         """Weighted angle errors (deg) over ``cycles`` cycles for decision vector ``x``."""
         q = self.simulate(np.asarray(x) * _SCALE_PA)
         ref = np.tile(self.reference, (self.cycles, 1))
-        return (np.degrees(q - ref) * self._sqrt_w).ravel()
+        err = (np.degrees(q - ref) * self._sqrt_w).ravel()
+        if self.smoothness <= 0.0:
+            return err
+        k = np.asarray(x).reshape(self.n_knots, 6)
+        return np.r_[err, math.sqrt(self.smoothness) * (np.roll(k, -1, axis=0) - k).ravel()]
 
 
 @dataclasses.dataclass
@@ -237,7 +248,7 @@ def score(problem, knots_pa, eval_cycles=2):
 
 
 def cycle_problem(config_dir, period_s, *, seed=1, mismatch=True, knot_s=0.02, cycles=3,
-                  law_overrides=None):
+                  law_overrides=None, smoothness=0.0):
     """The couple controller's run and the schedule problem of one of its cycles.
 
     Walks the shipped couple controller on the harness for the run of ``airgait
@@ -270,12 +281,13 @@ def cycle_problem(config_dir, period_s, *, seed=1, mismatch=True, knot_s=0.02, c
                             control_rate_hz=params['rate_hz'], on_step=on_step)
     rows = trace.data[start_k:start_k + int(round(period_s / dt_c))]
     problem = PeriodicScheduleProblem(snap['plant'], rows[:, 1:3], dt_c, knot_s, cycles,
-                                      snap['phase0'])
+                                      snap['phase0'], smoothness)
     return problem, rows[:, 9:15], trace.metrics(settle_cycles=1)
 
 
 def optimal_schedule(config_dir, period_s, *, seed=1, mismatch=True, knot_s=0.02, cycles=3,
-                     max_evaluations=40, jobs=1, law_overrides=None, log=None):
+                     max_evaluations=40, jobs=1, law_overrides=None, smoothness=0.0,
+                     log=None):
     """Search the periodic open-loop pressure schedule that tracks the gait best.
 
     Parameters
@@ -299,6 +311,8 @@ def optimal_schedule(config_dir, period_s, *, seed=1, mismatch=True, knot_s=0.02
         Processes for the Jacobian columns.
     law_overrides : dict, optional
         couple_controller parameters for the closed-loop run that provides the start.
+    smoothness : float
+        See :class:`PeriodicScheduleProblem` (0: the unconstrained bound).
     log : callable, optional
         ``log(str)`` for progress lines.
 
@@ -313,7 +327,7 @@ def optimal_schedule(config_dir, period_s, *, seed=1, mismatch=True, knot_s=0.02
     log = log or (lambda text: None)
     problem, commands, controller = cycle_problem(
         config_dir, period_s, seed=seed, mismatch=mismatch, knot_s=knot_s, cycles=cycles,
-        law_overrides=law_overrides)
+        law_overrides=law_overrides, smoothness=smoothness)
     x0 = problem.knots_from_commands(commands).ravel() / _SCALE_PA
     start, _, _ = score(problem, x0 * _SCALE_PA)
     log(f"start (the controller's commands, open loop): hip "
