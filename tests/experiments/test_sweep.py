@@ -148,6 +148,14 @@ def test_target_checks_on_hand_made_rows():
     assert ratio['value'] == pytest.approx(60.0)
     # Targets whose conditions did not run are left out.
     assert check_targets(rows[2:])[0]['target'].startswith('2 s cycle')
+    # couple_plan rows are checked on their own, under their own name.
+    plan = _row('couple_plan', 1.0, 1.0, 1.5, -4.0, -5.0)
+    plan_checks = [c for c in check_targets(rows + [plan]) if 'couple_plan' in c['target']]
+    assert len(plan_checks) == 6 and all(c['met'] for c in plan_checks)
+    ratio = [c for c in plan_checks if 'co-contraction' in c['target']]
+    assert [c['value'] for c in ratio] == pytest.approx([60.0 / 4.0, 100.0 / 5.0])
+    plan['knee_rmse_deg'] = 3.2
+    assert not [c for c in check_targets([plan]) if c['joint'] == 'knee'][0]['met']
 
 
 def test_command_writes_table_json_and_plots(tmp_path, capsys):

@@ -57,6 +57,12 @@ def test_save_load_round_trip(tmp_path):
     assert back.info == {'made_by': 'test'} and back.delay_steps == D
     assert [p.period_s for p in load_plans(str(tmp_path / 'sub'))] == [plan.period_s]
     assert load_plans(str(tmp_path / 'missing')) == []
+    (tmp_path / 'sub' / 'q.npz').write_bytes(b'junk')
+    with pytest.raises(ConfigError, match='not a plan file'):
+        load_plans(str(tmp_path / 'sub'))
+    rejected = []
+    assert len(load_plans(str(tmp_path / 'sub'), rejected)) == 1
+    assert rejected[0][0].endswith('q.npz') and 'not a plan file' in rejected[0][1]
 
 
 @pytest.mark.parametrize('change, match', [
@@ -182,6 +188,10 @@ def test_plans_for_another_model_or_rate_are_refused(model):
         PlannedCoupleLaw(_couple(model), [plan], fp, 0.002)
     with pytest.raises(ConfigError, match='regulator model'):
         PlannedCoupleLaw(_couple(model, tau=0.05), [plan], fp, 0.005)
+    # Asked to, it leaves them out and says why instead.
+    rejected = []
+    law = PlannedCoupleLaw(_couple(model), [plan, plan], 'b' * 64, 0.005, rejected=rejected)
+    assert law.trackers == [] and len(rejected) == 2 and 'another model' in rejected[0][1]
 
 
 def test_planned_law_falls_back_to_the_couple_law_and_keeps_its_model(model):

@@ -1,8 +1,9 @@
 """`airgait experiment`: the paper's comparison as a sweep anyone can rerun.
 
 Controllers {co-contraction baseline, couple control, couple control with the
-bi-articular pair off} × gait cycles {5 s, 2 s, 1 s} (the paper's 0.28, 0.70 and
-1.40 m/s) on the offline harness (:mod:`airgait_sim.harness`: the shipped controller
+bi-articular pair off, couple control with planned feed-forward (``mode: plan``, the
+couple law where no shipped plan fits)} × gait cycles {5 s, 2 s, 1 s} (the paper's 0.28,
+0.70 and 1.40 m/s) on the offline harness (:mod:`airgait_sim.harness`: the shipped controller
 config, the simulated leg with its default model mismatch, one seed for every
 condition, so all conditions meet the same plant and the same sensor noise).  Each
 condition walks a start ramp of one cycle, one settling cycle, then ``--cycles``
@@ -28,11 +29,13 @@ CONTROLLERS = {
     'cocontraction': {'mode': 'cocontraction'},
     'couple': {'mode': 'couple', 'use_biarticular': True},
     'couple_mono': {'mode': 'couple', 'use_biarticular': False},
+    'couple_plan': {'mode': 'plan', 'use_biarticular': True},
 }
 LABELS = {
     'cocontraction': 'Co-contraction position control (baseline)',
     'couple': 'Couple control',
     'couple_mono': 'Couple control, bi-articular pair off',
+    'couple_plan': 'Couple control, planned (mode plan)',
 }
 #: Gait cycles of the paper (s) and the treadmill speed each stands for (m/s).
 SPEEDS_M_S = {5.0: 0.28, 2.0: 0.70, 1.0: 1.40}
@@ -69,7 +72,20 @@ def make_law(config_dir, controller, seed=None, overrides=None, mismatch=True):
     if used.get('mode', 'couple') == 'cocontraction':
         law = CoContractionLaw(law.geometry, law.fit,
                                CoContractionSettings.from_mapping(used))
+    elif used.get('mode') == 'plan':
+        law = planned_law(config_dir, law, used)
     return law, plant, used
+
+
+def planned_law(config_dir, couple, params):
+    """The couple law with the plans of ``config_dir/plans`` (``mode: plan``)."""
+    from airgait_control.model.params import load_model
+    from airgait_control.model.plan import PlannedCoupleLaw, load_plans, model_fingerprint
+
+    model = load_model(os.path.join(config_dir, 'airgait_model.yaml'))
+    return PlannedCoupleLaw(couple, load_plans(os.path.join(config_dir, 'plans')),
+                            model_fingerprint(model.raw), 1.0 / float(params['rate_hz']),
+                            float(params.get('plan_max_correction_pa', 2.0e5)))
 
 
 def metrics_row(controller, period_s, metrics, *, cycles, seed, source):
@@ -190,15 +206,20 @@ def _progress(total, enabled):
     return _Quiet()
 
 
+#: The controllers issue 5's targets are checked for (each on its own rows).
+TARGET_CONTROLLERS = ('couple', 'couple_plan')
+
+
 def check_targets(rows):
     """Issue 5's targets against the rows of one run: a list of checks.
 
-    Each check is ``{'target', 'joint', 'value', 'limit', 'met'}``; a target whose
-    conditions were not run is left out.
+    Each check is ``{'target', 'joint', 'value', 'limit', 'met'}``; the targets are
+    checked for every controller of :data:`TARGET_CONTROLLERS` that ran (its name is in
+    the target, e.g. ``'1 s cycle, couple: RMSE <= 3 deg'``); a target whose conditions
+    were not run is left out.
     """
     by = {(r['controller'], r['period_s']): r for r in rows if r['source'] == 'harness'}
-    couple_1, base_1, couple_2 = (by.get(k) for k in (('couple', 1.0), ('cocontraction', 1.0),
-                                                       ('couple', 2.0)))
+    base_1 = by.get(('cocontraction', 1.0))
     checks = []
 
     def add(target, joint, value, limit, met):
@@ -206,26 +227,30 @@ def check_targets(rows):
                        'met': bool(met)})
 
     joints = ('hip', 'knee')
-    if couple_1:
-        for joint in joints:
-            rmse = couple_1[f'{joint}_rmse_deg']
-            add('1 s cycle, couple: RMSE <= 3 deg', joint, rmse, TARGET_RMSE_1S_DEG,
-                rmse <= TARGET_RMSE_1S_DEG)
-        for joint in joints:
-            shift = couple_1[f'{joint}_time_shift_ms']
-            add('1 s cycle, couple: |time shift| <= 30 ms', joint, shift, TARGET_SHIFT_1S_MS,
-                shift is not None and abs(shift) <= TARGET_SHIFT_1S_MS)
-    if couple_1 and base_1:
-        for joint in joints:
-            c, b = couple_1[f'{joint}_time_shift_ms'], base_1[f'{joint}_time_shift_ms']
-            ratio = None if c is None or b is None else abs(b) / max(abs(c), _SHIFT_FLOOR_MS)
-            add('1 s cycle: co-contraction |shift| / couple |shift| >= 5', joint, ratio,
-                TARGET_SHIFT_RATIO_1S, ratio is not None and ratio >= TARGET_SHIFT_RATIO_1S)
-    if couple_2:
-        for joint in joints:
-            shift = couple_2[f'{joint}_time_shift_ms']
-            add('2 s cycle, couple: |time shift| <= 40 ms (paper: 200 ms)', joint, shift,
-                TARGET_SHIFT_2S_MS, shift is not None and abs(shift) <= TARGET_SHIFT_2S_MS)
+    for name in TARGET_CONTROLLERS:
+        row_1, row_2 = by.get((name, 1.0)), by.get((name, 2.0))
+        if row_1:
+            for joint in joints:
+                rmse = row_1[f'{joint}_rmse_deg']
+                add(f'1 s cycle, {name}: RMSE <= 3 deg', joint, rmse, TARGET_RMSE_1S_DEG,
+                    rmse <= TARGET_RMSE_1S_DEG)
+            for joint in joints:
+                shift = row_1[f'{joint}_time_shift_ms']
+                add(f'1 s cycle, {name}: |time shift| <= 30 ms', joint, shift,
+                    TARGET_SHIFT_1S_MS, shift is not None and abs(shift) <= TARGET_SHIFT_1S_MS)
+        if row_1 and base_1:
+            for joint in joints:
+                c, b = row_1[f'{joint}_time_shift_ms'], base_1[f'{joint}_time_shift_ms']
+                ratio = None if c is None or b is None \
+                    else abs(b) / max(abs(c), _SHIFT_FLOOR_MS)
+                add(f'1 s cycle, {name}: co-contraction |shift| / {name} |shift| >= 5', joint,
+                    ratio, TARGET_SHIFT_RATIO_1S,
+                    ratio is not None and ratio >= TARGET_SHIFT_RATIO_1S)
+        if row_2:
+            for joint in joints:
+                shift = row_2[f'{joint}_time_shift_ms']
+                add(f'2 s cycle, {name}: |time shift| <= 40 ms (paper: 200 ms)', joint, shift,
+                    TARGET_SHIFT_2S_MS, shift is not None and abs(shift) <= TARGET_SHIFT_2S_MS)
     return checks
 
 

@@ -120,7 +120,8 @@ def run_closed_loop(law, plant, duration_s, *, period_s=2.0, ramp_time_s=None,
     ----------
     law : object
         Has ``command(dt, q_ref..., q_meas..., qd_meas...) -> ControlOutput`` like
-        :class:`airgait_control.model.couple_law.CoupleControlLaw`.
+        :class:`airgait_control.model.couple_law.CoupleControlLaw`, and optionally
+        ``set_phase(phase, period_s)``, called with each reference sample first.
     plant : airgait_sim.plant.leg.LegPlant
         Reset by the caller (pose, seed); its ``dt`` must divide the control period.
     duration_s : float
@@ -152,6 +153,8 @@ def run_closed_loop(law, plant, duration_s, *, period_s=2.0, ramp_time_s=None,
     n_steps = int(round(duration_s / ctrl_dt))
     rows = np.empty((n_steps, len(TRACE_COLUMNS)))
     command = law.command
+    # Laws that play a plan by gait phase (model.plan.PlannedCoupleLaw) are told it.
+    set_phase = getattr(law, 'set_phase', None)
     last_stamp = None
     for k in range(n_steps):
         t = plant.t
@@ -165,6 +168,8 @@ def run_closed_loop(law, plant, duration_s, *, period_s=2.0, ramp_time_s=None,
             qd = estimator.update(q_meas, stamp - last_stamp)
         last_stamp = stamp
         r = gait.step(ctrl_dt)
+        if set_phase is not None:
+            set_phase(r.phase, r.period_s)
         out = command(ctrl_dt, r.hip, r.knee, r.hip_vel, r.knee_vel, r.hip_acc, r.knee_acc,
                        q_meas[0], q_meas[1], qd[0], qd[1])
         plant.set_pressure_command(out.pressures)

@@ -172,12 +172,31 @@ class FeedforwardPlan:
             raise ConfigError(f'{path}: {exc}') from None
 
 
-def load_plans(folder):
-    """Every ``*.npz`` plan in ``folder`` (sorted by name); a missing folder has none."""
+def load_plans(folder, rejected=None):
+    """Every ``*.npz`` plan in ``folder`` (sorted by name); a missing folder has none.
+
+    Parameters
+    ----------
+    folder : str
+        Directory to read.
+    rejected : list, optional
+        Without it an unreadable file raises ConfigError; with it, the file is skipped and
+        ``(path, reason)`` appended.
+    """
     if not os.path.isdir(folder):
         return []
-    return [FeedforwardPlan.load(os.path.join(folder, name))
-            for name in sorted(os.listdir(folder)) if name.endswith('.npz')]
+    plans = []
+    for name in sorted(os.listdir(folder)):
+        if not name.endswith('.npz'):
+            continue
+        path = os.path.join(folder, name)
+        try:
+            plans.append(FeedforwardPlan.load(path))
+        except ConfigError as exc:
+            if rejected is None:
+                raise
+            rejected.append((path, str(exc)))
+    return plans
 
 
 class PlanTracker:
@@ -336,9 +355,13 @@ class PlannedCoupleLaw:
         The controller's step, s.
     max_correction_pa : float
         See :class:`PlanTracker`.
+    rejected : list, optional
+        Without it a plan that does not fit raises ConfigError (the caller asked for
+        plans); with it, the plan is left out and ``(period_s, reason)`` appended.
     """
 
-    def __init__(self, couple, plans, fingerprint, control_dt_s, max_correction_pa=2.0e5):
+    def __init__(self, couple, plans, fingerprint, control_dt_s, max_correction_pa=2.0e5,
+                 rejected=None):
         s = couple.settings
         self.couple = couple
         self.trackers = []
@@ -355,7 +378,10 @@ class PlannedCoupleLaw:
                 why = 'its regulator model (tau, dead time) differs from regulator_tau_s / ' \
                       'regulator_dead_time_s'
             if why:
-                raise ConfigError(f'plan for {plan.period_s:g} s: {why}')
+                if rejected is None:
+                    raise ConfigError(f'plan for {plan.period_s:g} s: {why}')
+                rejected.append((plan.period_s, why))
+                continue
             self.trackers.append(PlanTracker(plan, s.min_pressure_pa, s.max_pressure_pa,
                                              max_correction_pa))
         self._phase = None
