@@ -8,7 +8,13 @@
     rate_hz: 200.0                  # Hz, control rate (read-only)
     trigger: timer                  # timer | joint_states: what starts a step (read-only)
     model_config: ''                # model YAML; '' = installed config/airgait_model.yaml
-    mode: couple                    # couple | cocontraction (changeable at run time)
+    mode: couple                    # couple | cocontraction | plan (changeable at run time)
+    # mode plan: couple control with the planned feed-forward and time-varying LQR of
+    # `airgait plan` wherever a plan fits the reference (its period within 1 %, the same
+    # curve within 0.02 rad), the couple law elsewhere (start ramp, other speeds).  At the
+    # 1 s cycle: hip/knee RMSE 0.8/1.5 deg against 3.1/5.5 deg (`airgait experiment`).
+    plan_dir: ''                    # plans (*.npz); '' = plans/ next to the model YAML
+    plan_max_correction_pa: 200000.0  # Pa, bound on each muscle's LQR correction (read-only)
     # N, base (antagonist) force R = joint stiffness.  300 N, not 100 N: the stiffer joint
     # tracks better at every gait speed on the simulated leg (`airgait experiment`; at the
     # 1 s cycle hip/knee RMSE 5.2/17 deg at 100 N, 3.3/6.2 deg at 300 N; peak 0.44 MPa at 2 s).

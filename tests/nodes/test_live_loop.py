@@ -117,3 +117,17 @@ def test_demo_metrics_json(tmp_path):
     assert metrics['hip']['rmse_deg'] < 4.0 and metrics['knee']['rmse_deg'] < 4.0
     assert (folder / 'excursion.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     assert 'RMSE' in proc.stdout and 'time shift' in proc.stdout
+
+
+def test_live_plan_mode_plays_the_1s_plan(tmp_path):
+    overrides = {'couple_controller': {'mode': 'plan'}, 'gait_reference': {'period_s': 1.0}}
+    data, period, ramp = run_live(str(tmp_path), cycles=3, overrides=overrides,
+                                  log=lambda *_: None)
+    live = summarize(data, period, ramp)
+    log = (tmp_path / 'logs' / 'couple_controller.log').read_text()
+    assert 'plans: 1 s' in log and 'playing the 1 s plan' in log, log
+    # The harness gives 0.9 / 1.5 deg; the live graph 0.9-2.5 / 1.4-4.7 deg run to run on
+    # an idle machine (the plan is sensitive to a few ms of timing), so the bounds only
+    # catch a broken plan (e.g. without its feedback: > 6 deg), not a slow machine.
+    assert live['hip']['rmse_deg'] < 4.5, live
+    assert live['knee']['rmse_deg'] < 7.0, live

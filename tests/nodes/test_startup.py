@@ -51,21 +51,58 @@ def test_node_rejects_invalid_value_with_reason(package, name):
     assert param in out and 'cannot start' in out
 
 
-def test_controller_rejects_missing_model_file():
-    proc = subprocess.run(_argv('airgait_control', 'couple_controller', '-p',
-                                'model_config:=/nonexistent/model.yaml'),
+def _refused(*params):
+    """Start couple_controller with overrides; it must refuse (status 2, no traceback)."""
+    args = [a for p in params for a in ('-p', p)]
+    proc = subprocess.run(_argv('airgait_control', 'couple_controller', *args),
                           capture_output=True, text=True, timeout=30)
     out = proc.stdout + proc.stderr
-    assert proc.returncode == 2 and 'Traceback' not in out
-    assert '/nonexistent/model.yaml' in out
+    assert proc.returncode == 2 and 'Traceback' not in out, out
+    return out
+
+
+def test_controller_rejects_missing_model_file():
+    assert '/nonexistent/model.yaml' in _refused('model_config:=/nonexistent/model.yaml')
 
 
 def test_controller_rejects_malformed_model_yaml(tmp_path):
     bad = tmp_path / 'model.yaml'
     bad.write_text('leg: {thigh: [1, 2\n')
-    proc = subprocess.run(_argv('airgait_control', 'couple_controller', '-p',
-                                f'model_config:={bad}'),
-                          capture_output=True, text=True, timeout=30)
-    out = proc.stdout + proc.stderr
-    assert proc.returncode == 2 and 'Traceback' not in out
-    assert 'malformed YAML' in out
+    assert 'malformed YAML' in _refused(f'model_config:={bad}')
+
+
+def _save_plan(folder, fingerprint):
+    import numpy as np
+
+    from airgait_control.model.plan import FeedforwardPlan
+    n, nx = 20, 34                   # 0.1 s at 200 Hz, 20 ms dead time = 4 steps
+    FeedforwardPlan(0.1, 0.005, np.full((n, 6), 1e5), np.zeros((n, nx)), np.zeros((n, 6, nx)),
+                    np.zeros((n, 2)), 0.1, 0.02, fingerprint).save(str(folder / 'p.npz'))
+
+
+def test_mode_plan_refuses_a_plan_made_for_another_model(tmp_path):
+    _save_plan(tmp_path, 'b' * 64)
+    out = _refused(f'plan_dir:={tmp_path}', 'mode:=plan')
+    assert 'another model' in out and 'airgait plan' in out
+
+
+def test_mode_plan_refuses_an_unreadable_plan(tmp_path):
+    (tmp_path / 'junk.npz').write_bytes(b'not a plan')
+    assert 'not a plan file' in _refused(f'plan_dir:={tmp_path}', 'mode:=plan')
+
+
+def test_other_modes_leave_unfit_plans_out_and_say_why(tmp_path):
+    # The shipped plans are for 200 Hz: at 500 Hz couple control must still start.
+    proc = subprocess.Popen(_argv('airgait_control', 'couple_controller', '-p',
+                                  'rate_hz:=500.0'), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        time.sleep(2.5)
+        assert proc.poll() is None, proc.communicate()[0]
+        proc.send_signal(signal.SIGTERM)
+        out, _ = proc.communicate(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, out
+    assert 'plan 1 s left out: its control step is 0.005 s' in out, out

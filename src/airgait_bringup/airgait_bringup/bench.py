@@ -185,10 +185,12 @@ def model_costs(config, plan):
         t0 = time.perf_counter()
         law.step_batch(ref_n, meas_n)
         batch.append(plan.batch_n / (time.perf_counter() - t0))
+    plan_us = _plan_command_us(config, law, params, dt, plan.step_calls)
     plant = shipped_plant(config, model)
     plant.set_pressure_command([150000.0] * 6)
     plant_us = _per_call_us(plant.step, [()], plan.plant_calls)
     return {
+        'plan_command_us': stats(plan_us),
         'step_us': stats(step_us),
         'command_us': stats(command_us),
         'numpy_step_us': stats(numpy_us),
@@ -199,6 +201,26 @@ def model_costs(config, plan):
         'plant_step_us': stats(plant_us),
         'plant_method': str(getattr(plant, 'method', '')),
     }
+
+
+def _plan_command_us(config, law, params, dt, calls):
+    """Per-call cost of mode plan's command() while a shipped plan plays (empty: no plan)."""
+    from airgait_bringup.experiment import planned_law
+    planned = planned_law(config, law, params)
+    if not planned.trackers:
+        return []
+    p = planned.trackers[0].plan
+    args = [(k, dt, *p.reference_rad[k], 0.0, 0.0, 0.0, 0.0, *p.reference_rad[k], 0.0, 0.0)
+            for k in range(p.n_steps)]
+
+    def one(k, *a):
+        planned.set_phase(p.phase0 + k / p.n_steps, p.period_s)
+        return planned.command(*a)
+
+    one(*args[0])
+    if planned.active_period_s is None:
+        raise RuntimeError('bench: the shipped plan did not engage on its own reference')
+    return _per_call_us(one, args, calls)
 
 
 # ---------------------------------------------------------------------- 2. offline
@@ -527,6 +549,11 @@ def table_rows(results):
                          _verdict(step['median'] <= TARGET_STEP_US),
                          f'{100 * step["median"] / period_200_us:.2f} % of the 5 ms period'))
         rows.append(_row('model: command() (step + lag lead)', 'µs', m['command_us']))
+        if m.get('plan_command_us', {}).get('n'):
+            rows.append(_row('model: mode plan command() (couple law + plan + LQR)', 'µs',
+                             m['plan_command_us'],
+                             note=f'{100 * m["plan_command_us"]["median"] / period_200_us:.2f}'
+                                  ' % of the 5 ms period'))
         rows.append(_row('model: numpy per step (step_batch N=1)', 'µs', m['numpy_step_us'],
                          note=f'same pressures within {m["numpy_max_pressure_diff_pa"]:.1e} Pa'))
         rows.append(_row('model: numpy-per-step / step', 'x', median=m['numpy_over_step'],

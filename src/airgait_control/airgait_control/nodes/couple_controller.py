@@ -6,13 +6,16 @@ sample; ``trigger: joint_states`` computes in the joint_states callback, at most
 only reports missing or stale joint_states).
 
 ``mode`` (changeable at run time) picks the law: ``couple`` (the paper's couple control,
-:mod:`airgait_control.model.couple_law`) or ``cocontraction`` (the reconstructed baseline,
+:mod:`airgait_control.model.couple_law`), ``cocontraction`` (the reconstructed baseline,
 AIRGAIT's earlier co-contraction position control, :mod:`airgait_control.model.cocontraction`,
-tuned by the ``cocontraction_*`` parameters).  A switch takes effect at the next step, which
-starts the new law from a reset state (no lead history, zero integral).
+tuned by the ``cocontraction_*`` parameters) or ``plan`` (couple control with the planned
+feed-forward and LQR feedback of :mod:`airgait_control.model.plan` wherever a plan in
+``plan_dir`` fits the reference, the couple law elsewhere).  A switch takes effect at the
+next step, which starts the new law from a reset state (no lead history, zero integral).
 """
 
 import math
+import os
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -23,6 +26,7 @@ from airgait_control.model.couple_law import CONTRACTION_SOURCES, CoupleControlL
 from airgait_control.model.errors import ConfigError, InputError
 from airgait_control.model.estimation import VelocityEstimator
 from airgait_control.model.params import load_model
+from airgait_control.model.plan import PlannedCoupleLaw, load_plans, model_fingerprint
 from airgait_control.nodes.common import (
     COMMAND_QOS,
     SENSOR_QOS,
@@ -35,7 +39,7 @@ from airgait_control.nodes.common import (
 from airgait_msgs.msg import CoupleControllerState, GaitReference, MusclePressures
 
 NODE_NAME = 'couple_controller'
-MODES = ('couple', 'cocontraction')
+MODES = ('couple', 'cocontraction', 'plan')
 TRIGGERS = ('timer', 'joint_states')
 # trigger joint_states: how often the watchdog looks for missing/stale joint_states.
 _WATCHDOG_PERIOD_S = 0.02
@@ -60,7 +64,14 @@ class CoupleControllerNode(Node):
                             'joint_states sample (at most at rate_hz)', choices=TRIGGERS,
                             read_only=True)
         ps.string('mode', 'couple',
-                  'Control law: couple control or the co-contraction baseline', choices=MODES)
+                  'Control law: couple control, the co-contraction baseline, or couple '
+                  'control with planned feed-forward where a plan fits', choices=MODES)
+        plan_dir = ps.string('plan_dir', '',
+                             'Folder of plans (airgait plan) for mode plan; empty = plans/ '
+                             'next to the model YAML', read_only=True)
+        plan_corr = ps.float('plan_max_correction_pa', 200000.0,
+                             "Mode plan: bound on each muscle's LQR feedback correction", 'Pa',
+                             0.0, 1.0e6, read_only=True)
         ps.float('base_force_n', 100.0, 'Base (antagonist) force R: the joint stiffness', 'N',
                  0.0, 1500.0)
         ps.float('kp_hip_nm_per_rad', 0.0, 'Hip proportional feedback gain', 'N·m/rad',
@@ -114,9 +125,22 @@ class CoupleControllerNode(Node):
                            'Low-pass cut-off of the joint-rate estimate', 'Hz', 0.5, 200.0,
                            read_only=True)
 
-        model = load_model(resolve_config(model_path, 'airgait_model.yaml'))
+        model_file = resolve_config(model_path, 'airgait_model.yaml')
+        model = load_model(model_file)
         self.law = CoupleControlLaw(model.dynamics, model.geometry, model.fit,
                                     self._settings(ps.values, p_min, p_max))
+        # Started in mode plan, a plan that does not fit this model, rate or regulator
+        # model stops the start-up with the reason (ConfigError); in another mode it is
+        # left out with a warning, so a switch to mode plan cannot play it.
+        plan_dir = plan_dir or os.path.join(os.path.dirname(model_file), 'plans')
+        rejected = None if ps.values['mode'] == 'plan' else []
+        self.planned_law = PlannedCoupleLaw(self.law, load_plans(plan_dir, rejected),
+                                            model_fingerprint(model.raw), 1.0 / rate,
+                                            plan_corr, rejected)
+        for what, why in rejected or ():
+            what = f'{what:g} s' if isinstance(what, float) else what
+            self.get_logger().warning(f'plan {what} left out: {why}')
+        self._plan_active = None
         self.cocontraction_law = CoContractionLaw(model.geometry, model.fit,
                                                   self._cc_settings(ps.values, p_min, p_max))
         self._mode = ps.values['mode']
@@ -147,9 +171,11 @@ class CoupleControllerNode(Node):
                                             clock=self._steady)
         else:
             self._timer = self.create_timer(self._period, self._tick, clock=self._steady)
+        periods = ', '.join(f'{p:g} s' for p in self.planned_law.plan_periods_s) or 'none'
         self.get_logger().info(f'{self._mode} control at {rate:g} Hz ({trigger}), R = '
                                f'{ps.values["base_force_n"]:g} N, bi-articular '
-                               f'{"on" if ps.values["use_biarticular"] else "off"}')
+                               f'{"on" if ps.values["use_biarticular"] else "off"}; plans: '
+                               f'{periods} ({plan_dir})')
 
     @staticmethod
     def _settings(values, p_min, p_max):
@@ -164,7 +190,9 @@ class CoupleControllerNode(Node):
     @property
     def active_law(self):
         """The law the current ``mode`` runs."""
-        return self.cocontraction_law if self._mode == 'cocontraction' else self.law
+        if self._mode == 'cocontraction':
+            return self.cocontraction_law
+        return self.planned_law if self._mode == 'plan' else self.law
 
     def _check_runtime(self, values):
         try:
@@ -240,6 +268,12 @@ class CoupleControllerNode(Node):
             dt = self._period
         else:
             dt = max((now_ns - self._last_cmd_ns) * 1e-9, 1e-6)
+        if law is self.planned_law:
+            # The phase of the latest reference as published.  Moving it to the joint
+            # sample's stamp (+ one step, the harness's convention) was measured worse on
+            # the live graph: 4-6 deg hip against 0.9-2.5 deg (`airgait experiment --live
+            # couple_plan --period 1`); the live path's delays differ from the harness's.
+            law.set_phase(r.phase, r.period_s)
         try:
             out = law.command(
                 dt, r.hip_position_rad, r.knee_position_rad, r.hip_velocity_rad_s,
@@ -248,6 +282,11 @@ class CoupleControllerNode(Node):
         except InputError as exc:
             return self._idle(f'bad input: {exc}')
         self._last_cmd_ns = now_ns
+        if law is self.planned_law:
+            self._report_plan(law.active_period_s, r.period_s)
+        else:
+            # The plans' regulator model follows every command, whichever law sent it.
+            self.planned_law.observe(out.pressures)
         cmd = MusclePressures()
         cmd.header.stamp = self._joint[2]
         cmd.pressure_pa = list(out.pressures)
@@ -257,11 +296,24 @@ class CoupleControllerNode(Node):
             self.get_logger().info('commanding')
             self._last_status = 'ok'
 
+    def _report_plan(self, active, period_s):
+        """Log once when mode plan starts or stops playing a plan."""
+        if active != self._plan_active:
+            self._plan_active = active
+            if active is None:
+                self.get_logger().info(f'mode plan: no plan fits the reference (period '
+                                       f'{period_s:g} s): couple law')
+            else:
+                self.get_logger().info(f'mode plan: playing the {active:g} s plan')
+
     def _idle(self, reason):
         """Command nothing this step; say why once per change and in controller_state."""
         if reason.split(' (')[0] != (self._last_status or '').split(' (')[0]:
             self.get_logger().warning(f'not commanding: {reason}')
         self._last_status = reason
+        if self._last_cmd_ns is not None:
+            # Nothing is commanded now, so the bridge's watchdog vents the muscles.
+            self.planned_law.reset_regulators(self._p_range[0])
         self._last_cmd_ns = None
         self._publish_state(False, reason, self._ref[0] if self._ref else None,
                             *self._estimator.rates, None)
