@@ -24,10 +24,9 @@ def _argv(package, name, *extra):
             os.path.join(config_dir(), f'{name}.yaml'), *extra]
 
 
-@pytest.mark.parametrize(('package', 'name'), NODES)
-def test_node_starts_with_shipped_yaml_and_stops_on_sigterm(package, name):
-    proc = subprocess.Popen(_argv(package, name), stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
+def _run_then_sigterm(argv):
+    """Start a node, let it run 2.5 s, SIGTERM it; it must exit 0 cleanly. Its output."""
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         time.sleep(2.5)
         assert proc.poll() is None, proc.communicate()[0]
@@ -38,6 +37,12 @@ def test_node_starts_with_shipped_yaml_and_stops_on_sigterm(package, name):
             proc.kill()
     assert proc.returncode == 0, out
     assert 'Traceback' not in out
+    return out
+
+
+@pytest.mark.parametrize(('package', 'name'), NODES)
+def test_node_starts_with_shipped_yaml_and_stops_on_sigterm(package, name):
+    _run_then_sigterm(_argv(package, name))
 
 
 @pytest.mark.parametrize(('package', 'name'), NODES)
@@ -91,18 +96,8 @@ def test_mode_plan_refuses_an_unreadable_plan(tmp_path):
     assert 'not a plan file' in _refused(f'plan_dir:={tmp_path}', 'mode:=plan')
 
 
-def test_other_modes_leave_unfit_plans_out_and_say_why(tmp_path):
+def test_other_modes_leave_unfit_plans_out_and_say_why():
     # The shipped plans are for 200 Hz: at 500 Hz couple control must still start.
-    proc = subprocess.Popen(_argv('airgait_control', 'couple_controller', '-p',
-                                  'rate_hz:=500.0'), stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
-    try:
-        time.sleep(2.5)
-        assert proc.poll() is None, proc.communicate()[0]
-        proc.send_signal(signal.SIGTERM)
-        out, _ = proc.communicate(timeout=10)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 0, out
+    out = _run_then_sigterm(_argv('airgait_control', 'couple_controller', '-p',
+                                  'rate_hz:=500.0'))
     assert 'plan 1 s left out: its control step is 0.005 s' in out, out
