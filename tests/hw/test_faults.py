@@ -158,7 +158,10 @@ def test_device_unplugged_mid_run_ends_vented_and_reported(emu, procs, ctx):
         executor.remove_node(listener)
         listener.destroy_node()
     # The cable is cut: only the DAQ's own watchdog can vent, within its period of the
-    # last frame it got (the bridge was writing every 2 ms up to the cut).
+    # last frame it got (the bridge was writing every 2 ms up to the cut).  The bridge may
+    # report the failure before that period has passed, so wait for the vent itself.
+    wait_for(lambda: any(not any(out) for _, _, out in emu.applied_since(t_unplug)), 5.0,
+             'the DAQ watchdog vent', bridge, emu)
     vent = [t for t, src, out in emu.applied_since(t_unplug) if not any(out)]
     assert vent and vent[0] - t_unplug <= DAQ_WATCHDOG_MS / 1000.0 + ALLOWANCE_S
     assert all(src == 'watchdog' for _, src, _ in emu.applied_since(t_unplug))
