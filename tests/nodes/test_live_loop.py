@@ -121,13 +121,23 @@ def test_demo_metrics_json(tmp_path):
 
 def test_live_plan_mode_plays_the_1s_plan(tmp_path):
     overrides = {'couple_controller': {'mode': 'plan'}, 'gait_reference': {'period_s': 1.0}}
-    data, period, ramp = run_live(str(tmp_path), cycles=3, overrides=overrides,
+    data, period, ramp = run_live(str(tmp_path), cycles=4, overrides=overrides,
                                   log=lambda *_: None)
-    live = summarize(data, period, ramp)
     log = (tmp_path / 'logs' / 'couple_controller.log').read_text()
     assert 'plans: 1 s' in log and 'playing the 1 s plan' in log, log
-    # The harness gives 0.9 / 1.5 deg; the live graph 0.9-2.5 / 1.4-4.7 deg run to run on
-    # an idle machine (the plan is sensitive to a few ms of timing), so the bounds only
-    # catch a broken plan (e.g. without its feedback: > 6 deg), not a slow machine.
-    assert live['hip']['rmse_deg'] < 4.5, live
-    assert live['knee']['rmse_deg'] < 7.0, live
+    # Per-cycle RMSE, and its median over the evaluated cycles: this 2-core VM stalls the
+    # graph for 50-130 ms a few times a minute (stale joint_states: the controller stops
+    # commanding, the plant vents), which spoils the cycle it falls in for any controller.
+    t = data[:, 0] - data[0, 0]
+    start = ramp + period
+    per_cycle = []
+    for c in range(4):
+        sel = (t >= start + c * period) & (t < start + (c + 1) * period)
+        if sel.sum() > 50:
+            err = np.degrees(data[sel][:, 1:3] - data[sel][:, 3:5])
+            per_cycle.append(np.sqrt(np.mean(err ** 2, axis=0)))
+    assert len(per_cycle) >= 3, per_cycle
+    median = np.median(np.array(per_cycle), axis=0)
+    # Harness: 0.8 / 1.6 deg.  The couple law on the live graph: 4-6 / 9-11 deg, the plan
+    # without its feedback drifts past 6 deg at the hip: both fail here.
+    assert median[0] < 3.0 and median[1] < 5.0, (median, per_cycle, log)

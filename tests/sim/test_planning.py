@@ -203,3 +203,37 @@ def test_airgait_plan_writes_a_plan_for_the_shipped_model(tmp_path):
     assert gap.max() < 1.0, gap
     # The state's delay line holds the commands that were sent.
     assert np.allclose(plan.states[1, -6:], plan.commands_pa[0])
+
+
+def test_plan_recovers_within_a_cycle_after_the_muscles_vent():
+    # An 80 ms gap in commanding (as after stale inputs: the plant vents, the controller
+    # assumes vented regulators when it resumes), then the plan must be back on its orbit.
+    from airgait_bringup.experiment import make_law
+    from airgait_sim.harness import run_closed_loop
+
+    def per_cycle(vent):
+        law, plant, params = make_law(CONFIG_DIR, 'couple_plan', seed=1)
+        command = law.command
+        clock = {}
+
+        def vented(dt, *args):
+            out = command(dt, *args)
+            if vent and 4.3 <= clock['t'] < 4.38:
+                law.reset_regulators(0.0)
+                return out._replace(pressures=(0.0,) * 6)
+            return out
+
+        law.command = vented
+        trace = run_closed_loop(law, plant, 7.0, period_s=1.0,
+                                on_step=lambda k, t, gait, law_: clock.update(t=t))
+        t = trace.t
+        out = []
+        for c in range(3, 7):
+            sel = (t >= c) & (t < c + 1)
+            err = np.degrees(trace.data[sel][:, 1:3] - trace.data[sel][:, 3:5])
+            out.append(np.sqrt(np.mean(err ** 2, axis=0)))
+        return np.array(out)
+
+    calm, hit = per_cycle(False), per_cycle(True)
+    assert hit[1].max() > calm[1].max() + 0.2           # the vent did disturb cycle 4-5
+    assert np.allclose(hit[2:], calm[2:], atol=0.1)     # and was gone by the next one

@@ -39,11 +39,15 @@ SMOOTHNESS = 1.0
 START_LAW = {'kp_hip_nm_per_rad': 0.0, 'kp_knee_nm_per_rad': 0.0,
              'kd_hip_nms_per_rad': 0.0, 'kd_knee_nms_per_rad': 0.0}
 #: LQR weights (SI): joint angles (per rad²), rates (per (rad/s)²), pressures (per Pa²),
-#: commands (per Pa²).  1 deg of error costs as much as about 55 kPa of correction.
+#: commands (per Pa²).  1 deg of error costs as much as about 55 kPa of correction.  The
+#: command weight is 10x what the harness alone would pick (1e-10: 0.81 / 1.52 deg at 1 s
+#: against 0.77 / 1.63): the live graph adds a few ms of delay the model does not have, and
+#: there the gentler gains hold the knee (median cycle 1.4-3.2 deg over six runs against
+#: 1.5-6.2 deg).
 ANGLE_WEIGHT = 1.0e4
 RATE_WEIGHT = 1.0e2
 PRESSURE_WEIGHT = 1.0e-12
-COMMAND_WEIGHT = 1.0e-10
+COMMAND_WEIGHT = 1.0e-9
 #: Central-difference steps: rad, rad/s, Pa.
 _FD = (1.0e-4, 1.0e-3, 100.0)
 
