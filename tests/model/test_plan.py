@@ -230,6 +230,12 @@ def test_planned_law_falls_back_to_the_couple_law_and_keeps_its_model(model):
     assert tracker._pending[-1] == [1.0] * 6
     law.reset_regulators(2.0e5)
     assert tracker._p == [2.0e5] * 6
+    # The bi-articular pair switched off: the plan (which drives it) does not apply.
+    law.couple.set_settings(law.couple.settings.replace(use_biarticular=False))
+    law.set_phase(k / N, 0.1)
+    law.command(0.005, *args2)
+    assert law.active_period_s is None
+    law.couple.set_settings(law.couple.settings.replace(use_biarticular=True))
     # Regulator compensation changed at run time: the plan no longer applies.
     law.couple.set_settings(law.couple.settings.replace(regulator_tau_s=0.05))
     law.set_phase(k / N, 0.1)

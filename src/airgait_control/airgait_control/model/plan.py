@@ -428,10 +428,11 @@ class PlannedCoupleLaw:
         out = self.couple.command(dt, *args)
         tracker = None
         s = self.couple.settings
-        # The plans assume the regulator model they were checked against at start; if it
-        # is changed at run time they no longer apply.
+        # The plans assume the regulator model they were checked against at start and all
+        # six muscles; if either is changed at run time they no longer apply.
         same_regulators = (s.regulator_tau_s, s.regulator_dead_time_s) == self._regulator
-        if same_regulators and self._phase is not None and math.isfinite(self._phase):
+        usable = same_regulators and s.use_biarticular
+        if usable and self._phase is not None and math.isfinite(self._phase):
             q_ref = (args[0], args[1])
             tracker = next((t for t in self.trackers
                             if t.matches(self._period, self._phase, q_ref)), None)
