@@ -134,19 +134,27 @@ class PeriodicScheduleProblem:
             True (or with ``measured`` the potentiometer) joint angles, rad, at the start
             of every control step, the convention of the harness trace.
         """
+        true, meas = self.replay(knots_pa, cycles, with_measured=measured)
+        return meas if measured else true
+
+    def replay(self, knots_pa, cycles=None, with_measured=True):
+        """One open-loop run: true and (optionally, else None) potentiometer angles, rad."""
         cycles = self.cycles if cycles is None else int(cycles)
         plant = copy.deepcopy(self.plant)
         schedule = self.expand(knots_pa)
         n, n_sub = self.n_steps, self.n_sub
-        out = np.empty((cycles * n, 2))
+        true = np.empty((cycles * n, 2))
+        meas = np.empty((cycles * n, 2)) if with_measured else None
         row = 0
         for _ in range(cycles):
             for k in range(n):
                 plant.set_pressure_command(schedule[k])
-                out[row] = plant.measured_angles() if measured else plant.state.q
+                true[row] = plant.state.q
+                if with_measured:
+                    meas[row] = plant.measured_angles()
                 row += 1
                 plant.run(n_sub)
-        return out
+        return true, meas
 
     def residuals(self, x):
         """Weighted angle errors (deg) over ``cycles`` cycles for decision vector ``x``."""
@@ -237,8 +245,9 @@ def score(problem, knots_pa, eval_cycles=2):
     """
     n = problem.n_steps
     total = problem.cycles + eval_cycles
-    meas = problem.simulate(knots_pa, cycles=total, measured=True)[-eval_cycles * n:]
-    true = problem.simulate(knots_pa, cycles=total)[-n:]
+    # One replay gives both: the sensor noise does not feed back into an open-loop run.
+    true, meas = problem.replay(knots_pa, cycles=total)
+    true, meas = true[-n:], meas[-eval_cycles * n:]
     ref = np.tile(problem.reference, (eval_cycles, 1))
     t = np.arange(eval_cycles * n) * problem.control_dt_s
     m = tracking_metrics(t, ref, meas, period_s=problem.period_s)
