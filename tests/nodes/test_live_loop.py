@@ -15,8 +15,23 @@ from airgait_bringup.demo import run_live, summarize
 from airgait_sim.harness import build, run_closed_loop
 
 
+def _run_live_unstalled(tmp_path, attempts=3, **kwargs):
+    """run_live, again (up to ``attempts`` times) while the VM stalled the graph.
+
+    This 2-core VM holds a process back for 50-130 ms a few times a minute; the
+    controller then sees stale inputs, stops commanding and the plant vents, which no
+    controller tracks through.  Returns the last run's (data, period, ramp, out_dir).
+    """
+    for attempt in range(attempts):
+        out = tmp_path / f'run{attempt}'
+        data, period, ramp = run_live(str(out), log=lambda *_: None, **kwargs)
+        if 'stale' not in (out / 'logs' / 'couple_controller.log').read_text():
+            break
+    return data, period, ramp, out
+
+
 def test_live_graph_tracks_and_agrees_with_harness(tmp_path):
-    data, period, ramp = run_live(str(tmp_path), cycles=2, log=lambda *_: None)
+    data, period, ramp, out = _run_live_unstalled(tmp_path, cycles=2)
     live = summarize(data, period, ramp)
     law, plant, params = build(CONFIG_DIR, seed=11)
     # Long enough to cover the live recording whatever the start-up delay of its graph.
@@ -67,7 +82,7 @@ def test_live_graph_tracks_and_agrees_with_harness(tmp_path):
             (live, offline)
     # The controller ran at its rate (200 Hz; a loaded 2-core machine drops some ticks).
     assert live['control_steps'] > 0.7 * params['rate_hz'] * 2 * period, live
-    logs = tmp_path / 'logs'
+    logs = out / 'logs'
     for name in ('gait_reference', 'couple_controller', 'sim_plant'):
         assert 'Traceback' not in (logs / f'{name}.log').read_text()
 
