@@ -241,3 +241,65 @@ def test_planned_law_falls_back_to_the_couple_law_and_keeps_its_model(model):
     law.set_phase(k / N, 0.1)
     out = law.command(0.005, *args2)
     assert law.active_period_s is None
+
+
+def _slewed_couple(model):
+    settings = LawSettings(base_force_n=300.0, regulator_tau_s=0.1, regulator_dead_time_s=0.02,
+                           max_slew_pa_per_s=5e6)
+    return CoupleControlLaw(model.dynamics, model.geometry, model.fit, settings)
+
+
+def test_predictive_fallback_commands_where_no_plan_fits_and_follows_the_plan(model):
+    from airgait_control.model.mpc import MpcSettings, PredictiveCoupleLaw
+
+    fp = model_fingerprint(model.raw)
+    states = np.zeros((N, 10 + 6 * 4))
+    states[:, 1] = 0.5
+    plan = _plan(fingerprint=fp, regulator_dead_time_s=0.02, states=states,
+                 gains=np.zeros((N, 6, 10 + 6 * 4)))
+    couple = _slewed_couple(model)
+    mpc = PredictiveCoupleLaw(couple, DT, MpcSettings(mpc_budget_s=0.0))
+    law = PlannedCoupleLaw(couple, [plan], fp, DT, fallback=mpc)
+    # A twin predictive law on its own couple law, fed the same steps: the reference.
+    twin = PredictiveCoupleLaw(_slewed_couple(model), DT, MpcSettings(mpc_budget_s=0.0))
+    with pytest.raises(ConfigError, match='same couple law'):
+        PlannedCoupleLaw(_slewed_couple(model), [plan], fp, DT, fallback=twin)
+    args = (0.1, 0.5, 0.0, 0.0, 0.0, 0.0, 0.1, 0.5, 0.0, 0.0)
+    for i in range(3):
+        # Another period: the predictive law's command, exactly.
+        for target in (law, twin):
+            target.set_phase(0.3 + i * DT / 2.0, 2.0)
+        out = law.command(DT, *args)
+        assert out.pressures == twin.command(DT, *args).pressures
+        assert law.active_period_s is None and mpc.last.solved
+    # The plan engages at its reference; the couple law's slew limiter starts from what the
+    # predictive law sent last (not from the couple law's own command), 5e6 Pa/s * 5 ms.
+    last = np.array(out.pressures)
+    k = 4
+    q_ref = plan.reference_rad[k]
+    law.set_phase(k / N, 0.1)
+    args2 = (q_ref[0], q_ref[1], 0.0, 0.0, 0.0, 0.0, q_ref[0], q_ref[1], 0.0, 0.0)
+    out = law.command(DT, *args2)
+    assert law.active_period_s == pytest.approx(0.1)
+    want = np.clip(plan.commands_pa[k], last - 5e6 * DT, last + 5e6 * DT)
+    assert np.allclose(out.pressures, want, rtol=0, atol=1e-6)
+    # The predictive law's regulator model followed the plan's command.
+    assert np.allclose(mpc._sent, want, rtol=0, atol=1e-6)
+    # Engaged, the plan holds on to a reference 1.5 tolerances off its own; a fresh law
+    # does not take it there; past 2 tolerances the plan lets go.
+    tol = law.trackers[0].reference_tolerance_rad
+    k = 5
+    off = plan.reference_rad[k] + np.array([1.5 * tol, 0.0])
+    args3 = (off[0], off[1], 0.0, 0.0, 0.0, 0.0, off[0], off[1], 0.0, 0.0)
+    law.set_phase(k / N, 0.1)
+    law.command(DT, *args3)
+    assert law.active_period_s == pytest.approx(0.1)
+    fresh = PlannedCoupleLaw(_slewed_couple(model), [plan], fp, DT)
+    fresh.set_phase(k / N, 0.1)
+    fresh.command(DT, *args3)
+    assert fresh.active_period_s is None
+    k = 6
+    off = plan.reference_rad[k] + np.array([0.0, 2.5 * tol])
+    law.set_phase(k / N, 0.1)
+    law.command(DT, *(off[0], off[1], 0.0, 0.0, 0.0, 0.0, off[0], off[1], 0.0, 0.0))
+    assert law.active_period_s is None

@@ -93,21 +93,28 @@ def make_law(config_dir, controller, seed=None, overrides=None, mismatch=True,
                              'config_dir, not for ' + model_path)
         law = planned_law(config_dir, law, used)
     elif used.get('mode') == 'mpc':
-        from airgait_control.model.mpc import MpcSettings, PredictiveCoupleLaw
-        law = PredictiveCoupleLaw(law, 1.0 / float(used['rate_hz']),
-                                  MpcSettings.from_mapping({**used, 'mpc_budget_s': 0.0}))
+        law = _predictive_law(law, used)
     return law, plant, used
 
 
+def _predictive_law(couple, params):
+    """Mode mpc's law, without its solve budget (see :func:`make_law`)."""
+    from airgait_control.model.mpc import MpcSettings, PredictiveCoupleLaw
+
+    return PredictiveCoupleLaw(couple, 1.0 / float(params['rate_hz']),
+                               MpcSettings.from_mapping({**params, 'mpc_budget_s': 0.0}))
+
+
 def planned_law(config_dir, couple, params):
-    """The couple law with the plans of ``config_dir/plans`` (``mode: plan``)."""
+    """The plans of ``config_dir/plans``, the predictive law elsewhere (``mode: plan``)."""
     from airgait_control.model.params import load_model
     from airgait_control.model.planned_law import PlannedCoupleLaw, load_plans, model_fingerprint
 
     model = load_model(os.path.join(config_dir, 'airgait_model.yaml'))
     return PlannedCoupleLaw(couple, load_plans(os.path.join(config_dir, 'plans')),
                             model_fingerprint(model.raw), 1.0 / float(params['rate_hz']),
-                            float(params.get('plan_max_correction_pa', 2.0e5)))
+                            float(params.get('plan_max_correction_pa', 2.0e5)),
+                            fallback=_predictive_law(couple, params))
 
 
 def metrics_row(controller, period_s, metrics, *, cycles, seed, source, amplitude=1.0,

@@ -489,6 +489,7 @@ class PredictiveCoupleLaw:
                         for v, s in zip(passed, self._sent, strict=True))
         pressures = tuple(float(v) for v in (cmd if fallback else passed))
         self.observe(pressures)
+        self.couple.slew.record(pressures)
         self.solves += 0 if fallback else 1
         self.last = MpcStepInfo(not fallback, fallback, status, iters, solve_s, step_s,
                                 pred_err)

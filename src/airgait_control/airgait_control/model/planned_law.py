@@ -252,11 +252,12 @@ class PlanTracker:
         s = phase - plan.phase0
         return int(round((s - math.floor(s)) * plan.n_steps)) % plan.n_steps
 
-    def matches(self, period_s, phase=None, q_ref=None):
+    def matches(self, period_s, phase=None, q_ref=None, tolerance_rad=None):
         """True if this plan may run a reference of ``period_s`` (s).
 
         With ``phase`` (cycles) and ``q_ref`` (rad, hip and knee) the reference must also
-        be the plan's at that phase, within ``reference_tolerance_rad``.
+        be the plan's at that phase, within ``tolerance_rad`` (rad; default
+        ``reference_tolerance_rad``).
         """
         if not (math.isfinite(period_s) and period_s > 0.0 and
                 abs(period_s - self.plan.period_s) <= self.period_tolerance * self.plan.period_s):
@@ -266,7 +267,7 @@ class PlanTracker:
         if not (math.isfinite(phase) and all(map(math.isfinite, q_ref))):
             return False
         want = self.plan.reference_rad[self.index(phase)]
-        tol = self.reference_tolerance_rad
+        tol = self.reference_tolerance_rad if tolerance_rad is None else tolerance_rad
         return abs(q_ref[0] - want[0]) <= tol and abs(q_ref[1] - want[1]) <= tol
 
     def state(self, q, qd):
@@ -340,12 +341,15 @@ class PlannedCoupleLaw:
     Same interface as :class:`~.couple_law.CoupleControlLaw` (``command``, ``reset``,
     ``settings``), plus :meth:`set_phase`.  Each step runs the couple law (its output
     fills the state message and keeps its lag compensator warm); when the reference
-    period matches one of the plans, that plan's commands replace its pressures.
+    matches one of the plans, that plan's commands replace its pressures, and otherwise
+    ``fallback`` commands.  A plan engages when the reference is within the tracker's
+    ``reference_tolerance_rad`` of the plan's and lets go past twice that, so the end of
+    an amplitude ramp does not toggle between plan and fallback every few steps.
 
     Parameters
     ----------
     couple : CoupleControlLaw
-        The fallback law (and the source of couples, forces and contractions).
+        The source of couples, forces and contractions, and the default fallback.
     plans : sequence of FeedforwardPlan
         Candidate plans; each must fit ``fingerprint``, ``control_dt_s`` and the
         couple law's regulator settings, else ConfigError says which and why.
@@ -358,12 +362,24 @@ class PlannedCoupleLaw:
     rejected : list, optional
         Without it a plan that does not fit raises ConfigError (the caller asked for
         plans); with it, the plan is left out and ``(period_s, reason)`` appended.
+    fallback : law, optional
+        What commands where no plan fits (the couple law without it).  A fallback other
+        than ``couple`` (the predictive law of :mod:`.mpc`) must run on ``couple`` and
+        have ``observe`` and ``elapse``: it is told every plan command, so its regulator
+        model is right when it takes over.  At fast gaits the couple law under the slew
+        limit does not settle (see README), so the controller node passes the predictive
+        law: the amplitude ramp before a plan engages is then tracked, and the plan
+        starts from its orbit.
     """
 
     def __init__(self, couple, plans, fingerprint, control_dt_s, max_correction_pa=2.0e5,
-                 rejected=None):
+                 rejected=None, fallback=None):
         s = couple.settings
         self.couple = couple
+        if fallback is not None and fallback is not couple and \
+                getattr(fallback, 'couple', None) is not couple:
+            raise ConfigError('PlannedCoupleLaw: the fallback must run on the same couple law')
+        self.fallback = couple if fallback is None else fallback
         self.trackers = []
         for plan in plans:
             why = None
@@ -405,6 +421,7 @@ class PlannedCoupleLaw:
         The regulators keep their pressures when a law restarts; :meth:`reset_regulators`
         is for when they are known to have changed without us (vented after an idle).
         """
+        self.fallback.reset()
         self.couple.reset()
         self._phase = self._period = None
         self.active_period_s = None
@@ -413,40 +430,60 @@ class PlannedCoupleLaw:
         """Assume the regulators hold ``pressures_pa`` (Pa), settled."""
         for t in self.trackers:
             t.reset(pressures_pa)
+        if self.fallback is not self.couple:
+            self.fallback.reset_regulators(pressures_pa)
 
     def observe(self, commands_pa):
-        """Tell the regulator models about a command another law sent this step."""
+        """Tell the plans' regulator models about a command another law sent this step."""
         for t in self.trackers:
             t.observe(commands_pa)
 
     def set_phase(self, phase, period_s):
         """The gait phase (cycles) and period (s) of the reference of the next step."""
         self._phase, self._period = float(phase), float(period_s)
-        self.couple.set_phase(phase, period_s)
+        self.fallback.set_phase(phase, period_s)
+        if self.fallback is not self.couple:
+            self.couple.set_phase(phase, period_s)
 
-    def command(self, dt, *args):
-        """One step: the couple law's output, with a matching plan's pressures."""
-        out = self.couple.command(dt, *args)
-        tracker = None
+    def _tracker(self, q_ref):
+        """The plan that runs this step, or None."""
         s = self.couple.settings
         # The plans assume the regulator model they were checked against at start and all
         # six muscles; if either is changed at run time they no longer apply.
         same_regulators = (s.regulator_tau_s, s.regulator_dead_time_s) == self._regulator
-        usable = same_regulators and s.use_biarticular
-        if usable and self._phase is not None and math.isfinite(self._phase):
-            q_ref = (args[0], args[1])
-            tracker = next((t for t in self.trackers
-                            if t.matches(self._period, self._phase, q_ref)), None)
-        if tracker is not None:
-            q, qd = (args[6], args[7]), (args[8], args[9])
-            pressures, clamped = tracker.command(self._phase, q, qd)
-            # Within the slew limit of the last command sent, like the couple law's own.
-            # The plan's pressures do not go through the fit's inversion: no contraction
-            # was clipped to make them.
-            slew = self.couple.slew
-            out = out._replace(pressures=slew.replace(pressures), clamped=clamped,
-                               slew_limited=slew.last_limited,
-                               contraction_clipped=(False,) * N_MUSCLES)
-        self.active_period_s = None if tracker is None else tracker.plan.period_s
+        if not (same_regulators and s.use_biarticular and self._phase is not None
+                and math.isfinite(self._phase)):
+            return None
+        for t in self.trackers:
+            # Engaged: let go only past twice the engaging tolerance.
+            if t.plan.period_s == self.active_period_s and t.matches(
+                    self._period, self._phase, q_ref, 2.0 * t.reference_tolerance_rad):
+                return t
+        return next((t for t in self.trackers
+                     if t.matches(self._period, self._phase, q_ref)), None)
+
+    def command(self, dt, *args):
+        """One step: a matching plan's pressures, else the fallback's command."""
+        tracker = self._tracker((args[0], args[1]))
+        if tracker is None:
+            out = self.fallback.command(dt, *args)
+            self.active_period_s = None
+            self.observe(out.pressures)
+            return out
+        out = self.couple.command(dt, *args)
+        q, qd = (args[6], args[7]), (args[8], args[9])
+        pressures, clamped = tracker.command(self._phase, q, qd)
+        # Within the slew limit of the last command sent, like the couple law's own.
+        # The plan's pressures do not go through the fit's inversion: no contraction
+        # was clipped to make them.
+        slew = self.couple.slew
+        out = out._replace(pressures=slew.replace(pressures), clamped=clamped,
+                           slew_limited=slew.last_limited,
+                           contraction_clipped=(False,) * N_MUSCLES)
+        self.active_period_s = tracker.plan.period_s
         self.observe(out.pressures)
+        if self.fallback is not self.couple:
+            # The fallback's regulator model follows the plan, to take over from it.
+            self.fallback.elapse(dt)
+            self.fallback.observe(out.pressures)
         return out

@@ -58,6 +58,14 @@ class SlewLimiter:
         """Limit a command that replaces this step's (same base and step as :meth:`limit`)."""
         return self._apply(pressures_pa)
 
+    def record(self, pressures_pa):
+        """Take ``pressures_pa`` (Pa) as this step's command: another law sent it.
+
+        A law that wraps this one (the predictive law) and sends something else records
+        it, so the next step's limit starts from what the regulators were told.
+        """
+        self._sent = tuple(float(v) for v in pressures_pa)
+
     def _apply(self, pressures_pa):
         cmd = tuple(pressures_pa)
         base = self._base

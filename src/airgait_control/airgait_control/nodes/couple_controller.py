@@ -10,7 +10,7 @@ only reports missing or stale joint_states).
 AIRGAIT's earlier co-contraction position control, :mod:`airgait_control.model.cocontraction`,
 tuned by the ``cocontraction_*`` parameters) or ``plan`` (couple control with the planned
 feed-forward and LQR feedback of :mod:`airgait_control.model.planned_law` wherever a plan in
-``plan_dir`` fits the reference, the couple law elsewhere) or ``mpc`` (predictive couple
+``plan_dir`` fits the reference, the predictive law elsewhere) or ``mpc`` (predictive couple
 control, :mod:`airgait_control.model.mpc`: the couple-control model and the regulators'
 limits in a QP solved at every step, the couple law for any step it is not solved in time;
 ``controller_state`` counts those).  A switch takes effect at the
@@ -184,15 +184,17 @@ class CoupleControllerNode(Node):
         # left out with a warning, so a switch to mode plan cannot play it.
         plan_dir = plan_dir or os.path.join(os.path.dirname(model_file), 'plans')
         rejected = None if ps.values['mode'] == 'plan' else []
+        self.mpc_law = PredictiveCoupleLaw(self.law, 1.0 / rate,
+                                           MpcSettings.from_mapping(ps.values))
+        # Where no plan fits (other periods, the amplitude ramp) mode plan runs the
+        # predictive law: the couple law does not settle at fast gaits under the slew limit.
         self.planned_law = PlannedCoupleLaw(self.law, load_plans(plan_dir, rejected),
                                             model_fingerprint(model.raw), 1.0 / rate,
-                                            plan_corr, rejected)
+                                            plan_corr, rejected, fallback=self.mpc_law)
         for what, why in rejected or ():
             what = f'{what:g} s' if isinstance(what, float) else what
             self.get_logger().warning(f'plan {what} left out: {why}')
         self._plan_active = None
-        self.mpc_law = PredictiveCoupleLaw(self.law, 1.0 / rate,
-                                           MpcSettings.from_mapping(ps.values))
         self.cocontraction_law = CoContractionLaw(model.geometry, model.fit,
                                                   self._cc_settings(ps.values, limits))
         self._mode = ps.values['mode']
@@ -384,16 +386,17 @@ class CoupleControllerNode(Node):
             return self._idle(f'bad input: {exc}')
         self._last_cmd_ns = now_ns
         # The plans' and the MPC's regulator models follow every command, whichever law
-        # sent it.
+        # sent it (mode plan runs the predictive law where no plan fits, and tells it).
         if law is self.planned_law:
             self._report_plan(law.active_period_s, r.period_s)
         else:
             self.planned_law.observe(out.pressures)
-        if law is not self.mpc_law:
+        if law is self.cocontraction_law or law is self.law:
             self.mpc_law.observe(out.pressures)
-        elif law.last.fallback:
-            self._report(f'mpc: couple law this step ({law.last.fallback}: '
-                         f'{law.last.status})')
+        elif self.mpc_law.last.fallback and (
+                law is self.mpc_law or law.active_period_s is None):
+            self._report(f'mpc: couple law this step ({self.mpc_law.last.fallback}: '
+                         f'{self.mpc_law.last.status})')
         cmd = MusclePressures()
         cmd.header.stamp = self._joint[2]
         cmd.pressure_pa = list(out.pressures)
@@ -411,7 +414,7 @@ class CoupleControllerNode(Node):
             self._plan_active = active
             if active is None:
                 self.get_logger().info(f'mode plan: no plan fits the reference (period '
-                                       f'{period_s:g} s): couple law')
+                                       f'{period_s:g} s): predictive law')
             else:
                 self.get_logger().info(f'mode plan: playing the {active:g} s plan')
 
@@ -458,7 +461,9 @@ class CoupleControllerNode(Node):
             msg.clamped = list(out.clamped)
             msg.contraction_clipped = list(out.contraction_clipped)
             msg.slew_limited = list(out.slew_limited)
-        if self._mode == 'mpc':
+        mpc_ran = self._mode == 'mpc' or (
+            self._mode == 'plan' and self.planned_law.active_period_s is None)
+        if mpc_ran:
             info = self.mpc_law.last
             msg.mpc_solved = commanding and info.solved
             msg.mpc_fallback = info.fallback if commanding else ''
