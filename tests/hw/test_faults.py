@@ -91,35 +91,38 @@ def test_controller_killed_mid_walk_holds_then_goes_safe_as_designed(emu, procs,
     walk = emu.applied_since(t_walk)
     assert sum(1 for _, _, out in walk if any(out)) > 0.25 * RATE_HZ * 0.5
 
-    t_kill = time.monotonic()
+    # The walker stops publishing and says when it last published; then it is killed.
+    walker.proc.send_signal(signal.SIGUSR1)
+    wait_for(lambda: any(line.startswith('LAST ') for line in walker.lines), 2.0,
+             "the walker's last publish", walker)
     walker.proc.send_signal(signal.SIGKILL)
     walker.proc.wait(timeout=5)
-    walker._reader.join(timeout=2)
-    t_last_pub = max(float(line.split()[1]) for line in walker.lines
-                     if line.startswith('PUB '))
+    t_last_pub = next(float(line.split()[1]) for line in walker.lines
+                      if line.startswith('LAST '))
     ramp_s = MAX / ramp_pa_per_s if ramp_pa_per_s else 0.0
-    wait_for(lambda: any(not any(out) for _, _, out in emu.applied_since(t_kill)),
+    wait_for(lambda: any(not any(out) for _, _, out in emu.applied_since(t_last_pub)),
              2.0 + ramp_s, 'the vent')
     time.sleep(0.3)
-    after = emu.applied_since(t_kill)
+    after = emu.applied_since(t_last_pub + 0.5 * WATCHDOG_S)
     assert all(src == 'W' for _, src, _ in after)   # the bridge vented, not the DAQ watchdog
     t_vent = next(t for t, _, out in after if not any(out))
     assert all(not any(out) for t, _, out in after if t >= t_vent), 'pressurized again'
     held = after[0][2]
     t_fall = next(t for t, _, out in after if out != held)
     print(f'\nset-points held {(t_fall - t_last_pub) * 1e3:.1f} ms after the last command, '
-          f'safe {(t_vent - t_kill) * 1e3:.1f} ms after SIGKILL (watchdog '
+          f'safe {(t_vent - t_last_pub) * 1e3:.1f} ms after it (watchdog '
           f'{WATCHDOG_S * 1e3:.0f} ms, ramp {ramp_pa_per_s:g} Pa/s)')
     # Held, never changed before the watchdog time (the last command was valid until
     # then), and falling no later than the watchdog time plus two bridge cycles and the
     # allowance.
     assert t_fall - t_last_pub >= WATCHDOG_S
-    assert t_fall - t_kill <= WATCHDOG_S + 2.0 / RATE_HZ + ALLOWANCE_S, t_fall - t_kill
+    assert t_fall - t_last_pub <= WATCHDOG_S + 2.0 / RATE_HZ + ALLOWANCE_S, \
+        t_fall - t_last_pub
     # Down to safe without ever rising on any muscle, within the ramp's bound.
     falling = [out for t, _, out in after if t >= t_fall]
     assert all(b <= a for prev, nxt in zip(falling, falling[1:], strict=False)
                for a, b in zip(prev, nxt, strict=True))
-    assert t_vent - t_kill <= WATCHDOG_S + ramp_s + 2.0 / RATE_HZ + ALLOWANCE_S
+    assert t_vent - t_last_pub <= WATCHDOG_S + ramp_s + 2.0 / RATE_HZ + ALLOWANCE_S
     if ramp_pa_per_s:
         # A ramp, not a step: intermediate set-points on the way down.
         assert len({out for out in falling}) > 10

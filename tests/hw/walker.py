@@ -1,11 +1,14 @@
-"""A stand-in controller process: publishes a walking pressure pattern and logs each send.
+"""A stand-in controller process: publishes a walking pressure pattern.
 
-``python tests/hw/walker.py NAMESPACE RATE_HZ``; prints ``PUB <monotonic s>`` after every
-publish (flushed), so a test that kills it with SIGKILL knows when the last command left.
+``python tests/hw/walker.py NAMESPACE RATE_HZ``.  On SIGUSR1 it stops publishing and
+prints ``LAST <monotonic s>`` (flushed): the time just before its last publish, so a test
+that then kills it with SIGKILL knows when the last command left.  (A line printed after
+every publish would not do: SIGKILL can land between a publish and its print.)
 Muscle 5 swings up to 700 kPa, above hw_bridge's 600 kPa limit, on purpose.
 """
 
 import math
+import signal
 import sys
 import time
 
@@ -28,17 +31,23 @@ def main():
     rclpy.init()
     node = rclpy.create_node('walker', namespace=ns)
     pub = node.create_publisher(MusclePressures, 'pressure_command', COMMAND_QOS)
+    stop = []
+    signal.signal(signal.SIGUSR1, lambda *_: stop.append(True))
     t0 = time.monotonic()
     next_t = t0
-    while rclpy.ok():
+    last = None
+    while rclpy.ok() and not stop:
         msg = MusclePressures()
         msg.header.stamp = node.get_clock().now().to_msg()
         now = time.monotonic()
         msg.pressure_pa = pattern(now - t0)
         pub.publish(msg)
-        print(f'PUB {now:.6f}', flush=True)
+        last = now
         next_t += 1.0 / rate
         time.sleep(max(0.0, next_t - time.monotonic()))
+    print(f'LAST {last:.6f}', flush=True)
+    while True:
+        time.sleep(1.0)  # stopped, alive, until the test kills it
 
 
 if __name__ == '__main__':
