@@ -678,12 +678,14 @@ class PredictiveCoupleLaw:
         force = fit.force_batch(pp, kk)
         tau = np.column_stack(((force * arm_h).sum(axis=1), (force * arm_k).sum(axis=1)))
         m = dyn.mass_matrix_batch(qq)
-        vv = np.concatenate((qd, qd, qd))
-        r = tau - dyn.bias_batch(qq, vv)
-        # The rate enters through the bias only: its Jacobian by differences of it.
-        dh_h = (dyn.bias_batch(q, qd + (_EPS_QD, 0.0)) -
-                dyn.bias_batch(q, qd)) / _EPS_QD
-        dh_k = (dyn.bias_batch(q, qd + (0.0, _EPS_QD)) - dyn.bias_batch(q, qd)) / _EPS_QD
+        # The rate enters through the bias only: its Jacobian by differences of it.  One
+        # batch for the 3n poses and the two rate-moved copies of the nominal states.
+        bias = dyn.bias_batch(np.concatenate((qq, q, q)),
+                              np.concatenate((qd, qd, qd, qd + (_EPS_QD, 0.0),
+                                              qd + (0.0, _EPS_QD))))
+        r = tau - bias[:3 * n]
+        dh_h = (bias[3 * n:4 * n] - bias[:n]) / _EPS_QD
+        dh_k = (bias[4 * n:] - bias[:n]) / _EPS_QD
         det = m[:, 0] * m[:, 2] - m[:, 1] ** 2
         inv = np.stack((m[:, 2] / det, -m[:, 1] / det, m[:, 0] / det), axis=1)
 
