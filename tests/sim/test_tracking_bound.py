@@ -140,6 +140,38 @@ def test_cli_writes_a_readable_schedule(tmp_path):
                        doc['knots_pa'], rtol=1e-5)
 
 
+def test_cli_sets_the_bound_against_mpc_with_hysteresis(tmp_path, capsys):
+    """``--controller mpc --hysteresis 0.05``: the controller row is airgait experiment's
+    mpc row on that plant, and the plant the schedule meets has the hysteresis."""
+    from airgait_bringup.cli import main
+    from airgait_bringup.experiment import run_condition
+    out = tmp_path / 'b'
+    assert main(['bound', '--period', '1.0', '--knot-ms', '100', '--cycles', '1',
+                 '--max-evaluations', '1', '--jobs', '1', '--no-plots', '--controller', 'mpc',
+                 '--hysteresis', '0.05', '--out-dir', str(out)]) == 0
+    text = capsys.readouterr().out
+    assert 'mpc controller, closed loop' in text and 'muscle hysteresis 0.05' in text
+    doc = json.loads((out / 'bound.json').read_text())
+    row = run_condition({'controller': 'mpc', 'period_s': 1.0, 'cycles': 4, 'seed': 1,
+                         'settle_cycles': 1, 'config_dir': CONFIG_DIR, 'out_dir': None,
+                         'sim_overrides': {'hysteresis_fraction': 0.05}})
+    for joint in ('hip', 'knee'):
+        assert doc['couple_controller_closed_loop'][joint]['rmse_deg'] == \
+            pytest.approx(row[f'{joint}_rmse_deg'], rel=1e-12)
+    assert doc['settings']['hysteresis_fraction'] == 0.05
+    assert doc['settings']['controller'] == 'mpc'
+    # The hysteresis reaches the schedule's plant: the same knots replay differently
+    # on the plant without it.
+    from airgait_sim.tracking_bound import cycle_problem, score
+    knots = np.array(doc['knots_pa'])
+    plain, _, _ = cycle_problem(CONFIG_DIR, 1.0, knot_s=0.1, cycles=1)
+    with_h, _, _ = cycle_problem(CONFIG_DIR, 1.0, knot_s=0.1, cycles=1,
+                                 sim_overrides={'hysteresis_fraction': 0.05})
+    a, _, _ = score(plain, knots)
+    b, _, _ = score(with_h, knots)
+    assert a['knee']['rmse_deg'] != pytest.approx(b['knee']['rmse_deg'], rel=1e-3)
+
+
 def test_cli_reports_bad_settings_in_one_line(tmp_path, capsys):
     from airgait_bringup.cli import main
     assert main(['bound', '--knot-ms', '30', '--out-dir', str(tmp_path / 'b')]) == 1

@@ -10,6 +10,7 @@ The results folder gets ``bound.json`` (all figures and the schedule), ``schedul
 optimal schedule's excursion, like Fig. 6).
 """
 
+import dataclasses
 import json
 import os
 
@@ -19,11 +20,39 @@ from airgait_bringup.results import ToolError, results_folder
 from airgait_common.config_files import config_dir as shipped_config_dir
 
 
-def format_rows(bound):
+def controller_run(config, controller, period_s, *, seed=1, mismatch=True,
+                   sim_overrides=None):
+    """One ``airgait experiment`` controller on its loop (the bridge's rules, live timing).
+
+    Returns ``(commands_pa, phase0, metrics)``: its commands over the third cycle (n, 6),
+    the gait phase at that cycle's first step (the start of
+    :func:`~airgait_sim.tracking_bound.cycle_problem`) and the run's metrics.
+    """
+    from airgait_bringup.experiment import loop_options, make_law
+    from airgait_sim.harness import run_closed_loop
+
+    law, plant, params = make_law(config, controller, seed=seed, mismatch=mismatch,
+                                  sim_overrides=sim_overrides)
+    dt_c = 1.0 / float(params['rate_hz'])
+    start_k = int(round(3 * period_s / dt_c))   # ramp (one cycle) + two cycles
+    snap = {}
+
+    def on_step(k, t, gait, law_):
+        if k == start_k:
+            snap['phase0'] = (gait.phase + dt_c / period_s) % 1.0
+
+    trace = run_closed_loop(law, plant, 6 * period_s, period_s=period_s,
+                            control_rate_hz=params['rate_hz'], on_step=on_step,
+                            **loop_options({'config_dir': config}))
+    rows = trace.data[start_k:start_k + int(round(period_s / dt_c))]
+    return rows[:, 9:15], snap['phase0'], trace.metrics(settle_cycles=1)
+
+
+def format_rows(bound, controller='couple'):
     """The comparison table of a :class:`airgait_sim.tracking_bound.ScheduleBound`."""
     lines = [f'{"":44s} {"hip RMSE":>9s} {"hip shift":>10s} {"knee RMSE":>10s} '
              f'{"knee shift":>11s}']
-    for label, m in (('couple controller, closed loop', bound.controller_metrics),
+    for label, m in ((f'{controller} controller, closed loop', bound.controller_metrics),
                      ('its commands of one cycle, replayed open loop', bound.start_metrics),
                      ('optimal open-loop schedule (the bound)', bound.metrics),
                      ('the same schedule, mismatch ' + ('off' if bound.mismatch else 'on'),
@@ -67,20 +96,36 @@ def main(args):
     out_dir = args.out_dir or results_folder(args.results, 'bound')
     os.makedirs(out_dir, exist_ok=True)
     print(f'airgait bound: results in {out_dir}')
+    config = shipped_config_dir()
+    sim_overrides = None if args.hysteresis is None else \
+        {'hysteresis_fraction': args.hysteresis}
     settings = {'period_s': args.period, 'knot_s': args.knot_ms / 1e3, 'cycles': args.cycles,
                 'max_evaluations': args.max_evaluations, 'seed': args.seed,
-                'mismatch': not args.no_mismatch, 'config_dir': shipped_config_dir()}
+                'mismatch': not args.no_mismatch, 'config_dir': config,
+                'hysteresis_fraction': args.hysteresis, 'controller': args.controller}
     try:
-        bound = optimal_schedule(shipped_config_dir(), args.period, seed=args.seed,
+        start = metrics = None
+        if args.controller != 'couple':
+            commands, phase0, metrics = controller_run(
+                config, args.controller, args.period, seed=args.seed,
+                mismatch=not args.no_mismatch, sim_overrides=sim_overrides)
+            start = (commands, phase0)
+        bound = optimal_schedule(config, args.period, seed=args.seed,
                                  mismatch=not args.no_mismatch, knot_s=args.knot_ms / 1e3,
                                  cycles=args.cycles, max_evaluations=args.max_evaluations,
-                                 jobs=args.jobs, log=lambda text: print(f'  {text}'))
+                                 jobs=args.jobs, log=lambda text: print(f'  {text}'),
+                                 start=start, sim_overrides=sim_overrides)
     except ConfigError as exc:
         raise ToolError(str(exc)) from None
+    if metrics is not None:
+        bound = dataclasses.replace(bound, controller_metrics=metrics)
     write_results(out_dir, bound, settings, plot=not args.no_plots)
+    hysteresis = 'as sim_plant_model.yaml' if args.hysteresis is None else \
+        f'{args.hysteresis:g}'
     print(f'gait cycle {bound.period_s:g} s, seed {args.seed}, '
-          f'{"default model mismatch" if not args.no_mismatch else "no model mismatch"}:')
-    print(format_rows(bound))
+          f'{"default model mismatch" if not args.no_mismatch else "no model mismatch"}, '
+          f'muscle hysteresis {hysteresis}:')
+    print(format_rows(bound, args.controller))
     print(f'optimizer: {bound.evaluations} evaluations, {bound.optimizer_message}; '
           f'{100 * bound.at_bounds_share:.1f} % of the knots at a pressure limit')
     print(f'wrote bound.json, schedule.csv{"" if args.no_plots else ", bound.png"} '
@@ -103,6 +148,14 @@ def add_arguments(parser):
                         help="the plant with the controller's exact body model")
     parser.add_argument('--jobs', type=int, default=min(2, os.cpu_count() or 1),
                         help='processes for the Jacobian (default 2)')
+    parser.add_argument('--hysteresis', type=float, default=None,
+                        help="the simulated muscles' hysteresis fraction (default: "
+                             "sim_plant_model.yaml's)")
+    parser.add_argument('--controller', default='couple',
+                        choices=('couple', 'couple_mono', 'couple_plan', 'mpc'),
+                        help='the controller set against the bound, on the loop of airgait '
+                             'experiment; its commands start the search (default couple: '
+                             'its lockstep run without rules starts it)')
     parser.add_argument('--no-plots', action='store_true', help='skip bound.png')
     parser.add_argument('--results', default='results', help='folder for the results')
     parser.add_argument('--out-dir', help='exact output folder (default: a new one in '

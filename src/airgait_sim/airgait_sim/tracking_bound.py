@@ -271,15 +271,17 @@ def score(problem, knots_pa, eval_cycles=2):
     return m, meas, true_rmse
 
 
-def controller_metrics(config_dir, period_s, *, seed=1, mismatch=True, law_overrides=None):
+def controller_metrics(config_dir, period_s, *, seed=1, mismatch=True, law_overrides=None,
+                       sim_overrides=None):
     """The shipped couple controller's metrics on the loop of ``airgait experiment``.
 
     The bridge's rules and the live timing, a ramp of one cycle, one settling cycle and
-    four scored cycles: the figures the bound is set against.
+    four scored cycles: the figures the bound is set against.  ``sim_overrides``: plant
+    settings of :func:`airgait_sim.harness.build` (e.g. ``hysteresis_fraction``).
     """
     from airgait_sim.harness import build, run_closed_loop
     law, plant, params = build(config_dir, seed=seed, law_overrides=law_overrides,
-                               mismatch=mismatch)
+                               mismatch=mismatch, sim_overrides=sim_overrides)
     trace = run_closed_loop(law, plant, 6 * period_s, period_s=period_s,
                             control_rate_hz=params['rate_hz'])
     return trace.metrics(settle_cycles=1)
@@ -303,7 +305,8 @@ def slew_feasible(knots_pa, max_change_pa, sweeps=50):
 
 
 def cycle_problem(config_dir, period_s, *, seed=1, mismatch=True, knot_s=0.02, cycles=3,
-                  law_overrides=None, smoothness=0.0, max_slew_pa_per_s=None):
+                  law_overrides=None, smoothness=0.0, max_slew_pa_per_s=None,
+                  sim_overrides=None):
     """The couple controller's run and the schedule problem of one of its cycles.
 
     Walks the shipped couple controller on the harness for the run of ``airgait
@@ -327,7 +330,7 @@ def cycle_problem(config_dir, period_s, *, seed=1, mismatch=True, knot_s=0.02, c
     if not (math.isfinite(period_s) and period_s > 0.0):
         raise ConfigError(f'period_s: must be > 0, got {period_s!r}')
     law, plant, params = build(config_dir, seed=seed, law_overrides=law_overrides,
-                               mismatch=mismatch)
+                               mismatch=mismatch, sim_overrides=sim_overrides)
     dt_c = 1.0 / float(params['rate_hz'])
     start_k = int(round(3 * period_s / dt_c))  # ramp (one cycle) + two cycles
     snap = {}
@@ -353,7 +356,7 @@ def cycle_problem(config_dir, period_s, *, seed=1, mismatch=True, knot_s=0.02, c
 
 def optimal_schedule(config_dir, period_s, *, seed=1, mismatch=True, knot_s=0.02, cycles=3,
                      max_evaluations=40, jobs=1, law_overrides=None, smoothness=0.0,
-                     max_slew_pa_per_s=None, start=None, log=None):
+                     max_slew_pa_per_s=None, start=None, log=None, sim_overrides=None):
     """Search the periodic open-loop pressure schedule that tracks the gait best.
 
     Parameters
@@ -387,6 +390,9 @@ def optimal_schedule(config_dir, period_s, *, seed=1, mismatch=True, knot_s=0.02
         controller's commands (e.g. an earlier plan of this period), made slew-feasible.
     log : callable, optional
         ``log(str)`` for progress lines.
+    sim_overrides : dict, optional
+        Plant settings of :func:`airgait_sim.harness.build` (e.g. ``hysteresis_fraction``,
+        which the schedule then meets too).
 
     Returns
     -------
@@ -400,7 +406,7 @@ def optimal_schedule(config_dir, period_s, *, seed=1, mismatch=True, knot_s=0.02
     problem, commands, _ = cycle_problem(
         config_dir, period_s, seed=seed, mismatch=mismatch, knot_s=knot_s, cycles=cycles,
         law_overrides=law_overrides, smoothness=smoothness,
-        max_slew_pa_per_s=max_slew_pa_per_s)
+        max_slew_pa_per_s=max_slew_pa_per_s, sim_overrides=sim_overrides)
     origin = "the controller's commands"
     if start is not None:
         earlier, phase0 = start
@@ -449,13 +455,14 @@ def optimal_schedule(config_dir, period_s, *, seed=1, mismatch=True, knot_s=0.02
     # toggled (started the same way, from its own couple-controlled cycle).
     other, _, _ = cycle_problem(config_dir, period_s, seed=seed, mismatch=not mismatch,
                                 knot_s=knot_s, cycles=cycles, law_overrides=law_overrides,
-                                max_slew_pa_per_s=problem.max_slew_pa_per_s)
+                                max_slew_pa_per_s=problem.max_slew_pa_per_s,
+                                sim_overrides=sim_overrides)
     other_metrics, _, _ = score(other, knots)
     span = problem.p_max_pa - problem.p_min_pa
     at_bounds = float(np.mean((knots <= problem.p_min_pa + 1e-3 * span)
                               | (knots >= problem.p_max_pa - 1e-3 * span)))
     controller = controller_metrics(config_dir, period_s, seed=seed, mismatch=mismatch,
-                                    law_overrides=law_overrides)
+                                    law_overrides=law_overrides, sim_overrides=sim_overrides)
     return ScheduleBound(period_s=problem.period_s, knot_s=knot_s, knots_pa=knots,
                          metrics=metrics, start_metrics=start, controller_metrics=controller,
                          true_rmse_deg=true_rmse, at_bounds_share=at_bounds,
