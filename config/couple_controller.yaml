@@ -15,8 +15,9 @@
     mode: couple                    # couple | cocontraction | plan | mpc (run-time changeable)
     # mode plan: couple control with the planned feed-forward and time-varying LQR of
     # `airgait plan` wherever a plan fits the reference (its period within 1 %, the same
-    # curve within 0.02 rad), the couple law elsewhere (start ramp, other speeds).  At the
-    # 1 s cycle: hip/knee RMSE 0.8/1.6 deg against 3.1/5.5 deg (`airgait experiment`).
+    # curve within 0.02 rad), the predictive law of mode mpc elsewhere (start ramp, other
+    # speeds).  At the 1 s cycle on the loop with the bridge's rules and the live timing:
+    # hip/knee RMSE 1.41/2.72 deg; the couple law leaves the soft limits there.
     plan_dir: ''                    # plans (*.npz); '' = plans/ next to the model YAML
     plan_max_correction_pa: 200000.0  # Pa, bound on each muscle's LQR correction (read-only)
     # N, base (antagonist) force R = joint stiffness.  225 N on the loop with the bridge's
