@@ -227,3 +227,47 @@ def test_shipped_yaml_values_reach_the_node(name):
             node.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
+
+
+def test_integer_values_are_taken_for_double_parameters_at_run_time(ctx):
+    """``ros2 param set /couple_controller base_force_n 150`` sends an integer."""
+    from airgait_control.nodes.couple_controller import CoupleControllerNode
+    node = CoupleControllerNode(namespace='/params_int', context=ctx)
+    try:
+        ok = node.set_parameters([Parameter('base_force_n', value=150)])[0]
+        assert ok.successful, ok.reason
+        assert node.law.settings.base_force_n == 150.0
+        stored = node.get_parameter('base_force_n')
+        assert stored.type_ == Parameter.Type.DOUBLE and stored.value == 150.0
+        # What is not a number is still refused, and nothing changes.
+        bad = node.set_parameters([Parameter('base_force_n', value='150')])[0]
+        assert not bad.successful
+        assert node.law.settings.base_force_n == 150.0
+    finally:
+        node.destroy_node()
+
+
+def test_a_change_is_applied_only_once_every_callback_accepted_it(ctx):
+    """Validation in the on-set callback, the change applied in the post-set callback."""
+    from rcl_interfaces.msg import SetParametersResult
+    from rclpy.node import Node
+
+    from airgait_common.node_helpers import ParameterSet
+    node = Node('param_order', namespace='/params_order', context=ctx)
+    try:
+        # rclpy runs the on-set callbacks newest first, so this one runs after
+        # ParameterSet's: a ParameterSet that applied a change in its on-set callback
+        # would already have applied the value this one refuses.
+        node.add_on_set_parameters_callback(lambda params: SetParametersResult(
+            successful=all(p.value != 999.0 for p in params), reason='999 refused'))
+        ps = ParameterSet(node)
+        ps.float('gain', 1.0, 'a gain', '1', 0.0, 1000.0)
+        applied = []
+        ps.on_change(lambda values: applied.append(values['gain']))
+        assert node.set_parameters([Parameter('gain', value=2.0)])[0].successful
+        refused = node.set_parameters([Parameter('gain', value=999.0)])[0]
+        assert not refused.successful
+        assert applied == [2.0]
+        assert ps.values['gain'] == 2.0 and node.get_parameter('gain').value == 2.0
+    finally:
+        node.destroy_node()

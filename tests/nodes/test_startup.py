@@ -122,3 +122,14 @@ def test_other_modes_leave_unfit_plans_out_and_say_why():
     out = _run_then_sigterm(_argv('airgait_control', 'couple_controller', '-p',
                                   'rate_hz:=500.0'))
     assert 'plan 1 s left out: its control step is 0.005 s' in out, out
+
+
+@pytest.mark.parametrize(('package', 'name', 'param', 'value', 'shown'), [
+    ('airgait_control', 'couple_controller', 'base_force_n', '150', 'R = 150 N'),
+    ('airgait_control', 'gait_reference', 'period_s', '3', 'period 3 s'),
+])
+def test_an_integer_literal_is_taken_for_a_double_parameter(package, name, param, value,
+                                                             shown):
+    """``-p base_force_n:=150`` (what people type) starts the node with 150.0."""
+    out = _run_then_sigterm(_argv(package, name, '-p', f'{param}:={value}'))
+    assert shown in out, out

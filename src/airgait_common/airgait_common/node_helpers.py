@@ -14,6 +14,7 @@ from rcl_interfaces.msg import (
 )
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.parameter import Parameter
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
@@ -43,17 +44,24 @@ EXECUTORS = ('single_threaded', 'events')
 class ParameterSet:
     """Declares a node's parameters once, with description, unit, range and mutability.
 
-    ``values`` holds the current value of each declared parameter. A runtime change
-    goes through ``validate(changes) -> str | None`` (the node's own cross-field
-    rules) before it is applied; read-only parameters are enforced by rclpy.
+    ``values`` holds the current value of each declared parameter.  A runtime change is
+    validated in rclpy's on-set callback (ranges, choices and the node's own cross-field
+    rules, ``rule(values_after_change) -> str | None``) and applied in the post-set
+    callback, once rclpy has stored it (``on_change`` listeners); read-only parameters
+    are enforced by rclpy.  An integer given for a double parameter (``-p
+    base_force_n:=150``, ``ros2 param set ... base_force_n 150``) is taken as that double,
+    at start-up and at run time.
     """
 
     def __init__(self, node):
         self._node = node
         self.values = {}
+        self._doubles = set()
         self._validators = []
         self._listeners = []
+        node.add_pre_set_parameters_callback(self._pre_set)
         node.add_on_set_parameters_callback(self._on_set)
+        node.add_post_set_parameters_callback(self._post_set)
 
     def float(self, name, default, description, unit, low, high, *, read_only=False):
         """Declare a double parameter within [low, high] and return its value."""
@@ -62,6 +70,8 @@ class ParameterSet:
             read_only=read_only,
             floating_point_range=[FloatingPointRange(from_value=float(low),
                                                      to_value=float(high), step=0.0)])
+        self._doubles.add(name)
+        self._take_integer_override(name)
         return self._declare(name, float(default), desc)
 
     def int(self, name, default, description, low, high, *, read_only=False):
@@ -114,20 +124,46 @@ class ParameterSet:
         self.values[name] = value
         return value
 
-    def _on_set(self, params):
+    def _take_integer_override(self, name):
+        # rclpy types a command-line ``-p name:=150`` as an integer and refuses it for a
+        # double parameter at declaration; rclpy has no public hook before that check,
+        # so the override is converted here (the run-time path uses _pre_set).
+        overrides = getattr(self._node, '_parameter_overrides', None)
+        if isinstance(overrides, dict) and name in overrides:
+            value = overrides[name].value
+            if isinstance(value, int) and not isinstance(value, bool):
+                overrides[name] = Parameter(name, value=float(value))
+
+    def _pre_set(self, params):
+        """Run time: an integer for a double parameter becomes that double."""
+        return [Parameter(p.name, value=float(p.value))
+                if p.name in self._doubles and p.type_ == Parameter.Type.INTEGER else p
+                for p in params]
+
+    def _proposed(self, params):
         proposed = dict(self.values)
         for p in params:
             if p.name in self.values:
                 proposed[p.name] = p.value
+        return proposed
+
+    def _on_set(self, params):
+        """Validation only (rclpy: the on-set callback must not change the node)."""
+        proposed = self._proposed(params)
         for rule in self._validators:
             problem = rule(proposed)
             if problem:
                 self._node.get_logger().warning(f'rejected parameter change: {problem}')
                 return SetParametersResult(successful=False, reason=problem)
-        self.values = proposed
-        for listener in self._listeners:
-            listener(proposed)
         return SetParametersResult(successful=True)
+
+    def _post_set(self, params):
+        """Apply an accepted change (rclpy has stored it)."""
+        if not any(p.name in self.values for p in params):
+            return  # a declaration, not a change
+        self.values = self._proposed(params)
+        for listener in self._listeners:
+            listener(self.values)
 
 
 def _choice_rule(name, choices):
