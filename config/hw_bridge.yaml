@@ -1,27 +1,11 @@
 # hw_bridge: the only node that touches the orthosis (src/airgait_hw/README.md).  A managed
 # (lifecycle) node; every command is clamped and slew limited, the muscles vent when
 # commands stop, and soft limits, an open wire or a device error latch an emergency stop
-# until ~/reset_estop: the rules and their numbers are in config/safety.yaml.
+# until ~/reset_estop: the rules and their numbers are in config/safety.yaml.  Every
+# parameter, its default, unit and range is in src/airgait_hw/airgait_hw/params/hw_bridge.yaml
+# (README, "Parameters"); this file sets only what differs.  The NI defaults are a
+# cDAQ-9185 with an NI 9201 (slot 1) and two NI 9263 (slots 2, 3); a serial DAQ on USB
+# runs at rate_hz <= 500.
 /**/hw_bridge:
   ros__parameters:
-    autostart: true                 # configure + activate at start (false: lifecycle manager)
-    device: fake                    # fake | serial | nidaqmx
-    # SCHED_FIFO priority (0 = normal scheduling) and CPU set (read-only; refused by the OS
-    # without CAP_SYS_NICE or an rtprio limit: the node logs it and runs normally)
-    realtime_priority: 40                # the I/O loop and its watchdog: highest
-    cpu_affinity: ''                # '' = any CPU, e.g. '1'
-    rate_hz: 1000.0                 # Hz, device I/O and joint_states rate (serial: <= 500 on USB)
-    safety_config: ''               # '' = the shipped config/safety.yaml (every safety rule)
-    calibration_file: ''            # '' = the shipped nominal config/hw_calibration.yaml
-    allow_nominal_calibration: false
-    diagnostics_rate_hz: 2.0        # Hz, /diagnostics
-    serial_port: /dev/ttyACM0
-    serial_baud: 921600
-    serial_timeout_s: 0.005         # s, longest wait for one DAQ reply
-    serial_max_errors: 3            # lost exchanges in a row -> device failed
-    # NI: a cDAQ-9185 with an NI 9201 (slot 1) and two NI 9263 (slots 2, 3)
-    nidaqmx_ai_channels: cDAQ1Mod1/ai0,cDAQ1Mod1/ai1
-    nidaqmx_ao_channels: cDAQ1Mod2/ao0,cDAQ1Mod2/ao1,cDAQ1Mod2/ao2,cDAQ1Mod2/ao3,cDAQ1Mod3/ao0,cDAQ1Mod3/ao1
-    nidaqmx_ai_terminal: rse
-    nidaqmx_watchdog_s: 0.1         # s, NI hardware watchdog: AO to 0 V without a timer reset
-    nidaqmx_require_watchdog: true  # refuse an NI device without a watchdog timer
+    realtime_priority: 40           # SCHED_FIFO: the I/O loop and its watchdog, highest

@@ -9,7 +9,6 @@ from conftest import CONFIG_DIR
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from airgait_common.config_files import read_yaml
 from airgait_common.conventions import (
     HAMSTRING,
     HIP_EXTENSOR,
@@ -19,6 +18,7 @@ from airgait_common.conventions import (
     RECTUS_FEMORIS,
 )
 from airgait_common.errors import ConfigError, InputError
+from airgait_common.param_spec import node_parameters
 from airgait_control.model.cocontraction import CoContractionLaw, CoContractionSettings
 from airgait_control.model.params import load_model
 
@@ -144,10 +144,9 @@ def test_settings_name_the_bad_field(field):
         CoContractionSettings(**{field: math.inf})
 
 
-def test_settings_and_the_shipped_yaml_agree():
-    """Every cocontraction_* setting is a couple_controller parameter in the shipped YAML."""
-    doc = read_yaml(os.path.join(CONFIG_DIR, 'couple_controller.yaml'))
-    params = next(iter(doc.values()))['ros__parameters']
+def test_settings_and_the_shipped_parameters_agree():
+    """Every cocontraction_* setting is a couple_controller parameter the node starts with."""
+    params = node_parameters(CONFIG_DIR, 'couple_controller')
     fields = [f for f in CoContractionSettings.__dataclass_fields__ if f.startswith('cocon')]
     assert fields and all(f in params for f in fields)
     assert CoContractionSettings.from_mapping(params) == CoContractionSettings(

@@ -208,14 +208,7 @@ def test_shipped_yaml_values_reach_the_node(name):
     path = os.path.join(config_dir(), f'{name}.yaml')
     with open(path, encoding='utf-8') as handle:
         expected = next(iter(yaml.safe_load(handle).values()))['ros__parameters']
-    factories = {
-        'gait_reference': 'airgait_control.nodes.gait_reference:GaitReferenceNode',
-        'couple_controller': 'airgait_control.nodes.couple_controller:CoupleControllerNode',
-        'sim_plant': 'airgait_sim.nodes.sim_plant:SimPlantNode',
-        'hw_bridge': 'airgait_hw.nodes.hw_bridge:HwBridgeNode',
-    }
-    module, cls = factories[name].split(':')
-    factory = getattr(importlib.import_module(module), cls)
+    factory = _node_class(name)
     context = rclpy.Context()
     rclpy.init(context=context, args=['--ros-args', '--params-file', path])
     try:
@@ -271,3 +264,53 @@ def test_a_change_is_applied_only_once_every_callback_accepted_it(ctx):
         assert ps.values['gain'] == 2.0 and node.get_parameter('gain').value == 2.0
     finally:
         node.destroy_node()
+
+
+@pytest.mark.parametrize('name', ['couple_controller', 'gait_reference', 'sim_plant',
+                                  'hw_bridge', 'console'])
+def test_node_declares_exactly_its_parameter_spec(ctx, name):
+    """Names, types, defaults, ranges and read-only flags are the spec's, one by one."""
+    from rcl_interfaces.msg import ParameterType
+
+    from airgait_common.param_spec import spec_of
+    spec = spec_of(name)
+    # The console's default port may be taken on a shared machine: any free one.
+    overrides = [Parameter('port', value=0)] if name == 'console' else []
+    node = _make_node(name, ctx, overrides)
+    try:
+        declared = set(node.get_parameters_by_prefix('')) - {'use_sim_time',
+                                                           'start_type_description_service'}
+        assert declared == set(spec.names)
+        kinds = {'double': ParameterType.PARAMETER_DOUBLE,
+                 'int': ParameterType.PARAMETER_INTEGER,
+                 'bool': ParameterType.PARAMETER_BOOL,
+                 'string': ParameterType.PARAMETER_STRING}
+        for p in spec.params:
+            desc = node.describe_parameter(p.name)
+            assert desc.type == kinds[p.type], p.name
+            assert desc.read_only == p.read_only, p.name
+            if p.name != 'port':
+                assert node.get_parameter(p.name).value == p.default, p.name
+            if p.bounds is not None:
+                rng = (desc.floating_point_range or desc.integer_range)[0]
+                assert (rng.from_value, rng.to_value) == p.bounds, p.name
+    finally:
+        node.destroy_node()
+
+
+NODE_CLASSES = {
+    'gait_reference': 'airgait_control.nodes.gait_reference:GaitReferenceNode',
+    'couple_controller': 'airgait_control.nodes.couple_controller:CoupleControllerNode',
+    'sim_plant': 'airgait_sim.nodes.sim_plant:SimPlantNode',
+    'hw_bridge': 'airgait_hw.nodes.hw_bridge:HwBridgeNode',
+    'console': 'airgait_console.nodes.console:ConsoleNode',
+}
+
+
+def _node_class(name):
+    module, cls = NODE_CLASSES[name].split(':')
+    return getattr(importlib.import_module(module), cls)
+
+
+def _make_node(name, ctx, overrides):
+    return _node_class(name)(namespace='/spec', context=ctx, parameter_overrides=overrides)

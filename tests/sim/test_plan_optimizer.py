@@ -14,9 +14,10 @@ import scipy.linalg
 from conftest import CONFIG_DIR
 
 from airgait_common.errors import InputError
+from airgait_common.param_spec import node_parameters
 from airgait_control.model.params import load_model
 from airgait_control.model.planned_law import FeedforwardPlan, load_plans, model_fingerprint
-from airgait_sim.harness import build, node_parameters
+from airgait_sim.harness import build
 from airgait_sim.plan_optimizer import linearize, orbit, periodic_lqr, plan_file_name
 
 PLANS_DIR = os.path.join(CONFIG_DIR, 'plans')

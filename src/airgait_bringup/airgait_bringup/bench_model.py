@@ -13,23 +13,15 @@ import numpy as np
 
 from airgait_bringup.bench_timing import per_call_us, stats
 from airgait_common.config_files import read_yaml
+from airgait_common.param_spec import node_parameters
 from airgait_control.model.params import load_model
-
-
-def node_params(config, name):
-    """The ``ros__parameters`` of ``config/<name>.yaml``."""
-    doc = read_yaml(os.path.join(config, f'{name}.yaml'))
-    for key, value in doc.items():
-        if key.rsplit('/', 1)[-1] == name and isinstance(value, dict):
-            return dict(value.get('ros__parameters', {}))
-    raise KeyError(f'{name}: no ros__parameters in {config}/{name}.yaml')
 
 
 def shipped_law(config):
     """The control law with the shipped model and couple_controller.yaml settings."""
     from airgait_control.model.couple_law import CoupleControlLaw, LawSettings
     model = load_model(os.path.join(config, 'airgait_model.yaml'))
-    params = node_params(config, 'couple_controller')
+    params = node_parameters(config, 'couple_controller')
     names = {f.name for f in dataclasses.fields(LawSettings)}
     settings = LawSettings(**{k: v for k, v in params.items() if k in names})
     return CoupleControlLaw(model.dynamics, model.geometry, model.fit, settings), model, params
@@ -132,7 +124,7 @@ def offline_speed(config, plan):
     """Simulated seconds per wall second of the lockstep harness (1 kHz / 200 Hz)."""
     from airgait_sim.harness import run_closed_loop
     law, model, params = shipped_law(config)
-    gait = node_params(config, 'gait_reference')
+    gait = node_parameters(config, 'gait_reference')
     factors = []
     plant_dt = None
     for k in range(plan.offline_repeats):

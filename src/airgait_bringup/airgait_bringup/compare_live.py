@@ -43,9 +43,8 @@ def parse_conditions(items):
 
 
 def _ramp_s(config):
-    from airgait_common.config_files import read_yaml
-    doc = read_yaml(os.path.join(config, 'gait_reference.yaml'))
-    return float(next(iter(doc.values()))['ros__parameters'].get('ramp_time_s', 0.0))
+    from airgait_common.param_spec import node_parameters
+    return node_parameters(config, 'gait_reference')['ramp_time_s']
 
 
 def harness_rmse(config, controller, period, runs, cycles, timing=None):

@@ -25,7 +25,8 @@ from airgait_bringup.graph import (
 )
 from airgait_bringup.recorder import COLUMNS, StateRecorder
 from airgait_bringup.results import ToolError, results_folder
-from airgait_common.config_files import config_dir, read_yaml
+from airgait_common.config_files import config_dir
+from airgait_common.param_spec import node_parameters
 from airgait_control.model.metrics import tracking_metrics
 
 GRAPH = (('airgait_control', 'gait_reference'), ('airgait_control', 'couple_controller'),
@@ -66,14 +67,13 @@ def run_live(out_dir, cycles=4, period_s=None, settle_cycles=1, overrides=None,
         If a node exits early or the controller never starts commanding.
     """
     config = config_dir()
-    gait_cfg = read_yaml(os.path.join(config, 'gait_reference.yaml'))
-    gait_params = next(iter(gait_cfg.values()))['ros__parameters']
+    gait_params = node_parameters(config, 'gait_reference')
     overrides = {k: dict(v) for k, v in (overrides or {}).items()}
     if period_s is not None:
         overrides.setdefault('gait_reference', {})['period_s'] = float(period_s)
     period = float(overrides.get('gait_reference', {}).get('period_s',
                                                            gait_params['period_s']))
-    ramp = float(gait_params.get('ramp_time_s', 0.0))
+    ramp = gait_params['ramp_time_s']
     duration = ramp + (settle_cycles + cycles) * period
     graph = NodeGraph(graph_specs(config, overrides) + list(extra_specs),
                       os.path.join(out_dir, 'logs'))

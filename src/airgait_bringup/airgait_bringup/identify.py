@@ -139,9 +139,9 @@ def identify_bag(bag, model_path=None, *, regulator_tau_s=None, regulator_dead_t
         With the one-line reason.
     """
     from airgait_common.config_files import config_dir
+    from airgait_common.param_spec import node_parameters
     from airgait_control.model.identification import identify
     from airgait_control.model.params import load_model, model_from_dict, read_yaml
-    from airgait_sim.harness import node_parameters
 
     cfg_dir = config_dir()
     model_path = model_path or os.path.join(cfg_dir, 'airgait_model.yaml')

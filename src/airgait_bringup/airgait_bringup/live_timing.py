@@ -44,16 +44,13 @@ def profile_from_commands(commands, rate_hz: float, seconds: float, source: str 
 def measure(seconds: float, out_dir: str, log=print):
     """Run the shipped controller live for ``seconds``; (profile, raw run figures)."""
     from airgait_bringup.bench_live import LiveBench
-    from airgait_common.config_files import read_yaml
+    from airgait_common.param_spec import node_parameters
     with LiveBench(out_dir, log) as bench:
-        params = read_yaml(os.path.join(bench.config, 'couple_controller.yaml'))
-        node = next(v for k, v in params.items() if k.endswith('couple_controller'))
-        p = node['ros__parameters']
-        rate = float(p.get('rate_hz', 200.0))
-        log(f'  shipped couple_controller ({rate:g} Hz, {p.get("executor")}, trigger '
-            f'{p.get("trigger")}) for {seconds:g} s on ROS_DOMAIN_ID {bench.domain_id}')
-        run = bench.run(rate, p.get('executor', 'events'), p.get('trigger', 'timer'),
-                        seconds, 2.0, keep_commands=True)
+        p = node_parameters(bench.config, 'couple_controller')
+        rate = p['rate_hz']
+        log(f'  shipped couple_controller ({rate:g} Hz, {p["executor"]}, trigger '
+            f'{p["trigger"]}) for {seconds:g} s on ROS_DOMAIN_ID {bench.domain_id}')
+        run = bench.run(rate, p['executor'], p['trigger'], seconds, 2.0, keep_commands=True)
     commands = run.pop('raw_commands')
     return profile_from_commands(commands, rate, run['seconds'],
                                  source=f'live graph, {platform.node()}'), run

@@ -167,7 +167,7 @@ def summarize_recording(data, period_s, ramp_s, settle_cycles=1):
 def main(args):
     """Entry point of ``airgait report``."""
     from airgait_bringup.demo import format_metrics, results_folder, write_results
-    from airgait_common.config_files import config_dir, read_yaml
+    from airgait_common.config_files import config_dir
 
     try:
         data, period, info = load(args.bag, args.period)
@@ -179,8 +179,8 @@ def main(args):
         return 1
     ramp = args.ramp
     if ramp is None:
-        gait = read_yaml(os.path.join(config_dir(), 'gait_reference.yaml'))
-        ramp = float(next(iter(gait.values()))['ros__parameters'].get('ramp_time_s', 0.0))
+        from airgait_common.param_spec import node_parameters
+        ramp = node_parameters(config_dir(), 'gait_reference')['ramp_time_s']
     try:
         metrics = summarize_recording(data, period, ramp, args.settle_cycles)
     except (ValueError, IndexError) as exc:

@@ -63,6 +63,32 @@ class ParameterSet:
         node.add_on_set_parameters_callback(self._on_set)
         node.add_post_set_parameters_callback(self._post_set)
 
+    def declare_spec(self, spec):
+        """Declare every parameter of ``spec`` (:class:`airgait_common.param_spec.NodeSpec`).
+
+        Returns
+        -------
+        dict
+            The value of each parameter after the node's overrides.
+        """
+        for p in spec.params:
+            low, high = p.bounds if p.bounds is not None else (None, None)
+            if p.type == 'double':
+                self.float(p.name, p.default, p.description, p.unit, low, high,
+                           read_only=p.read_only)
+            elif p.type == 'int':
+                self.int(p.name, p.default, p.description, low, high, read_only=p.read_only)
+            elif p.type == 'bool':
+                self.bool(p.name, p.default, p.description, read_only=p.read_only)
+            else:
+                self.string(p.name, p.default, p.description, choices=p.choices,
+                            read_only=p.read_only)
+        if 'cpu_affinity' in spec:
+            # A bad CPU list stops the start-up with the reason (ValueError).
+            from airgait_common.realtime import settings_from
+            settings_from(self.values)
+        return {name: self.values[name] for name in spec.names}
+
     def float(self, name, default, description, unit, low, high, *, read_only=False):
         """Declare a double parameter within [low, high] and return its value."""
         desc = ParameterDescriptor(
@@ -101,15 +127,6 @@ class ParameterSet:
             if problem:
                 raise ValueError(problem)
         return value
-
-    def executor(self, default='events'):
-        """Declare the read-only ``executor`` parameter that :func:`run_node` spins with.
-
-        The EventsExecutor takes about half the CPU of the SingleThreadedExecutor for the
-        same node here (make bench), which is what keeps a loaded 2-core machine on rate.
-        """
-        return self.string('executor', default, 'rclpy executor that spins this node',
-                           choices=EXECUTORS, read_only=True)
 
     def add_rule(self, rule):
         """Add ``rule(values_after_change) -> problem or None`` for runtime changes."""

@@ -29,21 +29,6 @@ class RealtimeSettings:
     cpus: tuple = ()
 
 
-def declare_realtime(ps, priority=0):
-    """Declare the read-only ``realtime_priority`` and ``cpu_affinity`` parameters.
-
-    ``ps`` is the node's :class:`~airgait_common.node_helpers.ParameterSet`; a bad CPU list
-    raises ValueError (the node's start-up then fails with the reason).
-    :func:`~airgait_common.node_helpers.run_node` applies them once the node is built.
-    """
-    ps.int('realtime_priority', priority,
-           'SCHED_FIFO priority of the process (0 = normal scheduling; needs CAP_SYS_NICE or '
-           'an rtprio limit, else a log line says it runs without)', 0, 98, read_only=True)
-    ps.string('cpu_affinity', '', "CPU ids the process runs on, e.g. '1' or '0,1' (empty = "
-              'any)', read_only=True)
-    settings_from(ps.values)
-
-
 def settings_from(values):
     """RealtimeSettings from a node's parameter values; ValueError on a bad CPU list."""
     text = values.get('cpu_affinity', '').strip()

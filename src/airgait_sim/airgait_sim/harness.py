@@ -16,6 +16,7 @@ import numpy as np
 
 from airgait_common.config_files import config_dir as shipped_config_dir
 from airgait_common.config_files import read_yaml
+from airgait_common.param_spec import node_parameters
 from airgait_control.model.couple_law import CoupleControlLaw, LawSettings
 from airgait_control.model.estimation import VelocityEstimator
 from airgait_control.model.gait import GaitGenerator
@@ -75,15 +76,6 @@ class Trace:
             if key in self.loop:
                 m[key] = self.loop[key]
         return m
-
-
-def node_parameters(config_dir, node_name):
-    """The ``ros__parameters`` of ``config_dir/<node_name>.yaml`` as a dict."""
-    doc = read_yaml(os.path.join(config_dir, f'{node_name}.yaml'))
-    for key, value in doc.items():
-        if key.rsplit('/', 1)[-1] == node_name and isinstance(value, dict):
-            return dict(value.get('ros__parameters', {}))
-    raise KeyError(f'{node_name}: no ros__parameters in {config_dir}/{node_name}.yaml')
 
 
 def build(config_dir, *, seed=None, law_overrides=None, mismatch=True, q0=(0.0, 0.0),

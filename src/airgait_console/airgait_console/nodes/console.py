@@ -27,6 +27,7 @@ from std_srvs.srv import Trigger
 
 from airgait_common.errors import InputError
 from airgait_common.node_helpers import ParameterSet, guarded_setup, run_node
+from airgait_common.param_spec import spec_of
 from airgait_console import trials
 from airgait_console.access import check_bind
 from airgait_console.live import LiveState, RegulatorEstimate
@@ -109,41 +110,18 @@ class ConsoleNode(Node):
 
     def _setup(self):
         ps = self.params = ParameterSet(self)
-        host = ps.string('host', '127.0.0.1', 'Address the page is served on (other than '
-                         'loopback only with a token)', read_only=True)
-        port = ps.int('port', 8080, 'TCP port of the page (0: any free one)', 0, 65535,
-                      read_only=True)
-        token = ps.string('token', '', 'Access token of the page ("" only on loopback); '
-                          'the page is opened as http://HOST:PORT/?token=TOKEN',
-                          read_only=True)
+        v = ps.declare_spec(spec_of(NODE_NAME))
+        host, port, token = v['host'], v['port'], v['token']
         if not token:
             token = os.environ.get('AIRGAIT_CONSOLE_TOKEN', '')
         check_bind(host, token)
-        rate = ps.float('stream_rate_hz', 30.0, 'Live frames sent to the page per second',
-                        'Hz', 20.0, 60.0, read_only=True)
-        history = ps.float('history_s', 10.0, 'Joint history shown (scrolling charts)', 's',
-                           2.0, 60.0, read_only=True)
-        cycles = ps.float('metrics_cycles', 3.0, 'Gait cycles of the running RMSE and time '
-                          'shift', '1', 1.0, 20.0, read_only=True)
-        self.nodes = {
-            'gait': ps.string('gait_node', 'gait_reference', 'gait_reference node name',
-                              read_only=True),
-            'controller': ps.string('controller_node', 'couple_controller',
-                                    'couple_controller node name', read_only=True),
-        }
-        plant = ps.string('plant_node', 'sim_plant', 'Node with ~/estop, ~/reset_estop and '
-                          'its /diagnostics (hw_bridge or sim_plant)', read_only=True)
-        self.trials_dir = os.path.abspath(os.path.expanduser(ps.string(
-            'trials_dir', 'results/trials', 'Folder of the recorded trials', read_only=True)))
-        self.timeout_s = ps.float('service_timeout_s', 2.0, 'Longest wait for a node to '
-                                  'answer a control', 's', 0.1, 30.0, read_only=True)
-        max_clients = ps.int('max_clients', 4, 'Live streams served at once', 1, 32,
-                             read_only=True)
-        queue_frames = ps.int('client_queue_frames', 8, 'Frames a slow page may fall behind '
-                              'before its oldest are dropped', 1, 256, read_only=True)
-        control_rate = ps.float('control_rate_per_s', 5.0, 'Sustained control requests per '
-                                'second (the e-stop is never limited)', '1/s', 0.5, 100.0,
-                                read_only=True)
+        rate, history, cycles = v['stream_rate_hz'], v['history_s'], v['metrics_cycles']
+        self.nodes = {'gait': v['gait_node'], 'controller': v['controller_node']}
+        plant = v['plant_node']
+        self.trials_dir = os.path.abspath(os.path.expanduser(v['trials_dir']))
+        self.timeout_s = v['service_timeout_s']
+        max_clients, queue_frames = v['max_clients'], v['client_queue_frames']
+        control_rate = v['control_rate_per_s']
         self.plant = plant
         self.live = LiveState(history_s=history, metrics_cycles=cycles,
                               bridge_name=f'/{plant.rsplit("/", 1)[-1]}:')

@@ -39,7 +39,7 @@ What it does *not* have, by construction: no model of the leg's inertia or gravi
 feed-forward of the reference velocity or acceleration (``qdd_ref`` is ignored), no
 compensation of the regulators' lag.  Those are what couple control adds.
 
-The default settings (also in ``config/couple_controller.yaml``) were chosen by a grid
+The default settings (couple_controller's parameter specification) were chosen by a grid
 over ``F_cc`` and the PID gains on the offline harness (simulated leg, default model
 mismatch): the best 5 s tracking that stays stable at 2 s, the speeds the original was
 used at.  Much higher gains oscillate: without lag compensation the loop sees the
@@ -63,6 +63,7 @@ from airgait_common.errors import ConfigError, InputError
 from .couple_law import ControlOutput
 from .muscle_fit import CONTRACTION_CLIPPED, PRESSURE_STATUS_MASK
 from .settings import SettingsMixin, check_fit_range, check_settings
+from .settings import spec_default as _default
 from .slew import SlewLimiter
 
 #: Sign of each joint's correction per muscle (+1 agonist of flexion), conventions.MUSCLES
@@ -80,7 +81,8 @@ class CoContractionSettings(SettingsMixin):
     """Tunable settings of the co-contraction baseline (SI units).
 
     Field names are the ``couple_controller`` parameter names, so a node's parameter
-    values map onto them directly (:meth:`from_mapping`).
+    values map onto them directly (:meth:`from_mapping`); defaults and bounds are its
+    parameter specification's.
 
     Attributes
     ----------
@@ -103,24 +105,23 @@ class CoContractionSettings(SettingsMixin):
         The bridge's set-point rate limit, Pa/s (0: none); commands never change faster.
     """
 
-    cocontraction_force_n: float = 300.0
-    cocontraction_kp_hip_pa_per_rad: float = 100000.0
-    cocontraction_kp_knee_pa_per_rad: float = 50000.0
-    cocontraction_ki_hip_pa_per_rad_s: float = 200000.0
-    cocontraction_ki_knee_pa_per_rad_s: float = 100000.0
-    cocontraction_kd_hip_pa_s_per_rad: float = 20000.0
-    cocontraction_kd_knee_pa_s_per_rad: float = 10000.0
-    cocontraction_max_correction_pa: float = 300000.0
-    use_biarticular: bool = True
+    cocontraction_force_n: float = _default('cocontraction_force_n')
+    cocontraction_kp_hip_pa_per_rad: float = _default('cocontraction_kp_hip_pa_per_rad')
+    cocontraction_kp_knee_pa_per_rad: float = _default('cocontraction_kp_knee_pa_per_rad')
+    cocontraction_ki_hip_pa_per_rad_s: float = _default('cocontraction_ki_hip_pa_per_rad_s')
+    cocontraction_ki_knee_pa_per_rad_s: float = _default('cocontraction_ki_knee_pa_per_rad_s')
+    cocontraction_kd_hip_pa_s_per_rad: float = _default('cocontraction_kd_hip_pa_s_per_rad')
+    cocontraction_kd_knee_pa_s_per_rad: float = _default('cocontraction_kd_knee_pa_s_per_rad')
+    cocontraction_max_correction_pa: float = _default('cocontraction_max_correction_pa')
+    use_biarticular: bool = _default('use_biarticular')
     min_pressure_pa: float = 0.0
     max_pressure_pa: float = 600000.0
     max_slew_pa_per_s: float = 0.0
 
     def __post_init__(self):
         """Validate every field; raise ConfigError naming the bad one."""
-        check_settings(self, ('cocontraction_force_n', *_GAIN_FIELDS,
-                              'cocontraction_max_correction_pa', 'min_pressure_pa',
-                              'max_pressure_pa', 'max_slew_pa_per_s'))
+        # Types and ranges: couple_controller's parameter specification.
+        check_settings(self)
 
 
 

@@ -43,10 +43,11 @@ from airgait_common.errors import ConfigError, InputError
 
 from .allocation import allocate, allocate_batch
 from .muscle_fit import CONTRACTION_CLIPPED, PRESSURE_STATUS_MASK
-from .settings import SettingsMixin, check_fit_range, check_settings
+from .settings import CONTROLLER_SPEC, SettingsMixin, check_fit_range, check_settings
+from .settings import spec_default as _default
 from .slew import SlewLimiter
 
-CONTRACTION_SOURCES = ('reference', 'measured')
+CONTRACTION_SOURCES = CONTROLLER_SPEC['contraction_source'].choices
 #: Rows per chunk of :meth:`CoupleControlLaw.step_batch`.
 BATCH_CHUNK = 4096
 
@@ -54,6 +55,9 @@ BATCH_CHUNK = 4096
 @dataclasses.dataclass(frozen=True)
 class LawSettings(SettingsMixin):
     """Tunable settings of the couple control law (SI units).
+
+    Defaults and bounds are couple_controller's parameter specification
+    (``airgait_control/params/couple_controller.yaml``): the paper's pure model.
 
     Attributes
     ----------
@@ -85,43 +89,26 @@ class LawSettings(SettingsMixin):
         never asks for a faster change (:mod:`.slew`).
     """
 
-    base_force_n: float = 100.0
-    kp_hip_nm_per_rad: float = 0.0
-    kp_knee_nm_per_rad: float = 0.0
-    kd_hip_nms_per_rad: float = 0.0
-    kd_knee_nms_per_rad: float = 0.0
-    max_feedback_nm: float = 30.0
-    use_biarticular: bool = True
-    biarticular_share: float = 0.5
-    contraction_source: str = 'reference'
+    base_force_n: float = _default('base_force_n')
+    kp_hip_nm_per_rad: float = _default('kp_hip_nm_per_rad')
+    kp_knee_nm_per_rad: float = _default('kp_knee_nm_per_rad')
+    kd_hip_nms_per_rad: float = _default('kd_hip_nms_per_rad')
+    kd_knee_nms_per_rad: float = _default('kd_knee_nms_per_rad')
+    max_feedback_nm: float = _default('max_feedback_nm')
+    use_biarticular: bool = _default('use_biarticular')
+    biarticular_share: float = _default('biarticular_share')
+    contraction_source: str = _default('contraction_source')
     min_pressure_pa: float = 0.0
     max_pressure_pa: float = 600000.0
-    regulator_tau_s: float = 0.0
-    regulator_dead_time_s: float = 0.0
-    lead_filter_s: float = 0.01
+    regulator_tau_s: float = _default('regulator_tau_s')
+    regulator_dead_time_s: float = _default('regulator_dead_time_s')
+    lead_filter_s: float = _default('lead_filter_s')
     max_slew_pa_per_s: float = 0.0
 
     def __post_init__(self):
         """Validate every field; raise ConfigError naming the bad one."""
-        check_settings(self, ('base_force_n', 'kp_hip_nm_per_rad', 'kp_knee_nm_per_rad',
-                              'kd_hip_nms_per_rad', 'kd_knee_nms_per_rad', 'max_feedback_nm',
-                              'min_pressure_pa', 'max_pressure_pa', 'biarticular_share',
-                              'regulator_tau_s', 'regulator_dead_time_s', 'lead_filter_s',
-                              'max_slew_pa_per_s'))
-        if self.biarticular_share > 1.0:
-            raise ConfigError(f'biarticular_share: must be within [0, 1], got '
-                              f'{self.biarticular_share!r}')
-        for name, bound in (('regulator_tau_s', 1.0), ('regulator_dead_time_s', 0.5)):
-            if getattr(self, name) > bound:
-                raise ConfigError(f'{name}: must be <= {bound:g} s, got '
-                                  f'{getattr(self, name)!r}; a larger value means the '
-                                  'regulator model is wrong')
-        if self.lead_filter_s <= 0.0:
-            raise ConfigError(f'lead_filter_s: must be > 0, got {self.lead_filter_s!r}')
-        if self.contraction_source not in CONTRACTION_SOURCES:
-            raise ConfigError(f'contraction_source: expected one of {CONTRACTION_SOURCES}, '
-                              f'got {self.contraction_source!r}')
-
+        # Types, ranges and choices: couple_controller's parameter specification.
+        check_settings(self)
 
 
 class ControlOutput(NamedTuple):

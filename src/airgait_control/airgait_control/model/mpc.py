@@ -75,7 +75,8 @@ from airgait_common.errors import ConfigError, InputError
 
 from .couple_law import CoupleControlLaw
 from .preview import ReferencePreview
-from .settings import SettingsMixin
+from .settings import SettingsMixin, check_spec_fields
+from .settings import spec_default as _default
 
 #: Pressure unit of the QP's decision variables (Pa): keeps the problem well scaled.
 _P_SCALE = 1.0e5
@@ -92,7 +93,8 @@ FALLBACK_REASONS = ('infeasible', 'unsolved', 'timeout', 'non-finite', 'error')
 class MpcSettings(SettingsMixin):
     """Tunable settings of the predictive couple controller (SI units).
 
-    The regulator model (``regulator_tau_s``, ``regulator_dead_time_s``), the pressure
+    Defaults and bounds are couple_controller's parameter specification.  The regulator
+    model (``regulator_tau_s``, ``regulator_dead_time_s``), the pressure
     range and the slew limit are the couple law's (:class:`.couple_law.LawSettings`, the
     range and slew limit from safety.yaml).
 
@@ -130,42 +132,23 @@ class MpcSettings(SettingsMixin):
         OSQP iteration limit per step.
     """
 
-    mpc_horizon_s: float = 0.25
-    mpc_knots: int = 8
-    mpc_weight_angle_per_rad2: float = 3.0e4
-    mpc_weight_rate_per_rad2_s2: float = 0.0
-    mpc_weight_effort_per_pa2: float = 1.0e-9
-    mpc_base_force_n: float = 100.0
-    mpc_weight_move_per_pa2: float = 4.0e-9
-    mpc_min_force_n: float = 0.0
-    mpc_disturbance_gain: float = 0.05
-    mpc_max_disturbance_rad_s2: float = 50.0
-    mpc_budget_s: float = 0.004
-    mpc_max_iterations: int = 100
+    mpc_horizon_s: float = _default('mpc_horizon_s')
+    mpc_knots: int = _default('mpc_knots')
+    mpc_weight_angle_per_rad2: float = _default('mpc_weight_angle_per_rad2')
+    mpc_weight_rate_per_rad2_s2: float = _default('mpc_weight_rate_per_rad2_s2')
+    mpc_weight_effort_per_pa2: float = _default('mpc_weight_effort_per_pa2')
+    mpc_base_force_n: float = _default('mpc_base_force_n')
+    mpc_weight_move_per_pa2: float = _default('mpc_weight_move_per_pa2')
+    mpc_min_force_n: float = _default('mpc_min_force_n')
+    mpc_disturbance_gain: float = _default('mpc_disturbance_gain')
+    mpc_max_disturbance_rad_s2: float = _default('mpc_max_disturbance_rad_s2')
+    mpc_budget_s: float = _default('mpc_budget_s')
+    mpc_max_iterations: int = _default('mpc_max_iterations')
 
     def __post_init__(self):
         """Validate every field; raise ConfigError naming the bad one."""
-        for name in ('mpc_horizon_s', 'mpc_weight_angle_per_rad2',
-                     'mpc_weight_rate_per_rad2_s2', 'mpc_weight_effort_per_pa2',
-                     'mpc_weight_move_per_pa2', 'mpc_base_force_n',
-                     'mpc_min_force_n',
-                     'mpc_disturbance_gain', 'mpc_max_disturbance_rad_s2', 'mpc_budget_s'):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                    or not math.isfinite(value) or value < 0.0:
-                raise ConfigError(f'{name}: expected a finite number >= 0, got {value!r}')
-        for name, lo in (('mpc_knots', 2), ('mpc_max_iterations', 1)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < lo:
-                raise ConfigError(f'{name}: expected an integer >= {lo}, got {value!r}')
-        if self.mpc_horizon_s <= 0.0 or self.mpc_horizon_s > 2.0:
-            raise ConfigError(f'mpc_horizon_s: must be within (0, 2] s, got '
-                              f'{self.mpc_horizon_s!r}')
-        if self.mpc_disturbance_gain > 1.0:
-            raise ConfigError(f'mpc_disturbance_gain: must be within [0, 1], got '
-                              f'{self.mpc_disturbance_gain!r}')
-        if self.mpc_weight_angle_per_rad2 <= 0.0:
-            raise ConfigError('mpc_weight_angle_per_rad2: must be > 0 (nothing to track)')
+        # Types and ranges: couple_controller's parameter specification.
+        check_spec_fields(self)
 
 
 class MpcStepInfo(NamedTuple):

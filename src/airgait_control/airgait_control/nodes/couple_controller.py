@@ -34,21 +34,19 @@ from airgait_common.node_helpers import (
     guarded_setup,
     run_node,
 )
-from airgait_common.realtime import declare_realtime
 from airgait_common.safety_config import load_safety_config
 from airgait_control.model.cocontraction import CoContractionLaw, CoContractionSettings
-from airgait_control.model.couple_law import CONTRACTION_SOURCES, CoupleControlLaw, LawSettings
+from airgait_control.model.couple_law import CoupleControlLaw, LawSettings
 from airgait_control.model.estimation import VelocityEstimator
 from airgait_control.model.gaps import ReferenceCarrier, ReferencePoint, predict_angles
 from airgait_control.model.mpc import MpcSettings, PredictiveCoupleLaw
 from airgait_control.model.params import load_model
 from airgait_control.model.planned_law import PlannedCoupleLaw, load_plans, model_fingerprint
 from airgait_control.model.safety_limits import safety_limits
+from airgait_control.model.settings import CONTROLLER_SPEC
 from airgait_msgs.msg import CoupleControllerState, GaitReference, MusclePressures
 
 NODE_NAME = 'couple_controller'
-MODES = ('couple', 'cocontraction', 'plan', 'mpc')
-TRIGGERS = ('timer', 'joint_states')
 # trigger joint_states: how often the watchdog looks for missing/stale joint_states.
 _WATCHDOG_PERIOD_S = 0.02
 
@@ -62,112 +60,10 @@ class CoupleControllerNode(Node):
 
     def _setup(self):
         ps = self.params = ParameterSet(self)
-        rate = ps.float('rate_hz', 200.0, 'Control rate', 'Hz', 10.0, 2000.0, read_only=True)
-        model_path = ps.string('model_config', '',
-                               'Model YAML (leg, geometry, PAM fit); empty = shipped default',
-                               read_only=True)
-        ps.executor()
-        declare_realtime(ps)
-        trigger = ps.string('trigger', 'timer',
-                            'What starts a control step: the rate_hz timer, or each '
-                            'joint_states sample (at most at rate_hz)', choices=TRIGGERS,
-                            read_only=True)
-        ps.string('mode', 'couple',
-                  'Control law: couple control, the co-contraction baseline, couple '
-                  'control with planned feed-forward where a plan fits, or predictive '
-                  'couple control', choices=MODES)
-        plan_dir = ps.string('plan_dir', '',
-                             'Folder of plans (airgait plan) for mode plan; empty = plans/ '
-                             'next to the model YAML', read_only=True)
-        plan_corr = ps.float('plan_max_correction_pa', 200000.0,
-                             "Mode plan: bound on each muscle's LQR feedback correction", 'Pa',
-                             0.0, 1.0e6, read_only=True)
-        ps.float('base_force_n', 100.0, 'Base (antagonist) force R: the joint stiffness', 'N',
-                 0.0, 1500.0)
-        ps.float('kp_hip_nm_per_rad', 0.0, 'Hip proportional feedback gain', 'N·m/rad',
-                 0.0, 2000.0)
-        ps.float('kp_knee_nm_per_rad', 0.0, 'Knee proportional feedback gain', 'N·m/rad',
-                 0.0, 2000.0)
-        ps.float('kd_hip_nms_per_rad', 0.0, 'Hip derivative feedback gain', 'N·m·s/rad',
-                 0.0, 200.0)
-        ps.float('kd_knee_nms_per_rad', 0.0, 'Knee derivative feedback gain', 'N·m·s/rad',
-                 0.0, 200.0)
-        ps.float('max_feedback_nm', 30.0, "Bound on each joint's feedback torque", 'N·m',
-                 0.0, 200.0)
-        ps.bool('use_biarticular', True,
-                'Use the bi-articular pair (false: mono-articular pairs only)')
-        ps.float('biarticular_share', 0.5,
-                 'Share of the feasible bi-articular help taken by the bi-articular pair', '1',
-                 0.0, 1.0)
-        ps.string('contraction_source', 'reference',
-                  'Pose at which muscle contractions are taken', choices=CONTRACTION_SOURCES)
-        ps.float('regulator_tau_s', 0.1,
-                 'Regulator time constant compensated by a pressure lead (0 = off)', 's',
-                 0.0, 1.0)
-        ps.float('regulator_dead_time_s', 0.02,
-                 'Regulator dead time compensated by previewing the reference (0 = off)', 's',
-                 0.0, 0.5)
-        ps.float('lead_filter_s', 0.01, 'Low-pass on the pressure rate of the lead', 's',
-                 0.001, 1.0)
-        # mode cocontraction (the baseline); use_biarticular applies to it too.
-        cc = CoContractionSettings()
-        ps.float('cocontraction_force_n', cc.cocontraction_force_n,
-                 'Co-contraction level: tension each muscle holds at its reference '
-                 'contraction', 'N', 0.0, 1500.0)
-        for joint in ('hip', 'knee'):
-            for gain, unit, what in (('kp', 'pa_per_rad', 'Pa/rad'),
-                                     ('ki', 'pa_per_rad_s', 'Pa/(rad·s)'),
-                                     ('kd', 'pa_s_per_rad', 'Pa·s/rad')):
-                name = f'cocontraction_{gain}_{joint}_{unit}'
-                ps.float(name, getattr(cc, name),
-                         f'Co-contraction {joint} {gain.upper()} gain on the joint error', what,
-                         0.0, 1.0e8)
-        ps.float('cocontraction_max_correction_pa', cc.cocontraction_max_correction_pa,
-                 "Bound on each joint's co-contraction pressure correction", 'Pa', 0.0, 1.0e6)
-        # mode mpc (see airgait_control.model.mpc); changes rebuild the QP at the next step.
-        mp = MpcSettings()
-        ps.float('mpc_horizon_s', mp.mpc_horizon_s, 'MPC prediction horizon', 's', 0.05, 2.0)
-        ps.int('mpc_knots', mp.mpc_knots, 'MPC command knots over the horizon', 2, 40)
-        ps.float('mpc_weight_angle_per_rad2', mp.mpc_weight_angle_per_rad2,
-                 'MPC weight on the joint angle error', '1/rad²', 1e-6, 1e9)
-        ps.float('mpc_weight_rate_per_rad2_s2', mp.mpc_weight_rate_per_rad2_s2,
-                 'MPC weight on the joint rate error', 's²/rad²', 0.0, 1e9)
-        ps.float('mpc_weight_effort_per_pa2', mp.mpc_weight_effort_per_pa2,
-                 "MPC weight on the distance from the couple law's command", '1/Pa²',
-                 0.0, 1.0)
-        ps.float('mpc_weight_move_per_pa2', mp.mpc_weight_move_per_pa2,
-                 'MPC weight on command changes between steps', '1/Pa²', 0.0, 1.0)
-        ps.float('mpc_base_force_n', mp.mpc_base_force_n,
-                 'MPC: base force of the co-contraction it holds within reach', 'N',
-                 0.0, 1500.0)
-        ps.float('mpc_disturbance_gain', mp.mpc_disturbance_gain,
-                 'MPC: gain of the disturbance estimate (0 = off)', '1', 0.0, 1.0)
-        ps.float('mpc_max_disturbance_rad_s2', mp.mpc_max_disturbance_rad_s2,
-                 "MPC: bound on each joint's disturbance estimate", 'rad/s²', 0.0, 1.0e3)
-        ps.float('mpc_min_force_n', mp.mpc_min_force_n,
-                 'MPC: force each muscle keeps at the reference contraction', 'N',
-                 0.0, 1500.0)
-        ps.float('mpc_budget_s', mp.mpc_budget_s,
-                 'MPC: longest step accepted, past it the couple law commands (0 = none)',
-                 's', 0.0, 1.0)
-        ps.int('mpc_max_iterations', mp.mpc_max_iterations, 'MPC: QP iteration limit',
-               1, 100000)
-        safety_path = ps.string('safety_config', '', 'Safety rules YAML (pressure range, slew '
-                                'limit); empty = shipped safety.yaml', read_only=True)
-        ps.float('input_timeout_s', 0.05,
-                 'Inputs older than this are stale: the controller then commands nothing', 's',
-                 0.001, 1.0)
-        ps.float('reference_carry_s', 0.25,
-                 'A gait_reference gap up to this long is bridged by the gait curve from the '
-                 'last phase and fitted amplitude (0 = off: input_timeout_s applies)', 's',
-                 0.0, 1.0)
-        ps.float('joint_prediction_s', 0.05,
-                 'A joint_states gap up to this long is bridged by predicting the leg with '
-                 'its last tracking error (0 = off: input_timeout_s applies)', 's', 0.0, 0.2)
-        vel_cut = ps.float('velocity_cutoff_hz', 20.0,
-                           'Low-pass cut-off of the joint-rate estimate', 'Hz', 0.5, 200.0,
-                           read_only=True)
-
+        v = ps.declare_spec(CONTROLLER_SPEC)
+        rate, model_path, trigger = v['rate_hz'], v['model_config'], v['trigger']
+        plan_dir, plan_corr = v['plan_dir'], v['plan_max_correction_pa']
+        safety_path, vel_cut = v['safety_config'], v['velocity_cutoff_hz']
         # The bridge's rules: commands stay in its range and never change faster than it
         # passes them.
         try:

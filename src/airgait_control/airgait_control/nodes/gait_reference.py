@@ -6,7 +6,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from airgait_common.node_helpers import COMMAND_QOS, ParameterSet, guarded_setup, run_node
-from airgait_common.realtime import declare_realtime
+from airgait_common.param_spec import spec_of
 from airgait_control.model.gait import GaitGenerator
 from airgait_msgs.msg import GaitReference
 
@@ -26,19 +26,9 @@ class GaitReferenceNode(Node):
 
     def _setup(self):
         ps = self.params = ParameterSet(self)
-        ps.executor()
-        declare_realtime(ps)
-        rate = ps.float('rate_hz', 200.0, 'Publication rate of the reference', 'Hz',
-                        10.0, 2000.0, read_only=True)
-        period = ps.float('period_s', 2.0, 'Gait cycle period (the paper uses 2 s)', 's',
-                          0.5, 20.0)
-        amplitude = ps.float('amplitude_scale', 1.0,
-                             'Scale of the gait excursion about the standing pose', '1',
-                             0.0, 1.5)
-        ramp = ps.float('ramp_time_s', 2.0, 'Smooth ramp from standing to the full gait', 's',
-                        0.1, 60.0, read_only=True)
-        walking = ps.bool('walking', True, 'Walk (true) or blend back to standing over '
-                          'ramp_time_s (false)')
+        v = ps.declare_spec(spec_of(NODE_NAME))
+        rate, period, amplitude = v['rate_hz'], v['period_s'], v['amplitude_scale']
+        ramp, walking = v['ramp_time_s'], v['walking']
         self.generator = GaitGenerator(period_s=period, amplitude_scale=amplitude,
                                        ramp_time_s=ramp, running=walking)
         self._walking = walking

@@ -36,10 +36,9 @@ from airgait_common.node_helpers import (
     publish_diagnostic,
     run_node,
 )
-from airgait_common.realtime import declare_realtime
+from airgait_common.param_spec import spec_of
 from airgait_common.safety_config import load_safety_config
-from airgait_hw.devices import BACKENDS, DeviceError, make_device
-from airgait_hw.devices.nidaq import TERMINALS
+from airgait_hw.devices import DeviceError, make_device
 from airgait_msgs.msg import MusclePressures
 
 NODE_NAME = 'hw_bridge'
@@ -146,43 +145,11 @@ class HwBridgeNode(LifecycleNode):
 
     def _declare(self):
         ps = self.params = ParameterSet(self)
-        self.autostart = ps.bool('autostart', True, 'Configure and activate at start; false: '
-                                 'wait for a lifecycle manager', read_only=True)
-        self.backend = ps.string('device', 'fake', 'Device back-end', choices=BACKENDS,
-                                 read_only=True)
-        self.rate_hz = ps.float('rate_hz', 1000.0, 'Device I/O and joint_states rate', 'Hz',
-                                10.0, 5000.0, read_only=True)
-        safety_path = ps.string('safety_config', '', 'Safety rules YAML (pressure range, '
-                                'slew, watchdog, soft limits); empty = shipped safety.yaml',
-                                read_only=True)
-        self.calibration_file = ps.string(
-            'calibration_file', '', 'Calibration YAML; empty = shipped hw_calibration.yaml',
-            read_only=True)
-        self.allow_nominal_calibration = ps.bool(
-            'allow_nominal_calibration', False, 'Accept a nominal (unrecorded) calibration '
-            'with a real device: bench tests only', read_only=True)
-        declare_realtime(ps)
-        self.diagnostics_rate_hz = ps.float('diagnostics_rate_hz', 2.0,
-                                            '/diagnostics publication rate', 'Hz', 1.0, 50.0,
-                                            read_only=True)
-        ps.string('serial_port', '/dev/ttyACM0', 'Serial DAQ port', read_only=True)
-        ps.int('serial_baud', 921600, 'Serial line rate (USB CDC ignores it)', 1200,
-               12000000, read_only=True)
-        ps.float('serial_timeout_s', 0.005, 'Longest wait for one DAQ reply', 's', 0.0005,
-                 0.1, read_only=True)
-        ps.int('serial_max_errors', 3, 'Lost DAQ exchanges in a row that fail the device', 1,
-               50, read_only=True)
-        ps.string('nidaqmx_ai_channels', 'cDAQ1Mod1/ai0,cDAQ1Mod1/ai1',
-                  'NI potentiometer channels: hip,knee', read_only=True)
-        ps.string('nidaqmx_ao_channels',
-                  'cDAQ1Mod2/ao0,cDAQ1Mod2/ao1,cDAQ1Mod2/ao2,cDAQ1Mod2/ao3,cDAQ1Mod3/ao0,cDAQ1Mod3/ao1',
-                  'NI regulator channels, conventions.MUSCLES order', read_only=True)
-        ps.string('nidaqmx_ai_terminal', 'rse', 'NI input terminal configuration',
-                  choices=TERMINALS, read_only=True)
-        ps.float('nidaqmx_watchdog_s', 0.1, 'NI hardware watchdog: AO to 0 V without a write',
-                 's', 0.01, 0.25, read_only=True)
-        ps.bool('nidaqmx_require_watchdog', True, 'Refuse an NI device without a watchdog '
-                'timer (false: bench only)', read_only=True)
+        v = ps.declare_spec(spec_of(NODE_NAME))
+        self.autostart, self.backend, self.rate_hz = v['autostart'], v['device'], v['rate_hz']
+        safety_path, self.calibration_file = v['safety_config'], v['calibration_file']
+        self.allow_nominal_calibration = v['allow_nominal_calibration']
+        self.diagnostics_rate_hz = v['diagnostics_rate_hz']
         # The one safety configuration; the ADC rails come with the calibration.
         try:
             self.safety = load_safety_config(safety_path)

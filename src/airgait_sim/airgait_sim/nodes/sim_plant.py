@@ -26,7 +26,7 @@ from airgait_common.node_helpers import (
     publish_diagnostic,
     run_node,
 )
-from airgait_common.realtime import declare_realtime
+from airgait_common.param_spec import spec_of
 from airgait_common.safety_config import load_safety_config, simulated_safety_layer
 from airgait_msgs.msg import MusclePressures
 from airgait_sim.plant.leg import LegPlant, PlantDivergedError
@@ -43,26 +43,11 @@ class SimPlantNode(Node):
 
     def _setup(self):
         ps = self.params = ParameterSet(self)
-        ps.executor()
-        declare_realtime(ps)
-        model_path = ps.string('model_config', '', 'Model YAML (leg, geometry); empty = default',
-                               read_only=True)
-        sim_path = ps.string('sim_config', '', 'Plant physics YAML; empty = shipped default',
-                             read_only=True)
-        seed = ps.int('seed', -1, "Sensor-noise seed (-1: the sim config's seed)", -1,
-                      2**31 - 1, read_only=True)
-        rate = ps.float('publish_rate_hz', 1000.0, 'joint_states publication rate', 'Hz',
-                        10.0, 2000.0, read_only=True)
-        q0 = (ps.float('initial_hip_rad', 0.0, 'Initial hip angle', 'rad', -0.35, 0.79,
-                       read_only=True),
-              ps.float('initial_knee_rad', 0.0, 'Initial knee angle', 'rad', 0.0, 1.58,
-                       read_only=True))
-        safety_path = ps.string('safety_config', '', 'Safety rules YAML; empty = shipped '
-                                'safety.yaml (the rules hw_bridge applies)', read_only=True)
-        cal_path = ps.string('calibration_file', '', 'Calibration YAML for the ADC-rail '
-                             'check; empty = shipped hw_calibration.yaml', read_only=True)
-        diag_rate = ps.float('diagnostics_rate_hz', 2.0, '/diagnostics publication rate',
-                             'Hz', 0.5, 50.0, read_only=True)
+        v = ps.declare_spec(spec_of(NODE_NAME))
+        model_path, sim_path, seed = v['model_config'], v['sim_config'], v['seed']
+        rate, diag_rate = v['publish_rate_hz'], v['diagnostics_rate_hz']
+        q0 = (v['initial_hip_rad'], v['initial_knee_rad'])
+        safety_path, cal_path = v['safety_config'], v['calibration_file']
         model_cfg = read_yaml(resolve_config(model_path, 'airgait_model.yaml'))
         sim_cfg = read_yaml(resolve_config(sim_path, 'sim_plant_model.yaml'))
         self.plant = LegPlant.from_config(model_cfg, sim_cfg,
