@@ -108,3 +108,13 @@ def ctx():
     rclpy.init(context=context)
     yield context
     rclpy.try_shutdown(context=context)
+
+
+def flat(*values):
+    """``(Reference, Measured)`` of one control step from its floats, in the message order.
+
+    q_hip_ref, q_knee_ref, qd_hip_ref, qd_knee_ref, qdd_hip_ref, qdd_knee_ref, then q_hip,
+    q_knee and optionally qd_hip, qd_knee: what the model tests write inline.
+    """
+    from airgait_control.model.inputs import Measured, Reference
+    return Reference(*values[:6]), Measured(*values[6:])

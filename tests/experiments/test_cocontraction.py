@@ -5,7 +5,7 @@ import os
 
 import numpy as np
 import pytest
-from conftest import CONFIG_DIR
+from conftest import CONFIG_DIR, flat
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -34,8 +34,8 @@ def _law(**changes):
 
 
 def _step(law, ref=POSE, meas=POSE, qd_ref=(0.0, 0.0), qd=(0.0, 0.0), integral=(0.0, 0.0)):
-    return law.step(ref[0], ref[1], qd_ref[0], qd_ref[1], 0.0, 0.0, meas[0], meas[1], qd[0],
-                    qd[1], *integral)
+    return law.step(*flat(ref[0], ref[1], qd_ref[0], qd_ref[1], 0.0, 0.0, meas[0], meas[1],
+                          qd[0], qd[1]), tuple(integral))
 
 
 def test_static_model_holds_the_cocontraction_force_at_the_reference_contractions():
@@ -102,10 +102,10 @@ def test_integral_integrates_the_error_and_stops_while_saturated():
     law = _law(**dict(ZERO_GAINS, cocontraction_ki_hip_pa_per_rad_s=1.0e5,
                       cocontraction_max_correction_pa=1.0e4))
     args = (POSE[0], POSE[1], 0.0, 0.0, 0.0, 0.0, POSE[0] - 0.05, POSE[1], 0.0, 0.0)
-    law.command(0.01, *args)
+    law.command(0.01, *flat(*args))
     assert law.integral[0] == pytest.approx(0.05 * 0.01)
     for _ in range(1000):  # 10 s of a constant error: the correction saturates at 1e4 Pa
-        law.command(0.01, *args)
+        law.command(0.01, *flat(*args))
     # Integration stopped once ki * integral passed the bound (0.1 rad·s), not 0.5 rad·s.
     assert law.integral[0] <= 1.0e4 / 1.0e5 + 0.05 * 0.01 + 1e-12
     law.reset()
@@ -131,7 +131,7 @@ def test_bad_input_raises():
     with pytest.raises(InputError):
         _step(law, meas=(math.nan, 0.0))
     with pytest.raises(InputError):
-        law.command(0.0, *POSE, 0.0, 0.0, 0.0, 0.0, *POSE, 0.0, 0.0)
+        law.command(0.0, *flat(*POSE, 0.0, 0.0, 0.0, 0.0, *POSE, 0.0, 0.0))
 
 
 @pytest.mark.parametrize('field', ['cocontraction_force_n', 'cocontraction_kp_hip_pa_per_rad',

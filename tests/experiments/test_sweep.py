@@ -5,7 +5,7 @@ import json
 import math
 
 import pytest
-from conftest import CONFIG_DIR
+from conftest import CONFIG_DIR, flat
 
 from airgait_bringup import experiment
 from airgait_bringup.experiment import check_targets, metrics_row, run_condition, run_sweep
@@ -223,9 +223,10 @@ def test_vent_wrapper_vents_then_resets_the_law():
     now = [0.0]
     law = Law()
     vented = VentingLaw(law, 1.0, 0.08, lambda: now[0])
-    assert vented.command(0.005).pressures == (1e5,) * 6
+    standing = flat(*(0.0,) * 8)
+    assert vented.command(0.005, *standing).pressures == (1e5,) * 6
     now[0] = 1.05
-    assert vented.command(0.005).pressures == (0.0,) * 6
+    assert vented.command(0.005, *standing).pressures == (0.0,) * 6
     now[0] = 1.081
-    assert vented.command(0.005).pressures == (1e5,) * 6
+    assert vented.command(0.005, *standing).pressures == (1e5,) * 6
     assert law.calls == [('regulators', 0.0), 'reset']

@@ -14,6 +14,7 @@ import os
 import numpy as np
 import pytest
 import yaml
+from conftest import flat
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -91,7 +92,7 @@ meas_state = st.tuples(st.floats(-0.349, 0.785), st.floats(0.0, 1.57), st.floats
 @given(ref=ref_state, meas_a=meas_state, meas_b=meas_state)
 def test_zero_gains_reproduce_the_pure_model(model, ref, meas_a, meas_b):
     law = make_law(model)
-    out = law.step(*ref, *meas_a)
+    out = law.step(*flat(*ref, *meas_a))
     # Couples of eqs. (8)-(9) in paper coordinates, at the reference.
     th = cv.paper_angles(ref[0], ref[1])
     thd = cv.paper_rates(ref[2], ref[3])
@@ -102,7 +103,7 @@ def test_zero_gains_reproduce_the_pure_model(model, ref, meas_a, meas_b):
     assert close(out.tau_hip, tau[0]) and close(out.tau_knee, tau[1])
     assert close(out.tau_hip, c1) and close(out.tau_knee, -c2)
     # Nothing depends on the measured state.
-    assert law.step(*ref, *meas_b) == out
+    assert law.step(*flat(*ref, *meas_b)) == out
     # The forces make that torque through the arms at the reference pose.
     assert not out.singular
     th_arm, tk_arm = arm_torques(model, out, ref[0:2])
@@ -122,7 +123,7 @@ def test_static_gravity_torques_by_hand(model, cfg):
     l1 = leg['thigh']['length_m']
     law = make_law(model)
     for qh, qk in ((0.0, 0.0), (0.4, 0.0), (0.3, 1.2), (-0.2, 0.5)):
-        out = law.step(qh, qk, 0.0, 0.0, 0.0, 0.0, qh, qk)
+        out = law.step(*flat(qh, qk, 0.0, 0.0, 0.0, 0.0, qh, qk))
         # Thigh and shank forward of the hip/knee pull them back: hold with flexion at the
         # hip and extension at the knee (shank's absolute angle qh - qk).
         hip = g * (m1 * c1 * math.sin(qh) + m2 * (l1 * math.sin(qh) + c2 * math.sin(qh - qk)))
@@ -140,7 +141,7 @@ def test_p_gain_adds_kp_times_the_error(model, joint):
     rng = np.random.default_rng(3)
     ref, meas = random_states(model, rng, 40, spread=0.2)
     for r, m in zip(ref, meas, strict=True):
-        out = law.step(*r, *m)
+        out = law.step(*flat(*r, *m))
         tau = model.dynamics.inverse_dynamics(*r)
         e = (r[0] - m[0], r[1] - m[1])
         want = (tau[0] + (kp * e[0] if joint == 'hip' else 0.0),
@@ -157,7 +158,7 @@ def test_d_gain_adds_kd_times_the_rate_error(model):
     law = make_law(model, kd_hip_nms_per_rad=3.0, kd_knee_nms_per_rad=1.5)
     r = (0.2, 0.6, 1.0, -2.0, 5.0, -4.0)
     m = (0.25, 0.5, 0.4, -1.0)
-    out = law.step(*r, *m)
+    out = law.step(*flat(*r, *m))
     tau = model.dynamics.inverse_dynamics(*r)
     assert close(out.tau_hip, tau[0] + 3.0 * (1.0 - 0.4))
     assert close(out.tau_knee, tau[1] + 1.5 * (-2.0 + 1.0))
@@ -168,16 +169,16 @@ def test_feedback_saturates_at_max_feedback(model, sign):
     law = make_law(model, max_feedback_nm=12.0, **G_GAINS)
     r = (0.2, 0.6, 0.0, 0.0, 0.0, 0.0)
     m = (0.2 - sign * 1.0, 0.6 - sign * 1.0, -sign * 5.0, -sign * 5.0)  # errors of 40+ N m
-    out = law.step(*r, *m)
+    out = law.step(*flat(*r, *m))
     tau = model.dynamics.inverse_dynamics(*r)
     assert out.tau_hip == pytest.approx(tau[0] + sign * 12.0, abs=1e-12)
     assert out.tau_knee == pytest.approx(tau[1] + sign * 12.0, abs=1e-12)
     # Below the bound it is linear again.
     m_small = (0.2 - sign * 0.01, 0.6, 0.0, 0.0)
-    out = law.step(*r, *m_small)
+    out = law.step(*flat(*r, *m_small))
     assert out.tau_hip == pytest.approx(tau[0] + sign * 0.4, abs=1e-12)
     # Zero bound: no feedback at all.
-    out = make_law(model, max_feedback_nm=0.0, **G_GAINS).step(*r, *m)
+    out = make_law(model, max_feedback_nm=0.0, **G_GAINS).step(*flat(*r, *m))
     assert out.tau_hip == tau[0] and out.tau_knee == tau[1]
 
 
@@ -190,7 +191,7 @@ def test_pressures_round_trip_through_the_fit(model):
     ref, meas = random_states(model, rng, 200)
     exact = 0
     for r, m in zip(ref, meas, strict=True):
-        out = law.step(*r, *m)
+        out = law.step(*flat(*r, *m))
         assert all(math.isfinite(p) for p in out.pressures)
         assert all(0.0 <= p <= 600000.0 for p in out.pressures)
         for p, f, k, flag in zip(out.pressures, out.forces, out.contractions, out.clamped,
@@ -208,7 +209,7 @@ def test_small_max_pressure_clamps_and_flags(model):
     p_max = 20000.0
     law = make_law(model, max_pressure_pa=p_max, min_pressure_pa=5000.0)
     fit = model.fit
-    out = law.step(0.3, 0.8, 1.0, -1.0, 5.0, -5.0, 0.3, 0.8)
+    out = law.step(*flat(0.3, 0.8, 1.0, -1.0, 5.0, -5.0, 0.3, 0.8))
     assert any(out.clamped)
     for p, f, k, flag in zip(out.pressures, out.forces, out.contractions, out.clamped,
                              strict=True):
@@ -231,7 +232,7 @@ def test_high_min_pressure_clamps_low_and_flags(model):
     ref, meas = random_states(model, rng, 20)
     low_seen = 0
     for r, m in zip(ref, meas, strict=True):
-        out = law.step(*r, *m)
+        out = law.step(*flat(*r, *m))
         for p, f, k, flag in zip(out.pressures, out.forces, out.contractions, out.clamped,
                                  strict=True):
             low = f < fit.force(p_min, k)
@@ -251,7 +252,7 @@ def test_contraction_outside_the_fit_is_clipped_and_flagged(model):
     fit = model.fit
     k_lo, k_hi = fit.contraction_range
     meas = (-0.6, 0.0, 0.0, 0.0)
-    out = law.step(0.0, 0.3, 0.0, 0.0, 0.0, 0.0, *meas)
+    out = law.step(*flat(0.0, 0.3, 0.0, 0.0, 0.0, 0.0, *meas))
     outside = [not k_lo <= k <= k_hi for k in out.contractions]
     assert any(outside)
     # A clipped contraction is reported on its own; the pressure counts as clamped only
@@ -279,7 +280,7 @@ def test_mono_only_mode_vents_the_biarticular_pair(model, p_min):
     rng = np.random.default_rng(5)
     ref, meas = random_states(model, rng, 30)
     for r, m in zip(ref, meas, strict=True):
-        out = law.step(*r, *m)
+        out = law.step(*flat(*r, *m))
         assert out.pressures[RF] == p_min and out.pressures[HAM] == p_min
         assert not out.clamped[RF] and not out.clamped[HAM]
         assert out.forces[RF] == 0.0 and out.forces[HAM] == 0.0
@@ -297,9 +298,9 @@ def test_non_finite_input_raises(model, index, bad):
     args = [0.1, 0.3, 0.0, 0.0, 0.0, 0.0, 0.1, 0.3, 0.0, 0.0]
     args[index] = bad
     with pytest.raises(InputError):
-        law.step(*args)
+        law.step(*flat(*args))
     with pytest.raises(InputError):
-        law.command(0.005, *args)
+        law.command(0.005, *flat(*args))
     ref = np.array([args[:6]])
     meas = np.array([args[6:]])
     with pytest.raises(InputError):
@@ -310,7 +311,7 @@ def test_non_finite_input_raises(model, index, bad):
 def test_command_rejects_a_bad_dt(model, dt):
     law = make_law(model, regulator_tau_s=0.1)
     with pytest.raises(InputError, match='dt'):
-        law.command(dt, 0.1, 0.3, 0.0, 0.0, 0.0, 0.0, 0.1, 0.3)
+        law.command(dt, *flat(0.1, 0.3, 0.0, 0.0, 0.0, 0.0, 0.1, 0.3))
 
 
 def test_batch_rejects_bad_shapes(model):
@@ -339,7 +340,7 @@ def test_step_batch_matches_step(model, changes):
     ref, meas = random_states(model, rng, 150, spread=0.3)
     batch = law.step_batch(ref, meas)
     for i in range(ref.shape[0]):
-        out = law.step(*ref[i], *meas[i])
+        out = law.step(*flat(*ref[i], *meas[i]))
         np.testing.assert_allclose(batch['pressures'][i], out.pressures, rtol=1e-9, atol=1e-6)
         np.testing.assert_allclose(batch['forces'][i], out.forces, rtol=1e-9, atol=1e-9)
         np.testing.assert_allclose(batch['contractions'][i], out.contractions, rtol=1e-9,
@@ -358,7 +359,7 @@ def test_step_batch_without_measured_rates_uses_zero(model):
     ref, meas = random_states(model, rng, 20)
     batch = law.step_batch(ref, meas[:, 0:2])
     for i in range(20):
-        out = law.step(*ref[i], *meas[i, 0:2])
+        out = law.step(*flat(*ref[i], *meas[i, 0:2]))
         np.testing.assert_allclose(batch['pressures'][i], out.pressures, rtol=1e-9, atol=1e-6)
 
 
@@ -371,8 +372,8 @@ def test_dead_time_previews_the_reference_by_taylor(model):
     ahead = (ref[0] + d * ref[2] + 0.5 * d * d * ref[4],
              ref[1] + d * ref[3] + 0.5 * d * d * ref[5],
              ref[2] + d * ref[4], ref[3] + d * ref[5], ref[4], ref[5])
-    with_d = make_law(model, regulator_dead_time_s=d).step(*ref, *meas)
-    by_hand = make_law(model).step(*ahead, *meas)
+    with_d = make_law(model, regulator_dead_time_s=d).step(*flat(*ref, *meas))
+    by_hand = make_law(model).step(*flat(*ahead, *meas))
     for name in ('pressures', 'forces', 'contractions'):
         assert getattr(with_d, name) == pytest.approx(getattr(by_hand, name), rel=1e-12)
     assert with_d.clamped == by_hand.clamped
@@ -386,7 +387,7 @@ def test_preview_does_not_bias_the_feedback(model):
     d = 0.02
     law = make_law(model, regulator_dead_time_s=d, **G_GAINS)
     ref = (0.2, 0.7, 1.5, -2.0, 8.0, -6.0)
-    out = law.step(*ref, *ref[0:4])
+    out = law.step(*flat(*ref, *ref[0:4]))
     ahead = (ref[0] + d * ref[2] + 0.5 * d * d * ref[4],
              ref[1] + d * ref[3] + 0.5 * d * d * ref[5],
              ref[2] + d * ref[4], ref[3] + d * ref[5], ref[4], ref[5])
@@ -395,7 +396,7 @@ def test_preview_does_not_bias_the_feedback(model):
     assert out.tau_knee == pytest.approx(tau[1], rel=1e-12)
     # With an error, the feedback is Kp e + Kd ė on the current reference.
     m = (0.15, 0.75, 1.0, -1.0)
-    out = law.step(*ref, *m)
+    out = law.step(*flat(*ref, *m))
     assert out.tau_hip == pytest.approx(tau[0] + 40.0 * 0.05 + 2.0 * 0.5, rel=1e-12)
     assert out.tau_knee == pytest.approx(tau[1] + 20.0 * -0.05 + 1.0 * -1.0, rel=1e-12)
     batch = law.step_batch(np.array([ref]), np.array([m]))
@@ -424,7 +425,7 @@ def test_contraction_source_picks_the_pose(model, cfg, source):
     law = make_law(model, contraction_source=source, **G_GAINS)
     ref = (0.5, 1.2, 0.5, -0.5, 2.0, 1.0)
     meas = (0.0, 0.2, 0.0, 0.0)
-    out = law.step(*ref, *meas)
+    out = law.step(*flat(*ref, *meas))
     pose = meas[0:2] if source == 'measured' else ref[0:2]
     other = ref[0:2] if source == 'measured' else meas[0:2]
     assert out.contractions == pytest.approx(model.geometry.contractions(*pose), rel=1e-12)
@@ -446,15 +447,15 @@ def test_command_without_lag_compensation_is_step(model):
     rng = np.random.default_rng(23)
     ref, meas = random_states(model, rng, 30)
     for r, m in zip(ref, meas, strict=True):
-        assert law.command(0.005, *r, *m) == twin.step(*r, *m)
+        assert law.command(0.005, *flat(*r, *m)) == twin.step(*flat(*r, *m))
 
 
 def test_constant_reference_needs_no_lead(model):
     law = make_law(model, regulator_tau_s=0.15, **G_GAINS)
     args = (0.3, 0.9, 0.0, 0.0, 0.0, 0.0, 0.25, 0.85, 0.0, 0.0)
-    want = law.step(*args)
+    want = law.step(*flat(*args))
     for _ in range(20):
-        out = law.command(0.005, *args)
+        out = law.command(0.005, *flat(*args))
         assert out.pressures == want.pressures
         assert out.clamped == want.clamped
 
@@ -478,25 +479,25 @@ def test_linear_pressure_ramp_gets_the_exact_lead(model, use_bi):
     law = make_law(model, fit=linear_fit(), regulator_tau_s=tau, lead_filter_s=0.01,
                    use_biarticular=use_bi)
     # The step pressures are a straight line in t (the construction works).
-    p0 = np.array(law.step(*ramp_args(0.0)).pressures)
-    p1 = np.array(law.step(*ramp_args(1.0)).pressures)
+    p0 = np.array(law.step(*flat(*ramp_args(0.0))).pressures)
+    p1 = np.array(law.step(*flat(*ramp_args(1.0))).pressures)
     slope = p1 - p0   # Pa/s
     for t in (0.25, 0.5, 0.75):
-        np.testing.assert_allclose(law.step(*ramp_args(t)).pressures, p0 + slope * t,
+        np.testing.assert_allclose(law.step(*flat(*ramp_args(t))).pressures, p0 + slope * t,
                                    rtol=1e-11, atol=1e-6)
     assert np.count_nonzero(np.abs(slope) > 1000.0) >= 2
-    assert not any(law.step(*ramp_args(1.0)).clamped[i] for i in MONO)
-    first = law.command(dt, *ramp_args(0.0))
-    assert first.pressures == law.step(*ramp_args(0.0)).pressures  # no derivative yet
+    assert not any(law.step(*flat(*ramp_args(1.0))).clamped[i] for i in MONO)
+    first = law.command(dt, *flat(*ramp_args(0.0)))
+    assert first.pressures == law.step(*flat(*ramp_args(0.0))).pressures  # no derivative yet
     for n in range(1, 201):
-        out = law.command(dt, *ramp_args(n * dt))
+        out = law.command(dt, *flat(*ramp_args(n * dt)))
     t = 200 * dt
     want = p0 + slope * t + tau * slope
     if not use_bi:
         want[[RF, HAM]] = 0.0  # vented, no lead
     np.testing.assert_allclose(out.pressures, want, rtol=1e-9, atol=1e-6)
     # Only the lead differs from step().
-    base = law.step(*ramp_args(t))
+    base = law.step(*flat(*ramp_args(t)))
     assert out.forces == base.forces and out.contractions == base.contractions
 
 
@@ -505,13 +506,13 @@ def test_lead_rate_is_a_first_order_low_pass(model, lead_filter):
     # From rest onto a ramp, the filtered rate approaches the slope like 1 - exp(-t / T).
     tau, dt = 0.1, 0.0005
     law = make_law(model, fit=linear_fit(), regulator_tau_s=tau, lead_filter_s=lead_filter)
-    p0 = np.array(law.step(*ramp_args(0.0)).pressures)
-    slope = np.array(law.step(*ramp_args(1.0)).pressures) - p0
+    p0 = np.array(law.step(*flat(*ramp_args(0.0))).pressures)
+    slope = np.array(law.step(*flat(*ramp_args(1.0))).pressures) - p0
     i = int(np.argmax(np.abs(slope)))
-    law.command(dt, *ramp_args(0.0))
+    law.command(dt, *flat(*ramp_args(0.0)))
     n = int(round(2.0 * lead_filter / dt))   # two time constants
     for j in range(1, n + 1):
-        out = law.command(dt, *ramp_args(j * dt))
+        out = law.command(dt, *flat(*ramp_args(j * dt)))
     lead = out.pressures[i] - (p0[i] + slope[i] * n * dt)
     fraction = lead / (tau * slope[i])
     assert fraction == pytest.approx(1.0 - math.exp(-2.0), abs=0.02)
@@ -520,9 +521,9 @@ def test_lead_rate_is_a_first_order_low_pass(model, lead_filter):
 def test_lead_is_clamped_and_flagged(model):
     law = make_law(model, fit=linear_fit(), regulator_tau_s=1.0, lead_filter_s=0.001,
                    max_pressure_pa=400000.0)
-    law.command(0.005, *ramp_args(0.0))
-    out = law.command(0.005, 0.2, 0.6, 0.0, 0.0, 60.0, -40.0, 0.2, 0.6)  # a big jump
-    step = law.step(0.2, 0.6, 0.0, 0.0, 60.0, -40.0, 0.2, 0.6)
+    law.command(0.005, *flat(*ramp_args(0.0)))
+    out = law.command(0.005, *flat(0.2, 0.6, 0.0, 0.0, 60.0, -40.0, 0.2, 0.6))  # a big jump
+    step = law.step(*flat(0.2, 0.6, 0.0, 0.0, 60.0, -40.0, 0.2, 0.6))
     for i, (p, s) in enumerate(zip(out.pressures, step.pressures, strict=True)):
         assert 0.0 <= p <= 400000.0
         if p in (0.0, 400000.0) and p != s:
@@ -533,18 +534,18 @@ def test_lead_is_clamped_and_flagged(model):
 def test_reset_and_toggling_forget_the_history(model):
     law = make_law(model, fit=linear_fit(), regulator_tau_s=0.1)
     for n in range(50):
-        law.command(0.005, *ramp_args(n * 0.005))
+        law.command(0.005, *flat(*ramp_args(n * 0.005)))
     far = ramp_args(3.0)
     # reset(): the next command has no derivative.
     law.reset()
-    assert law.command(0.005, *far).pressures == law.step(*far).pressures
+    assert law.command(0.005, *flat(*far)).pressures == law.step(*flat(*far)).pressures
     # Switching the compensation off and on again must not differentiate across the gap.
     for n in range(10):
-        law.command(0.005, *ramp_args(n * 0.005))
+        law.command(0.005, *flat(*ramp_args(n * 0.005)))
     law.set_settings(law.settings.replace(regulator_tau_s=0.0))
-    law.command(0.005, *ramp_args(0.1))
+    law.command(0.005, *flat(*ramp_args(0.1)))
     law.set_settings(law.settings.replace(regulator_tau_s=0.1))
-    assert law.command(0.005, *far).pressures == law.step(*far).pressures
+    assert law.command(0.005, *flat(*far)).pressures == law.step(*flat(*far)).pressures
 
 
 # ------------------------------------------------------------------ settings
@@ -622,7 +623,7 @@ def test_law_refuses_a_fit_it_cannot_invert(model):
 
 
 def test_output_fields(model):
-    out = make_law(model).step(0.1, 0.2, 0.0, 0.0, 0.0, 0.0, 0.1, 0.2)
+    out = make_law(model).step(*flat(0.1, 0.2, 0.0, 0.0, 0.0, 0.0, 0.1, 0.2))
     assert isinstance(out, ControlOutput)
     for name in ('pressures', 'forces', 'contractions', 'clamped'):
         assert len(getattr(out, name)) == cv.N_MUSCLES
@@ -639,7 +640,7 @@ def test_step_batch_in_chunks_equals_scalar_steps(model):
     out = law.step_batch(ref, meas)
     assert out['pressures'].shape == (n, 6) and out['singular'].shape == (n,)
     for i in (0, BATCH_CHUNK - 1, BATCH_CHUNK, 2 * BATCH_CHUNK, n - 1):
-        scalar = law.step(*ref[i], *meas[i])
+        scalar = law.step(*flat(*ref[i], *meas[i]))
         assert np.allclose(out['pressures'][i], scalar.pressures, rtol=1e-9, atol=1e-6)
         assert np.allclose(out['tau'][i], (scalar.tau_hip, scalar.tau_knee), rtol=1e-9,
                            atol=1e-9)

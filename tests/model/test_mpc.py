@@ -6,7 +6,7 @@ import os
 
 import numpy as np
 import pytest
-from conftest import CONFIG_DIR
+from conftest import CONFIG_DIR, flat
 
 from airgait_common.errors import ConfigError, InputError
 from airgait_control.model.couple_law import CoupleControlLaw, LawSettings
@@ -182,11 +182,11 @@ def test_a_failed_solve_falls_back_to_the_couple_law(model, status, val, reason)
     law = _mpc(model)
     args = (0.1, 0.3, 0.5, -0.2, 0.0, 1.0, 0.1, 0.3, 0.5, -0.2)
     law.set_phase(0.2, 1.0)
-    law.command(DT, *args)                             # builds the QP
+    law.command(DT, *flat(*args))                             # builds the QP
     x = np.full(law._nz, math.nan) if reason == 'non-finite' else np.zeros(law._nz)
     law._solver.solve = lambda **_: _Result(status, val, x)
-    want = copy.deepcopy(law.couple).command(DT, *args).pressures
-    out = law.command(DT, *args)
+    want = copy.deepcopy(law.couple).command(DT, *flat(*args)).pressures
+    out = law.command(DT, *flat(*args))
     assert law.last.fallback == reason and not law.last.solved
     assert law.fallbacks == 1 and law.fallback_counts[reason] == 1
     assert all(map(math.isfinite, out.pressures))
@@ -198,7 +198,7 @@ def test_a_step_past_its_budget_falls_back(model):
     law = PredictiveCoupleLaw(_couple(model), DT, MpcSettings(mpc_budget_s=0.002),
                               clock=lambda: next(ticks))
     law.set_phase(0.2, 1.0)
-    out = law.command(DT, 0.1, 0.3, 0.5, -0.2, 0.0, 1.0, 0.1, 0.3, 0.5, -0.2)
+    out = law.command(DT, *flat(0.1, 0.3, 0.5, -0.2, 0.0, 1.0, 0.1, 0.3, 0.5, -0.2))
     assert law.last.fallback == 'timeout' and law.fallback_counts['timeout'] == 1
     assert all(map(math.isfinite, out.pressures))
 
@@ -207,7 +207,7 @@ def test_bad_input_and_bad_settings_are_refused(model):
     law = _mpc(model)
     law.set_phase(0.2, 1.0)
     with pytest.raises(InputError):
-        law.command(DT, 0.1, 0.3, 0.5, -0.2, 0.0, 1.0, math.nan, 0.3, 0.5, -0.2)
+        law.command(DT, *flat(0.1, 0.3, 0.5, -0.2, 0.0, 1.0, math.nan, 0.3, 0.5, -0.2))
     with pytest.raises(InputError):
         law.observe([1.0] * 5)
     for bad in ({'mpc_horizon_s': 0.0}, {'mpc_knots': 1}, {'mpc_weight_angle_per_rad2': 0.0},

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import CONFIG_DIR
+from conftest import CONFIG_DIR, flat
 
 from airgait_common.errors import ConfigError, InputError
 from airgait_control.model.couple_law import CoupleControlLaw, LawSettings
@@ -206,8 +206,8 @@ def test_planned_law_falls_back_to_the_couple_law_and_keeps_its_model(model):
     sent = []
     # Another period: the couple law's command, exactly.
     law.set_phase(0.3, 2.0)
-    out = law.command(0.005, *args)
-    assert out.pressures == ref.command(0.005, *args).pressures
+    out = law.command(0.005, *flat(*args))
+    assert out.pressures == ref.command(0.005, *flat(*args)).pressures
     assert law.active_period_s is None
     sent.append(out.pressures)
     # The plan's period and reference: the plan's command (zero gains: U_k itself).
@@ -215,7 +215,7 @@ def test_planned_law_falls_back_to_the_couple_law_and_keeps_its_model(model):
     q_ref = plan.reference_rad[k]
     law.set_phase(k / N, 0.1)
     args2 = (q_ref[0], q_ref[1], 0.0, 0.0, 0.0, 0.0, q_ref[0], q_ref[1], 0.0, 0.0)
-    out = law.command(0.005, *args2)
+    out = law.command(0.005, *flat(*args2))
     assert out.pressures == pytest.approx(plan.commands_pa[k])
     assert law.active_period_s == pytest.approx(0.1)
     sent.append(out.pressures)
@@ -233,11 +233,11 @@ def test_planned_law_falls_back_to_the_couple_law_and_keeps_its_model(model):
     # The bi-articular pair switched off: the plan (which drives it) does not apply.
     law.couple.set_settings(law.couple.settings.replace(use_biarticular=False))
     law.set_phase(k / N, 0.1)
-    law.command(0.005, *args2)
+    law.command(0.005, *flat(*args2))
     assert law.active_period_s is None
     law.couple.set_settings(law.couple.settings.replace(use_biarticular=True))
     # Regulator compensation changed at run time: the plan no longer applies.
     law.couple.set_settings(law.couple.settings.replace(regulator_tau_s=0.05))
     law.set_phase(k / N, 0.1)
-    out = law.command(0.005, *args2)
+    out = law.command(0.005, *flat(*args2))
     assert law.active_period_s is None

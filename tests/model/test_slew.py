@@ -5,7 +5,7 @@ import os
 
 import numpy as np
 import pytest
-from conftest import CONFIG_DIR
+from conftest import CONFIG_DIR, flat
 
 from airgait_common.errors import ConfigError, InputError
 from airgait_control.model.cocontraction import CoContractionLaw, CoContractionSettings
@@ -47,8 +47,8 @@ def _walk(law, period_s=1.0, steps=400):
     for _ in range(steps):
         r = gait.step(DT)
         noise = rng.normal(0.0, 0.03, 2)       # a noisy measurement excites the feedback
-        out = law.command(DT, r.hip, r.knee, r.hip_vel, r.knee_vel, r.hip_acc, r.knee_acc,
-                          r.hip + noise[0], r.knee + noise[1], r.hip_vel, r.knee_vel)
+        out = law.command(DT, *flat(r.hip, r.knee, r.hip_vel, r.knee_vel, r.hip_acc, r.knee_acc,
+                          r.hip + noise[0], r.knee + noise[1], r.hip_vel, r.knee_vel))
         sent.append(out.pressures)
         assert all(math.isfinite(p) for p in out.pressures)
     return np.array(sent), out
@@ -87,8 +87,8 @@ def test_plan_mode_is_limited_against_the_last_command_sent():
     for _ in range(int(3 * period / DT)):
         r = gait.step(DT)
         law.set_phase(r.phase, r.period_s)
-        out = law.command(DT, r.hip, r.knee, r.hip_vel, r.knee_vel, r.hip_acc, r.knee_acc,
-                          r.hip, r.knee, r.hip_vel, r.knee_vel)
+        out = law.command(DT, *flat(r.hip, r.knee, r.hip_vel, r.knee_vel, r.hip_acc, r.knee_acc,
+                          r.hip, r.knee, r.hip_vel, r.knee_vel))
         played += law.active_period_s is not None
         sent.append(out.pressures)
     assert played > 0                       # the plan did play (after the ramp)

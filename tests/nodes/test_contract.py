@@ -314,3 +314,31 @@ def _node_class(name):
 
 def _make_node(name, ctx, overrides):
     return _node_class(name)(namespace='/spec', context=ctx, parameter_overrides=overrides)
+
+
+def test_node_and_harness_build_the_same_controller():
+    """The node started with the shipped YAML and harness.build agree, setting by setting."""
+    from airgait_common.config_files import config_dir
+    from airgait_control.nodes.couple_controller import CoupleControllerNode
+    from airgait_sim.harness import build
+    folder = config_dir()
+    context = rclpy.Context()
+    rclpy.init(context=context, args=['--ros-args', '--params-file',
+                                      os.path.join(folder, 'couple_controller.yaml')])
+    try:
+        node = CoupleControllerNode(namespace='/same', context=context)
+        try:
+            couple, _, params = build(folder, seed=1)
+            cocontraction, _, _ = build(folder, seed=1, law_overrides={'mode': 'cocontraction'})
+            mpc, _, _ = build(folder, seed=1, law_overrides={'mode': 'mpc'})
+            assert node.law.settings == couple.settings
+            assert node.cocontraction_law.settings == cocontraction.settings
+            assert node.mpc_law.mpc_settings == mpc.mpc_settings
+            assert node.planned_law.plan_periods_s == build(
+                folder, seed=1, law_overrides={'mode': 'plan'})[0].plan_periods_s
+            for key, value in node.params.values.items():
+                assert params[key] == value, key
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)

@@ -131,16 +131,16 @@ def test_prediction_uses_the_last_tracking_error(rig):
     law = rig.node.active_law
     original = law.command
 
-    def spy(dt, *args):
-        seen.append(args)
-        return original(dt, *args)
+    def spy(dt, reference, measured):
+        seen.append(measured)
+        return original(dt, reference, measured)
     law.command = spy
     rig.advance(0.03, joints=False)
     ref_hip, ref_knee = rig.gen.sample().hip, rig.gen.sample().knee
-    q_hip, q_knee = seen[-1][6], seen[-1][7]
-    assert q_hip == pytest.approx(ref_hip - 0.01, abs=1e-6)
-    assert q_knee == pytest.approx(ref_knee + 0.02, abs=1e-6)
-    assert math.isfinite(seen[-1][8]) and math.isfinite(seen[-1][9])
+    last = seen[-1]
+    assert last.q_hip_rad == pytest.approx(ref_hip - 0.01, abs=1e-6)
+    assert last.q_knee_rad == pytest.approx(ref_knee + 0.02, abs=1e-6)
+    assert math.isfinite(last.qd_hip_rad_s) and math.isfinite(last.qd_knee_rad_s)
 
 
 def test_bridges_off_restore_the_plain_timeout(rig):

@@ -5,7 +5,6 @@ Both run in the bench's own process on the shipped configuration: the control la
 of ``sim_plant_model.yaml``.
 """
 
-import dataclasses
 import os
 import time
 
@@ -14,17 +13,24 @@ import numpy as np
 from airgait_bringup.bench_timing import per_call_us, stats
 from airgait_common.config_files import read_yaml
 from airgait_common.param_spec import node_parameters
+from airgait_control.model.inputs import Measured, Reference
 from airgait_control.model.params import load_model
 
 
+def shipped_controller(config, modes=()):
+    """The shipped controller of ``config`` (model, parameters, safety rules, plans)."""
+    from airgait_common.safety_config import load_safety_config
+    from airgait_control.model.factory import build_controller
+    return build_controller(node_parameters(config, 'couple_controller'),
+                            model=load_model(os.path.join(config, 'airgait_model.yaml')),
+                            safety=load_safety_config(os.path.join(config, 'safety.yaml')),
+                            modes=modes)
+
+
 def shipped_law(config):
-    """The control law with the shipped model and couple_controller.yaml settings."""
-    from airgait_control.model.couple_law import CoupleControlLaw, LawSettings
-    model = load_model(os.path.join(config, 'airgait_model.yaml'))
-    params = node_parameters(config, 'couple_controller')
-    names = {f.name for f in dataclasses.fields(LawSettings)}
-    settings = LawSettings(**{k: v for k, v in params.items() if k in names})
-    return CoupleControlLaw(model.dynamics, model.geometry, model.fit, settings), model, params
+    """The shipped couple law, its model and the parameters it was built from."""
+    ctl = shipped_controller(config)
+    return ctl.couple, ctl.model, ctl.params
 
 
 def shipped_plant(config, model, seed=1):
@@ -48,14 +54,15 @@ def gait_states(n=200, seed=0):
     for _ in range(n):
         r = gen.step(2.0 / n)
         e = rng.normal(0.0, [0.02, 0.02, 0.1, 0.1])
-        states.append((r.hip, r.knee, r.hip_vel, r.knee_vel, r.hip_acc, r.knee_acc,
-                       r.hip + e[0], r.knee + e[1], r.hip_vel + e[2], r.knee_vel + e[3]))
+        states.append((Reference(r.hip, r.knee, r.hip_vel, r.knee_vel, r.hip_acc, r.knee_acc),
+                       Measured(r.hip + e[0], r.knee + e[1], r.hip_vel + e[2],
+                                r.knee_vel + e[3])))
     return states
 
 
-def numpy_step(law, *args):
+def numpy_step(law, reference, measured):
     """The same step written with numpy arrays (``step_batch`` on one state)."""
-    return law.step_batch(np.array([args[:6]]), np.array([args[6:]]))
+    return law.step_batch(np.array([reference]), np.array([measured]))
 
 
 def model_costs(config, plan):
@@ -66,13 +73,13 @@ def model_costs(config, plan):
     diff = max(float(np.max(np.abs(np.array(law.step(*s).pressures)
                                    - numpy_step(law, *s)['pressures'][0]))) for s in states)
     step_us = per_call_us(law.step, states, plan.step_calls)
-    dt = 1.0 / float(params.get('rate_hz', 200.0))
+    dt = 1.0 / params['rate_hz']
     law.reset()
     command_us = per_call_us(law.command, [(dt,) + s for s in states], plan.step_calls)
     numpy_us = per_call_us(lambda *s: numpy_step(law, *s), states,
                             max(plan.step_calls // 10, 100))
-    ref = np.array([s[:6] for s in states])
-    meas = np.array([s[6:] for s in states])
+    ref = np.array([s[0] for s in states])
+    meas = np.array([s[1] for s in states])
     reps = -(-plan.batch_n // len(states))
     ref_n = np.tile(ref, (reps, 1))[:plan.batch_n]
     meas_n = np.tile(meas, (reps, 1))[:plan.batch_n]
@@ -82,7 +89,7 @@ def model_costs(config, plan):
         t0 = time.perf_counter()
         law.step_batch(ref_n, meas_n)
         batch.append(plan.batch_n / (time.perf_counter() - t0))
-    plan_us = _plan_command_us(config, law, params, dt, plan.step_calls)
+    plan_us = _plan_command_us(config, dt, plan.step_calls)
     plant = shipped_plant(config, model)
     plant.set_pressure_command([150000.0] * 6)
     plant_us = per_call_us(plant.step, [()], plan.plant_calls)
@@ -100,14 +107,13 @@ def model_costs(config, plan):
     }
 
 
-def _plan_command_us(config, law, params, dt, calls):
+def _plan_command_us(config, dt, calls):
     """Per-call cost of mode plan's command() while a shipped plan plays (empty: no plan)."""
-    from airgait_bringup.experiment import planned_law
-    planned = planned_law(config, law, params)
+    planned = shipped_controller(config, modes=('plan',)).planned
     if not planned.trackers:
         return []
     p = planned.trackers[0].plan
-    args = [(k, dt, *p.reference_rad[k], 0.0, 0.0, 0.0, 0.0, *p.reference_rad[k], 0.0, 0.0)
+    args = [(k, dt, Reference(*p.reference_rad[k]), Measured(*p.reference_rad[k]))
             for k in range(p.n_steps)]
 
     def one(k, *a):

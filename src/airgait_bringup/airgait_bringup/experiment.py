@@ -76,38 +76,17 @@ def make_law(config_dir, controller, seed=None, overrides=None, mismatch=True,
     Mode mpc runs without its solve budget here, so a loaded machine cannot change the
     rows (``make bench`` measures the solve times).
     """
-    from airgait_control.model.cocontraction import CoContractionLaw, CoContractionSettings
     from airgait_sim.harness import build
 
     params = dict(CONTROLLERS[controller])
     params.update(overrides or {})
-    law, plant, used = build(config_dir, seed=seed, law_overrides=params, mismatch=mismatch,
-                             sim_overrides=sim_overrides, subject=subject,
-                             model_path=model_path)
-    if used.get('mode', 'couple') == 'cocontraction':
-        law = CoContractionLaw(law.geometry, law.fit,
-                               CoContractionSettings.from_mapping(used))
-    elif used.get('mode') == 'plan':
-        if model_path is not None:
-            raise ValueError('mode plan: the shipped plans are made for the model of '
-                             'config_dir, not for ' + model_path)
-        law = planned_law(config_dir, law, used)
-    elif used.get('mode') == 'mpc':
-        from airgait_control.model.mpc import MpcSettings, PredictiveCoupleLaw
-        law = PredictiveCoupleLaw(law, 1.0 / float(used['rate_hz']),
-                                  MpcSettings.from_mapping({**used, 'mpc_budget_s': 0.0}))
-    return law, plant, used
-
-
-def planned_law(config_dir, couple, params):
-    """The couple law with the plans of ``config_dir/plans`` (``mode: plan``)."""
-    from airgait_control.model.params import load_model
-    from airgait_control.model.planned_law import PlannedCoupleLaw, load_plans, model_fingerprint
-
-    model = load_model(os.path.join(config_dir, 'airgait_model.yaml'))
-    return PlannedCoupleLaw(couple, load_plans(os.path.join(config_dir, 'plans')),
-                            model_fingerprint(model.raw), 1.0 / float(params['rate_hz']),
-                            float(params.get('plan_max_correction_pa', 2.0e5)))
+    if params.get('mode') == 'plan' and model_path is not None:
+        raise ValueError('mode plan: the shipped plans are made for the model of '
+                         'config_dir, not for ' + model_path)
+    if params.get('mode') == 'mpc':
+        params['mpc_budget_s'] = 0.0
+    return build(config_dir, seed=seed, law_overrides=params, mismatch=mismatch,
+                 sim_overrides=sim_overrides, subject=subject, model_path=model_path)
 
 
 def metrics_row(controller, period_s, metrics, *, cycles, seed, source, amplitude=1.0,

@@ -57,19 +57,19 @@ class VentingLaw:
         """Reset the wrapped law."""
         self.law.reset()
 
-    def command(self, dt, *args):
+    def command(self, dt, reference, measured):
         """The wrapped law's command, or the vent pressure inside the window."""
         t = self._clock()
         if self.start_s <= t < self.end_s:
             self._venting = True
-            out = self.law.command(dt, *args)
+            out = self.law.command(dt, reference, measured)
             return out._replace(pressures=(self._vent,) * 6, clamped=(False,) * 6)
         if self._venting:
             self._venting = False
             if hasattr(self.law, 'reset_regulators'):
                 self.law.reset_regulators(self._vent)
             self.law.reset()
-        return self.law.command(dt, *args)
+        return self.law.command(dt, reference, measured)
 
 
 def _per_cycle_rmse(trace, period, first, count):

@@ -17,9 +17,9 @@ import numpy as np
 from airgait_common.config_files import config_dir as shipped_config_dir
 from airgait_common.config_files import read_yaml
 from airgait_common.param_spec import node_parameters
-from airgait_control.model.couple_law import CoupleControlLaw, LawSettings
 from airgait_control.model.estimation import VelocityEstimator
 from airgait_control.model.gait import GaitGenerator
+from airgait_control.model.inputs import Measured, Reference
 from airgait_control.model.metrics import tracking_metrics
 from airgait_control.model.params import load_model
 
@@ -89,7 +89,9 @@ def build(config_dir, *, seed=None, law_overrides=None, mismatch=True, q0=(0.0, 
     seed : int, optional
         Sensor-noise seed of the plant (default: the sim config's).
     law_overrides : dict, optional
-        LawSettings fields replacing the values of ``couple_controller.yaml``.
+        couple_controller parameters replacing those of ``couple_controller.yaml``
+        (``mode`` picks the law), and safety fields (``max_slew_pa_per_s``...) replacing
+        those of ``safety.yaml`` for an offline study.
     mismatch : bool
         Keep the sim config's model-mismatch factors (False: exact body model).
     q0 : tuple of float
@@ -108,19 +110,27 @@ def build(config_dir, *, seed=None, law_overrides=None, mismatch=True, q0=(0.0, 
 
     Returns
     -------
-    (CoupleControlLaw, LegPlant, dict)
-        The law, the reset plant and the controller's parameters used.
+    (law, LegPlant, dict)
+        The law of the parameters' ``mode`` (:func:`airgait_control.model.factory.
+        build_controller`, as couple_controller builds it), the reset plant, and every
+        controller parameter used with the safety limits.
     """
     from airgait_common.safety_config import load_safety_config
-    from airgait_control.model.safety_limits import safety_limits
+    from airgait_control.model.factory import build_controller
+    from airgait_control.model.settings import SAFETY_FIELDS
     from airgait_sim.plant.leg import LegPlant
     model = load_model(model_path or os.path.join(config_dir, 'airgait_model.yaml'))
     params = node_parameters(config_dir, 'couple_controller')
+    over = dict(law_overrides or {})
+    limits = {k: over.pop(k) for k in SAFETY_FIELDS if k in over}
+    params.update(over)
+    mode = params['mode']
     # As couple_controller does: the pressure range and slew limit are the bridge's.
-    params.update(safety_limits(load_safety_config(os.path.join(config_dir, 'safety.yaml'))))
-    params.update(law_overrides or {})
-    law = CoupleControlLaw(model.dynamics, model.geometry, model.fit,
-                           LawSettings.from_mapping(params))
+    ctl = build_controller(params, model=model, modes=(mode,) if mode != 'couple' else (),
+                           safety=load_safety_config(os.path.join(config_dir, 'safety.yaml')),
+                           limits=limits)
+    law = ctl.law(mode)
+    params = {**ctl.params, **ctl.limits}
     sim_cfg = read_yaml(os.path.join(config_dir, 'sim_plant_model.yaml'))
     if not mismatch:
         sim_cfg = dict(sim_cfg, mismatch=dict(sim_cfg.get('mismatch', {}), enabled=False))
@@ -173,7 +183,7 @@ def run_closed_loop(law, plant, duration_s, *, period_s=2.0, ramp_time_s=None,
     Parameters
     ----------
     law : object
-        Has ``command(dt, q_ref..., q_meas..., qd_meas...) -> ControlOutput`` (or ``None``
+        Has ``command(dt, Reference, Measured) -> ControlOutput`` (or ``None``
         to send nothing this step) like
         :class:`airgait_control.model.couple_law.CoupleControlLaw`, and optionally
         ``set_phase(phase, period_s)``, called with each reference sample first.
@@ -268,8 +278,9 @@ def run_closed_loop(law, plant, duration_s, *, period_s=2.0, ramp_time_s=None,
                 last_stamp = stamp
                 if set_phase is not None:
                     set_phase(r.phase, r.period_s)
-                out = command(ctrl_dt, r.hip, r.knee, r.hip_vel, r.knee_vel, r.hip_acc,
-                              r.knee_acc, q_meas[0], q_meas[1], qd[0], qd[1])
+                out = command(ctrl_dt, Reference(r.hip, r.knee, r.hip_vel, r.knee_vel,
+                                                 r.hip_acc, r.knee_acc),
+                              Measured(q_meas[0], q_meas[1], qd[0], qd[1]))
             st = plant.state
             if out is None:
                 # A stalled loop, or a law that declined to command: nothing is sent.

@@ -61,6 +61,7 @@ from airgait_common.conventions import HAMSTRING, N_MUSCLES, RECTUS_FEMORIS, pap
 from airgait_common.errors import ConfigError, InputError
 
 from .couple_law import ControlOutput
+from .inputs import Measured, Reference
 from .muscle_fit import CONTRACTION_CLIPPED, PRESSURE_STATUS_MASK
 from .settings import SettingsMixin, check_fit_range, check_settings
 from .settings import spec_default as _default
@@ -203,24 +204,19 @@ class CoContractionLaw:
             dk = math.copysign(lim, dk)
         return dh, dk, sat_h, sat_k
 
-    def step(self, q_hip_ref, q_knee_ref, qd_hip_ref, qd_knee_ref, qdd_hip_ref, qdd_knee_ref,
-             q_hip, q_knee, qd_hip=0.0, qd_knee=0.0, i_hip=0.0, i_knee=0.0):
+    def step(self, reference: Reference, measured: Measured,
+             integral_rad_s: tuple[float, float] = (0.0, 0.0)) -> ControlOutput:
         """Compute one control step (scalar hot path; the integral is an input).
 
         Parameters
         ----------
-        q_hip_ref, q_knee_ref : float
-            Reference joint angles, rad.
-        qd_hip_ref, qd_knee_ref : float
-            Reference joint rates, rad/s.
-        qdd_hip_ref, qdd_knee_ref : float
-            Reference accelerations, rad/s²; checked but unused (no body model).
-        q_hip, q_knee : float
-            Measured joint angles, rad.
-        qd_hip, qd_knee : float
-            Measured (estimated) joint rates, rad/s.
-        i_hip, i_knee : float
-            Integrals of the joint errors, rad·s.
+        reference : Reference
+            Reference joint angles (rad), rates (rad/s) and accelerations (rad/s²;
+            checked but unused: no body model).
+        measured : Measured
+            Measured joint angles (rad) and estimated rates (rad/s).
+        integral_rad_s : (float, float)
+            Integrals of the hip and knee errors, rad·s.
 
         Returns
         -------
@@ -234,8 +230,10 @@ class CoContractionLaw:
         InputError
             If any input is not finite (the caller then commands nothing).
         """
-        values = (q_hip_ref, q_knee_ref, qd_hip_ref, qd_knee_ref, qdd_hip_ref, qdd_knee_ref,
-                  q_hip, q_knee, qd_hip, qd_knee, i_hip, i_knee)
+        q_hip_ref, q_knee_ref, qd_hip_ref, qd_knee_ref = reference[:4]
+        q_hip, q_knee, qd_hip, qd_knee = measured
+        i_hip, i_knee = integral_rad_s
+        values = (*reference, *measured, i_hip, i_knee)
         if not all(map(math.isfinite, values)):
             raise InputError(f'non-finite controller input: {values}')
         s = self.settings
@@ -276,18 +274,15 @@ class CoContractionLaw:
                              c1, c2, tau_h, tau_k, False,
                              contraction_clipped=tuple(clipped))
 
-    def command(self, dt, q_hip_ref, q_knee_ref, qd_hip_ref, qd_knee_ref, qdd_hip_ref,
-                qdd_knee_ref, q_hip, q_knee, qd_hip=0.0, qd_knee=0.0):
+    def command(self, dt: float, reference: Reference, measured: Measured) -> ControlOutput:
         """One control step that also integrates the joint error (stateful).
 
         Parameters
         ----------
         dt : float
             Time since the previous call, s (> 0).
-        q_hip_ref, q_knee_ref, qd_hip_ref, qd_knee_ref, qdd_hip_ref, qdd_knee_ref : float
-            Reference angles (rad), rates (rad/s) and accelerations (rad/s², unused).
-        q_hip, q_knee, qd_hip, qd_knee : float
-            Measured angles (rad) and rates (rad/s).
+        reference, measured
+            As :meth:`step`.
 
         Returns
         -------
@@ -295,11 +290,12 @@ class CoContractionLaw:
         """
         if not (dt > 0.0 and math.isfinite(dt)):
             raise InputError(f'dt: must be > 0, got {dt!r}')
-        out = self.step(q_hip_ref, q_knee_ref, qd_hip_ref, qd_knee_ref, qdd_hip_ref,
-                        qdd_knee_ref, q_hip, q_knee, qd_hip, qd_knee, *self._integral)
+        out = self.step(reference, measured, tuple(self._integral))
         s = self.settings
-        e = (q_hip_ref - q_hip, q_knee_ref - q_knee)
-        ed = (qd_hip_ref - qd_hip, qd_knee_ref - qd_knee)
+        e = (reference.q_hip_rad - measured.q_hip_rad,
+             reference.q_knee_rad - measured.q_knee_rad)
+        ed = (reference.qd_hip_rad_s - measured.qd_hip_rad_s,
+              reference.qd_knee_rad_s - measured.qd_knee_rad_s)
         gains = ((s.cocontraction_ki_hip_pa_per_rad_s, 0),
                  (s.cocontraction_ki_knee_pa_per_rad_s, 1))
         _, _, sat_h, sat_k = self.corrections(e[0], e[1], ed[0], ed[1], *self._integral)

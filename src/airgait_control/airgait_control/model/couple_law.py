@@ -42,6 +42,7 @@ from airgait_common.conventions import HAMSTRING, N_MUSCLES, RECTUS_FEMORIS, pap
 from airgait_common.errors import ConfigError, InputError
 
 from .allocation import allocate, allocate_batch
+from .inputs import Measured, Reference
 from .muscle_fit import CONTRACTION_CLIPPED, PRESSURE_STATUS_MASK
 from .settings import CONTROLLER_SPEC, SettingsMixin, check_fit_range, check_settings
 from .settings import spec_default as _default
@@ -184,22 +185,15 @@ class CoupleControlLaw:
         self._rate = [0.0] * N_MUSCLES
         self.slew.reset()
 
-    def step(self, q_hip_ref, q_knee_ref, qd_hip_ref, qd_knee_ref, qdd_hip_ref, qdd_knee_ref,
-             q_hip, q_knee, qd_hip=0.0, qd_knee=0.0):
+    def step(self, reference: Reference, measured: Measured) -> 'ControlOutput':
         """Compute one control step (scalar hot path).
 
         Parameters
         ----------
-        q_hip_ref, q_knee_ref : float
-            Reference joint angles, rad.
-        qd_hip_ref, qd_knee_ref : float
-            Reference joint rates, rad/s.
-        qdd_hip_ref, qdd_knee_ref : float
-            Reference joint accelerations, rad/s².
-        q_hip, q_knee : float
-            Measured joint angles, rad.
-        qd_hip, qd_knee : float
-            Measured (estimated) joint rates, rad/s.
+        reference : Reference
+            Reference joint angles (rad), rates (rad/s) and accelerations (rad/s²).
+        measured : Measured
+            Measured joint angles (rad) and estimated rates (rad/s).
 
         Returns
         -------
@@ -210,9 +204,10 @@ class CoupleControlLaw:
         InputError
             If any input is not finite (the caller then commands nothing).
         """
+        q_hip_ref, q_knee_ref, qd_hip_ref, qd_knee_ref, qdd_hip_ref, qdd_knee_ref = reference
+        q_hip, q_knee, qd_hip, qd_knee = measured
         s = self.settings
-        values = (q_hip_ref, q_knee_ref, qd_hip_ref, qd_knee_ref, qdd_hip_ref, qdd_knee_ref,
-                  q_hip, q_knee, qd_hip, qd_knee)
+        values = (*reference, *measured)
         if not all(map(math.isfinite, values)):
             raise InputError(f'non-finite controller input: {values}')
         # Feedback on the error now (before the preview: the measurement is of now).
@@ -265,15 +260,15 @@ class CoupleControlLaw:
                              c1, c2, tau_h, tau_k, alloc.singular,
                              contraction_clipped=tuple(clipped))
 
-    def command(self, dt, *args):
+    def command(self, dt: float, reference: Reference, measured: Measured) -> 'ControlOutput':
         """One control step with regulator-lag compensation (stateful).
 
         Parameters
         ----------
         dt : float
             Time since the previous call, s (> 0).
-        *args
-            The arguments of :meth:`step`.
+        reference, measured
+            As :meth:`step`.
 
         Returns
         -------
@@ -284,7 +279,7 @@ class CoupleControlLaw:
         """
         if not (dt > 0.0 and math.isfinite(dt)):
             raise InputError(f'dt: must be > 0, got {dt!r}')
-        out = self._compensated(dt, self.step(*args))
+        out = self._compensated(dt, self.step(reference, measured))
         sent = self.slew.limit(out.pressures, dt)
         return out._replace(pressures=sent, slew_limited=self.slew.last_limited)
 

@@ -73,7 +73,8 @@ import scipy.sparse as sp
 from airgait_common.conventions import N_MUSCLES
 from airgait_common.errors import ConfigError, InputError
 
-from .couple_law import CoupleControlLaw
+from .couple_law import ControlOutput, CoupleControlLaw
+from .inputs import Measured, Reference
 from .preview import ReferencePreview
 from .settings import SettingsMixin, check_spec_fields
 from .settings import spec_default as _default
@@ -413,15 +414,15 @@ class PredictiveCoupleLaw:
     _phase = None
     _period = None
 
-    def command(self, dt, *args):
+    def command(self, dt: float, reference: Reference, measured: Measured) -> ControlOutput:
         """One control step: the MPC's command, or the couple law's if the QP fails.
 
         Parameters
         ----------
         dt : float
             Time since the previous call, s.
-        *args
-            The arguments of :meth:`.CoupleControlLaw.step` (reference, measured state).
+        reference, measured
+            As :meth:`.CoupleControlLaw.step`.
 
         Returns
         -------
@@ -431,7 +432,7 @@ class PredictiveCoupleLaw:
             those at the slew limit.
         """
         t0 = self._clock()
-        out = self.couple.command(dt, *args)
+        out = self.couple.command(dt, reference, measured)
         self.elapse(dt)
         law = self.couple.settings
         key = (law.regulator_tau_s, law.regulator_dead_time_s, law.min_pressure_pa,
@@ -447,7 +448,7 @@ class PredictiveCoupleLaw:
                 self._build()
             if self._phase is None or self._period is None:
                 raise _Fallback('error', 'no gait phase')
-            u_mpc, status, iters, solve_s, pred_err = self._solve(args)
+            u_mpc, status, iters, solve_s, pred_err = self._solve(reference, measured)
         except _Fallback as exc:
             fallback, status = exc.reason, exc.detail
         except (InputError, ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
@@ -479,16 +480,16 @@ class PredictiveCoupleLaw:
             return out._replace(pressures=pressures)
         return out._replace(pressures=pressures, clamped=clamped, slew_limited=at_slew)
 
-    def _solve(self, args):
+    def _solve(self, reference, measured):
         """Build and solve this step's QP; return the command (Pa, ndarray of 6)."""
         law = self.couple.settings
         s = self.mpc_settings
         n, d, nk, n_in, nz = self._n, self._d, self._nk, self._n_in, self._nz
         dt = self.dt
-        q_ref0 = (args[0], args[1])
-        qd_ref0 = (args[2], args[3])
-        qdd_ref0 = (args[4], args[5])
-        x0 = np.array(args[6:10], dtype=float)
+        q_ref0 = reference[0:2]
+        qd_ref0 = reference[2:4]
+        qdd_ref0 = reference[4:6]
+        x0 = np.array(measured, dtype=float)
         if not np.isfinite(x0).all():
             raise InputError('non-finite measured state')
         times = np.arange(n + 1) * dt

@@ -34,6 +34,9 @@ import numpy as np
 from airgait_common.conventions import N_MUSCLES
 from airgait_common.errors import ConfigError, InputError
 
+from .couple_law import ControlOutput
+from .inputs import Measured, Reference
+
 #: Components of the plan's state vector, in order (SI: rad, rad/s, Pa).
 STATE_LAYOUT = ('q_hip', 'q_knee', 'qd_hip', 'qd_knee', 'p_0..p_5',
                 'commands in the dead time, oldest first (6 each)')
@@ -424,9 +427,9 @@ class PlannedCoupleLaw:
         self._phase, self._period = float(phase), float(period_s)
         self.couple.set_phase(phase, period_s)
 
-    def command(self, dt, *args):
+    def command(self, dt: float, reference: Reference, measured: Measured) -> ControlOutput:
         """One step: the couple law's output, with a matching plan's pressures."""
-        out = self.couple.command(dt, *args)
+        out = self.couple.command(dt, reference, measured)
         tracker = None
         s = self.couple.settings
         # The plans assume the regulator model they were checked against at start and all
@@ -434,11 +437,11 @@ class PlannedCoupleLaw:
         same_regulators = (s.regulator_tau_s, s.regulator_dead_time_s) == self._regulator
         usable = same_regulators and s.use_biarticular
         if usable and self._phase is not None and math.isfinite(self._phase):
-            q_ref = (args[0], args[1])
+            q_ref = (reference.q_hip_rad, reference.q_knee_rad)
             tracker = next((t for t in self.trackers
                             if t.matches(self._period, self._phase, q_ref)), None)
         if tracker is not None:
-            q, qd = (args[6], args[7]), (args[8], args[9])
+            q, qd = measured[:2], measured[2:]
             pressures, clamped = tracker.command(self._phase, q, qd)
             # Within the slew limit of the last command sent, like the couple law's own.
             # The plan's pressures do not go through the fit's inversion: no contraction

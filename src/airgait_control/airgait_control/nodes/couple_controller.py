@@ -18,13 +18,12 @@ next step, which starts the new law from a reset state (no lead history, zero in
 """
 
 import math
-import os
+from typing import NamedTuple
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from airgait_common.config_files import resolve_config
 from airgait_common.errors import ConfigError, InputError
 from airgait_common.node_helpers import (
     COMMAND_QOS,
@@ -34,21 +33,25 @@ from airgait_common.node_helpers import (
     guarded_setup,
     run_node,
 )
-from airgait_common.safety_config import load_safety_config
-from airgait_control.model.cocontraction import CoContractionLaw, CoContractionSettings
-from airgait_control.model.couple_law import CoupleControlLaw, LawSettings
 from airgait_control.model.estimation import VelocityEstimator
+from airgait_control.model.factory import build_controller, settings_from
 from airgait_control.model.gaps import ReferenceCarrier, ReferencePoint, predict_angles
-from airgait_control.model.mpc import MpcSettings, PredictiveCoupleLaw
-from airgait_control.model.params import load_model
-from airgait_control.model.planned_law import PlannedCoupleLaw, load_plans, model_fingerprint
-from airgait_control.model.safety_limits import safety_limits
+from airgait_control.model.inputs import Measured, Reference
 from airgait_control.model.settings import CONTROLLER_SPEC
 from airgait_msgs.msg import CoupleControllerState, GaitReference, MusclePressures
 
 NODE_NAME = 'couple_controller'
 # trigger joint_states: how often the watchdog looks for missing/stale joint_states.
 _WATCHDOG_PERIOD_S = 0.02
+
+
+class JointSample(NamedTuple):
+    """The last joint_states sample: angles (rad), its stamp and when it arrived."""
+
+    q: tuple[float, float]
+    stamp: object            # builtin_interfaces/Time of the sample
+    stamp_s: float           # the same, s
+    receipt_ns: int          # steady clock at arrival, ns
 
 
 class CoupleControllerNode(Node):
@@ -61,38 +64,21 @@ class CoupleControllerNode(Node):
     def _setup(self):
         ps = self.params = ParameterSet(self)
         v = ps.declare_spec(CONTROLLER_SPEC)
-        rate, model_path, trigger = v['rate_hz'], v['model_config'], v['trigger']
-        plan_dir, plan_corr = v['plan_dir'], v['plan_max_correction_pa']
-        safety_path, vel_cut = v['safety_config'], v['velocity_cutoff_hz']
-        # The bridge's rules: commands stay in its range and never change faster than it
-        # passes them.
-        try:
-            safety = load_safety_config(safety_path)
-        except ConfigError as exc:
-            raise ConfigError(f'safety_config: {exc}') from None
-        limits = safety_limits(safety)
-        model_file = resolve_config(model_path, 'airgait_model.yaml')
-        model = load_model(model_file)
-        self.law = CoupleControlLaw(model.dynamics, model.geometry, model.fit,
-                                    self._settings(ps.values, limits))
-        # Started in mode plan, a plan that does not fit this model, rate or regulator
-        # model stops the start-up with the reason (ConfigError); in another mode it is
-        # left out with a warning, so a switch to mode plan cannot play it.
-        plan_dir = plan_dir or os.path.join(os.path.dirname(model_file), 'plans')
-        rejected = None if ps.values['mode'] == 'plan' else []
-        self.planned_law = PlannedCoupleLaw(self.law, load_plans(plan_dir, rejected),
-                                            model_fingerprint(model.raw), 1.0 / rate,
-                                            plan_corr, rejected)
-        for what, why in rejected or ():
+        rate, trigger, vel_cut = v['rate_hz'], v['trigger'], v['velocity_cutoff_hz']
+        # Every law from the parameters, the model and the bridge's rules (commands stay
+        # in its range and never change faster than it passes them).  Started in mode
+        # plan, a plan that does not fit this model, rate or regulator model stops the
+        # start-up with the reason; in another mode it is left out with a warning, so a
+        # switch to mode plan cannot play it.
+        self.controller = ctl = build_controller(v)
+        for what, why in ctl.rejected:
             what = f'{what:g} s' if isinstance(what, float) else what
             self.get_logger().warning(f'plan {what} left out: {why}')
+        self.law, self.planned_law = ctl.couple, ctl.planned
+        self.mpc_law, self.cocontraction_law = ctl.mpc, ctl.cocontraction
         self._plan_active = None
-        self.mpc_law = PredictiveCoupleLaw(self.law, 1.0 / rate,
-                                           MpcSettings.from_mapping(ps.values))
-        self.cocontraction_law = CoContractionLaw(model.geometry, model.fit,
-                                                  self._cc_settings(ps.values, limits))
-        self._mode = ps.values['mode']
-        self._limits = limits
+        self._mode = v['mode']
+        self._min_pressure_pa = ctl.limits['min_pressure_pa']
         ps.add_rule(self._check_runtime)
         ps.on_change(self._apply)
 
@@ -100,8 +86,8 @@ class CoupleControllerNode(Node):
         self._carrier = ReferenceCarrier()
         self._bridging = ''       # what the last step bridged ('' = nothing)
         self.bridged_gaps = 0     # input gaps bridged since start
-        self._joint = None        # (q_hip, q_knee, stamp_msg, stamp_s, receipt_ns)
-        self._ref = None          # (GaitReference, receipt_ns)
+        self._joint = None        # the last JointSample
+        self._ref_receipt_ns = None   # when the last gait_reference arrived (steady clock)
         self._step = 0
         self._last_status = None
         self._last_cmd_ns = None
@@ -126,15 +112,7 @@ class CoupleControllerNode(Node):
         self.get_logger().info(f'{self._mode} control at {rate:g} Hz ({trigger}), R = '
                                f'{ps.values["base_force_n"]:g} N, bi-articular '
                                f'{"on" if ps.values["use_biarticular"] else "off"}; plans: '
-                               f'{periods} ({plan_dir})')
-
-    @staticmethod
-    def _settings(values, limits):
-        return LawSettings.from_mapping({**values, **limits})
-
-    @staticmethod
-    def _cc_settings(values, limits):
-        return CoContractionSettings.from_mapping({**values, **limits})
+                               f'{periods} ({ctl.plan_dir})')
 
     @property
     def active_law(self):
@@ -148,19 +126,13 @@ class CoupleControllerNode(Node):
     def _check_runtime(self, values):
         try:
             # The settings classes validate on construction.
-            self._settings(values, self._limits)
-            self._cc_settings(values, self._limits)
-            MpcSettings.from_mapping(values)
+            settings_from(values, self.controller.limits)
         except ConfigError as exc:
             return str(exc)
         return None
 
     def _apply(self, values):
-        self.law.set_settings(self._settings(values, self._limits))
-        self.cocontraction_law.set_settings(self._cc_settings(values, self._limits))
-        mpc = MpcSettings.from_mapping(values)
-        if mpc != self.mpc_law.mpc_settings:
-            self.mpc_law.set_settings(mpc)
+        self.controller.apply(values)
         if values['mode'] != self._mode:
             self.get_logger().info(f'mode {self._mode} -> {values["mode"]}')
             self._mode = values['mode']
@@ -179,10 +151,10 @@ class CoupleControllerNode(Node):
             self._report('non-finite joint angle in joint_states; ignored')
             return
         stamp_s = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-        gap_s = 0.0 if self._joint is None else stamp_s - self._joint[3]
+        gap_s = 0.0 if self._joint is None else stamp_s - self._joint.stamp_s
         self._estimator.update(q, gap_s)
         now_ns = self._steady.now().nanoseconds
-        self._joint = (q[0], q[1], msg.header.stamp, stamp_s, now_ns)
+        self._joint = JointSample(q, msg.header.stamp, stamp_s, now_ns)
         if not self._on_sample and (self._last_status or '').startswith('joint_states'):
             # Idle for want of joint_states (a stall, a gap): command again on this first
             # fresh sample instead of waiting for the next timer tick.
@@ -205,7 +177,7 @@ class CoupleControllerNode(Node):
             self._tick()
 
     def _on_reference(self, msg):
-        self._ref = (msg, self._steady.now().nanoseconds)
+        self._ref_receipt_ns = self._steady.now().nanoseconds
         self._carrier.observe(ReferencePoint(
             msg.phase, msg.period_s, (msg.hip_position_rad, msg.knee_position_rad),
             (msg.hip_velocity_rad_s, msg.knee_velocity_rad_s),
@@ -222,11 +194,11 @@ class CoupleControllerNode(Node):
         bridge_after_s = 2.0 * self._period
         if self._joint is None:
             return 'waiting for joint_states'
-        if self._ref is None:
+        if self._ref_receipt_ns is None:
             return 'waiting for gait_reference'
         carrier = self._carrier
-        ref_age_s = (now_ns - self._ref[1]) * 1e-9
-        joint_age_s = (now_ns - self._joint[4]) * 1e-9
+        ref_age_s = (now_ns - self._ref_receipt_ns) * 1e-9
+        joint_age_s = (now_ns - self._joint.receipt_ns) * 1e-9
         carry_s = carrier.max_carry_s(v['reference_carry_s'])
         predict_s = v['joint_prediction_s']
         if joint_age_s > max(timeout_s, predict_s):
@@ -239,7 +211,7 @@ class CoupleControllerNode(Node):
         ref = carrier.carry(h_ref) if h_ref > 0.0 else carrier.last
         if h_ref > 0.0:
             bridged.append(f'gait_reference carried {ref_age_s * 1e3:.0f} ms')
-        q = (self._joint[0], self._joint[1])
+        q = self._joint.q
         qd = self._estimator.rates
         if joint_age_s > bridge_after_s and predict_s > 0.0:
             # The reference when the sample arrived (the carrier goes back as well).
@@ -274,8 +246,8 @@ class CoupleControllerNode(Node):
             # couple_plan --period 1`); the live path's delays differ from the harness's.
             law.set_phase(r.phase, r.period_s)
         try:
-            out = law.command(dt, r.q[0], r.q[1], r.qd[0], r.qd[1], r.qdd[0], r.qdd[1],
-                              q_hip, q_knee, qd_hip, qd_knee)
+            out = law.command(dt, Reference(*r.q, *r.qd, *r.qdd),
+                              Measured(q_hip, q_knee, qd_hip, qd_knee))
         except InputError as exc:
             return self._idle(f'bad input: {exc}')
         self._last_cmd_ns = now_ns
@@ -291,12 +263,12 @@ class CoupleControllerNode(Node):
             self._report(f'mpc: couple law this step ({law.last.fallback}: '
                          f'{law.last.status})')
         cmd = MusclePressures()
-        cmd.header.stamp = self._joint[2]
+        cmd.header.stamp = self._joint.stamp
         cmd.pressure_pa = list(out.pressures)
         self._cmd_pub.publish(cmd)
         # controller_state carries what was measured (the last sample), not the prediction.
         self._publish_state(True, f'ok ({bridged})' if bridged else 'ok', r,
-                            (self._joint[0], self._joint[1]), self._estimator.rates, out)
+                            self._joint.q, self._estimator.rates, out)
         if self._last_status != 'ok':
             self.get_logger().info('commanding')
             self._last_status = 'ok'
@@ -318,10 +290,10 @@ class CoupleControllerNode(Node):
         self._last_status = reason
         if self._last_cmd_ns is not None:
             # Nothing is commanded now, so the bridge's watchdog vents the muscles.
-            self.planned_law.reset_regulators(self._limits['min_pressure_pa'])
-            self.mpc_law.reset_regulators(self._limits['min_pressure_pa'])
+            self.planned_law.reset_regulators(self._min_pressure_pa)
+            self.mpc_law.reset_regulators(self._min_pressure_pa)
         self._last_cmd_ns = None
-        q = (self._joint[0], self._joint[1]) if self._joint is not None else None
+        q = self._joint.q if self._joint is not None else None
         self._publish_state(False, reason, self._carrier.last, q, self._estimator.rates, None)
 
     def _report(self, problem):
@@ -339,7 +311,7 @@ class CoupleControllerNode(Node):
             msg.reference_velocity_rad_s = list(ref.qd)
             msg.reference_acceleration_rad_s2 = list(ref.qdd)
         if q is not None:
-            msg.joint_state_stamp = self._joint[2]
+            msg.joint_state_stamp = self._joint.stamp
             msg.measured_position_rad = list(q)
             msg.measured_velocity_rad_s = list(qd)
             if ref is not None:
