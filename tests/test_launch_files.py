@@ -8,6 +8,7 @@ small stand-ins of the launch API that record what they declare; on a ROS instal
 import ast
 import importlib.util
 import pathlib
+import re
 import sys
 import types
 
@@ -20,6 +21,12 @@ LAUNCH_DIR = pathlib.Path(REPO_ROOT, 'src', 'airgait_bringup', 'launch')
 class _Recorder:
     def __init__(self, *args, **kwargs):
         self.args, self.kwargs = args, kwargs
+
+
+class _Argument(_Recorder):
+    @property
+    def name(self):
+        return self.args[0]
 
 
 def _entry_points():
@@ -42,11 +49,14 @@ def fake_launch(monkeypatch, tmp_path):
     share.mkdir()
     (share / 'config').symlink_to(CONFIG_DIR)
     (share / 'launch').symlink_to(LAUNCH_DIR)
+    # Only what the current launch API offers: a file that used the deprecated
+    # LaunchConfigurationEquals fails to import here.
     mods = {
         'launch': {'LaunchDescription': _Recorder},
-        'launch.actions': {'DeclareLaunchArgument': _Recorder,
-                           'IncludeLaunchDescription': _Recorder},
-        'launch.conditions': {'LaunchConfigurationEquals': _Recorder, 'IfCondition': _Recorder},
+        'launch.actions': {'DeclareLaunchArgument': _Argument,
+                           'IncludeLaunchDescription': _Recorder,
+                           'OpaqueFunction': _Recorder},
+        'launch.conditions': {'IfCondition': _Recorder},
         'launch.substitutions': {'LaunchConfiguration': _Recorder,
                                  'PythonExpression': _Recorder},
         'launch.launch_description_sources': {'PythonLaunchDescriptionSource': _Recorder},
@@ -54,11 +64,14 @@ def fake_launch(monkeypatch, tmp_path):
         'ament_index_python': {}, 'ament_index_python.packages': {
             'get_package_share_directory': lambda pkg: str(share)},
     }
+    # The launch files import the graph from the package: load it against the stand-ins.
+    monkeypatch.delitem(sys.modules, 'airgait_bringup.launch_graph', raising=False)
     for name, attrs in mods.items():
         module = types.ModuleType(name)
         module.__dict__.update(attrs)
         monkeypatch.setitem(sys.modules, name, module)
-    return share
+    yield share
+    sys.modules.pop('airgait_bringup.launch_graph', None)
 
 
 def _load(path):
@@ -68,11 +81,22 @@ def _load(path):
     return module.generate_launch_description()
 
 
-def test_loop_launch_declares_the_four_nodes_with_real_executables(fake_launch):
-    ld = _load(LAUNCH_DIR / 'loop.launch.py')
+def _parts(ld):
     actions = ld.args[0]
     nodes = [a for a in actions if 'executable' in a.kwargs]
-    declared = {a.args[0]: a.kwargs for a in actions if a.args and 'default_value' in a.kwargs}
+    declared = {a.args[0]: a.kwargs for a in actions if isinstance(a, _Argument)}
+    checks = [a for a in actions if 'function' in a.kwargs]
+    return nodes, declared, checks
+
+
+def _expression(condition):
+    """The text of an IfCondition(PythonExpression([...])) with the argument names."""
+    parts = condition.args[0].args[0]
+    return ''.join(p if isinstance(p, str) else f'<{p.args[0]}>' for p in parts)
+
+
+def test_loop_launch_declares_the_nodes_with_real_executables(fake_launch):
+    nodes, declared, _ = _parts(_load(LAUNCH_DIR / 'loop.launch.py'))
     entry_points = _entry_points()
     assert {n.kwargs['executable'] for n in nodes} == {'gait_reference', 'couple_controller',
                                                        'sim_plant', 'hw_bridge', 'console'}
@@ -93,13 +117,59 @@ def test_loop_launch_declares_the_four_nodes_with_real_executables(fake_launch):
     assert "== 'hw' else 'sim_plant'" in plant_node[2]
 
 
-@pytest.mark.parametrize('which', ['sim', 'hw'])
-def test_sim_and_hw_launch_include_the_loop(fake_launch, which):
-    ld = _load(LAUNCH_DIR / f'{which}.launch.py')
-    include = ld.args[0][0]
-    source = include.args[0]
-    assert pathlib.Path(source.args[0]).resolve() == (LAUNCH_DIR / 'loop.launch.py').resolve()
-    assert dict(include.kwargs['launch_arguments']) == {'plant': which}
+def test_loop_picks_the_plant_with_the_current_condition_idiom(fake_launch):
+    """IfCondition(PythonExpression(...)), not the deprecated LaunchConfigurationEquals."""
+    nodes, _, _ = _parts(_load(LAUNCH_DIR / 'loop.launch.py'))
+    by_name = {n.kwargs['executable']: n for n in nodes}
+    assert _expression(by_name['sim_plant'].kwargs['condition']) == "'<plant>' == 'sim'"
+    assert _expression(by_name['hw_bridge'].kwargs['condition']) == "'<plant>' == 'hw'"
+    assert by_name['couple_controller'].kwargs.get('condition') is None
+    sources = [*LAUNCH_DIR.glob('*.launch.py'),
+               pathlib.Path(REPO_ROOT, 'src/airgait_bringup/airgait_bringup/launch_graph.py')]
+    for path in sources:
+        assert 'LaunchConfigurationEquals' not in path.read_text(), path
+
+
+@pytest.mark.parametrize('which, plant_node, other', [('sim', 'sim_plant', 'hw_bridge'),
+                                                      ('hw', 'hw_bridge', 'sim_plant')])
+def test_sim_and_hw_launch_fix_the_plant_and_take_no_plant_argument(fake_launch, which,
+                                                                    plant_node, other):
+    nodes, declared, checks = _parts(_load(LAUNCH_DIR / f'{which}.launch.py'))
+    assert {n.kwargs['executable'] for n in nodes} == {'gait_reference', 'couple_controller',
+                                                       plant_node, 'console'}
+    by_name = {n.kwargs['executable']: n for n in nodes}
+    assert by_name[plant_node].kwargs.get('condition') is None
+    assert by_name['console'].kwargs['parameters'][1] == {'plant_node': plant_node}
+    assert 'plant' not in declared and f'{other}_params' not in declared
+    # `sim.launch.py plant:=hw` is refused, not silently ignored.
+    with pytest.raises(RuntimeError, match='unknown launch argument.*plant'):
+        checks[0].kwargs['function'](types.SimpleNamespace(
+            launch_configurations={'plant': 'hw'}))
+
+
+@pytest.mark.parametrize('which', ['loop', 'sim', 'hw'])
+def test_unknown_launch_arguments_stop_the_launch_naming_the_known_ones(fake_launch, which):
+    _, declared, checks = _parts(_load(LAUNCH_DIR / f'{which}.launch.py'))
+    assert len(checks) == 1
+    check = checks[0].kwargs['function']
+    ok = types.SimpleNamespace(launch_configurations={name: '' for name in declared})
+    assert check(ok) == []
+    typo = types.SimpleNamespace(launch_configurations={'namespace': '/left',
+                                                        'controller_params': 'my.yaml'})
+    with pytest.raises(RuntimeError) as info:
+        check(typo)
+    assert 'controller_params' in str(info.value)
+    assert 'couple_controller_params' in str(info.value)
+
+
+def test_readme_launch_commands_use_only_declared_arguments(fake_launch):
+    readme = pathlib.Path(REPO_ROOT, 'README.md').read_text(encoding='utf-8')
+    commands = re.findall(r'ros2 launch airgait_bringup (\w+)\.launch\.py([^\n`]*)', readme)
+    assert len(commands) >= 3
+    for which, rest in commands:
+        _, declared, _ = _parts(_load(LAUNCH_DIR / f'{which}.launch.py'))
+        for name in re.findall(r'(\w+):=', rest):
+            assert name in declared, f'{which}.launch.py has no argument {name}'
 
 
 def test_setup_installs_launch_and_config_files():

@@ -1,20 +1,11 @@
 """The couple-control loop on the real orthosis: `ros2 launch airgait_bringup hw.launch.py`.
 
-loop.launch.py with plant:=hw; every other argument passes through.
+loop.launch.py's graph with the plant fixed to hw: the same arguments but `plant`
+(an argument this file does not declare stops the launch with the list of those it takes).
 """
 
-import os
-
-from ament_index_python.packages import get_package_share_directory
-from launch import LaunchDescription
-from launch.actions import IncludeLaunchDescription
-from launch.launch_description_sources import PythonLaunchDescriptionSource
+from airgait_bringup.launch_graph import loop_description
 
 
 def generate_launch_description():
-    loop = os.path.join(get_package_share_directory('airgait_bringup'), 'launch',
-                        'loop.launch.py')
-    return LaunchDescription([
-        IncludeLaunchDescription(PythonLaunchDescriptionSource(loop),
-                                 launch_arguments={'plant': 'hw'}.items()),
-    ])
+    return loop_description(plant='hw')

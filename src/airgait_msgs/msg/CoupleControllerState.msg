@@ -4,7 +4,9 @@
 # Angles anatomical, flexion positive (airgait_common.conventions).
 std_msgs/Header header
 
-# Active mode: 'couple', 'cocontraction', 'plan' or 'mpc'.
+# Active mode, the value of couple_controller's `mode` parameter: 'couple',
+# 'cocontraction', 'plan' or 'mpc'.  (The experiments' 'couple_mono' is mode 'couple'
+# with use_biarticular false: this field reads 'couple' then.)
 string mode
 # True when this step published a pressure_command; False with the reason in status.
 bool commanding
