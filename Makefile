@@ -9,8 +9,8 @@ SOURCES := $(shell find src config -type f -not -path '*/__pycache__/*' -not -na
 RUN := source ./activate &&
 RESULTS ?= results
 
-.PHONY: help setup build firmware demo test test-fast test-live lint bench bench-nidaqmx clean \
-	distclean
+.PHONY: help setup build firmware demo test test-fast test-live colcon-test lint bench \
+	bench-nidaqmx clean distclean
 
 # The two lanes of the suite (markers in pytest.ini): fast = ROS-free, no wall clock;
 # live = nodes, rclpy contexts and real-time device links.  PYTEST_ARGS narrows a run
@@ -27,6 +27,7 @@ help:
 	@echo 'make test   set up, build, run every test: test-fast then test-live (.ci/run)'
 	@echo 'make test-fast  the ROS-free lane (model, plant, tools; a few minutes)'
 	@echo 'make test-live  the live lane (nodes, processes, device links; timeouts each)'
+	@echo 'make colcon-test  the same tests package by package, as colcon test runs them'
 	@echo 'make bench  set up, build, print what the control stack costs'
 	@echo 'make lint   ruff over src/ and tests/'
 	@echo 'make firmware  install the AVR toolchain if missing, build the serial DAQ firmware'
@@ -71,6 +72,14 @@ test-fast: $(BUILD_STAMP)
 test-live: $(BUILD_STAMP) firmware
 	bash tools/setup_browser.sh
 	$(call lane,$(LIVE_LANE))
+
+# Each package's test/ links its share of tests/ (tools/link_package_tests.py), so
+# `colcon test` runs every test once, package by package.  `make test` runs tests/ once;
+# this is the same suite the ROS way (PACKAGES='airgait_common' narrows it).
+colcon-test: $(BUILD_STAMP) firmware
+	$(RUN) colcon --log-base log test --base-paths src --event-handlers console_direct- \
+	  $(if $(PACKAGES),--packages-select $(PACKAGES)) && \
+	  colcon test-result --test-result-base build --verbose
 
 lint: $(VENV_STAMP)
 	.venv/bin/ruff check src tests tools

@@ -16,7 +16,8 @@ import sys
 
 import pytest
 
-_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+# realpath: each package's test/ reaches these tests through a symlink (colcon test).
+_ROOT = os.path.dirname(os.path.dirname(os.path.realpath(__file__)))
 for _pkg in ('airgait_common', 'airgait_control', 'airgait_sim', 'airgait_hw', 'airgait_bringup',
              'airgait_console'):
     _path = os.path.join(_ROOT, 'src', _pkg)
@@ -47,7 +48,7 @@ except ImportError as exc:  # only outside `make test`
 @pytest.fixture(autouse=True)
 def _require_workspace(request):
     """Fail (never skip) a ROS test when the workspace is not built and sourced."""
-    if _WORKSPACE_PROBLEM and 'tests/nodes' in str(request.node.fspath):
+    if _WORKSPACE_PROBLEM and 'tests/nodes' in os.path.realpath(str(request.node.fspath)):
         pytest.fail(f'airgait_msgs not importable ({_WORKSPACE_PROBLEM}): run `make test` '
                     'or `make build && source ./activate`')
 
@@ -83,6 +84,14 @@ def write_safety_config(folder, **changes):
     with open(path, 'w', encoding='utf-8') as fh:
         yaml.safe_dump(doc, fh)
     return path
+
+
+def pytest_configure(config):
+    """The markers of every lane, here so that `make test` and `colcon test` share them."""
+    config.addinivalue_line('markers', 'live: starts ROS nodes or an rclpy context (needs the '
+                            'built workspace; `make test-live`)')
+    config.addinivalue_line('markers', 'timing: runs against the wall clock: real-time '
+                            'processes, device-link timeouts')
 
 
 def pytest_report_header(config):

@@ -5,6 +5,7 @@ undeclared import works in the full workspace and breaks everywhere else.
 """
 
 import ast
+import os
 import pathlib
 import sys
 import xml.etree.ElementTree as ET
@@ -17,6 +18,7 @@ SRC = pathlib.Path(REPO_ROOT, 'src')
 ROSDEP = {
     'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
     'serial': 'python3-serial', 'matplotlib': 'python3-matplotlib', 'tqdm': 'python3-tqdm',
+    'pytest': 'python3-pytest', 'hypothesis': 'python3-hypothesis', 'sympy': 'python3-sympy',
 }
 # Imports with no rosdep key: package.xml names them in a `<!-- pip: NAME -->` comment.
 PIP_ONLY = {'rosbags', 'nidaqmx', 'osqp', 'selenium', 'playwright'}
@@ -29,7 +31,7 @@ PYTHON_PACKAGES = sorted(p.parent.name for p in SRC.glob('*/setup.py'))
 def _declared(package):
     text = (SRC / package / 'package.xml').read_text(encoding='utf-8')
     root = ET.fromstring(text)
-    deps = {e.text.strip() for tag in ('depend', 'exec_depend', 'build_depend')
+    deps = {e.text.strip() for tag in ('depend', 'exec_depend', 'build_depend', 'test_depend')
             for e in root.iter(tag)}
     pips = set()
     for line in text.splitlines():
@@ -41,8 +43,16 @@ def _declared(package):
 def _imports(package):
     stdlib = set(sys.stdlib_module_names)
     found = {}
-    for path in (SRC / package).rglob('*.py'):
-        if path.name == 'setup.py':
+    # followlinks: a package's test/ links its tests from the repository's tests/.
+    paths = [pathlib.Path(root, name)
+             for root, _, names in os.walk(SRC / package, followlinks=True)
+             for name in names if name.endswith('.py')]
+    for path in sorted(paths):
+        # test/conftest.py is the repository's shared test set-up (tests/conftest.py,
+        # linked): its imports are optional probes and helpers; each test's own imports
+        # are checked here.
+        if path.name == 'setup.py' or path.relative_to(SRC / package).parts[:1] == ('test',) \
+                and path.name == 'conftest.py':
             continue
         tree = ast.parse(path.read_text(encoding='utf-8'))
         for node in ast.walk(tree):
@@ -54,7 +64,8 @@ def _imports(package):
                 continue
             for name in names:
                 top = name.split('.')[0]
-                if top not in stdlib:
+                local = (path.parent / f'{top}.py').exists()   # a test's helper module
+                if top not in stdlib and top != 'conftest' and not local:
                     found.setdefault(top, str(path.relative_to(SRC)))
     return found
 
@@ -95,3 +106,33 @@ def test_sim_and_hw_are_independent():
     sim, _ = _declared('airgait_sim')
     hw, _ = _declared('airgait_hw')
     assert 'airgait_hw' not in sim and 'airgait_sim' not in hw
+
+
+def test_every_test_runs_under_colcon_test_in_exactly_one_package():
+    """Each tests/**/test_*.py is linked from one package's test/ (colcon test runs it)."""
+    tests = pathlib.Path(REPO_ROOT, 'tests')
+    owners = {}
+    for package in PYTHON_PACKAGES:
+        base = SRC / package / 'test'
+        assert base.is_dir(), f'{package} has no test/ folder'
+        for root, _, names in os.walk(base, followlinks=True):
+            for name in names:
+                if name.startswith('test_') and name.endswith('.py'):
+                    owners.setdefault(pathlib.Path(root, name).resolve(), []).append(package)
+        setup_cfg = (SRC / package / 'setup.cfg').read_text(encoding='utf-8')
+        assert 'testpaths = test' in setup_cfg, package
+    expected = {p.resolve() for p in tests.rglob('test_*.py')}
+    assert set(owners) == expected, set(owners) ^ expected
+    twice = {str(p): o for p, o in owners.items() if len(o) > 1}
+    assert not twice, twice
+
+
+def test_the_package_test_links_are_current():
+    """What tools/link_package_tests.py would make is what is there (run it after a move)."""
+    import importlib.util
+    where = importlib.util.spec_from_file_location(
+        'link_package_tests', os.path.join(REPO_ROOT, 'tools', 'link_package_tests.py'))
+    tool = importlib.util.module_from_spec(where)
+    where.loader.exec_module(tool)
+    assert tool.LAYERS == tuple(p for p in LAYERS if p in PYTHON_PACKAGES)
+    assert tool.problems() == [], 'run python tools/link_package_tests.py'

@@ -22,6 +22,9 @@
   <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>airgait_hw</test_depend>
+  <test_depend>python3-yaml</test_depend>
+  <!-- pip: rosbags selenium (test only: the trial bags, the browser tests) -->
 
   <export>
     <build_type>ament_python</build_type>

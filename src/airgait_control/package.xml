@@ -23,6 +23,7 @@
        requirements.txt -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-sympy</test_depend>
   <test_depend>python3-hypothesis</test_depend>
 
   <export>

@@ -27,7 +27,7 @@ import pytest
 
 from airgait_hw.devices import protocol
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.realpath(__file__))))
 FIRMWARE_DIR = os.path.join(ROOT, 'firmware', 'serial_daq')
 BUILD_DIR = os.path.join(FIRMWARE_DIR, 'build')
 # The firmware's watchdog is fixed at build time; these are the builds the Makefile makes.

@@ -7,6 +7,7 @@ import time
 
 import pytest
 import yaml
+from conftest import CONFIG_DIR
 from lifecycle_msgs.msg import Transition
 from rclpy.qos import ReliabilityPolicy
 
@@ -19,7 +20,7 @@ pytest_plugins = ['hwtest']
 
 pytestmark = [pytest.mark.live, pytest.mark.timeout(120)]
 
-SHIPPED = os.path.join(os.path.dirname(__file__), '..', '..', 'config', 'hw_calibration.yaml')
+SHIPPED = os.path.join(CONFIG_DIR, 'hw_calibration.yaml')
 GAIN = 1.0471976           # rad/V of the shipped nominal calibration, 2.5 V at zero
 MAX = 600000.0
 WALK = (100000.0, 200000.0, 300000.0, 150000.0, 250000.0, 50000.0)

@@ -6,6 +6,7 @@ import os
 
 import pytest
 import yaml
+from conftest import CONFIG_DIR
 
 from airgait_common.calibration import (
     Calibration,
@@ -16,7 +17,7 @@ from airgait_common.calibration import (
 from airgait_common.conventions import MUSCLES
 from airgait_common.errors import ConfigError
 
-SHIPPED = os.path.join(os.path.dirname(__file__), '..', '..', 'config', 'hw_calibration.yaml')
+SHIPPED = os.path.join(CONFIG_DIR, 'hw_calibration.yaml')
 LIMITS = (-0.35, 1.05, -0.09, 1.75)
 
 

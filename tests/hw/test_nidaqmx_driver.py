@@ -436,7 +436,8 @@ def test_bridge_configure_fails_with_the_reason_when_the_watchdog_cannot_be_rese
 
 # -- NI's simulated devices, where the driver is installed ---------------------------------------
 
-SIMULATED_INI = os.path.join(os.path.dirname(__file__), 'data', 'ni_simulated_cdaq.ini')
+SIMULATED_INI = os.path.join(os.path.dirname(os.path.realpath(__file__)), 'data',
+                             'ni_simulated_cdaq.ini')
 
 
 def _ni_driver_missing():

@@ -9,6 +9,7 @@ import time
 
 import pytest
 import yaml
+from conftest import CONFIG_DIR
 from hwtest import source_env
 
 from airgait_common.calibration import Calibration, PotCalibration
@@ -75,8 +76,7 @@ def test_two_poses_recover_the_potentiometers(emu, tmp_path):
     assert recorded['poses_deg'] == {'A': [0.0, 0.0], 'B': [30.0, 60.0]}
     assert recorded['device'].startswith('serial ')
     # The regulators and rails come from the shipped calibration, unchanged.
-    shipped = Calibration.load(os.path.join(os.path.dirname(__file__), '..', '..', 'config',
-                                            'hw_calibration.yaml'))
+    shipped = Calibration.load(os.path.join(CONFIG_DIR, 'hw_calibration.yaml'))
     assert cal.regulators == shipped.regulators and cal.rail_low_v == shipped.rail_low_v
     # Outputs held vented the whole time, and the DAQ's watchdog kept fed.
     applied = emu.applied_since(t0)

@@ -20,7 +20,7 @@ from airgait_common import conventions as cv
 from airgait_control.model.allocation import MIN_ARM_M, allocate, allocate_batch, joint_torques
 from airgait_control.model.params import load_model
 
-CONFIG_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', '..', 'config')
+CONFIG_DIR = os.path.join(os.path.dirname(os.path.realpath(__file__)), '..', '..', 'config')
 MONO = (cv.HIP_FLEXOR, cv.HIP_EXTENSOR, cv.KNEE_EXTENSOR, cv.KNEE_FLEXOR)
 BI = (cv.RECTUS_FEMORIS, cv.HAMSTRING)
 RF, HAM = cv.RECTUS_FEMORIS, cv.HAMSTRING

@@ -29,7 +29,7 @@ from airgait_control.model.couple_law import (
 from airgait_control.model.muscle_fit import PamFit
 from airgait_control.model.params import load_model
 
-CONFIG_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', '..', 'config')
+CONFIG_DIR = os.path.join(os.path.dirname(os.path.realpath(__file__)), '..', '..', 'config')
 MODEL_YAML = os.path.join(CONFIG_DIR, 'airgait_model.yaml')
 RF, HAM = cv.RECTUS_FEMORIS, cv.HAMSTRING
 MONO = (cv.HIP_FLEXOR, cv.HIP_EXTENSOR, cv.KNEE_EXTENSOR, cv.KNEE_FLEXOR)

@@ -19,7 +19,7 @@ from airgait_common import conventions as cv
 from airgait_common.errors import ConfigError, InputError
 from airgait_control.model.dynamics import LegDynamics, LegParams, Segment
 
-MODEL_YAML = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', '..', 'config',
+MODEL_YAML = os.path.join(os.path.dirname(os.path.realpath(__file__)), '..', '..', 'config',
                           'airgait_model.yaml')
 
 

@@ -17,7 +17,7 @@ from airgait_common.config_files import read_yaml
 from airgait_common.errors import ConfigError
 from airgait_control.model.params import ModelConfig, load_model, model_from_dict
 
-CONFIG_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', '..', 'config')
+CONFIG_DIR = os.path.join(os.path.dirname(os.path.realpath(__file__)), '..', '..', 'config')
 MODEL_YAML = os.path.join(CONFIG_DIR, 'airgait_model.yaml')
 FIT_YAML = os.path.join(CONFIG_DIR, 'pam_fit.yaml')
 

@@ -1,0 +1,1 @@
+../../../../tests/nodes/nodetest.py

@@ -1,0 +1,1 @@
+../../../../tests/nodes/test_controller_gaps.py

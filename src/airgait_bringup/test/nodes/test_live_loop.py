@@ -1,0 +1,1 @@
+../../../../tests/nodes/test_live_loop.py

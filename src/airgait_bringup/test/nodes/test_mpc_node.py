@@ -1,0 +1,1 @@
+../../../../tests/nodes/test_mpc_node.py

@@ -1,0 +1,1 @@
+../../../../tests/nodes/test_safety_paths.py

@@ -1,0 +1,1 @@
+../../../../tests/nodes/test_startup.py

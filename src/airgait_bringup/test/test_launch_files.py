@@ -1,0 +1,1 @@
+../../../tests/test_launch_files.py

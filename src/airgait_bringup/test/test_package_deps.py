@@ -1,0 +1,1 @@
+../../../tests/test_package_deps.py

@@ -1,0 +1,1 @@
+../../../../tests/console/browser.py

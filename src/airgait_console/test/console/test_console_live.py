@@ -1,0 +1,1 @@
+../../../../tests/console/test_console_live.py

@@ -1,0 +1,1 @@
+../../../../tests/common/test_safety_config.py

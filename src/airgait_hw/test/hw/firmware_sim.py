@@ -1,0 +1,1 @@
+../../../../tests/hw/firmware_sim.py

@@ -1,0 +1,1 @@
+../../../../tests/hw/nidaqmx_fake.py

@@ -1,0 +1,1 @@
+../../../../tests/hw/test_serial_pty.py

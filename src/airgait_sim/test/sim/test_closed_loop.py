@@ -1,0 +1,1 @@
+../../../../tests/sim/test_closed_loop.py

@@ -1,0 +1,1 @@
+../../../../tests/sim/test_gap_bridging.py
