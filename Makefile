@@ -29,7 +29,7 @@ help:
 	@echo 'make test-live  the live lane (nodes, processes, device links; timeouts each)'
 	@echo 'make colcon-test  the same tests package by package, as colcon test runs them'
 	@echo 'make bench  set up, build, print what the control stack costs'
-	@echo 'make lint   ruff over src/ and tests/'
+	@echo 'make lint   ruff check, ruff format --check, mypy over the typed model API'
 	@echo 'make firmware  install the AVR toolchain if missing, build the serial DAQ firmware'
 	@echo 'make bench-nidaqmx  Python cost of one NI back-end I/O cycle (no NI driver needed)'
 	@echo 'make clean  remove build/ install/ log/ (keeps .venv)'
@@ -81,8 +81,11 @@ colcon-test: $(BUILD_STAMP) firmware
 	  $(if $(PACKAGES),--packages-select $(PACKAGES)) && \
 	  colcon test-result --test-result-base build --verbose
 
+# mypy.ini names the typed public API of the model and the parameter specs.
 lint: $(VENV_STAMP)
 	.venv/bin/ruff check src tests tools
+	.venv/bin/ruff format --check src tests tools
+	.venv/bin/mypy
 
 bench: $(BUILD_STAMP)
 	$(RUN) airgait bench --results $(RESULTS)

@@ -290,7 +290,7 @@ class CoContractionLaw:
         """
         if not (dt > 0.0 and math.isfinite(dt)):
             raise InputError(f'dt: must be > 0, got {dt!r}')
-        out = self.step(reference, measured, tuple(self._integral))
+        out = self.step(reference, measured, (self._integral[0], self._integral[1]))
         s = self.settings
         e = (reference.q_hip_rad - measured.q_hip_rad,
              reference.q_knee_rad - measured.q_knee_rad)

@@ -338,8 +338,8 @@ class PredictiveCoupleLaw:
 
     def reset_regulators(self, pressures_pa=0.0):
         """Assume the regulators hold ``pressures_pa`` (Pa, one or six), settled."""
-        p = [float(pressures_pa)] * N_MUSCLES if np.isscalar(pressures_pa) \
-            else [float(v) for v in pressures_pa]
+        p = [float(v) for v in np.broadcast_to(np.asarray(pressures_pa, dtype=float),
+                                               (N_MUSCLES,))]
         if len(p) != N_MUSCLES or not all(map(math.isfinite, p)):
             raise InputError(f'reset_regulators: need 6 finite pressures, got '
                              f'{pressures_pa!r}')
@@ -411,8 +411,8 @@ class PredictiveCoupleLaw:
         """The gait phase (cycles) and period (s) of the reference of the next step."""
         self._phase, self._period = float(phase), float(period_s)
 
-    _phase = None
-    _period = None
+    _phase: float | None = None
+    _period: float | None = None
 
     def command(self, dt: float, reference: Reference, measured: Measured) -> ControlOutput:
         """One control step: the MPC's command, or the couple law's if the QP fails.
@@ -442,7 +442,7 @@ class PredictiveCoupleLaw:
         iters = 0
         solve_s = 0.0
         pred_err = 0.0
-        u_mpc = None
+        u_mpc: np.ndarray | None = None
         try:
             if key != self._regulator_key:
                 self._build()
@@ -464,7 +464,7 @@ class PredictiveCoupleLaw:
             self._z = None
             cmd = np.asarray(out.pressures, dtype=float)
         else:
-            cmd = u_mpc
+            cmd = u_mpc if u_mpc is not None else np.asarray(out.pressures, dtype=float)
         passed = self._limit(cmd)
         step = self._slew_step()
         clamped = tuple(bool(v <= law.min_pressure_pa or v >= law.max_pressure_pa)

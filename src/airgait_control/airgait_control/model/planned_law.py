@@ -242,8 +242,8 @@ class PlanTracker:
 
     def reset(self, pressures_pa=0.0):
         """Assume the regulators hold ``pressures_pa`` (Pa, one or six) and are settled."""
-        p = [float(pressures_pa)] * N_MUSCLES if np.isscalar(pressures_pa) \
-            else [float(v) for v in pressures_pa]
+        p = [float(v) for v in np.broadcast_to(np.asarray(pressures_pa, dtype=float),
+                                               (N_MUSCLES,))]
         if len(p) != N_MUSCLES or not all(map(math.isfinite, p)):
             raise InputError(f'PlanTracker.reset: need 6 finite pressures, got {pressures_pa!r}')
         self._p = p

@@ -32,8 +32,9 @@ def worst_case_torque_per_pa(geometry, fit, *, n_poses: int = 61,
         'pressure_pa'}`` of the worst case.
     """
     from airgait_common.conventions import JOINTS, MUSCLES
-    hip = np.linspace(*geometry.joint_range.hip, n_poses)
-    knee = np.linspace(*geometry.joint_range.knee, n_poses)
+    (hip_lo, hip_hi), (knee_lo, knee_hi) = geometry.joint_range.hip, geometry.joint_range.knee
+    hip = np.linspace(hip_lo, hip_hi, n_poses)
+    knee = np.linspace(knee_lo, knee_hi, n_poses)
     qh, qk = (a.ravel() for a in np.meshgrid(hip, knee))
     _, k, arm_hip, arm_knee = geometry.evaluate_batch(qh, qk)
     best, where = -1.0, None
