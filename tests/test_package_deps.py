@@ -4,7 +4,7 @@
 undeclared import works in the full workspace and breaks everywhere else.
 """
 
-import ast
+import importlib.util
 import os
 import pathlib
 import sys
@@ -26,6 +26,18 @@ PIP_ONLY = {'rosbags', 'nidaqmx', 'osqp', 'selenium', 'playwright'}
 LAYERS = ['airgait_msgs', 'airgait_common', 'airgait_control', 'airgait_sim', 'airgait_hw',
           'airgait_bringup', 'airgait_console']
 PYTHON_PACKAGES = sorted(p.parent.name for p in SRC.glob('*/setup.py'))
+
+
+def _tool(name):
+    where = importlib.util.spec_from_file_location(name, SRC.parent / 'tools' / f'{name}.py')
+    module = importlib.util.module_from_spec(where)
+    where.loader.exec_module(module)
+    return module
+
+
+#: tools/link_package_tests.py: which package's test/ links which test, and the import
+#: walker both use.
+LINKS = _tool('link_package_tests')
 
 
 def _declared(package):
@@ -54,19 +66,10 @@ def _imports(package):
         if path.name == 'setup.py' or path.relative_to(SRC / package).parts[:1] == ('test',) \
                 and path.name == 'conftest.py':
             continue
-        tree = ast.parse(path.read_text(encoding='utf-8'))
-        for node in ast.walk(tree):
-            if isinstance(node, ast.Import):
-                names = [a.name for a in node.names]
-            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-                names = [node.module]
-            else:
-                continue
-            for name in names:
-                top = name.split('.')[0]
-                local = (path.parent / f'{top}.py').exists()   # a test's helper module
-                if top not in stdlib and top != 'conftest' and not local:
-                    found.setdefault(top, str(path.relative_to(SRC)))
+        for top in LINKS.module_imports(path):
+            local = (path.parent / f'{top}.py').exists()   # a test's helper module
+            if top not in stdlib and top != 'conftest' and not local:
+                found.setdefault(top, str(path.relative_to(SRC)))
     return found
 
 
@@ -129,10 +132,5 @@ def test_every_test_runs_under_colcon_test_in_exactly_one_package():
 
 def test_the_package_test_links_are_current():
     """What tools/link_package_tests.py would make is what is there (run it after a move)."""
-    import importlib.util
-    where = importlib.util.spec_from_file_location(
-        'link_package_tests', os.path.join(REPO_ROOT, 'tools', 'link_package_tests.py'))
-    tool = importlib.util.module_from_spec(where)
-    where.loader.exec_module(tool)
-    assert tool.LAYERS == tuple(p for p in LAYERS if p in PYTHON_PACKAGES)
-    assert tool.problems() == [], 'run python tools/link_package_tests.py'
+    assert LINKS.LAYERS == tuple(p for p in LAYERS if p in PYTHON_PACKAGES)
+    assert LINKS.problems() == [], 'run python tools/link_package_tests.py'

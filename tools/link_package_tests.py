@@ -34,6 +34,17 @@ OWNER = {
 }
 
 
+def module_imports(path):
+    """The top-level names the Python file ``path`` imports (absolute imports), in order."""
+    names = []
+    for node in ast.walk(ast.parse(pathlib.Path(path).read_text(encoding='utf-8'))):
+        if isinstance(node, ast.Import):
+            names += [a.name.split('.')[0] for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names.append(node.module.split('.')[0])
+    return names
+
+
 def _imports(path, seen=None):
     """Top-level names ``path`` imports, through the helper modules next to it."""
     seen = set() if seen is None else seen
@@ -41,19 +52,11 @@ def _imports(path, seen=None):
         return set()
     seen.add(path)
     found = set()
-    for node in ast.walk(ast.parse(path.read_text(encoding='utf-8'))):
-        if isinstance(node, ast.Import):
-            names = [a.name for a in node.names]
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            names = [node.module]
-        else:
-            continue
-        for name in names:
-            top = name.split('.')[0]
-            found.add(top)
-            helper = path.parent / f'{top}.py'
-            if top != 'conftest' and helper.exists():
-                found |= _imports(helper, seen)
+    for top in module_imports(path):
+        found.add(top)
+        helper = path.parent / f'{top}.py'
+        if top != 'conftest' and helper.exists():
+            found |= _imports(helper, seen)
     return found
 
 
