@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import CONFIG_DIR
+from conftest import CONFIG_DIR, flat
 
 from airgait_common.errors import ConfigError, InputError
 from airgait_control.model.couple_law import CoupleControlLaw, LawSettings
@@ -206,8 +206,8 @@ def test_planned_law_falls_back_to_the_couple_law_and_keeps_its_model(model):
     sent = []
     # Another period: the couple law's command, exactly.
     law.set_phase(0.3, 2.0)
-    out = law.command(0.005, *args)
-    assert out.pressures == ref.command(0.005, *args).pressures
+    out = law.command(0.005, *flat(*args))
+    assert out.pressures == ref.command(0.005, *flat(*args)).pressures
     assert law.active_period_s is None
     sent.append(out.pressures)
     # The plan's period and reference: the plan's command (zero gains: U_k itself).
@@ -215,7 +215,7 @@ def test_planned_law_falls_back_to_the_couple_law_and_keeps_its_model(model):
     q_ref = plan.reference_rad[k]
     law.set_phase(k / N, 0.1)
     args2 = (q_ref[0], q_ref[1], 0.0, 0.0, 0.0, 0.0, q_ref[0], q_ref[1], 0.0, 0.0)
-    out = law.command(0.005, *args2)
+    out = law.command(0.005, *flat(*args2))
     assert out.pressures == pytest.approx(plan.commands_pa[k])
     assert law.active_period_s == pytest.approx(0.1)
     sent.append(out.pressures)
@@ -233,13 +233,13 @@ def test_planned_law_falls_back_to_the_couple_law_and_keeps_its_model(model):
     # The bi-articular pair switched off: the plan (which drives it) does not apply.
     law.couple.set_settings(law.couple.settings.replace(use_biarticular=False))
     law.set_phase(k / N, 0.1)
-    law.command(0.005, *args2)
+    law.command(0.005, *flat(*args2))
     assert law.active_period_s is None
     law.couple.set_settings(law.couple.settings.replace(use_biarticular=True))
     # Regulator compensation changed at run time: the plan no longer applies.
     law.couple.set_settings(law.couple.settings.replace(regulator_tau_s=0.05))
     law.set_phase(k / N, 0.1)
-    out = law.command(0.005, *args2)
+    out = law.command(0.005, *flat(*args2))
     assert law.active_period_s is None
 
 
@@ -269,8 +269,8 @@ def test_predictive_fallback_commands_where_no_plan_fits_and_follows_the_plan(mo
         # Another period: the predictive law's command, exactly.
         for target in (law, twin):
             target.set_phase(0.3 + i * DT / 2.0, 2.0)
-        out = law.command(DT, *args)
-        assert out.pressures == twin.command(DT, *args).pressures
+        out = law.command(DT, *flat(*args))
+        assert out.pressures == twin.command(DT, *flat(*args)).pressures
         assert law.active_period_s is None and mpc.last.solved
     # The plan engages at its reference; the couple law's slew limiter starts from what the
     # predictive law sent last (not from the couple law's own command), 5e6 Pa/s * 5 ms.
@@ -279,7 +279,7 @@ def test_predictive_fallback_commands_where_no_plan_fits_and_follows_the_plan(mo
     q_ref = plan.reference_rad[k]
     law.set_phase(k / N, 0.1)
     args2 = (q_ref[0], q_ref[1], 0.0, 0.0, 0.0, 0.0, q_ref[0], q_ref[1], 0.0, 0.0)
-    out = law.command(DT, *args2)
+    out = law.command(DT, *flat(*args2))
     assert law.active_period_s == pytest.approx(0.1)
     want = np.clip(plan.commands_pa[k], last - 5e6 * DT, last + 5e6 * DT)
     assert np.allclose(out.pressures, want, rtol=0, atol=1e-6)
@@ -292,14 +292,14 @@ def test_predictive_fallback_commands_where_no_plan_fits_and_follows_the_plan(mo
     off = plan.reference_rad[k] + np.array([1.5 * tol, 0.0])
     args3 = (off[0], off[1], 0.0, 0.0, 0.0, 0.0, off[0], off[1], 0.0, 0.0)
     law.set_phase(k / N, 0.1)
-    law.command(DT, *args3)
+    law.command(DT, *flat(*args3))
     assert law.active_period_s == pytest.approx(0.1)
     fresh = PlannedCoupleLaw(_slewed_couple(model), [plan], fp, DT)
     fresh.set_phase(k / N, 0.1)
-    fresh.command(DT, *args3)
+    fresh.command(DT, *flat(*args3))
     assert fresh.active_period_s is None
     k = 6
     off = plan.reference_rad[k] + np.array([0.0, 2.5 * tol])
     law.set_phase(k / N, 0.1)
-    law.command(DT, *(off[0], off[1], 0.0, 0.0, 0.0, 0.0, off[0], off[1], 0.0, 0.0))
+    law.command(DT, *flat(off[0], off[1], 0.0, 0.0, 0.0, 0.0, off[0], off[1], 0.0, 0.0))
     assert law.active_period_s is None

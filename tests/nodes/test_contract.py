@@ -208,14 +208,7 @@ def test_shipped_yaml_values_reach_the_node(name):
     path = os.path.join(config_dir(), f'{name}.yaml')
     with open(path, encoding='utf-8') as handle:
         expected = next(iter(yaml.safe_load(handle).values()))['ros__parameters']
-    factories = {
-        'gait_reference': 'airgait_control.nodes.gait_reference:GaitReferenceNode',
-        'couple_controller': 'airgait_control.nodes.couple_controller:CoupleControllerNode',
-        'sim_plant': 'airgait_sim.nodes.sim_plant:SimPlantNode',
-        'hw_bridge': 'airgait_hw.nodes.hw_bridge:HwBridgeNode',
-    }
-    module, cls = factories[name].split(':')
-    factory = getattr(importlib.import_module(module), cls)
+    factory = _node_class(name)
     context = rclpy.Context()
     rclpy.init(context=context, args=['--ros-args', '--params-file', path])
     try:
@@ -223,6 +216,128 @@ def test_shipped_yaml_values_reach_the_node(name):
         try:
             for key, value in expected.items():
                 assert node.get_parameter(key).value == value, key
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+def test_integer_values_are_taken_for_double_parameters_at_run_time(ctx):
+    """``ros2 param set /couple_controller base_force_n 150`` sends an integer."""
+    from airgait_control.nodes.couple_controller import CoupleControllerNode
+    node = CoupleControllerNode(namespace='/params_int', context=ctx)
+    try:
+        ok = node.set_parameters([Parameter('base_force_n', value=150)])[0]
+        assert ok.successful, ok.reason
+        assert node.law.settings.base_force_n == 150.0
+        stored = node.get_parameter('base_force_n')
+        assert stored.type_ == Parameter.Type.DOUBLE and stored.value == 150.0
+        # What is not a number is still refused, and nothing changes.
+        bad = node.set_parameters([Parameter('base_force_n', value='150')])[0]
+        assert not bad.successful
+        assert node.law.settings.base_force_n == 150.0
+    finally:
+        node.destroy_node()
+
+
+def test_a_change_is_applied_only_once_every_callback_accepted_it(ctx):
+    """Validation in the on-set callback, the change applied in the post-set callback."""
+    from rcl_interfaces.msg import SetParametersResult
+    from rclpy.node import Node
+
+    from airgait_common.node_helpers import ParameterSet
+    node = Node('param_order', namespace='/params_order', context=ctx)
+    try:
+        # rclpy runs the on-set callbacks newest first, so this one runs after
+        # ParameterSet's: a ParameterSet that applied a change in its on-set callback
+        # would already have applied the value this one refuses.
+        node.add_on_set_parameters_callback(lambda params: SetParametersResult(
+            successful=all(p.value != 999.0 for p in params), reason='999 refused'))
+        ps = ParameterSet(node)
+        ps.float('gain', 1.0, 'a gain', '1', 0.0, 1000.0)
+        applied = []
+        ps.on_change(lambda values: applied.append(values['gain']))
+        assert node.set_parameters([Parameter('gain', value=2.0)])[0].successful
+        refused = node.set_parameters([Parameter('gain', value=999.0)])[0]
+        assert not refused.successful
+        assert applied == [2.0]
+        assert ps.values['gain'] == 2.0 and node.get_parameter('gain').value == 2.0
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.parametrize('name', ['couple_controller', 'gait_reference', 'sim_plant',
+                                  'hw_bridge', 'console'])
+def test_node_declares_exactly_its_parameter_spec(ctx, name):
+    """Names, types, defaults, ranges and read-only flags are the spec's, one by one."""
+    from rcl_interfaces.msg import ParameterType
+
+    from airgait_common.param_spec import spec_of
+    spec = spec_of(name)
+    # The console's default port may be taken on a shared machine: any free one.
+    overrides = [Parameter('port', value=0)] if name == 'console' else []
+    node = _make_node(name, ctx, overrides)
+    try:
+        declared = set(node.get_parameters_by_prefix('')) - {'use_sim_time',
+                                                           'start_type_description_service'}
+        assert declared == set(spec.names)
+        kinds = {'double': ParameterType.PARAMETER_DOUBLE,
+                 'int': ParameterType.PARAMETER_INTEGER,
+                 'bool': ParameterType.PARAMETER_BOOL,
+                 'string': ParameterType.PARAMETER_STRING}
+        for p in spec.params:
+            desc = node.describe_parameter(p.name)
+            assert desc.type == kinds[p.type], p.name
+            assert desc.read_only == p.read_only, p.name
+            if p.name != 'port':
+                assert node.get_parameter(p.name).value == p.default, p.name
+            if p.bounds is not None:
+                rng = (desc.floating_point_range or desc.integer_range)[0]
+                assert (rng.from_value, rng.to_value) == p.bounds, p.name
+    finally:
+        node.destroy_node()
+
+
+NODE_CLASSES = {
+    'gait_reference': 'airgait_control.nodes.gait_reference:GaitReferenceNode',
+    'couple_controller': 'airgait_control.nodes.couple_controller:CoupleControllerNode',
+    'sim_plant': 'airgait_sim.nodes.sim_plant:SimPlantNode',
+    'hw_bridge': 'airgait_hw.nodes.hw_bridge:HwBridgeNode',
+    'console': 'airgait_console.nodes.console:ConsoleNode',
+}
+
+
+def _node_class(name):
+    module, cls = NODE_CLASSES[name].split(':')
+    return getattr(importlib.import_module(module), cls)
+
+
+def _make_node(name, ctx, overrides):
+    return _node_class(name)(namespace='/spec', context=ctx, parameter_overrides=overrides)
+
+
+def test_node_and_harness_build_the_same_controller():
+    """The node started with the shipped YAML and harness.build agree, setting by setting."""
+    from airgait_common.config_files import config_dir
+    from airgait_control.nodes.couple_controller import CoupleControllerNode
+    from airgait_sim.harness import build
+    folder = config_dir()
+    context = rclpy.Context()
+    rclpy.init(context=context, args=['--ros-args', '--params-file',
+                                      os.path.join(folder, 'couple_controller.yaml')])
+    try:
+        node = CoupleControllerNode(namespace='/same', context=context)
+        try:
+            couple, _, params = build(folder, seed=1)
+            cocontraction, _, _ = build(folder, seed=1, law_overrides={'mode': 'cocontraction'})
+            mpc, _, _ = build(folder, seed=1, law_overrides={'mode': 'mpc'})
+            assert node.law.settings == couple.settings
+            assert node.cocontraction_law.settings == cocontraction.settings
+            assert node.mpc_law.mpc_settings == mpc.mpc_settings
+            assert node.planned_law.plan_periods_s == build(
+                folder, seed=1, law_overrides={'mode': 'plan'})[0].plan_periods_s
+            for key, value in node.params.values.items():
+                assert params[key] == value, key
         finally:
             node.destroy_node()
     finally:

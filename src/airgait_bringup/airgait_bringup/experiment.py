@@ -76,45 +76,17 @@ def make_law(config_dir, controller, seed=None, overrides=None, mismatch=True,
     Mode mpc runs without its solve budget here, so a loaded machine cannot change the
     rows (``make bench`` measures the solve times).
     """
-    from airgait_control.model.cocontraction import CoContractionLaw, CoContractionSettings
     from airgait_sim.harness import build
 
     params = dict(CONTROLLERS[controller])
     params.update(overrides or {})
-    law, plant, used = build(config_dir, seed=seed, law_overrides=params, mismatch=mismatch,
-                             sim_overrides=sim_overrides, subject=subject,
-                             model_path=model_path)
-    if used.get('mode', 'couple') == 'cocontraction':
-        law = CoContractionLaw(law.geometry, law.fit,
-                               CoContractionSettings.from_mapping(used))
-    elif used.get('mode') == 'plan':
-        if model_path is not None:
-            raise ValueError('mode plan: the shipped plans are made for the model of '
-                             'config_dir, not for ' + model_path)
-        law = planned_law(config_dir, law, used)
-    elif used.get('mode') == 'mpc':
-        law = _predictive_law(law, used)
-    return law, plant, used
-
-
-def _predictive_law(couple, params):
-    """Mode mpc's law, without its solve budget (see :func:`make_law`)."""
-    from airgait_control.model.mpc import MpcSettings, PredictiveCoupleLaw
-
-    return PredictiveCoupleLaw(couple, 1.0 / float(params['rate_hz']),
-                               MpcSettings.from_mapping({**params, 'mpc_budget_s': 0.0}))
-
-
-def planned_law(config_dir, couple, params):
-    """The plans of ``config_dir/plans``, the predictive law elsewhere (``mode: plan``)."""
-    from airgait_control.model.params import load_model
-    from airgait_control.model.planned_law import PlannedCoupleLaw, load_plans, model_fingerprint
-
-    model = load_model(os.path.join(config_dir, 'airgait_model.yaml'))
-    return PlannedCoupleLaw(couple, load_plans(os.path.join(config_dir, 'plans')),
-                            model_fingerprint(model.raw), 1.0 / float(params['rate_hz']),
-                            float(params.get('plan_max_correction_pa', 2.0e5)),
-                            fallback=_predictive_law(couple, params))
+    if params.get('mode') == 'plan' and model_path is not None:
+        raise ValueError('mode plan: the shipped plans are made for the model of '
+                         'config_dir, not for ' + model_path)
+    if params.get('mode') in ('mpc', 'plan'):
+        params['mpc_budget_s'] = 0.0    # mode plan runs the predictive law between plans
+    return build(config_dir, seed=seed, law_overrides=params, mismatch=mismatch,
+                 sim_overrides=sim_overrides, subject=subject, model_path=model_path)
 
 
 def metrics_row(controller, period_s, metrics, *, cycles, seed, source, amplitude=1.0,

@@ -39,7 +39,7 @@ What it does *not* have, by construction: no model of the leg's inertia or gravi
 feed-forward of the reference velocity or acceleration (``qdd_ref`` is ignored), no
 compensation of the regulators' lag.  Those are what couple control adds.
 
-The default settings (also in ``config/couple_controller.yaml``) were chosen by a grid
+The default settings (couple_controller's parameter specification) were chosen by a grid
 over ``F_cc`` and the PID gains on the offline harness (simulated leg, default model
 mismatch): the best 5 s tracking that stays stable at 2 s, the speeds the original was
 used at.  Much higher gains oscillate: without lag compensation the loop sees the
@@ -61,8 +61,10 @@ from airgait_common.conventions import HAMSTRING, N_MUSCLES, RECTUS_FEMORIS, pap
 from airgait_common.errors import ConfigError, InputError
 
 from .couple_law import ControlOutput
+from .inputs import Measured, Reference
 from .muscle_fit import CONTRACTION_CLIPPED, PRESSURE_STATUS_MASK
 from .settings import SettingsMixin, check_fit_range, check_settings
+from .settings import spec_default as _default
 from .slew import SlewLimiter
 
 #: Sign of each joint's correction per muscle (+1 agonist of flexion), conventions.MUSCLES
@@ -80,7 +82,8 @@ class CoContractionSettings(SettingsMixin):
     """Tunable settings of the co-contraction baseline (SI units).
 
     Field names are the ``couple_controller`` parameter names, so a node's parameter
-    values map onto them directly (:meth:`from_mapping`).
+    values map onto them directly (:meth:`from_mapping`); defaults and bounds are its
+    parameter specification's.
 
     Attributes
     ----------
@@ -103,24 +106,23 @@ class CoContractionSettings(SettingsMixin):
         The bridge's set-point rate limit, Pa/s (0: none); commands never change faster.
     """
 
-    cocontraction_force_n: float = 300.0
-    cocontraction_kp_hip_pa_per_rad: float = 100000.0
-    cocontraction_kp_knee_pa_per_rad: float = 50000.0
-    cocontraction_ki_hip_pa_per_rad_s: float = 200000.0
-    cocontraction_ki_knee_pa_per_rad_s: float = 100000.0
-    cocontraction_kd_hip_pa_s_per_rad: float = 20000.0
-    cocontraction_kd_knee_pa_s_per_rad: float = 10000.0
-    cocontraction_max_correction_pa: float = 300000.0
-    use_biarticular: bool = True
+    cocontraction_force_n: float = _default('cocontraction_force_n')
+    cocontraction_kp_hip_pa_per_rad: float = _default('cocontraction_kp_hip_pa_per_rad')
+    cocontraction_kp_knee_pa_per_rad: float = _default('cocontraction_kp_knee_pa_per_rad')
+    cocontraction_ki_hip_pa_per_rad_s: float = _default('cocontraction_ki_hip_pa_per_rad_s')
+    cocontraction_ki_knee_pa_per_rad_s: float = _default('cocontraction_ki_knee_pa_per_rad_s')
+    cocontraction_kd_hip_pa_s_per_rad: float = _default('cocontraction_kd_hip_pa_s_per_rad')
+    cocontraction_kd_knee_pa_s_per_rad: float = _default('cocontraction_kd_knee_pa_s_per_rad')
+    cocontraction_max_correction_pa: float = _default('cocontraction_max_correction_pa')
+    use_biarticular: bool = _default('use_biarticular')
     min_pressure_pa: float = 0.0
     max_pressure_pa: float = 600000.0
     max_slew_pa_per_s: float = 0.0
 
     def __post_init__(self):
         """Validate every field; raise ConfigError naming the bad one."""
-        check_settings(self, ('cocontraction_force_n', *_GAIN_FIELDS,
-                              'cocontraction_max_correction_pa', 'min_pressure_pa',
-                              'max_pressure_pa', 'max_slew_pa_per_s'))
+        # Types and ranges: couple_controller's parameter specification.
+        check_settings(self)
 
 
 
@@ -202,24 +204,19 @@ class CoContractionLaw:
             dk = math.copysign(lim, dk)
         return dh, dk, sat_h, sat_k
 
-    def step(self, q_hip_ref, q_knee_ref, qd_hip_ref, qd_knee_ref, qdd_hip_ref, qdd_knee_ref,
-             q_hip, q_knee, qd_hip=0.0, qd_knee=0.0, i_hip=0.0, i_knee=0.0):
+    def step(self, reference: Reference, measured: Measured,
+             integral_rad_s: tuple[float, float] = (0.0, 0.0)) -> ControlOutput:
         """Compute one control step (scalar hot path; the integral is an input).
 
         Parameters
         ----------
-        q_hip_ref, q_knee_ref : float
-            Reference joint angles, rad.
-        qd_hip_ref, qd_knee_ref : float
-            Reference joint rates, rad/s.
-        qdd_hip_ref, qdd_knee_ref : float
-            Reference accelerations, rad/s²; checked but unused (no body model).
-        q_hip, q_knee : float
-            Measured joint angles, rad.
-        qd_hip, qd_knee : float
-            Measured (estimated) joint rates, rad/s.
-        i_hip, i_knee : float
-            Integrals of the joint errors, rad·s.
+        reference : Reference
+            Reference joint angles (rad), rates (rad/s) and accelerations (rad/s²;
+            checked but unused: no body model).
+        measured : Measured
+            Measured joint angles (rad) and estimated rates (rad/s).
+        integral_rad_s : (float, float)
+            Integrals of the hip and knee errors, rad·s.
 
         Returns
         -------
@@ -233,8 +230,10 @@ class CoContractionLaw:
         InputError
             If any input is not finite (the caller then commands nothing).
         """
-        values = (q_hip_ref, q_knee_ref, qd_hip_ref, qd_knee_ref, qdd_hip_ref, qdd_knee_ref,
-                  q_hip, q_knee, qd_hip, qd_knee, i_hip, i_knee)
+        q_hip_ref, q_knee_ref, qd_hip_ref, qd_knee_ref = reference[:4]
+        q_hip, q_knee, qd_hip, qd_knee = measured
+        i_hip, i_knee = integral_rad_s
+        values = (*reference, *measured, i_hip, i_knee)
         if not all(map(math.isfinite, values)):
             raise InputError(f'non-finite controller input: {values}')
         s = self.settings
@@ -275,18 +274,15 @@ class CoContractionLaw:
                              c1, c2, tau_h, tau_k, False,
                              contraction_clipped=tuple(clipped))
 
-    def command(self, dt, q_hip_ref, q_knee_ref, qd_hip_ref, qd_knee_ref, qdd_hip_ref,
-                qdd_knee_ref, q_hip, q_knee, qd_hip=0.0, qd_knee=0.0):
+    def command(self, dt: float, reference: Reference, measured: Measured) -> ControlOutput:
         """One control step that also integrates the joint error (stateful).
 
         Parameters
         ----------
         dt : float
             Time since the previous call, s (> 0).
-        q_hip_ref, q_knee_ref, qd_hip_ref, qd_knee_ref, qdd_hip_ref, qdd_knee_ref : float
-            Reference angles (rad), rates (rad/s) and accelerations (rad/s², unused).
-        q_hip, q_knee, qd_hip, qd_knee : float
-            Measured angles (rad) and rates (rad/s).
+        reference, measured
+            As :meth:`step`.
 
         Returns
         -------
@@ -294,11 +290,12 @@ class CoContractionLaw:
         """
         if not (dt > 0.0 and math.isfinite(dt)):
             raise InputError(f'dt: must be > 0, got {dt!r}')
-        out = self.step(q_hip_ref, q_knee_ref, qd_hip_ref, qd_knee_ref, qdd_hip_ref,
-                        qdd_knee_ref, q_hip, q_knee, qd_hip, qd_knee, *self._integral)
+        out = self.step(reference, measured, (self._integral[0], self._integral[1]))
         s = self.settings
-        e = (q_hip_ref - q_hip, q_knee_ref - q_knee)
-        ed = (qd_hip_ref - qd_hip, qd_knee_ref - qd_knee)
+        e = (reference.q_hip_rad - measured.q_hip_rad,
+             reference.q_knee_rad - measured.q_knee_rad)
+        ed = (reference.qd_hip_rad_s - measured.qd_hip_rad_s,
+              reference.qd_knee_rad_s - measured.qd_knee_rad_s)
         gains = ((s.cocontraction_ki_hip_pa_per_rad_s, 0),
                  (s.cocontraction_ki_knee_pa_per_rad_s, 1))
         _, _, sat_h, sat_k = self.corrections(e[0], e[1], ed[0], ed[1], *self._integral)

@@ -73,9 +73,11 @@ import scipy.sparse as sp
 from airgait_common.conventions import N_MUSCLES
 from airgait_common.errors import ConfigError, InputError
 
-from .couple_law import CoupleControlLaw
+from .couple_law import ControlOutput, CoupleControlLaw
+from .inputs import Measured, Reference
 from .preview import ReferencePreview
-from .settings import SettingsMixin
+from .settings import SettingsMixin, check_spec_fields
+from .settings import spec_default as _default
 
 #: Pressure unit of the QP's decision variables (Pa): keeps the problem well scaled.
 _P_SCALE = 1.0e5
@@ -92,7 +94,8 @@ FALLBACK_REASONS = ('infeasible', 'unsolved', 'timeout', 'non-finite', 'error')
 class MpcSettings(SettingsMixin):
     """Tunable settings of the predictive couple controller (SI units).
 
-    The regulator model (``regulator_tau_s``, ``regulator_dead_time_s``), the pressure
+    Defaults and bounds are couple_controller's parameter specification.  The regulator
+    model (``regulator_tau_s``, ``regulator_dead_time_s``), the pressure
     range and the slew limit are the couple law's (:class:`.couple_law.LawSettings`, the
     range and slew limit from safety.yaml).
 
@@ -130,42 +133,23 @@ class MpcSettings(SettingsMixin):
         OSQP iteration limit per step.
     """
 
-    mpc_horizon_s: float = 0.25
-    mpc_knots: int = 8
-    mpc_weight_angle_per_rad2: float = 3.0e4
-    mpc_weight_rate_per_rad2_s2: float = 0.0
-    mpc_weight_effort_per_pa2: float = 1.0e-9
-    mpc_base_force_n: float = 100.0
-    mpc_weight_move_per_pa2: float = 4.0e-9
-    mpc_min_force_n: float = 0.0
-    mpc_disturbance_gain: float = 0.05
-    mpc_max_disturbance_rad_s2: float = 50.0
-    mpc_budget_s: float = 0.004
-    mpc_max_iterations: int = 100
+    mpc_horizon_s: float = _default('mpc_horizon_s')
+    mpc_knots: int = _default('mpc_knots')
+    mpc_weight_angle_per_rad2: float = _default('mpc_weight_angle_per_rad2')
+    mpc_weight_rate_per_rad2_s2: float = _default('mpc_weight_rate_per_rad2_s2')
+    mpc_weight_effort_per_pa2: float = _default('mpc_weight_effort_per_pa2')
+    mpc_base_force_n: float = _default('mpc_base_force_n')
+    mpc_weight_move_per_pa2: float = _default('mpc_weight_move_per_pa2')
+    mpc_min_force_n: float = _default('mpc_min_force_n')
+    mpc_disturbance_gain: float = _default('mpc_disturbance_gain')
+    mpc_max_disturbance_rad_s2: float = _default('mpc_max_disturbance_rad_s2')
+    mpc_budget_s: float = _default('mpc_budget_s')
+    mpc_max_iterations: int = _default('mpc_max_iterations')
 
     def __post_init__(self):
         """Validate every field; raise ConfigError naming the bad one."""
-        for name in ('mpc_horizon_s', 'mpc_weight_angle_per_rad2',
-                     'mpc_weight_rate_per_rad2_s2', 'mpc_weight_effort_per_pa2',
-                     'mpc_weight_move_per_pa2', 'mpc_base_force_n',
-                     'mpc_min_force_n',
-                     'mpc_disturbance_gain', 'mpc_max_disturbance_rad_s2', 'mpc_budget_s'):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                    or not math.isfinite(value) or value < 0.0:
-                raise ConfigError(f'{name}: expected a finite number >= 0, got {value!r}')
-        for name, lo in (('mpc_knots', 2), ('mpc_max_iterations', 1)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < lo:
-                raise ConfigError(f'{name}: expected an integer >= {lo}, got {value!r}')
-        if self.mpc_horizon_s <= 0.0 or self.mpc_horizon_s > 2.0:
-            raise ConfigError(f'mpc_horizon_s: must be within (0, 2] s, got '
-                              f'{self.mpc_horizon_s!r}')
-        if self.mpc_disturbance_gain > 1.0:
-            raise ConfigError(f'mpc_disturbance_gain: must be within [0, 1], got '
-                              f'{self.mpc_disturbance_gain!r}')
-        if self.mpc_weight_angle_per_rad2 <= 0.0:
-            raise ConfigError('mpc_weight_angle_per_rad2: must be > 0 (nothing to track)')
+        # Types and ranges: couple_controller's parameter specification.
+        check_spec_fields(self)
 
 
 class MpcStepInfo(NamedTuple):
@@ -354,8 +338,8 @@ class PredictiveCoupleLaw:
 
     def reset_regulators(self, pressures_pa=0.0):
         """Assume the regulators hold ``pressures_pa`` (Pa, one or six), settled."""
-        p = [float(pressures_pa)] * N_MUSCLES if np.isscalar(pressures_pa) \
-            else [float(v) for v in pressures_pa]
+        p = [float(v) for v in np.broadcast_to(np.asarray(pressures_pa, dtype=float),
+                                               (N_MUSCLES,))]
         if len(p) != N_MUSCLES or not all(map(math.isfinite, p)):
             raise InputError(f'reset_regulators: need 6 finite pressures, got '
                              f'{pressures_pa!r}')
@@ -427,18 +411,18 @@ class PredictiveCoupleLaw:
         """The gait phase (cycles) and period (s) of the reference of the next step."""
         self._phase, self._period = float(phase), float(period_s)
 
-    _phase = None
-    _period = None
+    _phase: float | None = None
+    _period: float | None = None
 
-    def command(self, dt, *args):
+    def command(self, dt: float, reference: Reference, measured: Measured) -> ControlOutput:
         """One control step: the MPC's command, or the couple law's if the QP fails.
 
         Parameters
         ----------
         dt : float
             Time since the previous call, s.
-        *args
-            The arguments of :meth:`.CoupleControlLaw.step` (reference, measured state).
+        reference, measured
+            As :meth:`.CoupleControlLaw.step`.
 
         Returns
         -------
@@ -448,7 +432,7 @@ class PredictiveCoupleLaw:
             those at the slew limit.
         """
         t0 = self._clock()
-        out = self.couple.command(dt, *args)
+        out = self.couple.command(dt, reference, measured)
         self.elapse(dt)
         law = self.couple.settings
         key = (law.regulator_tau_s, law.regulator_dead_time_s, law.min_pressure_pa,
@@ -458,13 +442,13 @@ class PredictiveCoupleLaw:
         iters = 0
         solve_s = 0.0
         pred_err = 0.0
-        u_mpc = None
+        u_mpc: np.ndarray | None = None
         try:
             if key != self._regulator_key:
                 self._build()
             if self._phase is None or self._period is None:
                 raise _Fallback('error', 'no gait phase')
-            u_mpc, status, iters, solve_s, pred_err = self._solve(args)
+            u_mpc, status, iters, solve_s, pred_err = self._solve(reference, measured)
         except _Fallback as exc:
             fallback, status = exc.reason, exc.detail
         except (InputError, ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
@@ -480,7 +464,7 @@ class PredictiveCoupleLaw:
             self._z = None
             cmd = np.asarray(out.pressures, dtype=float)
         else:
-            cmd = u_mpc
+            cmd = u_mpc if u_mpc is not None else np.asarray(out.pressures, dtype=float)
         passed = self._limit(cmd)
         step = self._slew_step()
         clamped = tuple(bool(v <= law.min_pressure_pa or v >= law.max_pressure_pa)
@@ -497,16 +481,16 @@ class PredictiveCoupleLaw:
             return out._replace(pressures=pressures)
         return out._replace(pressures=pressures, clamped=clamped, slew_limited=at_slew)
 
-    def _solve(self, args):
+    def _solve(self, reference, measured):
         """Build and solve this step's QP; return the command (Pa, ndarray of 6)."""
         law = self.couple.settings
         s = self.mpc_settings
         n, d, nk, n_in, nz = self._n, self._d, self._nk, self._n_in, self._nz
         dt = self.dt
-        q_ref0 = (args[0], args[1])
-        qd_ref0 = (args[2], args[3])
-        qdd_ref0 = (args[4], args[5])
-        x0 = np.array(args[6:10], dtype=float)
+        q_ref0 = reference[0:2]
+        qd_ref0 = reference[2:4]
+        qdd_ref0 = reference[4:6]
+        x0 = np.array(measured, dtype=float)
         if not np.isfinite(x0).all():
             raise InputError('non-finite measured state')
         times = np.arange(n + 1) * dt

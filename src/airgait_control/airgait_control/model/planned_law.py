@@ -34,6 +34,9 @@ import numpy as np
 from airgait_common.conventions import N_MUSCLES
 from airgait_common.errors import ConfigError, InputError
 
+from .couple_law import ControlOutput
+from .inputs import Measured, Reference
+
 #: Components of the plan's state vector, in order (SI: rad, rad/s, Pa).
 STATE_LAYOUT = ('q_hip', 'q_knee', 'qd_hip', 'qd_knee', 'p_0..p_5',
                 'commands in the dead time, oldest first (6 each)')
@@ -239,8 +242,8 @@ class PlanTracker:
 
     def reset(self, pressures_pa=0.0):
         """Assume the regulators hold ``pressures_pa`` (Pa, one or six) and are settled."""
-        p = [float(pressures_pa)] * N_MUSCLES if np.isscalar(pressures_pa) \
-            else [float(v) for v in pressures_pa]
+        p = [float(v) for v in np.broadcast_to(np.asarray(pressures_pa, dtype=float),
+                                               (N_MUSCLES,))]
         if len(p) != N_MUSCLES or not all(map(math.isfinite, p)):
             raise InputError(f'PlanTracker.reset: need 6 finite pressures, got {pressures_pa!r}')
         self._p = p
@@ -462,16 +465,16 @@ class PlannedCoupleLaw:
         return next((t for t in self.trackers
                      if t.matches(self._period, self._phase, q_ref)), None)
 
-    def command(self, dt, *args):
+    def command(self, dt: float, reference: Reference, measured: Measured) -> ControlOutput:
         """One step: a matching plan's pressures, else the fallback's command."""
-        tracker = self._tracker((args[0], args[1]))
+        tracker = self._tracker((reference.q_hip_rad, reference.q_knee_rad))
         if tracker is None:
-            out = self.fallback.command(dt, *args)
+            out = self.fallback.command(dt, reference, measured)
             self.active_period_s = None
             self.observe(out.pressures)
             return out
-        out = self.couple.command(dt, *args)
-        q, qd = (args[6], args[7]), (args[8], args[9])
+        out = self.couple.command(dt, reference, measured)
+        q, qd = measured[:2], measured[2:]
         pressures, clamped = tracker.command(self._phase, q, qd)
         # Within the slew limit of the last command sent, like the couple law's own.
         # The plan's pressures do not go through the fit's inversion: no contraction
