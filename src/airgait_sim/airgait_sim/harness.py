@@ -149,13 +149,12 @@ def build(config_dir, *, seed=None, law_overrides=None, mismatch=True, q0=(0.0, 
             stops[joint] = dict(stops[joint], damping_nm_s_per_rad=float(damping) *
                                 stops[joint]['damping_nm_s_per_rad'])
         sim_cfg = dict(sim_cfg, end_stops=stops)
-    plant_model = model.raw
+    plant_cfg = model.raw
     if subject is not None:
-        from airgait_sim.subject.model import orthosis_model
-        thigh, shank = subject.segments()
-        plant_model = orthosis_model(thigh.length_m, shank.length_m, load_model(
-            os.path.join(config_dir, 'airgait_model.yaml')).raw)
-    plant = LegPlant.from_config(plant_model, sim_cfg, seed=seed, subject=subject)
+        from airgait_sim.subject.model import plant_model
+        plant_cfg = plant_model(load_model(os.path.join(config_dir, 'airgait_model.yaml')).raw,
+                                subject)
+    plant = LegPlant.from_config(plant_cfg, sim_cfg, seed=seed, subject=subject)
     plant.reset(q0=q0)
     return law, plant, params
 

@@ -7,6 +7,7 @@ watchdog state with hw_bridge's keys, at ``diagnostics_rate_hz`` and at once whe
 regulators vent on an e-stop.
 """
 
+import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -28,8 +29,9 @@ from airgait_common.node_helpers import (
 )
 from airgait_common.param_spec import spec_of
 from airgait_common.safety_config import load_safety_config, simulated_safety_layer
-from airgait_msgs.msg import MusclePressures
+from airgait_msgs.msg import GaitReference, MusclePressures
 from airgait_sim.plant.leg import LegPlant, PlantDivergedError
+from airgait_sim.subject.model import plant_model, subject_named
 
 NODE_NAME = 'sim_plant'
 
@@ -50,8 +52,12 @@ class SimPlantNode(Node):
         safety_path, cal_path = v['safety_config'], v['calibration_file']
         model_cfg = read_yaml(resolve_config(model_path, 'airgait_model.yaml'))
         sim_cfg = read_yaml(resolve_config(sim_path, 'sim_plant_model.yaml'))
-        self.plant = LegPlant.from_config(model_cfg, sim_cfg,
-                                          seed=None if seed < 0 else seed)
+        subject = None
+        if v['subject']:
+            subject = subject_named(resolve_config(v['subjects_config'], 'subjects.yaml'),
+                                    v['subject'])
+        self.plant = LegPlant.from_config(plant_model(model_cfg, subject), sim_cfg,
+                                          seed=None if seed < 0 else seed, subject=subject)
         self.plant.reset(q0=q0)
         # The rules hw_bridge applies, from the same file and at the same rate semantics.
         try:
@@ -66,6 +72,11 @@ class SimPlantNode(Node):
         self._true_pub = self.create_publisher(JointState, 'sim/true_joint_states', SENSOR_QOS)
         self.create_subscription(MusclePressures, 'pressure_command', self._on_command,
                                  COMMAND_QOS)
+        if subject is not None:
+            # The subject's effort follows the gait phase and the treadmill's belt the
+            # gait speed, both of the reference (the belt speed an operator sets to it).
+            self.create_subscription(GaitReference, 'gait_reference', self._on_reference,
+                                     COMMAND_QOS)
         # The clock every guard decision uses; a test replaces it to replay a stream.
         self._now = time.monotonic
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
@@ -81,8 +92,17 @@ class SimPlantNode(Node):
         self._failed = False
         self._timer = self.create_timer(1.0 / rate, self._tick, clock=self._steady)
         self.create_timer(1.0 / diag_rate, self.publish_diagnostics, clock=self._steady)
-        self.get_logger().info(f'simulated leg, dt {self.plant.dt * 1e3:g} ms, '
+        who = f', subject {v["subject"]}' if subject is not None else ''
+        self.get_logger().info(f'simulated leg{who}, dt {self.plant.dt * 1e3:g} ms, '
                                f'{self.plant.method}, publishing at {rate:g} Hz')
+
+    def _on_reference(self, msg):
+        if not (math.isfinite(msg.phase) and math.isfinite(msg.period_s) and
+                msg.period_s > 0.0):
+            self.get_logger().warning(f'gait_reference ignored: phase {msg.phase!r}, period '
+                                      f'{msg.period_s!r} s', throttle_duration_sec=1.0)
+            return
+        self.plant.subject.set_gait(self.plant.t, msg.phase, msg.period_s)
 
     def _on_command(self, msg):
         problem = self.safety.offer(msg.pressure_pa, self._now())

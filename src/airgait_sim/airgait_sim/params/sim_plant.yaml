@@ -28,6 +28,16 @@ sim_plant:
     default_value: ""
     description: Plant physics YAML; empty = shipped default
     read_only: true
+  subject:
+    type: string
+    default_value: ""
+    description: "A person in the orthosis: a subject of subjects_config by name (its body, passive joints, reflexes, effort and the treadmill, which follow gait_reference); empty = the empty orthosis"
+    read_only: true
+  subjects_config:
+    type: string
+    default_value: ""
+    description: Subjects YAML; empty = shipped subjects.yaml
+    read_only: true
   seed:
     type: int
     default_value: -1

@@ -229,6 +229,34 @@ def orthosis_model(thigh_m, shank_m, base_model_cfg):
     return cfg
 
 
+def plant_model(base_model_cfg, subject=None):
+    """The plant's model mapping: the orthosis of ``base_model_cfg``, fitted to ``subject``.
+
+    Without a subject, ``base_model_cfg`` itself; with one (a :class:`SubjectConfig`), the
+    orthosis with the subject's link lengths (:func:`orthosis_model`).  The offline harness
+    and the ``sim_plant`` node both build their plant from it.
+    """
+    if subject is None:
+        return base_model_cfg
+    thigh, shank = subject.segments()
+    return orthosis_model(thigh.length_m, shank.length_m, base_model_cfg)
+
+
+def subject_named(path, name):
+    """The :class:`SubjectConfig` called ``name`` in the subjects YAML at ``path``.
+
+    Raises
+    ------
+    ConfigError
+        If the file has no such subject (the message lists the ones it has).
+    """
+    subjects = load_subjects(path)
+    if name not in subjects:
+        raise ConfigError(f'subject {name!r} is not in {path} (it has: '
+                          f'{", ".join(subjects) or "none"})')
+    return subjects[name]
+
+
 def controller_model(body, support_fraction, base_model_cfg, *, passive=None,
                      contact_stiffness_n_per_m=None,
                      friction_coefficient=DEFAULT_FRICTION, slip_velocity_m_s=DEFAULT_SLIP_M_S):
