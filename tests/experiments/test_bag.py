@@ -45,7 +45,9 @@ def _messages(store, trace):
             pressure_pa=p, clamped=clamped, contraction_clipped=np.zeros(6, dtype=bool),
             slew_limited=np.zeros(6, dtype=bool),
             mpc_solved=False, mpc_fallback='', mpc_solve_time_s=0.0, mpc_step_time_s=0.0,
-            mpc_iterations=0, mpc_fallbacks=0)))
+            mpc_iterations=0, mpc_fallbacks=0, joint_states_rejected=0,
+            gait_reference_rejected=0, last_input_rejection='',
+            parameter_changes_rejected=0)))
         out['/gait_reference'].append((t_ns, T['airgait_msgs/msg/GaitReference'](
             header=header, phase=0.0, period_s=PERIOD_S, hip_position_rad=ref[0],
             hip_velocity_rad_s=0.0, hip_acceleration_rad_s2=0.0, knee_position_rad=ref[1],

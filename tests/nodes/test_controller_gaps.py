@@ -120,6 +120,8 @@ def test_joint_states_gap_is_predicted_then_stale_then_commanding_on_the_first_s
     from sensor_msgs.msg import JointState
     js = JointState()
     js.name, js.position = ['knee', 'hip'], [0.2, 0.1]      # names in any order
+    sec = int(rig.t)                                        # fresh: the rig's time now
+    js.header.stamp.sec, js.header.stamp.nanosec = sec, int((rig.t - sec) * 1e9)
     rig.node._on_joint_states(js)
     assert len(rig.commands) == n + 1 and rig.states[-1].commanding
 

@@ -130,6 +130,34 @@ class ParameterSet:
         return SetParametersResult(successful=True)
 
 
+class ParameterChangeCount:
+    """Counts the parameter changes a node was asked for and those it applied.
+
+    Every ``set_parameters`` request passes rclpy's pre-set callback; only an applied
+    change reaches its post-set callback.  The difference is what was refused, for any
+    reason: unknown name, wrong type, out of range, read-only, or a node's own rule.
+    Create it after the node declared its parameters (declaration is no change).
+    """
+
+    def __init__(self, node):
+        self.requested = 0
+        self.applied = 0
+        node.add_pre_set_parameters_callback(self._on_request)
+        node.add_post_set_parameters_callback(self._on_applied)
+
+    @property
+    def refused(self):
+        """Parameter changes refused since start."""
+        return self.requested - self.applied
+
+    def _on_request(self, params):
+        self.requested += len(params)
+        return params
+
+    def _on_applied(self, params):
+        self.applied += len(params)
+
+
 def _choice_rule(name, choices):
     def rule(values):
         if values.get(name) not in choices:

@@ -48,3 +48,12 @@ float64 mpc_solve_time_s
 float64 mpc_step_time_s
 uint32 mpc_iterations
 uint64 mpc_fallbacks
+
+# Inputs refused since start (airgait_control.model.inputs): joint_states and
+# gait_reference samples that failed the checks (each counted, the previous good sample
+# kept), the reason of the last one, and parameter changes refused (unknown name, type,
+# range, read-only or a rule of the node).
+uint64 joint_states_rejected
+uint64 gait_reference_rejected
+string last_input_rejection
+uint64 parameter_changes_rejected

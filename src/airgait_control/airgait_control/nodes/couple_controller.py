@@ -17,7 +17,6 @@ limits in a QP solved at every step, the couple law for any step it is not solve
 next step, which starts the new law from a reset state (no lead history, zero integral).
 """
 
-import math
 import os
 
 from rclpy.clock import Clock, ClockType
@@ -30,6 +29,7 @@ from airgait_common.node_helpers import (
     COMMAND_QOS,
     SENSOR_QOS,
     STATE_QOS,
+    ParameterChangeCount,
     ParameterSet,
     guarded_setup,
     run_node,
@@ -40,6 +40,11 @@ from airgait_control.model.cocontraction import CoContractionLaw, CoContractionS
 from airgait_control.model.couple_law import CONTRACTION_SOURCES, CoupleControlLaw, LawSettings
 from airgait_control.model.estimation import VelocityEstimator
 from airgait_control.model.gaps import ReferenceCarrier, ReferencePoint, predict_angles
+from airgait_control.model.inputs import (
+    RejectionCount,
+    check_joint_sample,
+    check_reference_sample,
+)
 from airgait_control.model.mpc import MpcSettings, PredictiveCoupleLaw
 from airgait_control.model.params import load_model
 from airgait_control.model.planned_law import PlannedCoupleLaw, load_plans, model_fingerprint
@@ -59,6 +64,7 @@ class CoupleControllerNode(Node):
     def __init__(self, *, node_name=NODE_NAME, namespace=None, **kwargs):
         super().__init__(node_name, namespace=namespace, **kwargs)
         guarded_setup(self, self._setup)
+        self.parameter_changes = ParameterChangeCount(self)
 
     def _setup(self):
         ps = self.params = ParameterSet(self)
@@ -197,6 +203,9 @@ class CoupleControllerNode(Node):
                                                   self._cc_settings(ps.values, limits))
         self._mode = ps.values['mode']
         self._limits = limits
+        self._soft_limits_rad = safety.soft_limits_rad
+        self.rejections = RejectionCount()
+        self._ref_stamp_s = None  # stamp of the last accepted gait_reference, s
         ps.add_rule(self._check_runtime)
         ps.on_change(self._apply)
 
@@ -271,18 +280,16 @@ class CoupleControllerNode(Node):
             # The next step starts the new law from a reset state.
             self._last_cmd_ns = None
 
+    def _refuse(self, source, reason):
+        self._report(f'{self.rejections.refuse(source, reason)}; sample ignored')
+
     def _on_joint_states(self, msg):
-        try:
-            i_hip = msg.name.index('hip')
-            i_knee = msg.name.index('knee')
-            q = (float(msg.position[i_hip]), float(msg.position[i_knee]))
-        except (ValueError, IndexError):
-            self._report('joint_states without hip and knee positions; ignored')
-            return
-        if not (math.isfinite(q[0]) and math.isfinite(q[1])):
-            self._report('non-finite joint angle in joint_states; ignored')
-            return
         stamp_s = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        q = check_joint_sample(msg.name, msg.position, stamp_s,
+                               None if self._joint is None else self._joint[3],
+                               self.get_clock().now().nanoseconds * 1e-9)
+        if isinstance(q, str):
+            return self._refuse('joint_states', q)
         gap_s = 0.0 if self._joint is None else stamp_s - self._joint[3]
         self._estimator.update(q, gap_s)
         now_ns = self._steady.now().nanoseconds
@@ -309,11 +316,19 @@ class CoupleControllerNode(Node):
             self._tick()
 
     def _on_reference(self, msg):
-        self._ref = (msg, self._steady.now().nanoseconds)
-        self._carrier.observe(ReferencePoint(
+        point = ReferencePoint(
             msg.phase, msg.period_s, (msg.hip_position_rad, msg.knee_position_rad),
             (msg.hip_velocity_rad_s, msg.knee_velocity_rad_s),
-            (msg.hip_acceleration_rad_s2, msg.knee_acceleration_rad_s2)))
+            (msg.hip_acceleration_rad_s2, msg.knee_acceleration_rad_s2))
+        stamp_s = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        problem = check_reference_sample(point, stamp_s, self._ref_stamp_s,
+                                         self.get_clock().now().nanoseconds * 1e-9,
+                                         self._soft_limits_rad)
+        if problem:
+            return self._refuse('gait_reference', problem)
+        self._ref_stamp_s = stamp_s
+        self._ref = (msg, self._steady.now().nanoseconds)
+        self._carrier.observe(point)
 
     def _inputs(self, now_ns):
         """The reference and joint angles for a step now, bridged through short gaps.
@@ -466,6 +481,10 @@ class CoupleControllerNode(Node):
             msg.mpc_step_time_s = info.step_time_s
             msg.mpc_iterations = info.iterations
         msg.mpc_fallbacks = self.mpc_law.fallbacks
+        msg.joint_states_rejected = self.rejections.counts['joint_states']
+        msg.gait_reference_rejected = self.rejections.counts['gait_reference']
+        msg.last_input_rejection = self.rejections.last_reason
+        msg.parameter_changes_rejected = self.parameter_changes.refused
         self._state_pub.publish(msg)
 
 

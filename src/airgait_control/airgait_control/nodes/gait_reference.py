@@ -2,10 +2,18 @@
 
 import math
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from airgait_common.node_helpers import COMMAND_QOS, ParameterSet, guarded_setup, run_node
+from airgait_common.node_helpers import (
+    COMMAND_QOS,
+    ParameterChangeCount,
+    ParameterSet,
+    guarded_setup,
+    publish_diagnostic,
+    run_node,
+)
 from airgait_common.realtime import declare_realtime
 from airgait_control.model.gait import GaitGenerator
 from airgait_msgs.msg import GaitReference
@@ -15,6 +23,8 @@ NODE_NAME = 'gait_reference'
 # Longest elapsed time one step catches up after a stall, s (couple_controller carries the
 # reference through gaps up to reference_carry_s, 0.25 s shipped).
 MAX_CATCH_UP_S = 0.5
+# /diagnostics publication period, s.
+DIAGNOSTICS_PERIOD_S = 1.0
 
 
 class GaitReferenceNode(Node):
@@ -23,6 +33,9 @@ class GaitReferenceNode(Node):
     def __init__(self, *, node_name=NODE_NAME, namespace=None, **kwargs):
         super().__init__(node_name, namespace=namespace, **kwargs)
         guarded_setup(self, self._setup)
+        self.parameter_changes = ParameterChangeCount(self)
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=self._steady)
 
     def _setup(self):
         ps = self.params = ParameterSet(self)
@@ -93,6 +106,21 @@ class GaitReferenceNode(Node):
         msg.knee_velocity_rad_s = s.knee_vel
         msg.knee_acceleration_rad_s2 = s.knee_acc
         self._pub.publish(msg)
+
+    def publish_diagnostics(self):
+        """Publish the reference's state and refused parameter changes on /diagnostics."""
+        v = self.params.values
+        status = DiagnosticStatus()
+        status.name = f'{self.get_fully_qualified_name()}: gait reference'
+        status.hardware_id = 'gait_reference'
+        status.level, status.message = DiagnosticStatus.OK, (
+            'walking' if self._walking else 'standing')
+        values = {'period_s': f'{v["period_s"]:g}',
+                  'amplitude_scale': f'{v["amplitude_scale"]:g}',
+                  'walking': str(self._walking).lower(),
+                  'parameter_changes_rejected': self.parameter_changes.refused}
+        status.values = [KeyValue(key=k, value=str(x)) for k, x in values.items()]
+        publish_diagnostic(self, self._diag_pub, status)
 
 
 def main(args=None):

@@ -31,6 +31,7 @@ from airgait_common.errors import ConfigError
 from airgait_common.node_helpers import (
     COMMAND_QOS,
     SENSOR_QOS,
+    ParameterChangeCount,
     ParameterSet,
     StartupError,
     publish_diagnostic,
@@ -81,6 +82,7 @@ class HwBridgeNode(LifecycleNode):
                 ValueError, ConfigError) as exc:
             super().destroy_node()
             raise StartupError(node_name, str(exc)) from exc
+        self.parameter_changes = ParameterChangeCount(self)
         self._guard_change_state_service()
         self._injected_device = device
         # The clock every guard decision uses; a test replaces it to replay a stream.
@@ -690,6 +692,7 @@ class HwBridgeNode(LifecycleNode):
             'other_publishers': ', '.join(self._others),
             'commands_clamped': counts[2],
             'last_drop_reason': last_problem or '',
+            'parameter_changes_rejected': self.parameter_changes.refused,
             'setpoints_pa': _fmt(self._written),
             'joint_angles_rad': _fmt(reading[2] if reading else None),
             'joint_volts': _fmt(reading[1] if reading else None),

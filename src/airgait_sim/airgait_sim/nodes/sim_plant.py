@@ -21,6 +21,7 @@ from airgait_common.errors import ConfigError
 from airgait_common.node_helpers import (
     COMMAND_QOS,
     SENSOR_QOS,
+    ParameterChangeCount,
     ParameterSet,
     guarded_setup,
     publish_diagnostic,
@@ -40,6 +41,7 @@ class SimPlantNode(Node):
     def __init__(self, *, node_name=NODE_NAME, namespace=None, **kwargs):
         super().__init__(node_name, namespace=namespace, **kwargs)
         guarded_setup(self, self._setup)
+        self.parameter_changes = ParameterChangeCount(self)
 
     def _setup(self):
         ps = self.params = ParameterSet(self)
@@ -218,6 +220,7 @@ class SimPlantNode(Node):
             'commands_dropped': g.dropped,
             'commands_clamped': g.clamped,
             'last_drop_reason': g.last_problem or '',
+            'parameter_changes_rejected': self.parameter_changes.refused,
             'setpoints_pa': ', '.join(f'{p:.0f}' for p in g.setpoints),
             'pressures_pa': ', '.join(f'{p:.0f}' for p in self.plant.pressures()),
         }
