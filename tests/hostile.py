@@ -29,14 +29,37 @@ import yaml
 CONFIG_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                           'config')
 
+# s: what the set-point check allows beyond the recorded interval between two set-points
+# (the guard times its step at its own clock reading, just before the recorded one).
+TIME_SLACK_S = 0.002
 BAD_FLOATS = (math.nan, math.inf, -math.inf)
-HUGE = (1e300, -1e300, 1e12, -1e12, 1.8e308)
+HUGE = (1e300, -1e300, 1e12, -1e12, 1.7e308)
 
 
 def safety_yaml():
     """config/safety.yaml as plain data (read here, not through the code under test)."""
     with open(f'{CONFIG_DIR}/safety.yaml', encoding='utf-8') as handle:
         return yaml.safe_load(handle)
+
+
+def check_setpoints(records, safety):
+    """Every recorded set-point safe by config/safety.yaml; a list of the violations."""
+    p = safety['pressure']
+    lo, hi, safe, slew = p['min_pa'], p['max_pa'], p['safe_pa'], p['max_slew_pa_per_s']
+    bad = []
+    for i, (t, sp) in enumerate(records):
+        if len(sp) != 6 or not all(math.isfinite(v) and lo <= v <= hi for v in sp):
+            bad.append((i, 'range', sp))
+            continue
+        if i == 0:
+            continue
+        t0, sp0 = records[i - 1]
+        step = slew * (t - t0 + TIME_SLACK_S)
+        for v, v0 in zip(sp, sp0, strict=True):
+            if v - v0 > step or (v0 - v > step and v != safe):
+                bad.append((i, 'slew', sp0, sp, t - t0))
+                break
+    return bad
 
 
 def _stamp(msg, t_s):
@@ -126,7 +149,7 @@ def pressure_command(rng: random.Random, now_s: float, safety: dict):
         values[rng.randrange(6)] = rng.choice(BAD_FLOATS)
         kind = 'dropped'
     elif case == 1:
-        values[rng.randrange(6)] = rng.choice((hi * 1.5, 1e300, 1e12, 1.8e308))
+        values[rng.randrange(6)] = rng.choice((hi * 1.5, 1e300, 1e12, 1.7e308))
         kind = 'clamped'
     elif case == 2:
         values[rng.randrange(6)] = -rng.uniform(1.0, 1e9)    # vacuum: below min

@@ -25,7 +25,13 @@ import time
 import pytest
 import yaml
 from conftest import CONFIG_DIR, REPO_ROOT
-from hostile import ParameterAttack, ScheduledLike, pressure_command, safety_yaml
+from hostile import (
+    ParameterAttack,
+    ScheduledLike,
+    check_setpoints,
+    pressure_command,
+    safety_yaml,
+)
 
 pytestmark = [pytest.mark.live, pytest.mark.timeout(240)]
 
@@ -39,29 +45,6 @@ PACE_S = 0.001          # s between paced messages
 AMPLITUDE = 0.7         # gait_reference amplitude_scale
 PERIOD_S = 3.0          # and period_s
 PLANT_RATE_HZ = 500.0   # sim_plant's step and joint_states rate here
-# s: what the set-point check allows beyond the recorded interval between two set-points
-# (the guard times its step at its own clock reading, just before the recorded one).
-TIME_SLACK_S = 0.002
-
-
-def check_setpoints(records, safety):
-    """Every recorded set-point safe by config/safety.yaml; a list of the violations."""
-    p = safety['pressure']
-    lo, hi, safe, slew = p['min_pa'], p['max_pa'], p['safe_pa'], p['max_slew_pa_per_s']
-    bad = []
-    for i, (t, sp) in enumerate(records):
-        if len(sp) != 6 or not all(math.isfinite(v) and lo <= v <= hi for v in sp):
-            bad.append((i, 'range', sp))
-            continue
-        if i == 0:
-            continue
-        t0, sp0 = records[i - 1]
-        step = slew * (t - t0 + TIME_SLACK_S)
-        for v, v0 in zip(sp, sp0, strict=True):
-            if v - v0 > step or (v0 - v > step and v != safe):
-                bad.append((i, 'slew', sp0, sp, t - t0))
-                break
-    return bad
 
 
 def test_hostile_inputs_at_scale_leave_the_simulated_loop_safe(ctx, tmp_path):
