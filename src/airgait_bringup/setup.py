@@ -15,7 +15,7 @@ setup(
         (os.path.join('share', package_name, 'launch'), glob('launch/*.launch.py')),
         # config/ is a link to the repository's top-level config/ folder.
         (os.path.join('share', package_name, 'config'),
-         glob('config/*.yaml') + glob('config/*.csv')),
+         glob('config/*.yaml') + glob('config/*.csv') + glob('config/*.xml')),
         # Plans of couple_controller mode: plan (`airgait plan`).
         (os.path.join('share', package_name, 'config', 'plans'), glob('config/plans/*.npz')),
         (os.path.join('share', package_name, 'config', 'sros2'), glob('config/sros2/*.xml')),

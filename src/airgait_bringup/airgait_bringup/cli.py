@@ -59,6 +59,16 @@ def _stalls(args):
     return stalls.main(args)
 
 
+def _stress(args):
+    from airgait_bringup import stress
+    return stress.main(args)
+
+
+def _two_hosts(args):
+    from airgait_bringup import two_hosts
+    return two_hosts.main(args)
+
+
 def build_parser():
     """The argument parser of every sub-command."""
     parser = argparse.ArgumentParser(
@@ -139,6 +149,18 @@ def build_parser():
                                            'scheduling, gc, executor, DDS (measured)')
     stalls_arguments(stalls)
     stalls.set_defaults(func=_stalls)
+
+    from airgait_bringup.stress import add_arguments as stress_arguments
+    stress = sub.add_parser('stress', help='the live walk with every core saturated by other '
+                                           'processes (--soak: a long walk, memory and CPU)')
+    stress_arguments(stress)
+    stress.set_defaults(func=_stress)
+
+    from airgait_bringup.two_hosts import add_arguments as two_hosts_arguments
+    two = sub.add_parser('two-hosts', help='the live graph on two hosts (network namespaces, '
+                                          'needs root): cut the link mid-walk, measured')
+    two_hosts_arguments(two)
+    two.set_defaults(func=_two_hosts)
 
     char = sub.add_parser('characterize',
                           help='fit the PAM force surface to a characterization CSV')

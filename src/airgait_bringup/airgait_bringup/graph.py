@@ -61,19 +61,24 @@ class NodeSpec:
 
 
 class NodeGraph:
-    """A set of node processes with logs in ``log_dir``; use as a context manager."""
+    """A set of node processes with logs in ``log_dir``; use as a context manager.
 
-    def __init__(self, specs, log_dir, env=None):
+    ``prefix``: argv put before every node's command (e.g. ``ip netns exec NAME``, which
+    execs the node in place, so the process started is still the node).
+    """
+
+    def __init__(self, specs, log_dir, env=None, prefix=()):
         self.specs = list(specs)
         self.log_dir = log_dir
         self.env = dict(os.environ if env is None else env)
+        self.prefix = list(prefix)
         self.procs = {}
         self._logs = {}
 
     def start(self):
         """Start every node; raise FileNotFoundError if an executable is missing."""
         os.makedirs(self.log_dir, exist_ok=True)
-        commands = [(spec.name, spec.command()) for spec in self.specs]
+        commands = [(spec.name, self.prefix + spec.command()) for spec in self.specs]
         for name, argv in commands:
             log = open(os.path.join(self.log_dir, f'{name}.log'), 'wb')  # noqa: SIM115
             self._logs[name] = log
