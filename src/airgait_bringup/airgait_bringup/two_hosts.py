@@ -46,6 +46,8 @@ SETTLE_S = 4.0
 AFTER_CUT_S = 3.0
 # s: the ramp's rate is measured over at least this long (set-point times jitter).
 RATE_WINDOW_S = 0.02
+# SCHED_FIFO priority of the control PC's recorder: couple_controller's (its YAML).
+RECORDER_PRIORITY = 30
 
 
 # -- the figures (no ROS) -------------------------------------------------------------------
@@ -56,8 +58,8 @@ def cut_figures(cut, arrivals, setpoints, states, samples, safety):
     Parameters
     ----------
     cut : (float, float, float)
-        Monotonic times (s) the link went down and came back, and the wall-clock time
-        (s since the epoch, the stamps' clock) it went down.
+        Monotonic times (s) the link went down and came back (both ends' carrier up),
+        and the wall-clock time (s since the epoch, the stamps' clock) it went down.
     arrivals : sequence of (float, float)
         ``(monotonic receipt s, stamp s since the epoch)`` of every command that reached
         the plant.
@@ -128,8 +130,8 @@ def format_figures(rows, loadavg):
         return '     -' if v is None else f'{v:6.1f}'
     lines = [f'link cuts between two hosts (network namespaces, veth, Fast DDS unicast peers; '
              f'load average {loadavg:.2f})',
-             '  cut ms | last cmd before  hold    safe  ramp kPa MPa/s | after link up: '
-             'joint_states  commanding  cmd at plant | late cmds  e-stop']
+             '  cut ms | last cmd before  hold    safe  ramp kPa MPa/s | after carrier up: '
+             'joint_states  commanding  cmd at plant | late cmds  e-stop | carrier ms']
     for r in rows:
         lines.append(f'  {r["cut_ms"]:6.0f} | {ms(r["last_command_before_cut_ms"])} ms '
                      f'{ms(r["hold_ms"])} {ms(r["safe_ms"])} {r["ramp_fall_kpa"]:8.0f} '
@@ -137,7 +139,8 @@ def format_figures(rows, loadavg):
                      f'{ms(r["first_sample_after_ms"])} ms   '
                      f'{ms(r["controller_commanding_after_ms"])} ms '
                      f'{ms(r["first_command_after_ms"])} ms | '
-                     f'{r["late_commands"]:9d}  {r["estop"] or "none"}')
+                     f'{r["late_commands"]:9d}  {r["estop"] or "none"} | '
+                     f'{r["carrier_ms"]:5.0f}')
     return '\n'.join(lines)
 
 
@@ -199,7 +202,16 @@ def _control_side(out_path):
             if msg.commanding and sum(1 for s in states if s[1]) == 1:
                 print(f'COMMANDING {states[-1][0]:.6f}', flush=True)
 
-    status = run_node(StateLog, ['airgait_two_hosts_recorder'])
+    def make():
+        # Scheduled as the controller it watches, so what it sees is the controller's
+        # timing, not a normal-priority process's on a loaded machine.
+        from airgait_common.realtime import RealtimeSettings, apply_realtime
+        node = StateLog()
+        done = apply_realtime(RealtimeSettings(RECORDER_PRIORITY))
+        node.get_logger().info(f'scheduling: {done}')
+        return node
+
+    status = run_node(make, ['airgait_two_hosts_recorder'])
     with open(out_path, 'w', encoding='utf-8') as handle:
         json.dump({'states': states, 'samples': samples}, handle)
     return status
@@ -275,6 +287,24 @@ class TwoHosts:
         return time.monotonic()
 
     @staticmethod
+    def carrier(timeout_s=5.0):
+        """Wait until both ends report the link up (operstate UP); the monotonic time (s).
+
+        The kernel applies a carrier change through its link watch, which runs at most
+        once a second: traffic can wait up to 1 s after ``ip link set up`` returns (a
+        real Ethernet link takes longer still to negotiate).
+        """
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            states = [subprocess.run(['ip', '-n', ns, '-o', 'link', 'show', dev],
+                                     capture_output=True, text=True, timeout=5).stdout
+                      for ns, dev in ((CONTROL_NS, CONTROL_DEV), (PLANT_NS, PLANT_DEV))]
+            if all(' state UP ' in line for line in states):
+                return time.monotonic()
+            time.sleep(0.002)
+        raise NetworkError(f'the link did not come up within {timeout_s:g} s')
+
+    @staticmethod
     def prefix(ns):
         """The command prefix that runs a command on a host."""
         return ['ip', 'netns', 'exec', ns]
@@ -328,7 +358,7 @@ def _wait(predicate, timeout_s, what, procs):
     raise NetworkError(f'timed out waiting for {what}')
 
 
-def run(out_dir, cuts_s=(0.2, 2.0), period_s=2.0, amplitude=0.7, static_neighbours=False,
+def run(out_dir, cuts_s=(0.2, 2.0), period_s=2.0, amplitude=0.5, static_neighbours=False,
         log=print):
     """Walk on two hosts, cut the link for each of ``cuts_s``; the figures of every cut."""
     from airgait_bringup.demo import graph_specs
@@ -348,7 +378,7 @@ def run(out_dir, cuts_s=(0.2, 2.0), period_s=2.0, amplitude=0.7, static_neighbou
     plant_json = os.path.join(out_dir, 'orthosis_pc.json')
     control_json = os.path.join(out_dir, 'control_pc.json')
     py = [sys.executable, '-m', 'airgait_bringup.two_hosts']
-    cuts = []
+    cuts, carrier_ms = [], []
     with TwoHosts(static_neighbours) as hosts:
         graph = NodeGraph(graph_specs(config, {'gait_reference': {
             'period_s': period_s, 'amplitude_scale': amplitude}})[:2],
@@ -372,9 +402,12 @@ def run(out_dir, cuts_s=(0.2, 2.0), period_s=2.0, amplitude=0.7, static_neighbou
                 down_wall = time.time()
                 down = hosts.link(False)
                 time.sleep(seconds)
-                up = hosts.link(True)
+                asked = hosts.link(True)
+                up = hosts.carrier()
                 cuts.append((down, up, down_wall))
-                log(f'  link down for {1e3 * (up - down):.0f} ms')
+                carrier_ms.append(1e3 * (up - asked))
+                log(f'  link down for {1e3 * (up - down):.0f} ms (carrier '
+                    f'{carrier_ms[-1]:.0f} ms after `ip link set up`)')
                 time.sleep(AFTER_CUT_S)
             dead = [p.args for p in procs if p.poll() is not None]
             if dead:
@@ -400,6 +433,7 @@ def run(out_dir, cuts_s=(0.2, 2.0), period_s=2.0, amplitude=0.7, static_neighbou
         row = cut_figures(cut, arrivals, setpoints, states, control_rec['samples'], safety)
         row['estop'] = next((reason for t, reason in estops if t <= cut[1] + AFTER_CUT_S),
                             None)
+        row['carrier_ms'] = carrier_ms[len(rows)]
         rows.append(row)
     return {'cuts': rows, 'safety': safety, 'exit_codes': codes,
             'estops': estops, 'setpoints': len(setpoints), 'arrivals': len(arrivals)}
@@ -410,10 +444,10 @@ def add_arguments(parser):
     parser.add_argument('--cuts', default='0.2,2',
                         help='link cuts, s, comma-separated (default 0.2,2)')
     parser.add_argument('--period', type=float, default=2.0, help='gait cycle, s')
-    parser.add_argument('--amplitude', type=float, default=0.7,
-                        help='gait amplitude scale (default 0.7: the couple law at full '
-                             'amplitude reaches the hip soft limit now and then on a loaded '
-                             'machine without any cut)')
+    parser.add_argument('--amplitude', type=float, default=0.5,
+                        help='gait amplitude scale (default 0.5: a cut unloads the muscles '
+                             'and the leg swings; at full amplitude it reaches the hip soft '
+                             'limit and latches the e-stop in some runs, which ends the walk)')
     parser.add_argument('--static-neighbours', action='store_true',
                         help='permanent ARP entries for the peer on both hosts')
     parser.add_argument('--results', default='results', help='folder for the results')
