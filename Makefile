@@ -10,7 +10,7 @@ RUN := source ./activate &&
 RESULTS ?= results
 
 .PHONY: help setup build firmware demo test test-fast test-live lint bench bench-nidaqmx clean \
-	distclean
+	distclean stress soak two-hosts test-two-hosts
 
 # The two lanes of the suite (markers in pytest.ini): fast = ROS-free, no wall clock;
 # live = nodes, rclpy contexts and real-time device links.  PYTEST_ARGS narrows a run
@@ -31,6 +31,10 @@ help:
 	@echo 'make lint   ruff over src/ and tests/'
 	@echo 'make firmware  install the AVR toolchain if missing, build the serial DAQ firmware'
 	@echo 'make bench-nidaqmx  Python cost of one NI back-end I/O cycle (no NI driver needed)'
+	@echo 'make stress  the live walk with both cores saturated (10 min; MINUTES=2 shortens)'
+	@echo 'make soak   a 30 min live walk: memory slope, recording losses, CPU (MINUTES=...)'
+	@echo 'make two-hosts  the graph on two network namespaces, link cuts (root)'
+	@echo 'make test-two-hosts  the opt-in two-host test (root)'
 	@echo 'make clean  remove build/ install/ log/ (keeps .venv)'
 
 $(VENV_STAMP): requirements.txt tools/setup_venv.sh tools/patch_ros_wheels.py
@@ -77,6 +81,21 @@ lint: $(VENV_STAMP)
 
 bench: $(BUILD_STAMP)
 	$(RUN) airgait bench --results $(RESULTS)
+
+# Commands of their own, never part of `make test` (README, Load, soak and two hosts).
+minutes = $(if $(MINUTES),--minutes $(MINUTES))
+
+stress: $(BUILD_STAMP)
+	$(RUN) airgait stress $(minutes) --results $(RESULTS)
+
+soak: $(BUILD_STAMP)
+	$(RUN) airgait stress --soak $(minutes) --results $(RESULTS)
+
+two-hosts: $(BUILD_STAMP)
+	$(RUN) airgait two-hosts --results $(RESULTS)
+
+test-two-hosts: $(BUILD_STAMP)
+	$(RUN) AIRGAIT_TWO_HOSTS=1 $(PYTEST) -m live $(PYTEST_ARGS) tests/experiments/test_two_hosts.py
 
 # Python cost of one NI back-end I/O cycle on nidaqmx's layer, no NI driver needed.
 bench-nidaqmx: $(VENV_STAMP)

@@ -73,7 +73,7 @@ def test_hostile_inputs_at_scale_leave_the_simulated_loop_safe(ctx, tmp_path):
             received['must_drop'] += nonfinite or self.guard.estop_reason is not None
             return super()._on_command(msg)
 
-    # 500 Hz (set-points too): this process also forges and spins the forger.
+    # 500 Hz (set-points too): this process also records and checks what it does.
     plant = WatchedPlant(context=ctx, parameter_overrides=[
         Parameter('publish_rate_hz', value=PLANT_RATE_HZ)])
     records = []

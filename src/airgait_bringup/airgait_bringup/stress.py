@@ -13,8 +13,10 @@ e-stops (``/diagnostics``), and the peak and RMS tracking error of the steady wa
 squares after the first minute), the controller_state samples missing from the bag (by
 their step numbers), and each node's CPU share per minute (first, last, lowest, highest).
 
-Both are commands of their own, not part of ``make test``; the figures are the machine's
-as loaded at the time (say so when quoting them).
+This process records the walk (controller_state for the figures, the bag) at SCHED_FIFO
+below the nodes and above the load, as a recorder on a control PC should run.  Both are
+commands of their own, not part of ``make test``; the figures are the machine's as loaded
+at the time (say so when quoting them).
 """
 
 import json
@@ -34,6 +36,9 @@ SAMPLE_PERIOD_S = 5.0
 WARMUP_S = 60.0
 # s: window of the CPU share.
 CPU_WINDOW_S = 60.0
+# SCHED_FIFO priority of this process, which records the walk: below the nodes' (20-30 in
+# their YAML), above the load, so the recording keeps up with the graph it records.
+RECORDER_PRIORITY = 15
 _TICK_S = 1.0 / os.sysconf('SC_CLK_TCK')
 
 
@@ -212,6 +217,8 @@ def _monitor(context):
 def run(out_dir, minutes, soak=False, period_s=2.0, log=print):
     """Walk for ``minutes`` (loaded unless ``soak``); the figures."""
     from airgait_bringup.demo import run_live
+    from airgait_common.realtime import RealtimeSettings, apply_realtime
+    log(f'recorder scheduling: {apply_realtime(RealtimeSettings(RECORDER_PRIORITY))}')
 
     nodes = {}
     monitors = []
@@ -252,6 +259,9 @@ def run(out_dir, minutes, soak=False, period_s=2.0, log=print):
         stop_load(load)
         if 'sampler' in nodes:
             nodes['sampler'].stop()
+    from airgait_bringup.recorder import COLUMNS
+    np.savetxt(os.path.join(out_dir, 'trace.csv'), data, delimiter=',',
+               header=','.join(COLUMNS), comments='')
     monitor = monitors[0]
     plant = monitor.plant
     result = {
