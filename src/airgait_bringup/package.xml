@@ -12,6 +12,7 @@
   <exec_depend>airgait_common</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>airgait_msgs</exec_depend>
   <exec_depend>airgait_control</exec_depend>
   <exec_depend>airgait_sim</exec_depend>

@@ -110,11 +110,17 @@ def tracking(data, period_s, ramp_s, settle_cycles=1):
 
 # -- what runs beside the graph -----------------------------------------------------------
 
+def _normal_scheduling():
+    """Run in the child before exec: normal scheduling, not this process's SCHED_FIFO."""
+    os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+
+
 def start_load(n=None):
     """One busy-loop process per CPU (or ``n``), at normal priority; their Popen objects."""
     n = n or os.cpu_count() or 1
     return [subprocess.Popen([sys.executable, '-c', 'while True: pass'],
-                             stdin=subprocess.DEVNULL, start_new_session=True)
+                             stdin=subprocess.DEVNULL, start_new_session=True,
+                             preexec_fn=_normal_scheduling)
             for _ in range(n)]
 
 
