@@ -1,6 +1,7 @@
 """The `airgait` command: demo, experiment, subject, identify, bench and the other tools."""
 
 import argparse
+import importlib
 import sys
 
 
@@ -59,14 +60,19 @@ def _stalls(args):
     return stalls.main(args)
 
 
-def _stress(args):
-    from airgait_bringup import stress
-    return stress.main(args)
+# Tools whose module has ``add_arguments(parser)`` and ``main(args)``: command, module, help.
+MODULE_TOOLS = (
+    ('stress', 'stress', 'the live walk with every core saturated by other processes '
+                         '(--soak: a long walk, memory and CPU)'),
+    ('two-hosts', 'two_hosts', 'the live graph on two hosts (network namespaces, needs '
+                               'root): cut the link mid-walk, measured'),
+)
 
 
-def _two_hosts(args):
-    from airgait_bringup import two_hosts
-    return two_hosts.main(args)
+def _module_main(module):
+    def run(args):
+        return importlib.import_module(f'airgait_bringup.{module}').main(args)
+    return run
 
 
 def build_parser():
@@ -150,17 +156,10 @@ def build_parser():
     stalls_arguments(stalls)
     stalls.set_defaults(func=_stalls)
 
-    from airgait_bringup.stress import add_arguments as stress_arguments
-    stress = sub.add_parser('stress', help='the live walk with every core saturated by other '
-                                           'processes (--soak: a long walk, memory and CPU)')
-    stress_arguments(stress)
-    stress.set_defaults(func=_stress)
-
-    from airgait_bringup.two_hosts import add_arguments as two_hosts_arguments
-    two = sub.add_parser('two-hosts', help='the live graph on two hosts (network namespaces, '
-                                          'needs root): cut the link mid-walk, measured')
-    two_hosts_arguments(two)
-    two.set_defaults(func=_two_hosts)
+    for command, module, text in MODULE_TOOLS:
+        tool = sub.add_parser(command, help=text)
+        importlib.import_module(f'airgait_bringup.{module}').add_arguments(tool)
+        tool.set_defaults(func=_module_main(module))
 
     char = sub.add_parser('characterize',
                           help='fit the PAM force surface to a characterization CSV')
