@@ -67,7 +67,10 @@ def _imports(package):
                 and path.name == 'conftest.py':
             continue
         for top in LINKS.module_imports(path):
-            local = (path.parent / f'{top}.py').exists()   # a test's helper module
+            # A test's helper module, next to it or at the root of test/ (tests/'s own).
+            test_root = SRC / package / 'test'
+            local = (path.parent / f'{top}.py').exists() or \
+                (path.is_relative_to(test_root) and (test_root / f'{top}.py').exists())
             if top not in stdlib and top != 'conftest' and not local:
                 found.setdefault(top, str(path.relative_to(SRC)))
     return found

@@ -45,8 +45,22 @@ def module_imports(path):
     return names
 
 
+def _helper(path, top):
+    """The helper module ``top`` that the test ``path`` imports, or None.
+
+    Next to the test, else at the root of tests/ (pytest puts both on the path).
+    """
+    if top == 'conftest':
+        return None
+    for folder in (path.parent, TESTS):
+        helper = folder / f'{top}.py'
+        if helper.exists():
+            return helper
+    return None
+
+
 def _imports(path, seen=None):
-    """Top-level names ``path`` imports, through the helper modules next to it."""
+    """Top-level names ``path`` imports, through the helper modules it imports."""
     seen = set() if seen is None else seen
     if path in seen:
         return set()
@@ -54,8 +68,8 @@ def _imports(path, seen=None):
     found = set()
     for top in module_imports(path):
         found.add(top)
-        helper = path.parent / f'{top}.py'
-        if top != 'conftest' and helper.exists():
+        helper = _helper(path, top)
+        if helper is not None:
             found |= _imports(helper, seen)
     return found
 
@@ -81,11 +95,11 @@ def wanted_links():
         package = owner(path)
         rel = path.relative_to(TESTS)
         links[SRC / package / 'test' / rel] = path
-        # Helper modules and data folders next to it.
+        # Helper modules (next to it or at tests/'s root) and data folders next to it.
         for top in _imports(path):
-            helper = path.parent / f'{top}.py'
-            if top != 'conftest' and helper.exists():
-                links[SRC / package / 'test' / rel.parent / helper.name] = helper
+            helper = _helper(path, top)
+            if helper is not None:
+                links[SRC / package / 'test' / helper.relative_to(TESTS)] = helper
         data = path.parent / 'data'
         if data.is_dir():
             links[SRC / package / 'test' / rel.parent / 'data'] = data

@@ -58,7 +58,7 @@ def test_subject_is_the_harness_subject_and_follows_the_reference(ctx):
         assert spin_until(executor, lambda: treadmill.belt_speed_m_s != 0.0, 10.0)
         spin_until(executor, lambda: False, 0.3)
         assert treadmill.belt_speed_m_s == pytest.approx(want, rel=1e-12)
-        assert want < -0.5
+        assert -1.0 < want < -0.2   # backward, at a walking speed (m/s)
     finally:
         for n in (node, empty, peer):
             executor.remove_node(n)

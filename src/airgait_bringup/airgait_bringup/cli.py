@@ -1,6 +1,7 @@
 """The `airgait` command: demo, experiment, subject, identify, bench and the other tools."""
 
 import argparse
+import importlib
 import sys
 
 
@@ -57,6 +58,21 @@ def _timing(args):
 def _stalls(args):
     from airgait_bringup import stalls
     return stalls.main(args)
+
+
+# Tools whose module has ``add_arguments(parser)`` and ``main(args)``: command, module, help.
+MODULE_TOOLS = (
+    ('stress', 'stress', 'the live walk with every core saturated by other processes '
+                         '(--soak: a long walk, memory and CPU)'),
+    ('two-hosts', 'two_hosts', 'the live graph on two hosts (network namespaces, needs '
+                               'root): cut the link mid-walk, measured'),
+)
+
+
+def _module_main(module):
+    def run(args):
+        return importlib.import_module(f'airgait_bringup.{module}').main(args)
+    return run
 
 
 def build_parser():
@@ -139,6 +155,11 @@ def build_parser():
                                            'scheduling, gc, executor, DDS (measured)')
     stalls_arguments(stalls)
     stalls.set_defaults(func=_stalls)
+
+    for command, module, text in MODULE_TOOLS:
+        tool = sub.add_parser(command, help=text)
+        importlib.import_module(f'airgait_bringup.{module}').add_arguments(tool)
+        tool.set_defaults(func=_module_main(module))
 
     char = sub.add_parser('characterize',
                           help='fit the PAM force surface to a characterization CSV')

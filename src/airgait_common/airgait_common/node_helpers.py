@@ -59,6 +59,8 @@ class ParameterSet:
         self._doubles = set()
         self._validators = []
         self._listeners = []
+        self.requested = 0      # parameters in set requests (pre-set callback)
+        self.applied = 0        # parameters stored (post-set callback)
         node.add_pre_set_parameters_callback(self._pre_set)
         node.add_on_set_parameters_callback(self._on_set)
         node.add_post_set_parameters_callback(self._post_set)
@@ -152,7 +154,12 @@ class ParameterSet:
                 overrides[name] = Parameter(name, value=float(value))
 
     def _pre_set(self, params):
-        """Run time: an integer for a double parameter becomes that double."""
+        """Run time: an integer for a double parameter becomes that double.
+
+        Also counts what is asked for: rclpy concatenates the lists that several pre-set
+        callbacks return, so the node has this one only (see :class:`ParameterChangeCount`).
+        """
+        self.requested += len(params)
         return [Parameter(p.name, value=float(p.value))
                 if p.name in self._doubles and p.type_ == Parameter.Type.INTEGER else p
                 for p in params]
@@ -176,11 +183,46 @@ class ParameterSet:
 
     def _post_set(self, params):
         """Apply an accepted change (rclpy has stored it)."""
+        self.applied += len(params)
         if not any(p.name in self.values for p in params):
             return  # a declaration, not a change
         self.values = self._proposed(params)
         for listener in self._listeners:
             listener(self.values)
+
+
+class ParameterChangeCount:
+    """Counts the parameter changes a node was asked for and those it applied.
+
+    Every ``set_parameters`` request passes rclpy's pre-set callback; only an applied
+    change reaches its post-set callback.  The difference is what was refused, for any
+    reason: unknown name, wrong type, out of range, read-only, or a node's own rule.  The
+    counts are the node's :class:`ParameterSet`'s (``node.params``), whose callbacks see
+    every request, taken from when this count is made: create it after the node declared
+    its parameters (declaration is no change).
+    """
+
+    def __init__(self, node):
+        ps = getattr(node, 'params', None)
+        if not isinstance(ps, ParameterSet):
+            ps = ParameterSet(node)   # its callbacks count (a second pre-set one would not do)
+        self._ps = ps
+        self._base = (ps.requested, ps.applied)
+
+    @property
+    def requested(self):
+        """Parameter changes asked for since this count was made."""
+        return self._ps.requested - self._base[0]
+
+    @property
+    def applied(self):
+        """Parameter changes applied since this count was made."""
+        return self._ps.applied - self._base[1]
+
+    @property
+    def refused(self):
+        """Parameter changes refused since this count was made."""
+        return self.requested - self.applied
 
 
 def _choice_rule(name, choices):

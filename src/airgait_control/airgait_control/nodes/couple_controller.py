@@ -17,7 +17,6 @@ limits in a QP solved at every step, the couple law for any step it is not solve
 next step, which starts the new law from a reset state (no lead history, zero integral).
 """
 
-import math
 from typing import NamedTuple
 
 from rclpy.clock import Clock, ClockType
@@ -29,13 +28,20 @@ from airgait_common.node_helpers import (
     COMMAND_QOS,
     SENSOR_QOS,
     STATE_QOS,
+    ParameterChangeCount,
     ParameterSet,
     guarded_setup,
     run_node,
 )
+from airgait_common.safety_config import load_safety_config
 from airgait_control.model.estimation import VelocityEstimator
 from airgait_control.model.factory import build_controller, settings_from
 from airgait_control.model.gaps import ReferenceCarrier, ReferencePoint, predict_angles
+from airgait_control.model.input_checks import (
+    RejectionCount,
+    check_joint_sample,
+    check_reference_sample,
+)
 from airgait_control.model.inputs import Measured, Reference
 from airgait_control.model.settings import CONTROLLER_SPEC
 from airgait_msgs.msg import CoupleControllerState, GaitReference, MusclePressures
@@ -60,6 +66,7 @@ class CoupleControllerNode(Node):
     def __init__(self, *, node_name=NODE_NAME, namespace=None, **kwargs):
         super().__init__(node_name, namespace=namespace, **kwargs)
         guarded_setup(self, self._setup)
+        self.parameter_changes = ParameterChangeCount(self)
 
     def _setup(self):
         ps = self.params = ParameterSet(self)
@@ -70,7 +77,11 @@ class CoupleControllerNode(Node):
         # plan, a plan that does not fit this model, rate or regulator model stops the
         # start-up with the reason; in another mode it is left out with a warning, so a
         # switch to mode plan cannot play it.
-        self.controller = ctl = build_controller(v)
+        try:
+            safety = load_safety_config(v['safety_config'])
+        except ConfigError as exc:
+            raise ConfigError(f'safety_config: {exc}') from None
+        self.controller = ctl = build_controller(v, safety=safety)
         for what, why in ctl.rejected:
             what = f'{what:g} s' if isinstance(what, float) else what
             self.get_logger().warning(f'plan {what} left out: {why}')
@@ -79,6 +90,9 @@ class CoupleControllerNode(Node):
         self._plan_active = None
         self._mode = v['mode']
         self._min_pressure_pa = ctl.limits['min_pressure_pa']
+        self._soft_limits_rad = safety.soft_limits_rad
+        self.rejections = RejectionCount()
+        self._ref_stamp_s = None  # stamp of the last accepted gait_reference, s
         ps.add_rule(self._check_runtime)
         ps.on_change(self._apply)
 
@@ -139,18 +153,16 @@ class CoupleControllerNode(Node):
             # The next step starts the new law from a reset state.
             self._last_cmd_ns = None
 
+    def _refuse(self, source, reason):
+        self._report(f'{self.rejections.refuse(source, reason)}; sample ignored')
+
     def _on_joint_states(self, msg):
-        try:
-            i_hip = msg.name.index('hip')
-            i_knee = msg.name.index('knee')
-            q = (float(msg.position[i_hip]), float(msg.position[i_knee]))
-        except (ValueError, IndexError):
-            self._report('joint_states without hip and knee positions; ignored')
-            return
-        if not (math.isfinite(q[0]) and math.isfinite(q[1])):
-            self._report('non-finite joint angle in joint_states; ignored')
-            return
         stamp_s = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        q = check_joint_sample(msg.name, msg.position, stamp_s,
+                               None if self._joint is None else self._joint.stamp_s,
+                               self.get_clock().now().nanoseconds * 1e-9)
+        if isinstance(q, str):
+            return self._refuse('joint_states', q)
         gap_s = 0.0 if self._joint is None else stamp_s - self._joint.stamp_s
         self._estimator.update(q, gap_s)
         now_ns = self._steady.now().nanoseconds
@@ -177,11 +189,19 @@ class CoupleControllerNode(Node):
             self._tick()
 
     def _on_reference(self, msg):
-        self._ref_receipt_ns = self._steady.now().nanoseconds
-        self._carrier.observe(ReferencePoint(
+        point = ReferencePoint(
             msg.phase, msg.period_s, (msg.hip_position_rad, msg.knee_position_rad),
             (msg.hip_velocity_rad_s, msg.knee_velocity_rad_s),
-            (msg.hip_acceleration_rad_s2, msg.knee_acceleration_rad_s2)))
+            (msg.hip_acceleration_rad_s2, msg.knee_acceleration_rad_s2))
+        stamp_s = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        problem = check_reference_sample(point, stamp_s, self._ref_stamp_s,
+                                         self.get_clock().now().nanoseconds * 1e-9,
+                                         self._soft_limits_rad)
+        if problem:
+            return self._refuse('gait_reference', problem)
+        self._ref_stamp_s = stamp_s
+        self._ref_receipt_ns = self._steady.now().nanoseconds
+        self._carrier.observe(point)
 
     def _inputs(self, now_ns):
         """The reference and joint angles for a step now, bridged through short gaps.
@@ -337,6 +357,10 @@ class CoupleControllerNode(Node):
             msg.mpc_step_time_s = info.step_time_s
             msg.mpc_iterations = info.iterations
         msg.mpc_fallbacks = self.mpc_law.fallbacks
+        msg.joint_states_rejected = self.rejections.counts['joint_states']
+        msg.gait_reference_rejected = self.rejections.counts['gait_reference']
+        msg.last_input_rejection = self.rejections.last_reason
+        msg.parameter_changes_rejected = self.parameter_changes.refused
         self._state_pub.publish(msg)
 
 
