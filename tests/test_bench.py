@@ -130,3 +130,45 @@ def test_one_short_live_run_has_every_figure(tmp_path):
 def test_cli_has_the_bench_options():
     args = build_parser().parse_args(['bench', '--quick', '--results', 'somewhere'])
     assert args.quick and args.results == 'somewhere' and not args.no_live
+
+
+def _synthetic_run(cpu_share, latency_ms, rate_hz=200.0, joint_hz=1000.0):
+    lat = {'median': latency_ms, 'p99': 4 * latency_ms, 'min': 0.0, 'max': 9.0, 'n': 10}
+    return {'rate_nominal_hz': 200.0, 'executor': 'events', 'trigger': 'timer',
+            'mode': 'couple', 'rate_hz': rate_hz, 'joint_states_hz': joint_hz,
+            'reference_hz': 200.0, 'cpu_share': cpu_share, 'latency_ms': lat,
+            'loadavg_1min': 0.5}
+
+
+def test_floor_ratios_by_hand():
+    from airgait_bringup.bench_floor import floor_ratios, matching_floor
+    # Floor: source 0.14 core over 1000 + 200 + 200 msg/s = 100 µs/msg; answer 0.16 core
+    # over 1000 + 200 + 2 x 200 msg/s = 100 µs/msg.
+    floor = _synthetic_run({'floor_source': 0.14, 'floor_answer': 0.16, 'bench': 0.05}, 0.5)
+    floor['mode'] = 'floor'
+    # Graph: sim_plant 0.36 core over 1200 msg/s = 300 µs/msg (3x the source), gait_reference
+    # 0.04 over 200 = 200 µs/msg (2x), controller 0.32 over 1600 = 200 µs/msg (2x).
+    run = _synthetic_run({'sim_plant': 0.36, 'gait_reference': 0.04,
+                          'couple_controller': 0.32, 'bench': 0.05}, 0.75)
+    assert matching_floor(run, [dict(floor, trigger='joint_states'), floor]) is floor
+    fr = floor_ratios(run, floor)
+    assert fr['floor_cpu_us_per_msg'] == pytest.approx({'floor_source': 100.0,
+                                                        'floor_answer': 100.0})
+    assert fr['cpu_per_msg_ratio'] == pytest.approx({'sim_plant': 3.0, 'gait_reference': 2.0,
+                                                     'couple_controller': 2.0})
+    assert fr['cpu_cores'] == pytest.approx(0.72) and fr['floor_cpu_cores'] == pytest.approx(0.3)
+    assert fr['cpu_ratio'] == pytest.approx(2.4)
+    assert fr['latency_median_ratio'] == pytest.approx(1.5)
+    assert fr['latency_p99_ratio'] == pytest.approx(1.5)
+    run['vs_floor'] = fr
+    for st in ('period_dev_ms', 'controller_side_ms', 'transport_ms', 'rate_1s_hz',
+               'sleep_lateness_ms'):
+        run[st] = floor[st] = run['latency_ms']
+    run.update(nominal_period_ms=5.0, machine_busy_cores=1.0, other_load_cores=0.2)
+    rows = bench_table.table_rows({'budgets': bench_table.budgets(CONFIG_DIR),
+                                   'floor': [floor], 'live': [run]})
+    verdicts = {row['figure']: row['verdict'] for row in rows}
+    # 2.4x the floor and 72 % of a core: both CPU targets missed; latency 1.5x: met.
+    assert verdicts['live 200 Hz timer/events: CPU / floor'] == 'MISS'
+    assert verdicts['live 200 Hz timer/events: e2e latency / floor'] == 'PASS'
+    assert 'floor 200 Hz timer/events: CPU' in verdicts

@@ -1,6 +1,6 @@
 """`airgait bench`: what the control stack costs, measured against its budgets.
 
-Three parts, each figure a distribution (median and p99 over calls or messages, or
+Four parts, each figure a distribution (median and p99 over calls or messages, or
 min/median/max over repeated runs), printed as one table and written to ``bench.json``:
 
 1. **Model cost** (ROS-free, this process): one control step
@@ -11,7 +11,10 @@ min/median/max over repeated runs), printed as one table and written to ``bench.
    on every call), i.e. the same step written with numpy arrays instead of scalar math.
 2. **Offline simulation speed**: simulated seconds per wall second of the lockstep
    harness (1 kHz plant, 200 Hz control).
-3. **Live graph**: gait_reference and sim_plant, then couple_controller restarted per
+3. **rclpy floor**: two minimal processes (:mod:`airgait_bringup.floor`) exchanging the
+   graph's control traffic at its rates, QoS, executor and scheduling, measured exactly as
+   the graph is (part 4) at each of its configurations, first.
+4. **Live graph**: gait_reference and sim_plant, then couple_controller restarted per
    configuration (rate x executor x trigger), each its own process as ``airgait demo``
    runs them, on a ROS domain of its own.  This process reads ``pressure_command`` (and
    ``joint_states``) with DDS timestamps: the command's header carries the stamp of the
@@ -19,10 +22,13 @@ min/median/max over repeated runs), printed as one table and written to ``bench.
    end-to-end latency across processes (one machine, one clock), split at the command's
    publication; the source timestamps of the commands give the controller's period.
    CPU shares come from ``/proc/<pid>/stat``, the machine's busy time from ``/proc/stat``.
+   Each graph run is set against the floor run of its configuration
+   (:func:`~airgait_bringup.bench_floor.floor_ratios`): CPU per message of each process,
+   the graph's total CPU and its latency, as ratios next to the absolute figures.
 
-The parts are :mod:`airgait_bringup.bench_model` (1, 2), :mod:`airgait_bringup.bench_live`
-(3) and :mod:`airgait_bringup.bench_table` (budgets, targets, the table); timing helpers
-are :mod:`airgait_bringup.bench_timing`.
+The parts are :mod:`airgait_bringup.bench_model` (1, 2), :mod:`airgait_bringup.bench_floor`
+(3), :mod:`airgait_bringup.bench_live` (4) and :mod:`airgait_bringup.bench_table` (budgets,
+targets, the table); timing helpers are :mod:`airgait_bringup.bench_timing`.
 
 Timings are machine- and load-dependent: the table says what else the machine was
 running during the live runs.  Nothing here is a test; ``tests/test_bench.py`` only
@@ -41,6 +47,7 @@ import time
 
 import numpy as np
 
+from airgait_bringup.bench_floor import floor_ratios, live_floor, matching_floor
 from airgait_bringup.bench_live import EXECUTORS, RATES_HZ, TRIGGERS, live_graph
 from airgait_bringup.bench_model import model_costs, offline_speed
 from airgait_bringup.bench_mpc import mpc_costs
@@ -132,8 +139,14 @@ def run_bench(plan, out_dir, *, config=None, live=True, log=print):
     log('mode mpc along a walk ...')
     results['mpc'] = mpc_costs(config, plan)
     if live:
+        log('rclpy floor ...')
+        results['floor'] = live_floor(out_dir, plan, log)
         log('live graph ...')
         results['live'] = live_graph(out_dir, plan, log)
+        for run in results['live']:
+            floor = None if 'error' in run else matching_floor(run, results['floor'])
+            if floor is not None:
+                run['vs_floor'] = floor_ratios(run, floor)
     results['environment']['loadavg_end'] = os.getloadavg()
     results['environment']['bench_wall_s'] = time.monotonic() - t0
     results['rows'] = table_rows(results)

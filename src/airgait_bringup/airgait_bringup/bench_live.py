@@ -149,7 +149,13 @@ class _SleepProbe:
 
 
 class LiveBench:
-    """The base graph (gait_reference, sim_plant) plus a bench node, on a private domain."""
+    """The base graph (gait_reference, sim_plant) plus a bench node, on a private domain.
+
+    :meth:`base_specs` and :meth:`controller_spec` say which processes run; a subclass
+    swaps them (the rclpy floor, :mod:`airgait_bringup.bench_floor`).
+    """
+
+    logs = 'logs'       # folder of the process logs under out_dir
 
     def __init__(self, out_dir, log=print, domain_id=None, start_timeout_s=30.0):
         self.out_dir = out_dir
@@ -166,9 +172,11 @@ class LiveBench:
     def __enter__(self):
         import rclpy
 
-        from airgait_bringup.graph import NodeGraph, NodeSpec
-        from airgait_common.config_files import config_dir
+        from airgait_bringup.graph import NodeGraph
+        from airgait_common.config_files import config_dir, read_yaml
         self.config = config_dir()
+        gait = read_yaml(os.path.join(self.config, 'gait_reference.yaml'))
+        self.reference_hz = float(next(iter(gait.values()))['ros__parameters']['rate_hz'])
         self._saved_range = os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')
         os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
         try:
@@ -178,14 +186,11 @@ class LiveBench:
             self.context = context
             self.node = rclpy.create_node('airgait_bench', context=context)
             self.recorder = _Recorder(self.node)
-            specs = [NodeSpec(pkg, name, [os.path.join(self.config, f'{name}.yaml')])
-                     for pkg, name in (('airgait_control', 'gait_reference'),
-                                       ('airgait_sim', 'sim_plant'))]
-            self.base = NodeGraph(specs, os.path.join(self.out_dir, 'logs', 'base'),
-                                  self.env)
+            self.base = NodeGraph(self.base_specs(),
+                                  os.path.join(self.out_dir, self.logs, 'base'), self.env)
             self.base.start()
             self._spin_until(lambda: len(self.recorder.samples) > 50,
-                             'sim_plant never published')
+                             f'{self.base.specs[-1].name} never published joint_states')
         except BaseException:
             self.__exit__(None, None, None)
             raise
@@ -232,21 +237,33 @@ class LiveBench:
                 raise RuntimeError(f'{name} exited with status {code}:\n'
                                    f'{graph.log_tail(name)}')
 
-    def run(self, rate_hz, executor, trigger, seconds, warmup_s, keep_commands=False,
-            mode='couple'):
-        """Start couple_controller with this configuration, measure it, stop it."""
-        from airgait_bringup.graph import NodeGraph, NodeSpec
-        label = f'{trigger}-{executor}-{rate_hz:g}hz-{mode}'
-        spec = NodeSpec('airgait_control', 'couple_controller',
+    def base_specs(self):
+        """The processes that run through every configuration: gait_reference, sim_plant."""
+        from airgait_bringup.graph import NodeSpec
+        return [NodeSpec(pkg, name, [os.path.join(self.config, f'{name}.yaml')])
+                for pkg, name in (('airgait_control', 'gait_reference'),
+                                  ('airgait_sim', 'sim_plant'))]
+
+    def controller_spec(self, rate_hz, executor, trigger, mode):
+        """The process restarted per configuration: couple_controller."""
+        from airgait_bringup.graph import NodeSpec
+        return NodeSpec('airgait_control', 'couple_controller',
                         [os.path.join(self.config, 'couple_controller.yaml')],
                         {'rate_hz': float(rate_hz), 'executor': executor, 'trigger': trigger,
                          'mode': mode})
-        ctrl = NodeGraph([spec], os.path.join(self.out_dir, 'logs', label), self.env)
+
+    def run(self, rate_hz, executor, trigger, seconds, warmup_s, keep_commands=False,
+            mode='couple'):
+        """Start the controller with this configuration, measure it, stop it."""
+        from airgait_bringup.graph import NodeGraph
+        spec = self.controller_spec(rate_hz, executor, trigger, mode)
+        label = f'{trigger}-{executor}-{rate_hz:g}hz-{mode}'
+        ctrl = NodeGraph([spec], os.path.join(self.out_dir, self.logs, label), self.env)
         ctrl.start()
         try:
             self.recorder.clear()
             self._spin_until(lambda: len(self.recorder.commands) > 0,
-                             'couple_controller never commanded', (ctrl,))
+                             f'{spec.name} never commanded', (ctrl,))
             self._spin_for(warmup_s, (ctrl,))
             pids = {name: p.pid for name, p in (*self.base.procs.items(),
                                                  *ctrl.procs.items())}
@@ -267,12 +284,13 @@ class LiveBench:
         result = analyze_live(commands, samples, rate_hz)
         result.update({'rate_nominal_hz': float(rate_hz), 'executor': executor,
                        'trigger': trigger, 'mode': mode, 'seconds': wall,
+                       'reference_hz': self.reference_hz,
                        'cpu_share': {k: float(v) for k, v in cpu.items()},
                        'machine_busy_cores': busy / wall,
                        'other_load_cores': max(busy / wall - sum(cpu.values()), 0.0),
                        'loadavg_1min': os.getloadavg()[0],
                        'sleep_lateness_ms': stats(probe.lateness_ms),
-                       'exit_code': codes.get('couple_controller')})
+                       'exit_code': codes.get(spec.name)})
         if keep_commands:
             result['raw_commands'] = commands
         return result

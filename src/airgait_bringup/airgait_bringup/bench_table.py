@@ -18,6 +18,11 @@ TARGET_PERIOD_DEV_P99_MS = 0.5
 TARGET_LATENCY_MEDIAN_MS = 0.5
 TARGET_LATENCY_P99_MS = 2.0
 TARGET_MPC_STEP_P99_US = 2500.0
+# The graph against the rclpy floor at 200 Hz (same run, same traffic).
+TARGET_FLOOR_CPU_RATIO = 2.0
+TARGET_GRAPH_CPU_CORES = 0.4
+TARGET_FLOOR_LATENCY_RATIO = 1.5
+FLOOR_TARGET_RATE_HZ = 200.0
 PAPER_TIME_SHIFT_S = 0.2    # the paper's measured lag of the leg behind the reference
 
 
@@ -90,6 +95,7 @@ def table_rows(results):
                          f'{o["control_rate_hz"]:g} Hz ctrl', 'x real time', rt,
                          f'>= {TARGET_REALTIME:g}', _verdict(rt['median'] >= TARGET_REALTIME),
                          f'{o["sim_s"]:g} s simulated per run, min/median/max over runs'))
+    rows += _floor_rows(results.get('floor', []))
     for run in results.get('live', []):
         label = f'live {run["rate_nominal_hz"]:g} Hz {run["trigger"]}/{run["executor"]}'
         if run.get('mode', 'couple') != 'couple':
@@ -121,6 +127,63 @@ def table_rows(results):
         rows.append(_row(f'{label}: CPU', '% core', note=f'{cpu_text}; machine busy '
                          f'{run["machine_busy_cores"]:.2f} cores, other load '
                          f'{run["other_load_cores"]:.2f}'))
+        if run.get('vs_floor'):
+            rows += _vs_floor_rows(label, run)
+    return rows
+
+
+def _short(name):
+    return name.replace('couple_controller', 'ctrl').replace('gait_reference', 'gait_ref') \
+        .replace('floor_', '')
+
+
+def _floor_rows(floor_runs):
+    """Rows of the rclpy floor's own runs: latency and CPU."""
+    from airgait_bringup.bench_floor import cpu_us_per_message
+    rows = []
+    for run in floor_runs:
+        label = f'floor {run["rate_nominal_hz"]:g} Hz {run["trigger"]}/{run["executor"]}'
+        if 'error' in run:
+            rows.append(_row(label, '', verdict='FAIL', note=run['error'].splitlines()[0]))
+            continue
+        rows.append(_row(f'{label}: e2e latency', 'ms', run['latency_ms'],
+                         note=f'rate {run["rate_hz"]:.1f} Hz, joint_states '
+                              f'{run["joint_states_hz"]:.0f} Hz; sample -> publish '
+                              f'{run["controller_side_ms"]["median"]:.2f} + DDS '
+                              f'{run["transport_ms"]["median"]:.2f}'))
+        per_msg = cpu_us_per_message(run)
+        text = ', '.join(f'{_short(k)} {100 * v:.0f} % ({per_msg[k]:.0f} µs/msg)'
+                         for k, v in run['cpu_share'].items() if k in per_msg)
+        rows.append(_row(f'{label}: CPU', '% core',
+                         median=100 * sum(run['cpu_share'][k] for k in per_msg),
+                         note=f'{text}; load average {run["loadavg_1min"]:.2f}'))
+    return rows
+
+
+def _vs_floor_rows(label, run):
+    """The graph run's CPU and latency as ratios to the floor run of its configuration."""
+    fr = run['vs_floor']
+    at_target = run['rate_nominal_hz'] == FLOOR_TARGET_RATE_HZ
+    per_msg = ', '.join(f'{_short(k)} {fr["cpu_us_per_msg"][k]:.0f} µs/msg ({v:.1f}x)'
+                        for k, v in fr['cpu_per_msg_ratio'].items())
+    floor_msg = ', '.join(f'{_short(k)} {v:.0f}' for k, v in fr['floor_cpu_us_per_msg'].items())
+    ok = (fr['cpu_ratio'] <= TARGET_FLOOR_CPU_RATIO
+          and fr['cpu_cores'] <= TARGET_GRAPH_CPU_CORES)
+    rows = [_row(f'{label}: CPU / floor', 'x', median=fr['cpu_ratio'],
+                 target=(f'<= {TARGET_FLOOR_CPU_RATIO:g}, graph <= '
+                         f'{100 * TARGET_GRAPH_CPU_CORES:.0f} % core') if at_target else '',
+                 verdict=_verdict(ok) if at_target else '',
+                 note=f'graph {100 * fr["cpu_cores"]:.0f} % core, floor '
+                      f'{100 * fr["floor_cpu_cores"]:.0f} %; per message {per_msg}; floor '
+                      f'{floor_msg} µs/msg')]
+    lat_ok = fr['latency_median_ratio'] <= TARGET_FLOOR_LATENCY_RATIO
+    rows.append(_row(f'{label}: e2e latency / floor', 'x', median=fr['latency_median_ratio'],
+                     p99=fr['latency_p99_ratio'],
+                     target=f'median <= {TARGET_FLOOR_LATENCY_RATIO:g}' if at_target else '',
+                     verdict=_verdict(lat_ok) if at_target else '',
+                     note=f'graph median {run["latency_ms"]["median"]:.2f} ms, p99 '
+                          f'{run["latency_ms"]["p99"]:.2f} ms; load average '
+                          f'{run["loadavg_1min"]:.2f}'))
     return rows
 
 
