@@ -111,3 +111,23 @@ def test_live_recording_round_trips_through_report(tmp_path):
             assert got[joint][key] == pytest.approx(want[joint][key], abs=1e-9)
     assert got['clamped_step_share'] == pytest.approx(want['clamped_step_share'])
     assert live['control_steps'] > 0
+
+
+def test_a_live_recording_loses_no_message(tmp_path):
+    from airgait_bringup.bag_check import bag_losses, format_losses
+    bag_path = str(tmp_path / 'bag')
+    # 2 s ramp + 4 cycles of 2 s: a 10 s walk at the default rates (1 kHz joint_states,
+    # 200 Hz commands and states).
+    run_live(str(tmp_path), cycles=3, period_s=2.0, log=lambda *_: None,
+             extra_nodes=[lambda context: BagRecorder(bag_path, context=context)])
+    losses = bag_losses(bag_path)
+    text = format_losses(losses)
+    for name in ('joint_states', 'pressure_command', 'controller_state'):
+        entry = losses[name]
+        assert not isinstance(entry, str), text
+        assert entry['lost'] == 0, text
+    # The checked windows cover most of the walk (discovery can take a second or two).
+    assert losses['joint_states']['window_s'] >= 5.0, text
+    assert losses['joint_states']['published'] >= 0.9 * 1000 * 5.0, text
+    assert losses['controller_state']['window_s'] >= 6.0, text
+    assert losses['pressure_command']['published'] >= 0.9 * 200 * 6.0, text

@@ -209,6 +209,12 @@ def check_bag_path(path):
                        f'{_WHAT_TO_PASS}')
 
 
+def find_topic(topics, name):
+    """The recorded topic ``name`` in any namespace (the shortest match), or None."""
+    hits = sorted((t for t in topics if t.rsplit('/', 1)[-1] == name), key=len)
+    return hits[0] if hits else None
+
+
 def read_topics(path, topics=None):
     """Read a rosbag2 folder (MCAP or sqlite3) into ``{topic: [(t_ns, msg), ...]}``.
 

@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 
 from airgait_bringup.graph import (
     NodeGraph,
@@ -80,7 +80,9 @@ def run_live(out_dir, cycles=4, period_s=None, settle_cycles=1, overrides=None,
     context = rclpy.Context()
     rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     recorder = StateRecorder(context=context)
-    executor = SingleThreadedExecutor(context=context)
+    # The events executor: the single-threaded one spent so long per message that a bag
+    # recorder among these nodes fell behind the 1 kHz joint_states and lost samples.
+    executor = EventsExecutor(context=context)
     executor.add_node(recorder)
     extras = []
     try:
@@ -132,6 +134,7 @@ def run_live(out_dir, cycles=4, period_s=None, settle_cycles=1, overrides=None,
         del recorder.rows[evaluated:]
     finally:
         codes = graph.stop()
+        _drain(executor, [recorder, *extras])
         for node in [recorder, *extras]:
             executor.remove_node(node)
             node.destroy_node()
@@ -140,6 +143,23 @@ def run_live(out_dir, cycles=4, period_s=None, settle_cycles=1, overrides=None,
     if bad:
         log(f'warning: nodes exited with {bad} on shutdown (see {graph.log_dir})')
     return recorder.array(), period, ramp
+
+
+def _progress(nodes):
+    """How many messages the recording nodes have taken so far."""
+    return sum(getattr(n, 'samples', 0) + sum(getattr(n, 'counts', {}).values())
+               for n in nodes)
+
+
+def _drain(executor, nodes, quiet_s=0.3, limit_s=5.0):
+    """Spin until the recording nodes took what is still queued for them (bounded)."""
+    end = time.monotonic() + limit_s
+    last, since = _progress(nodes), time.monotonic()
+    while time.monotonic() < end and time.monotonic() - since < quiet_s:
+        executor.spin_once(timeout_sec=0.05)
+        now = _progress(nodes)
+        if now != last:
+            last, since = now, time.monotonic()
 
 
 def _check_alive(graph):

@@ -13,7 +13,8 @@ The results folder gets ``table.csv``, ``results.json`` (rows, the tracking targ
 and whether they are met, the settings) and per condition a PNG of reference vs measured
 excursion like the paper's Fig. 6.  ``--live CONTROLLER`` runs one condition on the live
 ROS graph instead (``--record`` also writes every topic to an MCAP rosbag2 that
-``airgait report`` reads back).
+``airgait report`` reads back, and checks it against the publishers' counters:
+:mod:`airgait_bringup.bag_check`).
 """
 
 import csv
@@ -455,15 +456,18 @@ def _run_live(args, out_dir):
     print(format_table([row]))
     print(format_metrics(metrics))
     if bag_path:
+        from airgait_bringup.bag_check import bag_losses, format_losses
         from airgait_bringup.report import load, summarize_recording
         bag_data, bag_period, info = load(bag_path)
         bag_metrics = summarize_recording(bag_data, bag_period, ramp)
-        result['bag'] = {'path': bag_path, 'topics': info['topics'],
+        losses = bag_losses(bag_path)
+        result['bag'] = {'path': bag_path, 'topics': info['topics'], 'losses': losses,
                          'row': metrics_row(controller, bag_period, bag_metrics,
                                             cycles=args.cycles, seed=None, source='bag')}
         print(f'recorded {sum(info["topics"].values())} messages on {len(info["topics"])} '
               f'topics to {bag_path}; read back:')
         print(format_metrics(bag_metrics))
+        print(format_losses(losses))
     with open(os.path.join(out_dir, 'results.json'), 'w', encoding='utf-8') as f:
         json.dump(result, f, indent=2)
     print(f'wrote {out_dir}')

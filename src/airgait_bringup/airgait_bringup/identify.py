@@ -33,18 +33,13 @@ def _stamp(msg):
     return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
 
 
-def _find(topics, name):
-    hits = sorted((t for t in topics if t.rsplit('/', 1)[-1] == name), key=len)
-    return hits[0] if hits else None
-
-
 class BagInputError(ValueError):
     """The bag does not hold what identification needs."""
 
 
 def load_walk(path):
     """``(t, q (N, 2), commands (N, 6), period_s or None)`` from a bag."""
-    from airgait_bringup.bag import read_topics
+    from airgait_bringup.bag import find_topic, read_topics
 
     if not os.path.exists(path):
         raise BagInputError(f'{path}: no such bag')
@@ -52,7 +47,7 @@ def load_walk(path):
         data = read_topics(path)
     except Exception as exc:  # noqa: BLE001 - rosbags raises many kinds on a bad bag
         raise BagInputError(f'{path}: cannot read the bag ({exc})') from exc
-    joint, cmd = _find(data, 'joint_states'), _find(data, 'pressure_command')
+    joint, cmd = find_topic(data, 'joint_states'), find_topic(data, 'pressure_command')
     missing = [n for n, t in (('joint_states', joint), ('pressure_command', cmd)) if t is None]
     if missing:
         raise BagInputError(f'{path}: the bag has no {" or ".join(missing)} (recorded: '
@@ -76,7 +71,7 @@ def load_walk(path):
     if not ok.any():
         raise BagInputError(f'{path}: pressure_command and joint_states do not overlap')
     period = None
-    ref = _find(data, 'gait_reference')
+    ref = find_topic(data, 'gait_reference')
     if ref is not None:
         periods = [m.period_s for _, m in data[ref]]
         period = float(np.median(periods)) if periods else None

@@ -38,12 +38,6 @@ def _stamp(msg):
     return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
 
 
-def _find(topics, name):
-    """The recorded topic ``name`` in any namespace (the shortest match), or None."""
-    hits = sorted((t for t in topics if t.rsplit('/', 1)[-1] == name), key=len)
-    return hits[0] if hits else None
-
-
 def _from_state(messages):
     rows = []
     modes = []
@@ -123,11 +117,11 @@ def load(path, period_s=None):
         If neither controller_state nor joint_states + gait_reference are usable, or the
         period is unknown.
     """
-    from airgait_bringup.bag import read_topics
+    from airgait_bringup.bag import find_topic, read_topics
 
     topics = read_topics(path)
-    names = {key: _find(topics, key) for key in (STATE_TOPIC, JOINT_TOPIC, REFERENCE_TOPIC,
-                                                 COMMAND_TOPIC)}
+    names = {key: find_topic(topics, key) for key in (STATE_TOPIC, JOINT_TOPIC,
+                                                      REFERENCE_TOPIC, COMMAND_TOPIC)}
     info = {'bag': os.fspath(path), 'topics': {t: len(m) for t, m in sorted(topics.items())}}
     refs = topics.get(names[REFERENCE_TOPIC]) or []
     if period_s is None and refs:

@@ -251,6 +251,11 @@ def run_closed_loop(law, plant, duration_s, *, period_s=2.0, ramp_time_s=None,
     next_ctrl_tick = 0
     last_out = None
     counts = {'control_steps_skipped': 0, 'vented_ticks': 0}
+    # Bound once: this loop runs a thousand times per simulated second.
+    plant_step = plant.step
+    measured = plant.measured_angles
+    set_command = plant.set_pressure_command
+    sent = None     # the set-points the regulators hold (the safety layer's tuple)
     for tick in range(n_ticks):
         now = t0 + tick * dt
         while in_flight and in_flight[0][0] <= tick:
@@ -303,10 +308,14 @@ def run_closed_loop(law, plant, duration_s, *, period_s=2.0, ramp_time_s=None,
             setpoints = safety.update(now)
             if safety.guard.vented:
                 counts['vented_ticks'] += 1
-            plant.set_pressure_command(setpoints)
-            q = plant.measured_angles()
+            # The layer hands back the same tuple while its output holds: the regulators
+            # already hold exactly those values.
+            if setpoints is not sent:
+                set_command(setpoints)
+                sent = setpoints
+            q = measured()
             safety.check_reading((float(q[0]), float(q[1])))
-        plant.run(1)
+        plant_step()
     loop = {'safety': 'none' if safety is None else 'bridge rules (safety.yaml)',
             'timing': timing.source or 'given profile', 'stalls': len(stalls),
             'watchdog_trips': 0 if safety is None else safety.guard.watchdog_trips,

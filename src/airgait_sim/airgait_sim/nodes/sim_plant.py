@@ -88,6 +88,9 @@ class SimPlantNode(Node):
         self.create_service(Trigger, '~/reset_estop', self._on_reset)
         self._rate_hz = rate
         self._ticks = 0
+        # joint_states published so far: /diagnostics carries it, so a recording can be
+        # checked against the publisher's own count.
+        self.joint_states_published = 0
         self._rate_mark = (time.monotonic(), 0)
         self._loop_rate_hz = None
         # Wall time (s) of the plant step that vented the regulators on a latched e-stop.
@@ -138,6 +141,7 @@ class SimPlantNode(Node):
         msg.name = ['hip', 'knee']
         msg.position = [float(q_meas[0]), float(q_meas[1])]
         self._pub.publish(msg)
+        self.joint_states_published += 1
         st = self.plant.state
         true = JointState()
         true.header.stamp = stamp
@@ -214,6 +218,7 @@ class SimPlantNode(Node):
             'estop_reason': estop or '',
             'estop_vented_at_s': ('' if self._estop_vented_at is None
                                   else f'{self._estop_vented_at:.6f}'),
+            'joint_states_published': self.joint_states_published,
             'commands_accepted': g.accepted,
             'commands_dropped': g.dropped,
             'commands_clamped': g.clamped,
