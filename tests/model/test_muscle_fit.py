@@ -413,6 +413,27 @@ def test_pressure_batch_on_a_dense_grid(name):
     np.testing.assert_allclose(back, p, rtol=1e-9, atol=1e-6)
 
 
+@pytest.mark.parametrize('name', sorted(FITS))
+def test_pressure_batch_is_the_scalar_inversion_bit_for_bit(name):
+    # The batch twin computes the same IEEE operations as the scalar hot path: every
+    # branch (clamped low/high, contraction clipped, non-finite input, the linear and
+    # both quadratic roots) gives the very same pressure and flag.
+    fit = FITS[name]
+    (p_min, p_max), (k_min, k_max) = fit.pressure_range_pa, fit.contraction_range
+    rng = np.random.default_rng(7)
+    f_span = max(abs(fit.force(p_min, k_min)), abs(fit.force(p_max, k_min)), 1.0)
+    f = rng.uniform(-0.5 * f_span, 1.5 * f_span, 4000)
+    k = rng.uniform(k_min - 0.1, k_max + 0.1, 4000)
+    f[:6] = [math.nan, math.inf, -math.inf, 0.0, 1e300, -1e300]
+    k[6:9] = [math.nan, math.inf, -math.inf]
+    p_batch, flag_batch = fit.pressure_batch(f, k)
+    scalar = [fit.pressure(float(a), float(b)) for a, b in zip(f, k, strict=True)]
+    assert [p for p, _ in scalar] == p_batch.tolist()
+    assert [fl for _, fl in scalar] == flag_batch.tolist()
+    assert {fl & mf.PRESSURE_STATUS_MASK for _, fl in scalar} >= {
+        mf.PRESSURE_EXACT, mf.PRESSURE_NON_FINITE}
+
+
 def test_check_invertible_rejects_cubic_in_pressure():
     p, k = grid()
     fit = fd.fit_surface(p, k, tondu_force(p, k), 3, 3)

@@ -556,31 +556,47 @@ class PamFit:
         f, k = np.broadcast_arrays(_float_array(force_n, 'pressure_batch: force_n'),
                                    _float_array(k, 'pressure_batch: k'))
         bad = ~(np.isfinite(f) & np.isfinite(k))
-        f = np.where(bad, 0.0, f)
-        k = np.where(bad, k_min, k)
+        any_bad = bool(bad.any())
+        if any_bad:
+            f = np.where(bad, 0.0, f)
+            k = np.where(bad, k_min, k)
         clipped = (k < k_min) | (k > k_max)
         k = np.clip(k, k_min, k_max)
         a = _horner(a_row, k)
         b = _horner(b_row, k)
         c = _horner(c_row, k)
         low = f < (a * p_min + b) * p_min + c
-        high = ~low & (f > (a * p_max + b) * p_max + c)
+        high = f > (a * p_max + b) * p_max + c
+        high &= ~low
         c = c - f
         with np.errstate(all='ignore'):
-            # Every branch is computed everywhere and the right one selected, as in _root.
-            x_lin = np.where(b != 0.0, -c / b, p_min)
-            d = b * b - 4.0 * a * c
-            s = np.sqrt(np.where(d > 0.0, d, 0.0))
-            q = -0.5 * (b + s)
-            x_pos = np.where(q != 0.0, c / q, 0.0)
-            x_neg = 0.5 * (s - b) / a
-        x = np.where(np.abs(a) <= lin * np.abs(b), x_lin, np.where(b >= 0.0, x_pos, x_neg))
-        x = np.clip(x, p_min, p_max)
-        x = np.where(low | bad, p_min, np.where(high, p_max, x))
-        flag = np.where(low, PRESSURE_CLAMPED_LOW, np.where(high, PRESSURE_CLAMPED_HIGH,
-                                                              PRESSURE_EXACT))
-        flag = flag | np.where(clipped, CONTRACTION_CLIPPED, 0)
-        flag = np.where(bad, PRESSURE_NON_FINITE, flag).astype(int)
+            # Every branch is computed everywhere and the right one selected, as in _root
+            # (in place where a temporary is not needed again: same operations, fewer
+            # passes over memory).
+            x_lin = np.divide(-c, b, where=b != 0.0, out=np.full_like(b, p_min))
+            d = b * b
+            d -= 4.0 * a * c
+            np.copyto(d, 0.0, where=~(d > 0.0))
+            s = np.sqrt(d, out=d)
+            q = b + s
+            q *= -0.5
+            x_pos = np.divide(c, q, where=q != 0.0, out=np.zeros_like(q))
+            x_neg = s
+            x_neg -= b
+            x_neg *= 0.5
+            x_neg /= a
+        x = np.where(b >= 0.0, x_pos, x_neg)
+        np.copyto(x, x_lin, where=np.abs(a) <= lin * np.abs(b))
+        np.clip(x, p_min, p_max, out=x)
+        x[high] = p_max
+        flag = high.astype(int)
+        flag *= PRESSURE_CLAMPED_HIGH
+        flag[low] = PRESSURE_CLAMPED_LOW
+        flag[clipped] |= CONTRACTION_CLIPPED
+        x[low] = p_min
+        if any_bad:
+            x[bad] = p_min
+            flag[bad] = PRESSURE_NON_FINITE
         return x, flag
 
     # ---- validity ---------------------------------------------------------------------
