@@ -14,12 +14,15 @@ hashes equal the ones rosidl generates (``tests/experiments`` checks it).
 import glob
 import importlib
 import os
+import time
 
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-#: Subscription depth of the recorder (rosbag2 records with a deep KEEP_LAST queue too).
-RECORD_DEPTH = 1000
+#: Subscription depth of the recorder (rosbag2 records with a deep KEEP_LAST queue too):
+#: ten seconds of the 1 kHz joint_states, so a recorder process that other work holds back
+#: for a while (a loaded 2-core machine) catches up without losing a sample.
+RECORD_DEPTH = 10000
 
 
 def msg_dir():
@@ -101,11 +104,17 @@ class BagRecorder(Node):
     """Records every topic of the graph (or ``topics``) to a new rosbag2 MCAP folder.
 
     Topics are discovered every ``discovery_period_s``; each is subscribed raw with a QoS
-    that matches its publishers and written with the receive time (ns), as ``ros2 bag
+    that matches its publishers and written with the DDS receive time (ns), as ``ros2 bag
     record`` does.  Call :meth:`close` (or destroy the node) to finish the bag.
+
+    The subscriptions belong to a second node that no executor spins: every
+    ``take_period_s`` this node takes everything waiting in their queues in one loop.
+    Dispatched one message at a time by an executor, the recorder's Python callbacks fell
+    seconds behind the graph's 2-3 thousand messages per second on a loaded 2-core
+    machine and lost 1 kHz joint_states (:mod:`airgait_bringup.bag_check`).
     """
 
-    def __init__(self, path, *, topics=None, discovery_period_s=0.1,
+    def __init__(self, path, *, topics=None, discovery_period_s=0.1, take_period_s=0.01,
                  node_name='airgait_bag_recorder', **kwargs):
         super().__init__(node_name, **kwargs)
         from rosbags.rosbag2 import StoragePlugin, Writer
@@ -115,11 +124,14 @@ class BagRecorder(Node):
         self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
         self._writer.open()
         self._wanted = None if topics is None else set(topics)
-        self._subs = {}
+        self._reader = Node(f'{node_name}_reader', context=self.context,
+                            namespace=kwargs.get('namespace'))
+        self._subs = {}             # topic -> (subscription, bag connection)
         self._skipped = set()
         self.counts = {}
         self._discover()
         self._timer = self.create_timer(discovery_period_s, self._discover)
+        self._take_timer = self.create_timer(take_period_s, self.take)
 
     def _discover(self):
         if self._writer is None:
@@ -143,28 +155,40 @@ class BagRecorder(Node):
                 self._skipped.add(topic)
                 continue
             self.counts[topic] = 0
-            self._subs[topic] = self.create_subscription(
-                cls, topic, self._writer_for(topic, conn), subscription_qos(offered), raw=True)
+            sub = self._reader.create_subscription(cls, topic, _never_called,
+                                                   subscription_qos(offered), raw=True)
+            self._subs[topic] = (sub, conn)
 
-    def _writer_for(self, topic, conn):
-        clock = self.get_clock()
-
-        def on_message(data):
-            if self._writer is not None:
-                self._writer.write(conn, clock.now().nanoseconds, data)
-                self.counts[topic] += 1
-        return on_message
+    def take(self, limit=100000):
+        """Write every message waiting in the subscriptions' queues (at most ``limit``)."""
+        writer = self._writer
+        if writer is None:
+            return
+        for topic, (sub, conn) in self._subs.items():
+            n = 0
+            with sub.handle:
+                while n < limit and (taken := sub.handle.take_message(sub.msg_type, True)):
+                    stamp_ns = taken[1]['received_timestamp'] or time.time_ns()
+                    writer.write(conn, stamp_ns, taken[0])
+                    n += 1
+            self.counts[topic] += n
 
     def close(self):
-        """Finish the bag (index and metadata.yaml); further messages are dropped."""
+        """Take what is still queued, then finish the bag (index and metadata.yaml)."""
+        self.take()
         writer, self._writer = self._writer, None
         if writer is not None:
             writer.close()
 
     def destroy_node(self):
-        """Close the bag, then destroy the node."""
+        """Close the bag, then destroy both nodes."""
         self.close()
+        self._reader.destroy_node()
         return super().destroy_node()
+
+
+def _never_called(_msg):
+    """Callback of subscriptions no executor spins (their queues are taken directly)."""
 
 
 _WHAT_TO_PASS = ('pass a rosbag2 folder (the one holding metadata.yaml, as `ros2 bag record` '

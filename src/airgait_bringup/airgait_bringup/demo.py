@@ -21,12 +21,16 @@ from airgait_bringup.graph import (
     NodeSpec,
     check_stop,
     install_sigterm_as_interrupt,
-    spin_once,
 )
 from airgait_bringup.recorder import COLUMNS, StateRecorder
 from airgait_bringup.results import ToolError, results_folder
 from airgait_common.config_files import config_dir, read_yaml
+from airgait_common.realtime import fifo_while
 from airgait_control.model.metrics import tracking_metrics
+
+# SCHED_FIFO priority of the recording while the graph runs: above the machine's other
+# work, below every node of the graph (realtime_priority in config/*.yaml, 20-30).
+RECORDER_PRIORITY = 10
 
 GRAPH = (('airgait_control', 'gait_reference'), ('airgait_control', 'couple_controller'),
          ('airgait_sim', 'sim_plant'))
@@ -80,65 +84,72 @@ def run_live(out_dir, cycles=4, period_s=None, settle_cycles=1, overrides=None,
     context = rclpy.Context()
     rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     recorder = StateRecorder(context=context)
-    # The events executor: the single-threaded one spent so long per message that a bag
-    # recorder among these nodes fell behind the 1 kHz joint_states and lost samples.
+    # The events executor, in a thread of its own: with the single-threaded executor in
+    # this tool's loop a bag recorder fell behind the 1 kHz joint_states and lost samples.
     executor = EventsExecutor(context=context)
     executor.add_node(recorder)
     extras = []
+    spinner = _Spinner(executor)
+    evaluated = codes = None
     try:
         for make in extra_nodes:
             extras.append(make(context))
             executor.add_node(extras[-1])
-        graph.start()
-        log(f'started {", ".join(name for _, name in GRAPH)}; waiting for the controller')
-        t_start = time.monotonic()
-        while not recorder.rows:
-            spin_once(executor, 0.05)
-            check_stop()
-            _check_alive(graph)
-            if time.monotonic() - t_start > start_timeout_s:
-                raise DemoError(f'controller never commanded within {start_timeout_s:g} s '
-                                f'(last status: {recorder.last_status!r})')
-        log(f'walking: {ramp:g} s ramp + {settle_cycles + cycles} cycles of {period:g} s')
-        t_walk = time.monotonic()
-        last_note = 0
-        if on_walk is not None:
-            on_walk(graph)
-        # The walk ends when the recording covers it (by the samples' stamps), not when
-        # this process's clock says so: a recorder that fell behind on a loaded machine
-        # still has the last seconds queued.
-        def covered_s():
-            return recorder.rows[-1][0] - recorder.rows[0][0]
+        with fifo_while(RECORDER_PRIORITY) as scheduling:
+            spinner.start()
+            log(f'recording with {scheduling}')
+            graph.start()
+            log(f'started {", ".join(name for _, name in GRAPH)}; waiting for the controller')
+            t_start = time.monotonic()
+            while not recorder.rows:
+                spinner.wait(0.05)
+                _check_alive(graph)
+                if time.monotonic() - t_start > start_timeout_s:
+                    raise DemoError(f'controller never commanded within {start_timeout_s:g} s '
+                                    f'(last status: {recorder.last_status!r})')
+            log(f'walking: {ramp:g} s ramp + {settle_cycles + cycles} cycles of {period:g} s')
+            t_walk = time.monotonic()
+            last_note = 0
+            if on_walk is not None:
+                on_walk(graph)
+            # The walk ends when the recording covers it (by the samples' stamps), not
+            # when this process's clock says so: a recorder that fell behind on a loaded
+            # machine still has the last seconds queued.
+            def covered_s():
+                return recorder.rows[-1][0] - recorder.rows[0][0]
 
-        while covered_s() < duration:
-            if time.monotonic() - t_walk > duration + start_timeout_s:
-                raise DemoError(f'the recording covers {covered_s():.1f} of {duration:g} s '
-                                f'after {duration + start_timeout_s:g} s')
-            spin_once(executor, 0.02)
-            check_stop()
-            _check_alive(graph)
-            elapsed = int(time.monotonic() - t_walk)
-            if elapsed >= last_note + 2:
-                last_note = elapsed
-                log(f'  {elapsed:3d} s / {duration:.0f} s')
-        evaluated = len(recorder.rows)
-        if hold:
-            log('evaluated walk done; the graph keeps running: Ctrl-C stops it')
-            try:
-                while True:
-                    spin_once(executor, 0.05)
-                    check_stop()
-                    _check_alive(graph)
-            except KeyboardInterrupt:
-                log('stopping the graph')
-        del recorder.rows[evaluated:]
+            while covered_s() < duration:
+                if time.monotonic() - t_walk > duration + start_timeout_s:
+                    raise DemoError(f'the recording covers {covered_s():.1f} of {duration:g} '
+                                    f's after {duration + start_timeout_s:g} s')
+                spinner.wait(0.02)
+                _check_alive(graph)
+                elapsed = int(time.monotonic() - t_walk)
+                if elapsed >= last_note + 2:
+                    last_note = elapsed
+                    log(f'  {elapsed:3d} s / {duration:.0f} s')
+            evaluated = len(recorder.rows)
+            if hold:
+                log('evaluated walk done; the graph keeps running: Ctrl-C stops it')
+                try:
+                    while True:
+                        spinner.wait(0.05)
+                        _check_alive(graph)
+                except KeyboardInterrupt:
+                    log('stopping the graph')
+            codes = graph.stop()
+            # What the graph sent before it stopped is still queued for the recorders.
+            _drain([recorder, *extras])
     finally:
-        codes = graph.stop()
-        _drain(executor, [recorder, *extras])
+        if codes is None:
+            codes = graph.stop()
+        spinner.stop()
         for node in [recorder, *extras]:
             executor.remove_node(node)
             node.destroy_node()
         rclpy.try_shutdown(context=context)
+    if evaluated is not None:
+        del recorder.rows[evaluated:]
     bad = {name: code for name, code in codes.items() if code not in (0, None)}
     if bad:
         log(f'warning: nodes exited with {bad} on shutdown (see {graph.log_dir})')
@@ -151,15 +162,55 @@ def _progress(nodes):
                for n in nodes)
 
 
-def _drain(executor, nodes, quiet_s=0.3, limit_s=5.0):
-    """Spin until the recording nodes took what is still queued for them (bounded)."""
+def _drain(nodes, quiet_s=0.3, limit_s=5.0):
+    """Wait until the recording nodes took what is still queued for them (bounded)."""
     end = time.monotonic() + limit_s
     last, since = _progress(nodes), time.monotonic()
     while time.monotonic() < end and time.monotonic() - since < quiet_s:
-        executor.spin_once(timeout_sec=0.05)
+        time.sleep(0.02)
         now = _progress(nodes)
         if now != last:
             last, since = now, time.monotonic()
+
+
+class _Spinner:
+    """Spins the recording nodes' executor in a thread, so no message waits for the tool.
+
+    :meth:`wait` is the tool's loop's sleep: it raises what the spin thread raised, and
+    a Ctrl-C (SIGINT/SIGTERM, see ``install_sigterm_as_interrupt``) lands in the tool's
+    own thread.
+    """
+
+    def __init__(self, executor):
+        import threading
+        self._executor = executor
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name='recorder-spin', daemon=True)
+        self.error = None
+
+    def _run(self):
+        try:
+            while not self._stop.is_set():
+                self._executor.spin_once(timeout_sec=0.05)
+        except Exception as exc:  # noqa: BLE001 - handed to the tool's thread by wait()
+            self.error = exc
+
+    def start(self):
+        """Start spinning."""
+        self._thread.start()
+
+    def wait(self, seconds):
+        """Sleep ``seconds`` in the tool's thread; raise what stopped the spin thread."""
+        time.sleep(seconds)
+        check_stop()
+        if self.error is not None:
+            raise DemoError(f'the recorder stopped: {self.error}')
+
+    def stop(self):
+        """Stop spinning and wait for the thread (bounded)."""
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=5.0)
 
 
 def _check_alive(graph):

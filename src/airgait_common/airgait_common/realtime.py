@@ -12,6 +12,7 @@ the capability) the node says so in one log line and runs on the normal schedule
 is a best effort, never a reason not to start.
 """
 
+import contextlib
 import gc
 import os
 from dataclasses import dataclass
@@ -93,3 +94,34 @@ def apply_realtime(settings):
     else:
         done.append('normal scheduling (realtime_priority 0)')
     return ', '.join(done)
+
+
+@contextlib.contextmanager
+def fifo_while(priority):
+    """SCHED_FIFO at ``priority`` for every thread of this process inside the block.
+
+    For a tool that must keep up with the graph for a while (a recorder) and then return
+    to ordinary work: threads started inside inherit it, and every thread that was there
+    at the start gets its previous policy back at the end; processes started inside do
+    not (``SCHED_RESET_ON_FORK``).  Best effort as :func:`apply_realtime`: yields the log
+    line saying what the OS granted.
+    """
+    before = {}
+    try:
+        param = os.sched_param(int(priority))
+        for tid in _threads():
+            before[tid] = (os.sched_getscheduler(tid), os.sched_getparam(tid))
+            os.sched_setscheduler(tid, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK, param)
+        done = f'SCHED_FIFO priority {priority}'
+    except (OSError, AttributeError) as exc:
+        reason = getattr(exc, 'strerror', None) or str(exc)
+        done = f'SCHED_FIFO {priority} refused by the OS ({reason}): normal scheduling'
+    try:
+        yield done
+    finally:
+        for tid in _threads():
+            policy, param = before.get(tid, (os.SCHED_OTHER, os.sched_param(0)))
+            try:
+                os.sched_setscheduler(tid, policy, param)
+            except OSError:   # a thread that ended meanwhile
+                pass
