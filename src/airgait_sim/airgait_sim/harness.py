@@ -255,7 +255,7 @@ def run_closed_loop(law, plant, duration_s, *, period_s=2.0, ramp_time_s=None,
     plant_step = plant.step
     measured = plant.measured_angles
     set_command = plant.set_pressure_command
-    sent = None     # the set-points the regulators hold (the safety layer's tuple)
+    sent = None     # the set-points the regulators hold
     for tick in range(n_ticks):
         now = t0 + tick * dt
         while in_flight and in_flight[0][0] <= tick:
@@ -308,9 +308,9 @@ def run_closed_loop(law, plant, duration_s, *, period_s=2.0, ramp_time_s=None,
             setpoints = safety.update(now)
             if safety.guard.vented:
                 counts['vented_ticks'] += 1
-            # The layer hands back the same tuple while its output holds: the regulators
-            # already hold exactly those values.
-            if setpoints is not sent:
+            # While the layer's output holds, the regulators already hold those values
+            # (handing them over again validates and clips six numbers for nothing).
+            if setpoints != sent:
                 set_command(setpoints)
                 sent = setpoints
             q = measured()

@@ -11,6 +11,7 @@ draws from it with a seed, so a run is repeatable and still sees the live graph'
 timing.
 """
 
+import bisect
 import dataclasses
 import math
 
@@ -135,16 +136,41 @@ class TimingProfile:
         return TimingSampler(self, np.random.default_rng(seed))
 
 
+def interp_scalar(x, xp, fp):
+    """``numpy.interp`` of one float, in plain Python (the harness draws twice per step).
+
+    The same IEEE operations as numpy's, so the same value bit for bit: ``fp[0]`` left of
+    ``xp``, ``fp[-1]`` right of it and at its end, ``fp[j]`` at a knot, else the slope
+    form (from the other knot if that gives NaN).  ``xp`` increasing.
+    """
+    if x > xp[-1]:
+        return float(fp[-1])
+    if x < xp[0]:
+        return float(fp[0])
+    j = bisect.bisect_right(xp, x) - 1
+    if j >= len(xp) - 1:
+        return float(fp[-1])
+    if x == xp[j]:
+        return float(fp[j])
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    value = slope * (x - xp[j]) + fp[j]
+    if value != value:
+        value = slope * (x - xp[j + 1]) + fp[j + 1]
+        if value != value and fp[j] == fp[j + 1]:
+            value = fp[j]
+    return float(value)
+
+
 class TimingSampler:
     """Seeded draws from a :class:`TimingProfile` (inverse-CDF on the quantile tables)."""
 
     def __init__(self, profile, rng):
         self.profile = profile
         self._rng = rng
-        self._levels = np.asarray(LEVELS)
+        self._levels = tuple(float(v) for v in LEVELS)
 
     def _draw(self, table):
-        return float(np.interp(self._rng.random(), self._levels, table))
+        return interp_scalar(self._rng.random(), self._levels, table)
 
     def delay_s(self) -> float:
         """One sample-to-command delay, s."""

@@ -366,9 +366,15 @@ class CoupleControlLaw:
             return self._step_chunk(ref, meas)
         # Chunks keep numpy's temporaries in cache: 2-2.5x the throughput of one pass
         # over 1e5 states (make bench).
-        parts = [self._step_chunk(ref[i:i + BATCH_CHUNK], meas[i:i + BATCH_CHUNK])
-                 for i in range(0, n, BATCH_CHUNK)]
-        return {key: np.concatenate([part[key] for part in parts]) for key in parts[0]}
+        out = None
+        for i in range(0, n, BATCH_CHUNK):
+            part = self._step_chunk(ref[i:i + BATCH_CHUNK], meas[i:i + BATCH_CHUNK])
+            if out is None:     # the outputs, allocated once from the first chunk's
+                out = {key: np.empty((n, *v.shape[1:]), dtype=v.dtype)
+                       for key, v in part.items()}
+            for key, v in part.items():
+                out[key][i:i + len(v)] = v
+        return out
 
     def _step_chunk(self, ref, meas):
         """:meth:`step_batch` on validated arrays of one chunk."""

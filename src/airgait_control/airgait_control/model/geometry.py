@@ -354,32 +354,40 @@ class MuscleGeometry:
         qh = np.asarray(q_hip, dtype=float)
         qk = np.asarray(q_knee, dtype=float)
         s_h, s_k = self.signs
-        zero = np.zeros(np.broadcast(qh, qk).shape)
+        shape = np.broadcast(qh, qk).shape
+
+        def full(a):
+            return a if a.shape == shape else np.broadcast_to(a, shape).copy()
+
+        # Each trigonometric function is evaluated once per angle (numpy calls on whole
+        # arrays are what this costs).
         if not self.biarticular:
             q = qh if self.joint == HIP else qk
             s = s_h if self.joint == HIP else s_k
             ac, bc = self.proximal_m, self.distal_m
             alpha = self.theta0_rad - s * q
-            length = np.sqrt(ac * ac + bc * bc - 2.0 * ac * bc * np.cos(alpha))
-            arm = s * ac * bc * np.sin(alpha) / length
-            arm_h, arm_k = (arm + zero, zero) if self.joint == HIP else (zero, arm + zero)
+            length = full(np.sqrt(ac * ac + bc * bc - 2.0 * ac * bc * np.cos(alpha)))
+            arm = full(s * ac * bc * np.sin(alpha) / length)
+            zero = np.zeros(shape)
+            arm_h, arm_k = (arm, zero) if self.joint == HIP else (zero, arm)
         else:
             l1, ad, cb = self.thigh_length_m, self.distal_m, self.proximal_m
             alpha2 = math.pi - self.gamma_rad - s_k * qk
-            x = l1 - ad * np.cos(alpha2)
+            cos2 = np.cos(alpha2)
+            x = l1 - ad * cos2
             y = ad * np.sin(alpha2)
             ac = np.hypot(x, y)
             beta = np.arctan2(y, x)
             alpha1 = self.theta0_rad - s_h * qh
             alpha3 = alpha1 - beta
-            length = np.sqrt(ac * ac + cb * cb - 2.0 * ac * cb * np.cos(alpha3))
-            dl_da1 = ac * cb * np.sin(alpha3) / length
+            cos3 = np.cos(alpha3)
+            sin3 = np.sin(alpha3)
+            length = full(np.sqrt(ac * ac + cb * cb - 2.0 * ac * cb * cos3))
+            dl_da1 = ac * cb * sin3 / length
             dac = l1 * y / ac
-            dbeta = ad * (l1 * np.cos(alpha2) - ad) / (ac * ac)
-            dl_da2 = (dac * (ac - cb * np.cos(alpha3)) - ac * cb * np.sin(alpha3) * dbeta) \
-                / length
-            arm_h, arm_k = s_h * dl_da1 + zero, s_k * dl_da2 + zero
-            length = length + zero
+            dbeta = ad * (l1 * cos2 - ad) / (ac * ac)
+            dl_da2 = (dac * (ac - cb * cos3) - ac * cb * sin3 * dbeta) / length
+            arm_h, arm_k = full(s_h * dl_da1), full(s_k * dl_da2)
         return length, (self.rest_length_m - length) / self.rest_length_m, arm_h, arm_k
 
     def check_range(self, joint_range, max_contraction=DEFAULT_MAX_CONTRACTION, *,
@@ -687,5 +695,8 @@ class LegGeometry:
                              f'shapes {qh.shape} and {qk.shape}')
         if not (np.all(np.isfinite(qh)) and np.all(np.isfinite(qk))):
             raise InputError('geometry: non-finite angles')
-        cols = [m.evaluate_batch(qh, qk) for m in self._muscles]
-        return tuple(np.column_stack([c[i] for c in cols]) for i in range(4))
+        out = np.empty((4, qh.size, len(self._muscles)))
+        for j, m in enumerate(self._muscles):
+            for i, col in enumerate(m.evaluate_batch(qh, qk)):
+                out[i, :, j] = col
+        return tuple(out)
