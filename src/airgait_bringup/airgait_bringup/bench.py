@@ -13,7 +13,7 @@ min/median/max over repeated runs), printed as one table and written to ``bench.
    harness (1 kHz plant, 200 Hz control).
 3. **rclpy floor**: two minimal processes (:mod:`airgait_bringup.floor`) exchanging the
    graph's control traffic at its rates, QoS, executor and scheduling, measured exactly as
-   the graph is (part 4) at each of its configurations, first.
+   the graph is (part 4), right before the graph at each of its configurations.
 4. **Live graph**: gait_reference and sim_plant, then couple_controller restarted per
    configuration (rate x executor x trigger), each its own process as ``airgait demo``
    runs them, on a ROS domain of its own.  This process reads ``pressure_command`` (and
@@ -47,8 +47,8 @@ import time
 
 import numpy as np
 
-from airgait_bringup.bench_floor import floor_ratios, live_floor, matching_floor
-from airgait_bringup.bench_live import EXECUTORS, RATES_HZ, TRIGGERS, live_graph
+from airgait_bringup.bench_floor import floor_ratios, interleaved, matching_floor
+from airgait_bringup.bench_live import EXECUTORS, RATES_HZ, TRIGGERS
 from airgait_bringup.bench_model import model_costs, offline_speed
 from airgait_bringup.bench_mpc import mpc_costs
 from airgait_bringup.bench_table import (
@@ -139,10 +139,8 @@ def run_bench(plan, out_dir, *, config=None, live=True, log=print):
     log('mode mpc along a walk ...')
     results['mpc'] = mpc_costs(config, plan)
     if live:
-        log('rclpy floor ...')
-        results['floor'] = live_floor(out_dir, plan, log)
-        log('live graph ...')
-        results['live'] = live_graph(out_dir, plan, log)
+        log('rclpy floor and live graph, configuration by configuration ...')
+        results['floor'], results['live'] = interleaved(out_dir, plan, log)
         for run in results['live']:
             floor = None if 'error' in run else matching_floor(run, results['floor'])
             if floor is not None:

@@ -8,6 +8,7 @@ configuration: every process's CPU per message of the control traffic, the whole
 CPU and the sample -> command latency, each as a ratio to the floor.
 """
 
+import dataclasses
 import os
 import sys
 
@@ -106,6 +107,23 @@ def live_floor(out_dir, plan, log=print):
                 runs.append({'rate_nominal_hz': float(rate), 'executor': executor,
                              'trigger': trigger, 'mode': 'floor', 'error': str(exc)})
     return runs
+
+
+def interleaved(out_dir, plan, log=print):
+    """The floor and the graph, configuration by configuration: ``(floor runs, graph runs)``.
+
+    Each configuration's floor run comes right before its graph runs, each pair on a
+    freshly started base, so the load the machine's other work puts on both is that of
+    the same minute (measured in two phases, the load average went from 6 to 31 between
+    the floor and the graph here).
+    """
+    from airgait_bringup.bench_live import live_graph
+    floors, graphs = [], []
+    for key in floor_configs(plan.live_configs):
+        floors += live_floor(out_dir, dataclasses.replace(plan, live_configs=(key,)), log)
+        mine = tuple(c for c in plan.live_configs if tuple(c[:3]) == key)
+        graphs += live_graph(out_dir, dataclasses.replace(plan, live_configs=mine), log)
+    return floors, graphs
 
 
 def topic_rates_hz(run):
