@@ -255,7 +255,6 @@ def run_closed_loop(law, plant, duration_s, *, period_s=2.0, ramp_time_s=None,
     plant_step = plant.step
     measured = plant.measured_angles
     set_command = plant.set_pressure_command
-    sent = None     # the set-points the regulators hold
     for tick in range(n_ticks):
         now = t0 + tick * dt
         while in_flight and in_flight[0][0] <= tick:
@@ -308,11 +307,7 @@ def run_closed_loop(law, plant, duration_s, *, period_s=2.0, ramp_time_s=None,
             setpoints = safety.update(now)
             if safety.guard.vented:
                 counts['vented_ticks'] += 1
-            # While the layer's output holds, the regulators already hold those values
-            # (handing them over again validates and clips six numbers for nothing).
-            if setpoints != sent:
-                set_command(setpoints)
-                sent = setpoints
+            set_command(setpoints)
             q = measured()
             safety.check_reading((float(q[0]), float(q[1])))
         plant_step()
