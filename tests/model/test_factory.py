@@ -34,6 +34,10 @@ def test_every_mode_of_the_spec_has_its_law():
         assert isinstance(ctl.law(mode), kind), mode
     # Modes plan and mpc run on the couple law itself (one lag compensator, one slew).
     assert ctl.planned.couple is ctl.couple and ctl.mpc.couple is ctl.couple
+    # Where no plan fits, mode plan runs the predictive law: it is built with it.
+    assert ctl.planned.fallback is ctl.mpc
+    only_plan = build_controller(SHIPPED, model=MODEL, safety=SAFETY, modes=('plan',))
+    assert only_plan.planned.fallback is only_plan.mpc is not None
     assert ctl.planned.plan_periods_s == (1.0, 2.0)
 
 

@@ -83,7 +83,8 @@ def make_law(config_dir, controller, seed=None, overrides=None, mismatch=True,
     if params.get('mode') == 'plan' and model_path is not None:
         raise ValueError('mode plan: the shipped plans are made for the model of '
                          'config_dir, not for ' + model_path)
-    if params.get('mode') == 'mpc':
+    if params.get('mode') in ('mpc', 'plan'):
+        # Mode plan runs the predictive law where no plan fits.
         params['mpc_budget_s'] = 0.0
     return build(config_dir, seed=seed, law_overrides=params, mismatch=mismatch,
                  sim_overrides=sim_overrides, subject=subject, model_path=model_path)

@@ -145,7 +145,8 @@ def build_controller(params: Mapping[str, Any], *, model: ModelConfig | None = N
         An already loaded safety configuration (default: ``params['safety_config']``).
     modes : iterable of str, optional
         The modes to build besides couple (default: every mode, as the node does, so a
-        switch at run time finds its law).  Plans that do not fit the model, the control
+        switch at run time finds its law; plan brings mpc, its fallback where no plan
+        fits).  Plans that do not fit the model, the control
         rate or the regulator model stop the build (ConfigError) when ``params['mode']``
         is ``plan`` and are left out with the reason (``rejected``) otherwise.
     limits : mapping, optional
@@ -162,6 +163,10 @@ def build_controller(params: Mapping[str, Any], *, model: ModelConfig | None = N
     unknown = modes - set(MODES)
     if unknown:
         raise ConfigError(f'modes: unknown {sorted(unknown)} (known: {", ".join(MODES)})')
+    if 'plan' in modes:
+        # Where no plan fits (other periods, the amplitude ramp) mode plan runs the
+        # predictive law: the couple law does not settle at fast gaits under the slew limit.
+        modes.add('mpc')
     if safety is None:
         try:
             safety = load_safety_config(params['safety_config'])
@@ -179,6 +184,7 @@ def build_controller(params: Mapping[str, Any], *, model: ModelConfig | None = N
     cocontraction = (CoContractionLaw(model.geometry, model.fit, settings.cocontraction)
                      if 'cocontraction' in modes else None)
     plan_dir = params['plan_dir'] or os.path.join(os.path.dirname(model.path or '.'), 'plans')
+    mpc = PredictiveCoupleLaw(couple, dt, settings.mpc) if 'mpc' in modes else None
     planned = None
     rejected: list[tuple[Any, str]] = []
     if 'plan' in modes:
@@ -187,8 +193,7 @@ def build_controller(params: Mapping[str, Any], *, model: ModelConfig | None = N
         sink = None if params['mode'] == 'plan' else rejected
         planned = PlannedCoupleLaw(couple, load_plans(plan_dir, sink),
                                    model_fingerprint(model.raw), dt,
-                                   params['plan_max_correction_pa'], sink)
-    mpc = PredictiveCoupleLaw(couple, dt, settings.mpc) if 'mpc' in modes else None
+                                   params['plan_max_correction_pa'], sink, fallback=mpc)
     return Controller(params=params, limits=dict(limits), model=model, couple=couple,
                       cocontraction=cocontraction, planned=planned, mpc=mpc,
                       plan_dir=plan_dir, rejected=rejected)

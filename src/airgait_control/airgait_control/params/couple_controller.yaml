@@ -48,7 +48,9 @@ couple_controller:
     choices: [couple, cocontraction, plan, mpc]
   # mode plan: couple control with the planned feed-forward and time-varying LQR of
   # `airgait plan` wherever a plan fits the reference (its period within 1 %, the same
-  # curve within 0.02 rad), the couple law elsewhere (start ramp, other speeds).
+  # curve within 0.02 rad), the predictive law of mode mpc elsewhere (start ramp, other
+  # speeds).  At the 1 s cycle on the loop with the bridge's rules and the live timing:
+  # hip/knee RMSE 1.41/2.72 deg; the couple law leaves the soft limits there.
   plan_dir:
     type: string
     default_value: ""
