@@ -184,7 +184,6 @@ def build_controller(params: Mapping[str, Any], *, model: ModelConfig | None = N
     cocontraction = (CoContractionLaw(model.geometry, model.fit, settings.cocontraction)
                      if 'cocontraction' in modes else None)
     plan_dir = params['plan_dir'] or os.path.join(os.path.dirname(model.path or '.'), 'plans')
-    mpc = PredictiveCoupleLaw(couple, dt, settings.mpc) if 'mpc' in modes else None
     planned = None
     rejected: list[tuple[Any, str]] = []
     # Mode plan runs the predictive law where no plan fits (the start ramp, other speeds):
