@@ -173,10 +173,10 @@ class LiveBench:
         import rclpy
 
         from airgait_bringup.graph import NodeGraph
-        from airgait_common.config_files import config_dir, read_yaml
+        from airgait_common.config_files import config_dir
+        from airgait_common.param_spec import node_parameters
         self.config = config_dir()
-        gait = read_yaml(os.path.join(self.config, 'gait_reference.yaml'))
-        self.reference_hz = float(next(iter(gait.values()))['ros__parameters']['rate_hz'])
+        self.reference_hz = float(node_parameters(self.config, 'gait_reference')['rate_hz'])
         self._saved_range = os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')
         os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
         try:
