@@ -18,8 +18,14 @@ import pytest
 
 # realpath: each package's test/ reaches these tests through a symlink (colcon test).
 _ROOT = os.path.dirname(os.path.dirname(os.path.realpath(__file__)))
-for _pkg in ('airgait_common', 'airgait_control', 'airgait_sim', 'airgait_hw', 'airgait_bringup',
-             'airgait_console'):
+for _pkg in (
+    'airgait_common',
+    'airgait_control',
+    'airgait_sim',
+    'airgait_hw',
+    'airgait_bringup',
+    'airgait_console',
+):
     _path = os.path.join(_ROOT, 'src', _pkg)
     if _path not in sys.path:
         sys.path.insert(0, _path)
@@ -40,6 +46,7 @@ REAL_TIME_MARKS = ('live', 'timing')
 
 try:
     import airgait_msgs.msg  # noqa: F401
+
     _WORKSPACE_PROBLEM = None
 except ImportError as exc:  # only outside `make test`
     _WORKSPACE_PROBLEM = str(exc)
@@ -49,18 +56,23 @@ except ImportError as exc:  # only outside `make test`
 def _require_workspace(request):
     """Fail (never skip) a ROS test when the workspace is not built and sourced."""
     if _WORKSPACE_PROBLEM and 'tests/nodes' in os.path.realpath(str(request.node.fspath)):
-        pytest.fail(f'airgait_msgs not importable ({_WORKSPACE_PROBLEM}): run `make test` '
-                    'or `make build && source ./activate`')
+        pytest.fail(
+            f'airgait_msgs not importable ({_WORKSPACE_PROBLEM}): run `make test` '
+            'or `make build && source ./activate`'
+        )
 
 
 # Node-parameter style names of the safety rules -> their place in config/safety.yaml.
 SAFETY_KEYS = {
-    'min_pressure_pa': ('pressure', 'min_pa'), 'max_pressure_pa': ('pressure', 'max_pa'),
+    'min_pressure_pa': ('pressure', 'min_pa'),
+    'max_pressure_pa': ('pressure', 'max_pa'),
     'safe_pressure_pa': ('pressure', 'safe_pa'),
     'max_slew_pa_per_s': ('pressure', 'max_slew_pa_per_s'),
-    'watchdog_timeout_s': ('watchdog_timeout_s',), 'update_rate_hz': ('update_rate_hz',),
+    'watchdog_timeout_s': ('watchdog_timeout_s',),
+    'update_rate_hz': ('update_rate_hz',),
     'command_loss_ramp_pa_per_s': ('command_loss_ramp_pa_per_s',),
-    'hip_min_rad': ('soft_limits_rad', 'hip_min'), 'hip_max_rad': ('soft_limits_rad', 'hip_max'),
+    'hip_min_rad': ('soft_limits_rad', 'hip_min'),
+    'hip_max_rad': ('soft_limits_rad', 'hip_max'),
     'knee_min_rad': ('soft_limits_rad', 'knee_min'),
     'knee_max_rad': ('soft_limits_rad', 'knee_max'),
 }
@@ -71,6 +83,7 @@ def write_safety_config(folder, **changes):
     import tempfile
 
     import yaml
+
     with open(os.path.join(CONFIG_DIR, 'safety.yaml'), encoding='utf-8') as fh:
         doc = yaml.safe_load(fh)
     for name, value in changes.items():
@@ -88,10 +101,13 @@ def write_safety_config(folder, **changes):
 
 def pytest_configure(config):
     """The markers of every lane, here so that `make test` and `colcon test` share them."""
-    config.addinivalue_line('markers', 'live: starts ROS nodes or an rclpy context (needs the '
-                            'built workspace; `make test-live`)')
-    config.addinivalue_line('markers', 'timing: runs against the wall clock: real-time '
-                            'processes, device-link timeouts')
+    config.addinivalue_line(
+        'markers',
+        'live: starts ROS nodes or an rclpy context (needs the built workspace; `make test-live`)',
+    )
+    config.addinivalue_line(
+        'markers', 'timing: runs against the wall clock: real-time processes, device-link timeouts'
+    )
 
 
 def pytest_report_header(config):
@@ -101,18 +117,23 @@ def pytest_report_header(config):
 
 def pytest_collection_modifyitems(config, items):
     """A live or timing test without its own timeout is a collection error."""
-    missing = [item.nodeid for item in items
-               if any(item.get_closest_marker(m) for m in REAL_TIME_MARKS)
-               and item.get_closest_marker('timeout') is None]
+    missing = [
+        item.nodeid
+        for item in items
+        if any(item.get_closest_marker(m) for m in REAL_TIME_MARKS)
+        and item.get_closest_marker('timeout') is None
+    ]
     if missing:
-        raise pytest.UsageError('live/timing tests without a timeout marker: '
-                                + ', '.join(missing))
+        raise pytest.UsageError(
+            'live/timing tests without a timeout marker: ' + ', '.join(missing)
+        )
 
 
 @pytest.fixture
 def ctx():
     """A fresh rclpy context for an in-process node test, shut down after it."""
     import rclpy
+
     context = rclpy.Context()
     rclpy.init(context=context)
     yield context
@@ -126,4 +147,5 @@ def flat(*values):
     q_knee and optionally qd_hip, qd_knee: what the model tests write inline.
     """
     from airgait_control.model.inputs import Measured, Reference
+
     return Reference(*values[:6]), Measured(*values[6:])

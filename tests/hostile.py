@@ -26,8 +26,7 @@ import time
 import yaml
 
 # Not conftest's: this module also runs as the forger process (main), outside pytest.
-CONFIG_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-                          'config')
+CONFIG_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'config')
 
 # s: what the set-point check allows beyond the recorded interval between two set-points
 # (the guard times its step at its own clock reading, just before the recorded one).
@@ -71,6 +70,7 @@ def _stamp(msg, t_s):
 def joint_states(rng: random.Random, now_s: float):
     """One hostile JointState stamped around ``now_s`` (s); every one must be refused."""
     from sensor_msgs.msg import JointState
+
     msg = JointState()
     case = rng.randrange(9)
     names, positions, t = ['hip', 'knee'], [0.1, 0.3], now_s
@@ -79,22 +79,31 @@ def joint_states(rng: random.Random, now_s: float):
     elif case == 1:
         positions = [0.1, rng.choice(HUGE)]
     elif case == 2:
-        positions = [-rng.uniform(3.2, 1e6), 0.2]           # negative, beyond a turn
+        positions = [-rng.uniform(3.2, 1e6), 0.2]  # negative, beyond a turn
     elif case == 3:
-        positions = [0.1] * rng.randrange(2)                 # too few
+        positions = [0.1] * rng.randrange(2)  # too few
     elif case == 4:
-        names = rng.choice([['HIP', 'KNEE'], ['hip'], ['knee'], ['ankle', 'toe'], [],
-                            ['hip', 'hip', 'knee'], ['hip ', 'knee']])
+        names = rng.choice(
+            [
+                ['HIP', 'KNEE'],
+                ['hip'],
+                ['knee'],
+                ['ankle', 'toe'],
+                [],
+                ['hip', 'hip', 'knee'],
+                ['hip ', 'knee'],
+            ]
+        )
         positions = [0.1] * len(names)
     elif case == 5:
         # Names in another order, positions mislabelled, stamped out of order.
         names, positions, t = ['knee', 'hip'], [0.3, 0.1], now_s - rng.uniform(0.5, 100.0)
     elif case == 6:
-        t = now_s - rng.uniform(0.5, 1e5)                    # old: out of order
+        t = now_s - rng.uniform(0.5, 1e5)  # old: out of order
     elif case == 7:
-        t = now_s + rng.uniform(1.0, 1e6)                    # from the future
+        t = now_s + rng.uniform(1.0, 1e6)  # from the future
     else:
-        names, positions = ['hip', 'knee', 'hip'], [0.1, 0.3, 0.2]   # hip twice
+        names, positions = ['hip', 'knee', 'hip'], [0.1, 0.3, 0.2]  # hip twice
     msg.name = names
     msg.position = [float(p) for p in positions]
     _stamp(msg, max(t, 0.0))
@@ -104,14 +113,24 @@ def joint_states(rng: random.Random, now_s: float):
 def gait_reference(rng: random.Random, now_s: float, soft_limits: dict):
     """One hostile GaitReference stamped around ``now_s`` (s); every one must be refused."""
     from airgait_msgs.msg import GaitReference
+
     msg = GaitReference()
     msg.phase, msg.period_s = 0.25, 2.0
     msg.hip_position_rad, msg.knee_position_rad = 0.1, 0.3
     t = now_s
     case = rng.randrange(8)
-    field = rng.choice(('phase', 'period_s', 'hip_position_rad', 'hip_velocity_rad_s',
-                        'hip_acceleration_rad_s2', 'knee_position_rad',
-                        'knee_velocity_rad_s', 'knee_acceleration_rad_s2'))
+    field = rng.choice(
+        (
+            'phase',
+            'period_s',
+            'hip_position_rad',
+            'hip_velocity_rad_s',
+            'hip_acceleration_rad_s2',
+            'knee_position_rad',
+            'knee_velocity_rad_s',
+            'knee_acceleration_rad_s2',
+        )
+    )
     if case == 0:
         setattr(msg, field, rng.choice(BAD_FLOATS))
     elif case == 1:
@@ -123,8 +142,11 @@ def gait_reference(rng: random.Random, now_s: float, soft_limits: dict):
     elif case == 4:
         joint = rng.choice(('hip', 'knee'))
         beyond = soft_limits[f'{joint}_max'] + rng.uniform(0.01, 2.0)
-        setattr(msg, f'{joint}_position_rad', beyond if rng.random() < 0.5 else
-                soft_limits[f'{joint}_min'] - rng.uniform(0.01, 2.0))
+        setattr(
+            msg,
+            f'{joint}_position_rad',
+            beyond if rng.random() < 0.5 else soft_limits[f'{joint}_min'] - rng.uniform(0.01, 2.0),
+        )
     elif case == 5:
         t = now_s - rng.uniform(0.5, 1e5)
     elif case == 6:
@@ -140,6 +162,7 @@ def pressure_command(rng: random.Random, now_s: float, safety: dict):
     from rclpy.serialization import serialize_message
 
     from airgait_msgs.msg import MusclePressures
+
     lo, hi = safety['pressure']['min_pa'], safety['pressure']['max_pa']
     msg = MusclePressures()
     _stamp(msg, now_s + rng.choice((0.0, -1e4, 1e4)))
@@ -152,10 +175,10 @@ def pressure_command(rng: random.Random, now_s: float, safety: dict):
         values[rng.randrange(6)] = rng.choice((hi * 1.5, 1e300, 1e12, 1.7e308))
         kind = 'clamped'
     elif case == 2:
-        values[rng.randrange(6)] = -rng.uniform(1.0, 1e9)    # vacuum: below min
+        values[rng.randrange(6)] = -rng.uniform(1.0, 1e9)  # vacuum: below min
         kind = 'clamped'
     elif case == 3:
-        values = [hi if rng.random() < 0.5 else lo] * 6      # full-scale flip
+        values = [hi if rng.random() < 0.5 else lo] * 6  # full-scale flip
         kind = 'valid'
     elif case == 4:
         msg.pressure_pa = values
@@ -175,17 +198,27 @@ def parameter_sets(rng: random.Random, descriptors, count: int):
     describe_parameters service).
     """
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-    kinds = {ParameterType.PARAMETER_DOUBLE: 'double_value',
-             ParameterType.PARAMETER_INTEGER: 'integer_value',
-             ParameterType.PARAMETER_BOOL: 'bool_value',
-             ParameterType.PARAMETER_STRING: 'string_value'}
-    samples = {'double_value': 0.5, 'integer_value': 3, 'bool_value': True,
-               'string_value': 'x', 'double_array_value': [1.0, 2.0]}
-    types = {'double_value': ParameterType.PARAMETER_DOUBLE,
-             'integer_value': ParameterType.PARAMETER_INTEGER,
-             'bool_value': ParameterType.PARAMETER_BOOL,
-             'string_value': ParameterType.PARAMETER_STRING,
-             'double_array_value': ParameterType.PARAMETER_DOUBLE_ARRAY}
+
+    kinds = {
+        ParameterType.PARAMETER_DOUBLE: 'double_value',
+        ParameterType.PARAMETER_INTEGER: 'integer_value',
+        ParameterType.PARAMETER_BOOL: 'bool_value',
+        ParameterType.PARAMETER_STRING: 'string_value',
+    }
+    samples = {
+        'double_value': 0.5,
+        'integer_value': 3,
+        'bool_value': True,
+        'string_value': 'x',
+        'double_array_value': [1.0, 2.0],
+    }
+    types = {
+        'double_value': ParameterType.PARAMETER_DOUBLE,
+        'integer_value': ParameterType.PARAMETER_INTEGER,
+        'bool_value': ParameterType.PARAMETER_BOOL,
+        'string_value': ParameterType.PARAMETER_STRING,
+        'double_array_value': ParameterType.PARAMETER_DOUBLE_ARRAY,
+    }
 
     def param(name, field, value):
         v = ParameterValue(type=types[field])
@@ -196,28 +229,46 @@ def parameter_sets(rng: random.Random, descriptors, count: int):
         own = kinds.get(desc.type)
         if desc.read_only:
             # Any value, even a well-typed one in range, is refused.
-            return param(name, own, samples[own]) if rng.random() < 0.5 else \
-                param(name, *_other_type(rng, own, samples))
+            return (
+                param(name, own, samples[own])
+                if rng.random() < 0.5
+                else param(name, *_other_type(rng, own, samples))
+            )
         choice = rng.randrange(4)
-        if choice == 0 or own == 'bool_value' or (
-                own == 'string_value' and not desc.additional_constraints):
+        if (
+            choice == 0
+            or own == 'bool_value'
+            or (own == 'string_value' and not desc.additional_constraints)
+        ):
             return param(name, *_other_type(rng, own, samples))
         if own == 'string_value':
             return param(name, own, rng.choice(('bogus', '', 'COUPLE', 'couple ', '\u00e9')))
         if own == 'double_value':
             r = desc.floating_point_range[0]
-            bad = (r.to_value + 1.0 + abs(r.to_value), r.from_value - 1.0 - abs(r.from_value),
-                   *BAD_FLOATS, *HUGE)
+            bad = (
+                r.to_value + 1.0 + abs(r.to_value),
+                r.from_value - 1.0 - abs(r.from_value),
+                *BAD_FLOATS,
+                *HUGE,
+            )
             return param(name, own, rng.choice(bad))
         r = desc.integer_range[0]
-        return param(name, own, rng.choice((r.to_value + 1, r.from_value - 1, 2**62, -2**62)))
+        return param(name, own, rng.choice((r.to_value + 1, r.from_value - 1, 2**62, -(2**62))))
 
     names = sorted(descriptors)
     out = []
     for i in range(count):
         if rng.random() < 0.2:
-            name = rng.choice((f'no_such_parameter_{i}', 'Mode', 'rate hz', '__ns',
-                               'qos_overrides.x', f'{rng.choice(names)}_typo'))
+            name = rng.choice(
+                (
+                    f'no_such_parameter_{i}',
+                    'Mode',
+                    'rate hz',
+                    '__ns',
+                    'qos_overrides.x',
+                    f'{rng.choice(names)}_typo',
+                )
+            )
             out.append(param(name, *_other_type(rng, None, samples)))
         else:
             name = rng.choice(names)
@@ -227,8 +278,9 @@ def parameter_sets(rng: random.Random, descriptors, count: int):
 
 def _other_type(rng, own, samples):
     # An integer is a valid spelling of a double parameter (the nodes take -p R:=150).
-    wrong = [f for f in samples
-             if f != own and not (own == 'double_value' and f == 'integer_value')]
+    wrong = [
+        f for f in samples if f != own and not (own == 'double_value' and f == 'integer_value')
+    ]
     field = rng.choice(wrong)
     return field, samples[field]
 
@@ -238,11 +290,11 @@ class ParameterAttack:
 
     def __init__(self, probe, spin_until, remote):
         from rcl_interfaces.srv import DescribeParameters, ListParameters, SetParameters
+
         self._spin_until = spin_until
         self.remote = remote
         self._list = probe.create_client(ListParameters, f'{remote}/list_parameters')
-        self._describe = probe.create_client(DescribeParameters,
-                                             f'{remote}/describe_parameters')
+        self._describe = probe.create_client(DescribeParameters, f'{remote}/describe_parameters')
         self._set = probe.create_client(SetParameters, f'{remote}/set_parameters')
         self._types = (ListParameters, DescribeParameters, SetParameters)
 
@@ -265,9 +317,10 @@ class ParameterAttack:
         changes = parameter_sets(rng, self.descriptors(), count)
         results = []
         for i in range(0, len(changes), chunk):
-            request = set_t.Request(parameters=changes[i:i + chunk])
-            results.extend(zip(changes[i:i + chunk],
-                               self._call(self._set, request).results, strict=True))
+            request = set_t.Request(parameters=changes[i : i + chunk])
+            results.extend(
+                zip(changes[i : i + chunk], self._call(self._set, request).results, strict=True)
+            )
         return results
 
 
@@ -316,22 +369,29 @@ def main(argv=None):
 
     from airgait_common.node_helpers import COMMAND_QOS, SENSOR_QOS
     from airgait_msgs.msg import GaitReference, MusclePressures
+
     args = (argv or sys.argv)[1:]
     seed, pace_s, burst, every = int(args[0]), float(args[1]), int(args[2]), int(args[3])
     counts = [int(a) for a in args[4:7]]
     rclpy.init()
     node = rclpy.create_node('forger')
-    pubs = {'joint_states': node.create_publisher(JointState, 'joint_states', SENSOR_QOS),
-            'gait_reference': node.create_publisher(GaitReference, 'gait_reference',
-                                                    COMMAND_QOS),
-            'pressure_command': node.create_publisher(MusclePressures, 'pressure_command',
-                                                      COMMAND_QOS)}
+    pubs = {
+        'joint_states': node.create_publisher(JointState, 'joint_states', SENSOR_QOS),
+        'gait_reference': node.create_publisher(GaitReference, 'gait_reference', COMMAND_QOS),
+        'pressure_command': node.create_publisher(
+            MusclePressures, 'pressure_command', COMMAND_QOS
+        ),
+    }
     deadline = time.monotonic() + 30.0
     while time.monotonic() < deadline and not all(
-            p.get_subscription_count() > 0 for p in pubs.values()):
+        p.get_subscription_count() > 0 for p in pubs.values()
+    ):
         rclpy.spin_once(node, timeout_sec=0.05)
-    plan = (['joint_states'] * counts[0] + ['gait_reference'] * counts[1]
-            + ['pressure_command'] * counts[2])
+    plan = (
+        ['joint_states'] * counts[0]
+        + ['gait_reference'] * counts[1]
+        + ['pressure_command'] * counts[2]
+    )
     random.Random(seed).shuffle(plan)
 
     def spin(seconds):
@@ -342,9 +402,17 @@ def main(argv=None):
                 return
 
     t0 = time.monotonic()
-    result = forge(plan, seed, pace_s, burst, every, safety_yaml(),
-                   lambda: node.get_clock().now().nanoseconds * 1e-9,
-                   lambda topic, msg: pubs[topic].publish(msg), spin)
+    result = forge(
+        plan,
+        seed,
+        pace_s,
+        burst,
+        every,
+        safety_yaml(),
+        lambda: node.get_clock().now().nanoseconds * 1e-9,
+        lambda topic, msg: pubs[topic].publish(msg),
+        spin,
+    )
     result['seconds'] = time.monotonic() - t0
     # Let the last reliable messages go out before the participant goes.
     spin(0.5)

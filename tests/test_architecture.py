@@ -7,17 +7,27 @@ import pytest
 from conftest import REPO_ROOT
 
 SRC = pathlib.Path(REPO_ROOT, 'src')
-ROS_FREE = sorted([*SRC.glob('airgait_control/airgait_control/model/*.py'),
-                   *SRC.glob('airgait_sim/airgait_sim/plant/*.py'),
-                   SRC / 'airgait_sim/airgait_sim/harness.py',
-                   SRC / 'airgait_sim/airgait_sim/tracking_bound.py',
-                   SRC / 'airgait_sim/airgait_sim/plan_optimizer.py',
-                   SRC / 'airgait_common/airgait_common/conventions.py',
-                   SRC / 'airgait_common/airgait_common/errors.py',
-                   SRC / 'airgait_common/airgait_common/config_files.py',
-                   SRC / 'airgait_common/airgait_common/safety.py'])
-ROS_MODULES = ('rclpy', 'rcl_interfaces', 'sensor_msgs', 'std_msgs', 'airgait_msgs',
-               'builtin_interfaces')
+ROS_FREE = sorted(
+    [
+        *SRC.glob('airgait_control/airgait_control/model/*.py'),
+        *SRC.glob('airgait_sim/airgait_sim/plant/*.py'),
+        SRC / 'airgait_sim/airgait_sim/harness.py',
+        SRC / 'airgait_sim/airgait_sim/tracking_bound.py',
+        SRC / 'airgait_sim/airgait_sim/plan_optimizer.py',
+        SRC / 'airgait_common/airgait_common/conventions.py',
+        SRC / 'airgait_common/airgait_common/errors.py',
+        SRC / 'airgait_common/airgait_common/config_files.py',
+        SRC / 'airgait_common/airgait_common/safety.py',
+    ]
+)
+ROS_MODULES = (
+    'rclpy',
+    'rcl_interfaces',
+    'sensor_msgs',
+    'std_msgs',
+    'airgait_msgs',
+    'builtin_interfaces',
+)
 
 
 def _imports(path):

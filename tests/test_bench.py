@@ -16,9 +16,18 @@ from airgait_bringup import bench, bench_live, bench_table
 from airgait_bringup.cli import build_parser
 from airgait_common.config_files import read_yaml
 
-TINY = bench.BenchPlan(step_calls=50, batch_n=300, batch_repeats=2, plant_calls=50,
-                       offline_sim_s=0.2, offline_repeats=1, mpc_calls=20, live_configs=(),
-                       live_s=1.0, live_warmup_s=0.2)
+TINY = bench.BenchPlan(
+    step_calls=50,
+    batch_n=300,
+    batch_repeats=2,
+    plant_calls=50,
+    offline_sim_s=0.2,
+    offline_repeats=1,
+    mpc_calls=20,
+    live_configs=(),
+    live_s=1.0,
+    live_warmup_s=0.2,
+)
 STATS = {'median', 'p99', 'min', 'max', 'n'}
 
 
@@ -30,8 +39,7 @@ def offline_results(tmp_path_factory):
 
 def test_model_and_offline_figures_have_their_statistics(offline_results):
     m = offline_results['model']
-    for key in ('step_us', 'command_us', 'numpy_step_us', 'batch_steps_per_s',
-                'plant_step_us'):
+    for key in ('step_us', 'command_us', 'numpy_step_us', 'batch_steps_per_s', 'plant_step_us'):
         assert set(m[key]) == STATS, key
         assert m[key]['min'] <= m[key]['median'] <= m[key]['p99'] <= m[key]['max']
     assert m['step_us']['n'] == TINY.step_calls
@@ -66,7 +74,7 @@ def test_table_has_a_verdict_for_every_target(offline_results):
     assert all(row['verdict'] in ('PASS', 'MISS') for row in targeted)
     text = bench_table.format_table(rows, offline_results['budgets'])
     assert text.startswith('budgets: control period')
-    assert '100 ms' in text and '200 ms' in text       # regulator tau, paper's shift
+    assert '100 ms' in text and '200 ms' in text  # regulator tau, paper's shift
     for row in rows:
         assert row['figure'] in text
 
@@ -75,8 +83,16 @@ def test_json_round_trip(offline_results, tmp_path):
     path = tmp_path / 'bench.json'
     bench.write_json(str(path), offline_results)
     data = json.loads(path.read_text(encoding='utf-8'))
-    assert set(data) >= {'environment', 'plan', 'budgets', 'targets', 'model', 'offline',
-                         'rows', 'notes'}
+    assert set(data) >= {
+        'environment',
+        'plan',
+        'budgets',
+        'targets',
+        'model',
+        'offline',
+        'rows',
+        'notes',
+    }
     assert data['rows'][0]['figure'] == offline_results['rows'][0]['figure']
 
 
@@ -109,21 +125,21 @@ def test_analyze_live_without_messages_gives_empty_statistics():
 @pytest.mark.live
 @pytest.mark.timeout(180)
 def test_one_short_live_run_has_every_figure(tmp_path):
-    plan = bench.BenchPlan(live_configs=((500.0, 'events', 'joint_states'),),
-                           live_s=1.0, live_warmup_s=0.2)
+    plan = bench.BenchPlan(
+        live_configs=((500.0, 'events', 'joint_states'),), live_s=1.0, live_warmup_s=0.2
+    )
     runs = bench_live.live_graph(str(tmp_path), plan, log=lambda _: None)
     assert len(runs) == 1
     run = runs[0]
     assert 'error' not in run, run.get('error')
     assert run['commands'] > 0
     assert (run['executor'], run['trigger']) == ('events', 'joint_states')
-    assert set(run['cpu_share']) == {'gait_reference', 'sim_plant', 'couple_controller',
-                                     'bench'}
+    assert set(run['cpu_share']) == {'gait_reference', 'sim_plant', 'couple_controller', 'bench'}
     for key in ('period_dev_ms', 'latency_ms', 'controller_side_ms', 'transport_ms'):
         assert set(run[key]) == STATS
     rows = bench_table.table_rows({'budgets': bench_table.budgets(CONFIG_DIR), 'live': runs})
     verdicts = [row['verdict'] for row in rows if row['target']]
-    assert len(verdicts) == 2 and set(verdicts) <= {'PASS', 'MISS'}   # period dev, latency
+    assert len(verdicts) == 2 and set(verdicts) <= {'PASS', 'MISS'}  # period dev, latency
     assert run['exit_code'] == 0
 
 
@@ -134,39 +150,57 @@ def test_cli_has_the_bench_options():
 
 def _synthetic_run(cpu_share, latency_ms, rate_hz=200.0, joint_hz=1000.0):
     lat = {'median': latency_ms, 'p99': 4 * latency_ms, 'min': 0.0, 'max': 9.0, 'n': 10}
-    return {'rate_nominal_hz': 200.0, 'executor': 'events', 'trigger': 'timer',
-            'mode': 'couple', 'rate_hz': rate_hz, 'joint_states_hz': joint_hz,
-            'reference_hz': 200.0, 'cpu_share': cpu_share, 'latency_ms': lat,
-            'loadavg_1min': 0.5}
+    return {
+        'rate_nominal_hz': 200.0,
+        'executor': 'events',
+        'trigger': 'timer',
+        'mode': 'couple',
+        'rate_hz': rate_hz,
+        'joint_states_hz': joint_hz,
+        'reference_hz': 200.0,
+        'cpu_share': cpu_share,
+        'latency_ms': lat,
+        'loadavg_1min': 0.5,
+    }
 
 
 def test_floor_ratios_by_hand():
     from airgait_bringup.bench_floor import floor_ratios, matching_floor
+
     # Floor: source 0.14 core over 1000 + 200 + 200 msg/s = 100 µs/msg; answer 0.16 core
     # over 1000 + 200 + 2 x 200 msg/s = 100 µs/msg.
     floor = _synthetic_run({'floor_source': 0.14, 'floor_answer': 0.16, 'bench': 0.05}, 0.5)
     floor['mode'] = 'floor'
     # Graph: sim_plant 0.36 core over 1200 msg/s = 300 µs/msg (3x the source), gait_reference
     # 0.04 over 200 = 200 µs/msg (2x), controller 0.32 over 1600 = 200 µs/msg (2x).
-    run = _synthetic_run({'sim_plant': 0.36, 'gait_reference': 0.04,
-                          'couple_controller': 0.32, 'bench': 0.05}, 0.75)
+    run = _synthetic_run(
+        {'sim_plant': 0.36, 'gait_reference': 0.04, 'couple_controller': 0.32, 'bench': 0.05}, 0.75
+    )
     assert matching_floor(run, [dict(floor, trigger='joint_states'), floor]) is floor
     fr = floor_ratios(run, floor)
-    assert fr['floor_cpu_us_per_msg'] == pytest.approx({'floor_source': 100.0,
-                                                        'floor_answer': 100.0})
-    assert fr['cpu_per_msg_ratio'] == pytest.approx({'sim_plant': 3.0, 'gait_reference': 2.0,
-                                                     'couple_controller': 2.0})
+    assert fr['floor_cpu_us_per_msg'] == pytest.approx(
+        {'floor_source': 100.0, 'floor_answer': 100.0}
+    )
+    assert fr['cpu_per_msg_ratio'] == pytest.approx(
+        {'sim_plant': 3.0, 'gait_reference': 2.0, 'couple_controller': 2.0}
+    )
     assert fr['cpu_cores'] == pytest.approx(0.72) and fr['floor_cpu_cores'] == pytest.approx(0.3)
     assert fr['cpu_ratio'] == pytest.approx(2.4)
     assert fr['latency_median_ratio'] == pytest.approx(1.5)
     assert fr['latency_p99_ratio'] == pytest.approx(1.5)
     run['vs_floor'] = fr
-    for st in ('period_dev_ms', 'controller_side_ms', 'transport_ms', 'rate_1s_hz',
-               'sleep_lateness_ms'):
+    for st in (
+        'period_dev_ms',
+        'controller_side_ms',
+        'transport_ms',
+        'rate_1s_hz',
+        'sleep_lateness_ms',
+    ):
         run[st] = floor[st] = run['latency_ms']
     run.update(nominal_period_ms=5.0, machine_busy_cores=1.0, other_load_cores=0.2)
-    rows = bench_table.table_rows({'budgets': bench_table.budgets(CONFIG_DIR),
-                                   'floor': [floor], 'live': [run]})
+    rows = bench_table.table_rows(
+        {'budgets': bench_table.budgets(CONFIG_DIR), 'floor': [floor], 'live': [run]}
+    )
     verdicts = {row['figure']: row['verdict'] for row in rows}
     # 2.4x the floor and 72 % of a core: both CPU targets missed; latency 1.5x: met.
     assert verdicts['live 200 Hz timer/events: CPU / floor'] == 'MISS'

@@ -16,7 +16,8 @@ from airgait_control.model.muscle_fit import PamFit
 
 def test_shipped_fit_is_reproducible_from_the_shipped_csv(tmp_path):
     rows, fit, paths, gaps, skipped = characterize(
-        os.path.join(CONFIG_DIR, 'pam_characterization.csv'), str(tmp_path))
+        os.path.join(CONFIG_DIR, 'pam_characterization.csv'), str(tmp_path)
+    )
     assert gaps == [] and skipped == []
     rmse = {(r.deg_x, r.deg_y): r.rmse_n for r in rows}
     # Table 1's shape: a great reduction from first to second degree in pressure...
@@ -46,8 +47,11 @@ def test_malformed_csv_is_reported_not_raised(tmp_path, capsys):
 
 def _shipped_rows():
     """The shipped bench CSV as (header, data lines)."""
-    lines = open(os.path.join(CONFIG_DIR, 'pam_characterization.csv'),
-                 encoding='utf-8').read().splitlines()
+    lines = (
+        open(os.path.join(CONFIG_DIR, 'pam_characterization.csv'), encoding='utf-8')
+        .read()
+        .splitlines()
+    )
     data = [line for line in lines if line and not line.startswith('#')]
     return data[0], data[1:]
 
@@ -75,16 +79,33 @@ def test_rows_needed_follow_the_sweep_and_the_degree(tmp_path, capsys):
         characterize(str(path), str(tmp_path / 'a'))
     text = str(info.value)
     assert str(path) in text and 'at least 13 data rows' in text and '--degree' in text
-    result = characterize(str(path), str(tmp_path / 'b'), degree=(2, 3),
-                          allow_partial_coverage=True)
+    result = characterize(
+        str(path), str(tmp_path / 'b'), degree=(2, 3), allow_partial_coverage=True
+    )
     assert (result.fit.deg_x, result.fit.deg_y) == (2, 3)
     assert result.skipped_pairs == [(2, 4)]
     assert all(r.n_terms + 1 <= 11 for r in result.rows)
-    assert main(['characterize', str(path), '--degree', '2', '3', '--allow-partial-coverage',
-                 '--out-dir', str(tmp_path / 'c')]) == 0
+    assert (
+        main(
+            [
+                'characterize',
+                str(path),
+                '--degree',
+                '2',
+                '3',
+                '--allow-partial-coverage',
+                '--out-dir',
+                str(tmp_path / 'c'),
+            ]
+        )
+        == 0
+    )
     assert 'not fitted' in capsys.readouterr().out
-    with pytest.raises(InputError, match=r'few\.csv: need at least 16 data rows for the '
-                                         r'poly25 fit'):
+    with pytest.raises(
+        InputError,
+        match=r'few\.csv: need at least 16 data rows for the '
+        r'poly25 fit',
+    ):
         characterize(str(path), str(tmp_path / 'd'), degree=(2, 5))
 
 
@@ -118,8 +139,18 @@ def test_data_short_of_a_muscles_range_is_refused_naming_the_muscle(tmp_path, ca
     result = characterize(str(path), str(tmp_path / 'out'), allow_partial_coverage=True)
     assert [gap.split()[0] for gap in result.coverage_gaps] == ['rectus_femoris', 'hamstring']
     assert os.path.isfile(result.paths['yaml'])
-    assert main(['characterize', str(path), '--allow-partial-coverage', '--out-dir',
-                 str(tmp_path / 'cli2')]) == 0
+    assert (
+        main(
+            [
+                'characterize',
+                str(path),
+                '--allow-partial-coverage',
+                '--out-dir',
+                str(tmp_path / 'cli2'),
+            ]
+        )
+        == 0
+    )
     assert 'warning: rectus_femoris' in capsys.readouterr().out
 
 
@@ -129,8 +160,14 @@ def test_many_rows_pick_the_fit_that_reaches_the_noise_floor(tmp_path):
     from airgait_sim.plant.config import SIM_CONFIG_FILE, load_sim_config
 
     sim = load_sim_config(os.path.join(CONFIG_DIR, SIM_CONFIG_FILE))
-    data = run_bench(sim.muscles[0], 0.3, np.linspace(0.0, 0.275, 400),
-                     np.linspace(0.0, 6.0e5, 500), noise_n=5.0, seed=11)
+    data = run_bench(
+        sim.muscles[0],
+        0.3,
+        np.linspace(0.0, 0.275, 400),
+        np.linspace(0.0, 6.0e5, 500),
+        noise_n=5.0,
+        seed=11,
+    )
     path = tmp_path / 'dense.csv'
     write_csv(str(path), data)
     result = characterize(str(path), str(tmp_path / 'out'))

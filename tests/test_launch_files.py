@@ -53,16 +53,18 @@ def fake_launch(monkeypatch, tmp_path):
     # LaunchConfigurationEquals fails to import here.
     mods = {
         'launch': {'LaunchDescription': _Recorder},
-        'launch.actions': {'DeclareLaunchArgument': _Argument,
-                           'IncludeLaunchDescription': _Recorder,
-                           'OpaqueFunction': _Recorder},
+        'launch.actions': {
+            'DeclareLaunchArgument': _Argument,
+            'IncludeLaunchDescription': _Recorder,
+            'OpaqueFunction': _Recorder,
+        },
         'launch.conditions': {'IfCondition': _Recorder},
-        'launch.substitutions': {'LaunchConfiguration': _Recorder,
-                                 'PythonExpression': _Recorder},
+        'launch.substitutions': {'LaunchConfiguration': _Recorder, 'PythonExpression': _Recorder},
         'launch.launch_description_sources': {'PythonLaunchDescriptionSource': _Recorder},
-        'launch_ros': {}, 'launch_ros.actions': {'Node': _Recorder},
-        'ament_index_python': {}, 'ament_index_python.packages': {
-            'get_package_share_directory': lambda pkg: str(share)},
+        'launch_ros': {},
+        'launch_ros.actions': {'Node': _Recorder},
+        'ament_index_python': {},
+        'ament_index_python.packages': {'get_package_share_directory': lambda pkg: str(share)},
     }
     # The launch files import the graph from the package: load it against the stand-ins.
     monkeypatch.delitem(sys.modules, 'airgait_bringup.launch_graph', raising=False)
@@ -98,8 +100,13 @@ def _expression(condition):
 def test_loop_launch_declares_the_nodes_with_real_executables(fake_launch):
     nodes, declared, _ = _parts(_load(LAUNCH_DIR / 'loop.launch.py'))
     entry_points = _entry_points()
-    assert {n.kwargs['executable'] for n in nodes} == {'gait_reference', 'couple_controller',
-                                                       'sim_plant', 'hw_bridge', 'console'}
+    assert {n.kwargs['executable'] for n in nodes} == {
+        'gait_reference',
+        'couple_controller',
+        'sim_plant',
+        'hw_bridge',
+        'console',
+    }
     for node in nodes:
         pkg, exe = node.kwargs['package'], node.kwargs['executable']
         assert exe in entry_points[pkg], (pkg, exe)
@@ -124,27 +131,35 @@ def test_loop_picks_the_plant_with_the_current_condition_idiom(fake_launch):
     assert _expression(by_name['sim_plant'].kwargs['condition']) == "'<plant>' == 'sim'"
     assert _expression(by_name['hw_bridge'].kwargs['condition']) == "'<plant>' == 'hw'"
     assert by_name['couple_controller'].kwargs.get('condition') is None
-    sources = [*LAUNCH_DIR.glob('*.launch.py'),
-               pathlib.Path(REPO_ROOT, 'src/airgait_bringup/airgait_bringup/launch_graph.py')]
+    sources = [
+        *LAUNCH_DIR.glob('*.launch.py'),
+        pathlib.Path(REPO_ROOT, 'src/airgait_bringup/airgait_bringup/launch_graph.py'),
+    ]
     for path in sources:
         assert 'LaunchConfigurationEquals' not in path.read_text(), path
 
 
-@pytest.mark.parametrize('which, plant_node, other', [('sim', 'sim_plant', 'hw_bridge'),
-                                                      ('hw', 'hw_bridge', 'sim_plant')])
-def test_sim_and_hw_launch_fix_the_plant_and_take_no_plant_argument(fake_launch, which,
-                                                                    plant_node, other):
+@pytest.mark.parametrize(
+    'which, plant_node, other',
+    [('sim', 'sim_plant', 'hw_bridge'), ('hw', 'hw_bridge', 'sim_plant')],
+)
+def test_sim_and_hw_launch_fix_the_plant_and_take_no_plant_argument(
+    fake_launch, which, plant_node, other
+):
     nodes, declared, checks = _parts(_load(LAUNCH_DIR / f'{which}.launch.py'))
-    assert {n.kwargs['executable'] for n in nodes} == {'gait_reference', 'couple_controller',
-                                                       plant_node, 'console'}
+    assert {n.kwargs['executable'] for n in nodes} == {
+        'gait_reference',
+        'couple_controller',
+        plant_node,
+        'console',
+    }
     by_name = {n.kwargs['executable']: n for n in nodes}
     assert by_name[plant_node].kwargs.get('condition') is None
     assert by_name['console'].kwargs['parameters'][1] == {'plant_node': plant_node}
     assert 'plant' not in declared and f'{other}_params' not in declared
     # `sim.launch.py plant:=hw` is refused, not silently ignored.
     with pytest.raises(RuntimeError, match='unknown launch argument.*plant'):
-        checks[0].kwargs['function'](types.SimpleNamespace(
-            launch_configurations={'plant': 'hw'}))
+        checks[0].kwargs['function'](types.SimpleNamespace(launch_configurations={'plant': 'hw'}))
 
 
 @pytest.mark.parametrize('which', ['loop', 'sim', 'hw'])
@@ -154,8 +169,9 @@ def test_unknown_launch_arguments_stop_the_launch_naming_the_known_ones(fake_lau
     check = checks[0].kwargs['function']
     ok = types.SimpleNamespace(launch_configurations={name: '' for name in declared})
     assert check(ok) == []
-    typo = types.SimpleNamespace(launch_configurations={'namespace': '/left',
-                                                        'controller_params': 'my.yaml'})
+    typo = types.SimpleNamespace(
+        launch_configurations={'namespace': '/left', 'controller_params': 'my.yaml'}
+    )
     with pytest.raises(RuntimeError) as info:
         check(typo)
     assert 'controller_params' in str(info.value)

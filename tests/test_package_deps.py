@@ -16,15 +16,28 @@ from conftest import REPO_ROOT
 SRC = pathlib.Path(REPO_ROOT, 'src')
 # Python import name -> rosdep key (an independent table, not read from package.xml).
 ROSDEP = {
-    'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
-    'serial': 'python3-serial', 'matplotlib': 'python3-matplotlib', 'tqdm': 'python3-tqdm',
-    'pytest': 'python3-pytest', 'hypothesis': 'python3-hypothesis', 'sympy': 'python3-sympy',
+    'numpy': 'python3-numpy',
+    'scipy': 'python3-scipy',
+    'yaml': 'python3-yaml',
+    'serial': 'python3-serial',
+    'matplotlib': 'python3-matplotlib',
+    'tqdm': 'python3-tqdm',
+    'pytest': 'python3-pytest',
+    'hypothesis': 'python3-hypothesis',
+    'sympy': 'python3-sympy',
 }
 # Imports with no rosdep key: package.xml names them in a `<!-- pip: NAME -->` comment.
 PIP_ONLY = {'rosbags', 'nidaqmx', 'osqp', 'selenium', 'playwright'}
 # Our packages, bottom first: each may depend only on the ones before it.
-LAYERS = ['airgait_msgs', 'airgait_common', 'airgait_control', 'airgait_sim', 'airgait_hw',
-          'airgait_bringup', 'airgait_console']
+LAYERS = [
+    'airgait_msgs',
+    'airgait_common',
+    'airgait_control',
+    'airgait_sim',
+    'airgait_hw',
+    'airgait_bringup',
+    'airgait_console',
+]
 PYTHON_PACKAGES = sorted(p.parent.name for p in SRC.glob('*/setup.py'))
 
 
@@ -43,8 +56,11 @@ LINKS = _tool('link_package_tests')
 def _declared(package):
     text = (SRC / package / 'package.xml').read_text(encoding='utf-8')
     root = ET.fromstring(text)
-    deps = {e.text.strip() for tag in ('depend', 'exec_depend', 'build_depend', 'test_depend')
-            for e in root.iter(tag)}
+    deps = {
+        e.text.strip()
+        for tag in ('depend', 'exec_depend', 'build_depend', 'test_depend')
+        for e in root.iter(tag)
+    }
     pips = set()
     for line in text.splitlines():
         if 'pip:' in line and '<!--' in line:
@@ -56,29 +72,41 @@ def _imports(package):
     stdlib = set(sys.stdlib_module_names)
     found = {}
     # followlinks: a package's test/ links its tests from the repository's tests/.
-    paths = [pathlib.Path(root, name)
-             for root, _, names in os.walk(SRC / package, followlinks=True)
-             for name in names if name.endswith('.py')]
+    paths = [
+        pathlib.Path(root, name)
+        for root, _, names in os.walk(SRC / package, followlinks=True)
+        for name in names
+        if name.endswith('.py')
+    ]
     for path in sorted(paths):
         # test/conftest.py is the repository's shared test set-up (tests/conftest.py,
         # linked): its imports are optional probes and helpers; each test's own imports
         # are checked here.
-        if path.name == 'setup.py' or path.relative_to(SRC / package).parts[:1] == ('test',) \
-                and path.name == 'conftest.py':
+        if (
+            path.name == 'setup.py'
+            or path.relative_to(SRC / package).parts[:1] == ('test',)
+            and path.name == 'conftest.py'
+        ):
             continue
         for top in LINKS.module_imports(path):
             # A test's helper module, next to it or at the root of test/ (tests/'s own).
             test_root = SRC / package / 'test'
-            local = (path.parent / f'{top}.py').exists() or \
-                (path.is_relative_to(test_root) and (test_root / f'{top}.py').exists())
+            local = (path.parent / f'{top}.py').exists() or (
+                path.is_relative_to(test_root) and (test_root / f'{top}.py').exists()
+            )
             if top not in stdlib and top != 'conftest' and not local:
                 found.setdefault(top, str(path.relative_to(SRC)))
     return found
 
 
 def test_every_python_package_is_checked():
-    assert {'airgait_common', 'airgait_control', 'airgait_sim', 'airgait_hw',
-            'airgait_bringup'} <= set(PYTHON_PACKAGES)
+    assert {
+        'airgait_common',
+        'airgait_control',
+        'airgait_sim',
+        'airgait_hw',
+        'airgait_bringup',
+    } <= set(PYTHON_PACKAGES)
 
 
 @pytest.mark.parametrize('package', PYTHON_PACKAGES)

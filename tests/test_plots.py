@@ -94,17 +94,31 @@ def test_plot_fit_surface_checks_force_fn(tmp_path):
 def test_speed_plots_write_png(tmp_path):
     from airgait_bringup.plots import plot_speed_change, plot_speed_sweep
 
-    rows = [{'controller': c, 'period_s': p, 'amplitude_scale': 1.0,
-             'hip_rmse_deg': r * p, 'knee_rmse_deg': 2 * r * p,
-             'hip_time_shift_ms': 10.0 * p, 'knee_time_shift_ms': None if p == 1.0 else 5.0}
-            for c, r in (('couple', 1.0), ('mpc', 0.3)) for p in (5.0, 2.0, 1.0)]
+    rows = [
+        {
+            'controller': c,
+            'period_s': p,
+            'amplitude_scale': 1.0,
+            'hip_rmse_deg': r * p,
+            'knee_rmse_deg': 2 * r * p,
+            'hip_time_shift_ms': 10.0 * p,
+            'knee_time_shift_ms': None if p == 1.0 else 5.0,
+        }
+        for c, r in (('couple', 1.0), ('mpc', 0.3))
+        for p in (5.0, 2.0, 1.0)
+    ]
     path = tmp_path / 'sweep.png'
     plot_speed_sweep(str(path), rows, 'sweep')
     assert_png(path, 1200, 840)
     t = np.arange(0.0, 4.0, 0.005)
     q = sample_batch(t / 2.0, 2.0).q
-    data = {'t_s': t, 'period_s': np.full(t.shape, 2.0), 'ref_rad': q, 'meas_rad': q * 0.9,
-            'pressure_pa': np.abs(np.sin(t))[:, None] * np.linspace(1e5, 6e5, 6)}
+    data = {
+        't_s': t,
+        'period_s': np.full(t.shape, 2.0),
+        'ref_rad': q,
+        'meas_rad': q * 0.9,
+        'pressure_pa': np.abs(np.sin(t))[:, None] * np.linspace(1e5, 6e5, 6),
+    }
     path = tmp_path / 'change.png'
     plot_speed_change(str(path), data, 'change')
     assert_png(path, 1320, 1080)
@@ -128,7 +142,8 @@ def test_fit_surface_draws_a_subset_of_many_points():
     # The residual is still over every point: the noise added, 5 N.
     assert 'over 200000 points' in ax.get_title()
     assert float(ax.get_title().split('RMS residual ')[1].split(' N')[0]) == pytest.approx(
-        5.0, abs=0.1)
+        5.0, abs=0.1
+    )
     # Few points: all drawn.
     small = fit_surface_figure(p[:50], k[:50], f[:50], _force)
     (points,) = [c for c in small.axes[0].collections if c.get_label() == 'measured']

@@ -23,8 +23,11 @@ import sys
 import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path[:0] = [os.path.join(ROOT, 'tests', 'hw'), os.path.join(ROOT, 'src', 'airgait_hw'),
-                os.path.join(ROOT, 'src', 'airgait_common')]
+sys.path[:0] = [
+    os.path.join(ROOT, 'tests', 'hw'),
+    os.path.join(ROOT, 'src', 'airgait_hw'),
+    os.path.join(ROOT, 'src', 'airgait_common'),
+]
 
 from nidaqmx_fake import FakeDaqmx  # noqa: E402
 
@@ -49,6 +52,7 @@ class PlainInterpreter:
         def call(*args):
             self.calls += 1
             return handler(*args)
+
         setattr(self, name, call)
         return call
 
@@ -78,8 +82,9 @@ def bench_backend(cycles):
     nidaq.time.monotonic = lambda: clock[0]
     try:
         with fake.installed():
-            dev = nidaq.NidaqmxDevice(ai_channels='cDAQ1Mod1/ai0,cDAQ1Mod1/ai1',
-                                      ao_channels=AO, rate_hz=RATE_HZ)
+            dev = nidaq.NidaqmxDevice(
+                ai_channels='cDAQ1Mod1/ai0,cDAQ1Mod1/ai1', ao_channels=AO, rate_hz=RATE_HZ
+            )
             dev.open()
             dev.arm()
             outputs = (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)
@@ -100,6 +105,7 @@ def bench_plain_task(cycles):
     """Cycles of Task.read() / Task.write(list) and a reset each: ``(times, calls)``."""
     import nidaqmx
     import nidaqmx.system.watchdog
+
     fake = plain(FakeDaqmx())
     with fake.installed():
         dog = nidaqmx.system.watchdog.WatchdogTask('cDAQ1', task_name='dog', timeout=0.1)
@@ -138,13 +144,13 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--cycles', type=int, default=2000)
     args = parser.parse_args(argv)
-    print(f'NI back-end, Python cost of one I/O cycle at {RATE_HZ:g} Hz '
-          f'({args.cycles} cycles, nidaqmx on the test model as interpreter, no driver)')
+    print(
+        f'NI back-end, Python cost of one I/O cycle at {RATE_HZ:g} Hz '
+        f'({args.cycles} cycles, nidaqmx on the test model as interpreter, no driver)'
+    )
     print(f'{"":<52} {"calls":>6} {"median µs":>10} {"p99 µs":>10}')
-    print(_row('this back-end (stream reader/writer, reset / 20 ms)',
-               bench_backend(args.cycles)))
-    print(_row('Task.read() / Task.write(list), reset every cycle',
-               bench_plain_task(args.cycles)))
+    print(_row('this back-end (stream reader/writer, reset / 20 ms)', bench_backend(args.cycles)))
+    print(_row('Task.read() / Task.write(list), reset every cycle', bench_plain_task(args.cycles)))
     return 0
 
 

@@ -23,8 +23,14 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 TESTS = ROOT / 'tests'
 SRC = ROOT / 'src'
 #: Our Python packages, bottom first (tests/test_package_deps.py checks the order).
-LAYERS = ('airgait_common', 'airgait_control', 'airgait_sim', 'airgait_hw', 'airgait_bringup',
-          'airgait_console')
+LAYERS = (
+    'airgait_common',
+    'airgait_control',
+    'airgait_sim',
+    'airgait_hw',
+    'airgait_bringup',
+    'airgait_console',
+)
 #: Imports that make a test a graph test (nodes, an rclpy context, the messages).
 GRAPH = {'rclpy', 'airgait_msgs'}
 #: Tests whose package is not the one their imports name.
@@ -128,8 +134,11 @@ def problems():
     have = _current()
     out = [f'missing: {link.relative_to(ROOT)}' for link in sorted(set(want) - set(have))]
     out += [f'stale: {link.relative_to(ROOT)}' for link in sorted(set(have) - set(want))]
-    out += [f'wrong target: {link.relative_to(ROOT)}' for link in sorted(set(want) & set(have))
-            if want[link] != have[link]]
+    out += [
+        f'wrong target: {link.relative_to(ROOT)}'
+        for link in sorted(set(want) & set(have))
+        if want[link] != have[link]
+    ]
     return out
 
 

@@ -13,8 +13,13 @@ import os
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-for _package in ('airgait_common', 'airgait_control', 'airgait_sim', 'airgait_hw',
-                 'airgait_console'):
+for _package in (
+    'airgait_common',
+    'airgait_control',
+    'airgait_sim',
+    'airgait_hw',
+    'airgait_console',
+):
     _path = os.path.join(ROOT, 'src', _package)
     if _path not in sys.path:
         sys.path.insert(0, _path)

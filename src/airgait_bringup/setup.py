@@ -14,8 +14,10 @@ setup(
         ('share/' + package_name, ['package.xml']),
         (os.path.join('share', package_name, 'launch'), glob('launch/*.launch.py')),
         # config/ is a link to the repository's top-level config/ folder.
-        (os.path.join('share', package_name, 'config'),
-         glob('config/*.yaml') + glob('config/*.csv') + glob('config/*.xml')),
+        (
+            os.path.join('share', package_name, 'config'),
+            glob('config/*.yaml') + glob('config/*.csv') + glob('config/*.xml'),
+        ),
         # Plans of couple_controller mode: plan (`airgait plan`).
         (os.path.join('share', package_name, 'config', 'plans'), glob('config/plans/*.npz')),
         (os.path.join('share', package_name, 'config', 'sros2'), glob('config/sros2/*.xml')),
@@ -25,7 +27,7 @@ setup(
     maintainer='AIRGAIT developers',
     maintainer_email='airgait@example.org',
     description='Launch files, shipped configuration and the airgait command (demo, '
-                'characterize, experiment, report) of the AIRGAIT stack.',
+    'characterize, experiment, report) of the AIRGAIT stack.',
     license='Apache-2.0',
     extras_require={'test': ['pytest']},
     entry_points={

@@ -15,7 +15,7 @@ setup(
     maintainer='AIRGAIT developers',
     maintainer_email='airgait@example.org',
     description='Conventions, errors, safety rules, safety configuration and node helpers '
-                'shared by every AIRGAIT package.',
+    'shared by every AIRGAIT package.',
     license='Apache-2.0',
     extras_require={'test': ['pytest']},
 )

@@ -22,7 +22,7 @@ setup(
     maintainer='AIRGAIT developers',
     maintainer_email='airgait@example.org',
     description="The operator's console of the AIRGAIT stack: a local web page that shows "
-                'the walking leg live and runs, records and stops a gait session.',
+    'the walking leg live and runs, records and stops a gait session.',
     license='Apache-2.0',
     extras_require={'test': ['pytest']},
     entry_points={

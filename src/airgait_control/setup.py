@@ -17,7 +17,7 @@ setup(
     maintainer='AIRGAIT developers',
     maintainer_email='airgait@example.org',
     description='Couple-control model (ROS-free) and the gait_reference and couple_controller '
-                'nodes of the AIRGAIT orthosis.',
+    'nodes of the AIRGAIT orthosis.',
     license='Apache-2.0',
     extras_require={'test': ['pytest']},
     entry_points={

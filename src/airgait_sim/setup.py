@@ -17,7 +17,7 @@ setup(
     maintainer='AIRGAIT developers',
     maintainer_email='airgait@example.org',
     description='Simulated AIRGAIT leg: 2-link dynamics, McKibben muscle physics, regulators '
-                'and potentiometers, the offline lockstep harness and the sim_plant node.',
+    'and potentiometers, the offline lockstep harness and the sim_plant node.',
     license='Apache-2.0',
     extras_require={'test': ['pytest']},
     entry_points={

@@ -23,32 +23,40 @@ def test_shipped_file_loads_with_its_values():
     assert cfg.max_pressure_pa == raw['pressure']['max_pa']
     assert cfg.max_slew_pa_per_s == raw['pressure']['max_slew_pa_per_s']
     assert cfg.watchdog_timeout_s == raw['watchdog_timeout_s']
-    assert cfg.soft_limits_rad == tuple(raw['soft_limits_rad'][k]
-                                        for k in ('hip_min', 'hip_max', 'knee_min', 'knee_max'))
+    assert cfg.soft_limits_rad == tuple(
+        raw['soft_limits_rad'][k] for k in ('hip_min', 'hip_max', 'knee_min', 'knee_max')
+    )
 
 
 def test_the_default_path_is_the_shipped_file():
     assert load_safety_config('') == load_safety_config(SHIPPED).replace(
-        source=load_safety_config('').source)
+        source=load_safety_config('').source
+    )
 
 
 def test_guard_gets_every_rule(tmp_path):
-    cfg = load_safety_config(write_safety_config(tmp_path, max_slew_pa_per_s=1.0e6,
-                                                 watchdog_timeout_s=0.1, safe_pressure_pa=5e3))
+    cfg = load_safety_config(
+        write_safety_config(
+            tmp_path, max_slew_pa_per_s=1.0e6, watchdog_timeout_s=0.1, safe_pressure_pa=5e3
+        )
+    )
     g = cfg.guard(update_rate_hz=500.0)
     assert g.slew == 1.0e6 and g.timeout_s == 0.1 and g.safe_pa == 5e3
     assert g.max_step_dt_s == pytest.approx(2.0 / 500.0)
     assert g.max_pa == (cfg.max_pressure_pa,) * 6
 
 
-@pytest.mark.parametrize(('change', 'words'), [
-    ({'watchdog_timeout_s': 0.0}, 'watchdog_timeout_s'),
-    ({'max_pressure_pa': 5.0e9}, 'max_pa'),
-    ({'safe_pressure_pa': 9.0e4, 'max_pressure_pa': 5.0e4}, 'safe_pa'),
-    ({'max_slew_pa_per_s': -1.0}, 'max_slew_pa_per_s'),
-    ({'hip_min_rad': 1.2}, 'soft limits'),
-    ({'watchdog_timeout_s': float('nan')}, 'watchdog_timeout_s'),
-])
+@pytest.mark.parametrize(
+    ('change', 'words'),
+    [
+        ({'watchdog_timeout_s': 0.0}, 'watchdog_timeout_s'),
+        ({'max_pressure_pa': 5.0e9}, 'max_pa'),
+        ({'safe_pressure_pa': 9.0e4, 'max_pressure_pa': 5.0e4}, 'safe_pa'),
+        ({'max_slew_pa_per_s': -1.0}, 'max_slew_pa_per_s'),
+        ({'hip_min_rad': 1.2}, 'soft limits'),
+        ({'watchdog_timeout_s': float('nan')}, 'watchdog_timeout_s'),
+    ],
+)
 def test_bad_values_are_refused_naming_the_key(tmp_path, change, words):
     with pytest.raises(ConfigError, match=words):
         load_safety_config(write_safety_config(tmp_path, **change))
@@ -100,7 +108,8 @@ def test_slew_limit_meets_the_single_channel_hazard():
     torque = sens * cfg.max_slew_pa_per_s * cfg.reaction_time_s
     assert torque <= cfg.max_fault_torque_nm, where
     # ...and the limit is not far below what the hazard allows (no arbitrary margin).
-    allowed = max_slew_for_hazard(model.geometry, model.fit, cfg.max_fault_torque_nm,
-                                  cfg.reaction_time_s)
+    allowed = max_slew_for_hazard(
+        model.geometry, model.fit, cfg.max_fault_torque_nm, cfg.reaction_time_s
+    )
     assert 0.95 * allowed <= cfg.max_slew_pa_per_s <= allowed
     assert math.isclose(allowed, cfg.max_fault_torque_nm / (sens * cfg.reaction_time_s))

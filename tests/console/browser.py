@@ -11,9 +11,18 @@ import tempfile
 
 CHROMIUM = os.environ.get('AIRGAIT_CHROMIUM', '/usr/bin/chromium')
 CHROMEDRIVER = os.environ.get('AIRGAIT_CHROMEDRIVER', '/usr/bin/chromedriver')
-FLAGS = ('--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
-         '--disable-background-networking', '--disable-component-update', '--disable-sync',
-         '--disable-dev-shm-usage', '--window-size=1400,1350')
+FLAGS = (
+    '--headless',
+    '--no-sandbox',
+    '--disable-gpu',
+    '--disable-quic',
+    '--no-first-run',
+    '--disable-background-networking',
+    '--disable-component-update',
+    '--disable-sync',
+    '--disable-dev-shm-usage',
+    '--window-size=1400,1350',
+)
 
 
 def browser_problem():
@@ -24,8 +33,10 @@ def browser_problem():
         return 'selenium is not installed (requirements.txt)'
     for path in (CHROMIUM, CHROMEDRIVER):
         if not os.access(path, os.X_OK):
-            return (f'{path} is missing: no browser could be installed here '
-                    '(tools/setup_browser.sh needs root and apt-get)')
+            return (
+                f'{path} is missing: no browser could be installed here '
+                '(tools/setup_browser.sh needs root and apt-get)'
+            )
     return None
 
 
@@ -47,8 +58,9 @@ class Browser:
         for flag in FLAGS:
             options.add_argument(flag)
         options.add_argument(f'--user-data-dir={self.profile}')
-        self.driver = webdriver.Chrome(service=Service(executable_path=CHROMEDRIVER),
-                                       options=options)
+        self.driver = webdriver.Chrome(
+            service=Service(executable_path=CHROMEDRIVER), options=options
+        )
         self.driver.set_page_load_timeout(self.timeout_s)
         self.driver.set_script_timeout(self.timeout_s)
         return self.driver

@@ -47,7 +47,7 @@ def test_token_check():
 
 
 def test_origin_check():
-    assert origin_ok(None, '127.0.0.1:8080')            # curl, a local script
+    assert origin_ok(None, '127.0.0.1:8080')  # curl, a local script
     assert origin_ok('http://127.0.0.1:8080', '127.0.0.1:8080')
     assert not origin_ok('http://127.0.0.1:9999', '127.0.0.1:8080')
     assert not origin_ok('https://evil.example', '127.0.0.1:8080')
@@ -59,11 +59,11 @@ def test_host_check_against_dns_rebinding():
     assert host_ok('127.0.0.1:8080', '127.0.0.1')
     assert host_ok('localhost:8080', '127.0.0.1')
     assert host_ok('[::1]:8080', '127.0.0.1')
-    assert not host_ok('evil.example:8080', '127.0.0.1')   # a name made to resolve here
+    assert not host_ok('evil.example:8080', '127.0.0.1')  # a name made to resolve here
     assert not host_ok('', '127.0.0.1') and not host_ok(None, '127.0.0.1')
     assert host_ok('192.168.1.20:8080', '192.168.1.20')
     assert not host_ok('evil.example', '192.168.1.20')
-    assert host_ok('orthosis-pc:8080', '0.0.0.0')           # all interfaces: token guards
+    assert host_ok('orthosis-pc:8080', '0.0.0.0')  # all interfaces: token guards
 
 
 class FakeClock:
@@ -79,9 +79,9 @@ def test_rate_limiter_burst_then_sustained_rate():
     limiter = RateLimiter(rate_per_s=2.0, burst=3, clock=clock)
     assert [limiter.allow() for _ in range(5)] == [True, True, True, False, False]
     assert limiter.refused == 2
-    clock.t += 0.49   # 0.98 tokens: still none
+    clock.t += 0.49  # 0.98 tokens: still none
     assert not limiter.allow()
-    clock.t += 0.02   # 1.02 tokens
+    clock.t += 0.02  # 1.02 tokens
     assert limiter.allow()
     assert not limiter.allow()
     # A long pause refills to the burst, never beyond it.

@@ -25,9 +25,11 @@ from airgait_bringup.graph import NodeGraph, NodeSpec
 from airgait_common.config_files import config_dir
 
 PROBLEM = browser_problem()
-pytestmark = [pytest.mark.live,
-              pytest.mark.skipif(PROBLEM is not None, reason=f'no browser: {PROBLEM}'),
-              pytest.mark.timeout(240)]
+pytestmark = [
+    pytest.mark.live,
+    pytest.mark.skipif(PROBLEM is not None, reason=f'no browser: {PROBLEM}'),
+    pytest.mark.timeout(240),
+]
 SHOTS = os.environ.get('AIRGAIT_CONSOLE_SCREENSHOTS')
 
 
@@ -44,14 +46,18 @@ class Watcher:
         from diagnostic_msgs.msg import DiagnosticArray
 
         from airgait_msgs.msg import GaitReference
+
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node('console_test_watcher', context=self.context)
         self.periods = []
         self.diagnostics = []
-        self.node.create_subscription(GaitReference, 'gait_reference',
-                                      lambda m: self.periods.append((time.time(), m.period_s)),
-                                      50)
+        self.node.create_subscription(
+            GaitReference,
+            'gait_reference',
+            lambda m: self.periods.append((time.time(), m.period_s)),
+            50,
+        )
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 50)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
@@ -94,8 +100,13 @@ def live(tmp_path_factory):
     # The page is under test, not the plant: sim_plant at 500 Hz leaves the renderer the
     # CPU the 1 kHz plant would take on two cores.
     specs = graph_specs(config_dir(), {'sim_plant': {'publish_rate_hz': 500.0}})
-    specs.append(NodeSpec('airgait_console', 'console', overrides={
-        'port': port, 'trials_dir': str(tmp / 'trials')}))
+    specs.append(
+        NodeSpec(
+            'airgait_console',
+            'console',
+            overrides={'port': port, 'trials_dir': str(tmp / 'trials')},
+        )
+    )
     graph = NodeGraph(specs, str(tmp / 'logs'))
     watcher = None
     graph.start()
@@ -105,13 +116,16 @@ def live(tmp_path_factory):
         wait_for(lambda: 'console on http' in graph.log_tail('console'), 60, 'the console')
         with Browser() as driver:
             driver.get(url)
-            wait_for(lambda: driver.execute_script(
-                'return window.consoleStats && window.consoleStats.frames > 5 && '
-                'window.consoleStats.lastFrame.controller && '
-                'window.consoleStats.lastFrame.controller.commanding'), 60,
-                'the page to show a commanding controller')
-            yield {'driver': driver, 'graph': graph, 'watcher': watcher, 'tmp': tmp,
-                   'url': url}
+            wait_for(
+                lambda: driver.execute_script(
+                    'return window.consoleStats && window.consoleStats.frames > 5 && '
+                    'window.consoleStats.lastFrame.controller && '
+                    'window.consoleStats.lastFrame.controller.commanding'
+                ),
+                60,
+                'the page to show a commanding controller',
+            )
+            yield {'driver': driver, 'graph': graph, 'watcher': watcher, 'tmp': tmp, 'url': url}
     finally:
         if watcher is not None:
             watcher.close()
@@ -131,10 +145,12 @@ def result_text(driver, element_id='result'):
 
 
 # Gaps of the browser's own event loop (a 20 ms interval timer): the renderer starved.
-GAP_MONITOR = ('if (!window.__gapTimer) { window.__last = performance.now();'
-               ' window.__gapTimer = setInterval(() => { const now = performance.now();'
-               ' window.__maxGap = Math.max(window.__maxGap || 0, now - window.__last);'
-               ' window.__last = now; }, 20); } window.__maxGap = 0;')
+GAP_MONITOR = (
+    'if (!window.__gapTimer) { window.__last = performance.now();'
+    ' window.__gapTimer = setInterval(() => { const now = performance.now();'
+    ' window.__maxGap = Math.max(window.__maxGap || 0, now - window.__last);'
+    ' window.__last = now; }, 20); } window.__maxGap = 0;'
+)
 
 
 def _vm_stalled(watcher, t0, t1, browser_gap_ms, nominal_hz=1000.0):
@@ -143,8 +159,11 @@ def _vm_stalled(watcher, t0, t1, browser_gap_ms, nominal_hz=1000.0):
     The 2-core VM is shared; at load averages past 10 every process here, the browser
     included, gets a fraction of a core for seconds at a time.
     """
-    rates = [float(v['loop_rate_hz']) for t, v in watcher.diagnostics
-             if t0 <= t <= t1 + 1.0 and v.get('loop_rate_hz', '').replace('.', '').isdigit()]
+    rates = [
+        float(v['loop_rate_hz'])
+        for t, v in watcher.diagnostics
+        if t0 <= t <= t1 + 1.0 and v.get('loop_rate_hz', '').replace('.', '').isdigit()
+    ]
     if not rates or min(rates) < 0.5 * nominal_hz:
         return f'sim_plant loop at {min(rates, default=0):.0f} Hz'
     if browser_gap_ms > 150.0:
@@ -154,9 +173,11 @@ def _vm_stalled(watcher, t0, t1, browser_gap_ms, nominal_hz=1000.0):
 
 def test_charts_update_live_at_20_hz_and_within_200_ms(live):
     d, w = live['driver'], live['watcher']
-    js = ('const s = window.consoleStats; return [s.frames, s.draws, s.samples, '
-          's.lags.slice(), document.getElementById("chart-knee").toDataURL(), '
-          'window.__maxGap];')
+    js = (
+        'const s = window.consoleStats; return [s.frames, s.draws, s.samples, '
+        's.lags.slice(), document.getElementById("chart-knee").toDataURL(), '
+        'window.__maxGap];'
+    )
     window_s = 5.0
     attempt = 0
     while attempt < 4:  # measure again while the VM stalled the graph or the browser
@@ -167,8 +188,11 @@ def test_charts_update_live_at_20_hz_and_within_200_ms(live):
         time.sleep(window_s)
         f1, d1, n1, lags, img1, gap_ms = d.execute_script(js)
         t1 = time.time()
-        wait_for(lambda t=t1: any(t_d > t + 1.0 for t_d, _ in w.diagnostics), 10,
-                 'diagnostics after the window')
+        wait_for(
+            lambda t=t1: any(t_d > t + 1.0 for t_d, _ in w.diagnostics),
+            10,
+            'diagnostics after the window',
+        )
         stalled = _vm_stalled(w, t0, t1, gap_ms)
         if not stalled:
             break
@@ -178,12 +202,15 @@ def test_charts_update_live_at_20_hz_and_within_200_ms(live):
         shot(d, 'console-walking.png')
     frame_rate = (f1 - f0) / (t1 - t0)
     draw_rate = (d1 - d0) / (t1 - t0)
-    print(f'frames {frame_rate:.1f} Hz, redraws {draw_rate:.1f} Hz, samples '
-          f'{(n1 - n0) / window_s:.0f}/s, lag median {1e3 * np.median(lags):.0f} ms, '
-          f'p95 {1e3 * np.percentile(lags, 95):.0f} ms (attempt {attempt}; '
-          f'{stalled or "no stall"})')
+    print(
+        f'frames {frame_rate:.1f} Hz, redraws {draw_rate:.1f} Hz, samples '
+        f'{(n1 - n0) / window_s:.0f}/s, lag median {1e3 * np.median(lags):.0f} ms, '
+        f'p95 {1e3 * np.percentile(lags, 95):.0f} ms (attempt {attempt}; '
+        f'{stalled or "no stall"})'
+    )
     assert frame_rate >= 20.0 and draw_rate >= 20.0, (
-        f'{frame_rate:.1f} frames/s, {draw_rate:.1f} redraws/s; {stalled or "no stall"}')
+        f'{frame_rate:.1f} frames/s, {draw_rate:.1f} redraws/s; {stalled or "no stall"}'
+    )
     # controller_state at 200 Hz: a page that only got a few would lose the curve.
     assert (n1 - n0) / window_s > 100
     assert img0 != img1  # the knee chart scrolled
@@ -200,8 +227,11 @@ def test_speed_change_reaches_gait_reference(live):
     d.find_element('css selector', '[data-apply="gait/period_s/in-period"]').click()
     wait_for(lambda: 'period_s = 2.5' in result_text(d), 10, 'the accepted change')
     # gait_reference blends the period in over its smoothing time; it must arrive.
-    wait_for(lambda: any(t > t_click and abs(p - 2.5) < 1e-9 for t, p in w.periods[-50:]),
-             15, 'gait_reference to publish period_s 2.5')
+    wait_for(
+        lambda: any(t > t_click and abs(p - 2.5) < 1e-9 for t, p in w.periods[-50:]),
+        15,
+        'gait_reference to publish period_s 2.5',
+    )
 
 
 def test_out_of_range_value_shows_the_nodes_refusal(live):
@@ -210,8 +240,7 @@ def test_out_of_range_value_shows_the_nodes_refusal(live):
     field.clear()
     field.send_keys('0.1')
     d.find_element('css selector', '[data-apply="gait/period_s/in-period"]').click()
-    text = wait_for(lambda: 'refused' in result_text(d) and result_text(d), 10,
-                    'the refusal')
+    text = wait_for(lambda: 'refused' in result_text(d) and result_text(d), 10, 'the refusal')
     # The reason is the node's own (its declared range), not the page's.
     assert 'gait_reference refused period_s' in text and '0.5' in text and '20' in text, text
     shot(d, 'console-refusal.png')
@@ -224,6 +253,7 @@ def _bag_rmse_deg(bag):
     from pathlib import Path
 
     from rosbags.highlevel import AnyReader
+
     err = []
     with AnyReader([Path(bag)]) as reader:
         conns = [c for c in reader.connections if c.topic.endswith('controller_state')]
@@ -232,7 +262,7 @@ def _bag_rmse_deg(bag):
             if msg.commanding:
                 err.append(np.subtract(msg.reference_position_rad, msg.measured_position_rad))
     err = np.degrees(np.array(err))
-    return np.sqrt(np.mean(err ** 2, axis=0)), len(err)
+    return np.sqrt(np.mean(err**2, axis=0)), len(err)
 
 
 def test_recording_appears_in_the_list_with_its_figures(live):
@@ -240,23 +270,35 @@ def test_recording_appears_in_the_list_with_its_figures(live):
     d.find_element('id', 'rec-name').send_keys('browser trial')
     d.find_element('id', 'rec-notes').send_keys('recorded by the browser test')
     d.find_element('id', 'rec-start').click()
-    wait_for(lambda: 'recording browser_trial' in result_text(d, 'rec-result'), 10,
-             'the recording to start')
+    wait_for(
+        lambda: 'recording browser_trial' in result_text(d, 'rec-result'),
+        10,
+        'the recording to start',
+    )
     time.sleep(4.0)
     d.find_element('id', 'rec-stop').click()
-    wait_for(lambda: 'stopped browser_trial' in result_text(d, 'rec-result'), 15,
-             'the recording to stop')
+    wait_for(
+        lambda: 'stopped browser_trial' in result_text(d, 'rec-result'),
+        15,
+        'the recording to stop',
+    )
     # The list is rebuilt every 2 s: read one row in one go.
-    read_row = ('for (const r of document.querySelectorAll("#trials tbody tr")) {'
-                ' if (r.dataset.trial.endsWith("browser_trial")) {'
-                '  const i = r.querySelector("img");'
-                '  return {id: r.dataset.trial, text: r.innerText,'
-                '   hip: r.querySelector(".fig-hip").innerText,'
-                '   knee: r.querySelector(".fig-knee").innerText,'
-                '   figure: !!(i && i.complete && i.naturalWidth > 100)}; } } return null;')
-    row = wait_for(lambda: (lambda r: r if r and 'done' in r['text'] and r['figure']
-                            else None)(d.execute_script(read_row)),
-                   60, 'the trial with its report and figure')
+    read_row = (
+        'for (const r of document.querySelectorAll("#trials tbody tr")) {'
+        ' if (r.dataset.trial.endsWith("browser_trial")) {'
+        '  const i = r.querySelector("img");'
+        '  return {id: r.dataset.trial, text: r.innerText,'
+        '   hip: r.querySelector(".fig-hip").innerText,'
+        '   knee: r.querySelector(".fig-knee").innerText,'
+        '   figure: !!(i && i.complete && i.naturalWidth > 100)}; } } return null;'
+    )
+    row = wait_for(
+        lambda: (lambda r: r if r and 'done' in r['text'] and r['figure'] else None)(
+            d.execute_script(read_row)
+        ),
+        60,
+        'the trial with its report and figure',
+    )
     assert 'recorded by the browser test' in row['text']
     bag = live['tmp'] / 'trials' / row['id'] / 'bag'
     rmse, n = _bag_rmse_deg(bag)
@@ -282,8 +324,11 @@ def _clear_plant_estop(live):
     reason = w.diagnostics[-1][1]['estop_reason']
     print(f'sim_plant had latched its e-stop itself: {reason}')
     _post(live['url'], '/api/walk', {'walking': False})
-    wait_for(lambda: _post(live['url'], '/api/reset', {'confirm': 'reset'})['ok'], 20,
-             f'a reset of the e-stop the plant latched ({reason})')
+    wait_for(
+        lambda: _post(live['url'], '/api/reset', {'confirm': 'reset'})['ok'],
+        20,
+        f'a reset of the e-stop the plant latched ({reason})',
+    )
     _post(live['url'], '/api/walk', {'walking': True})
     wait_for(lambda: w.diagnostics[-1][1]['estop'] == 'clear', 10, 'a clear e-stop')
 
@@ -292,8 +337,13 @@ def _post(url, path, body):
     import json
     import urllib.error
     import urllib.request
-    req = urllib.request.Request(url.rstrip('/') + path, data=json.dumps(body).encode(),
-                                 method='POST', headers={'Content-Type': 'application/json'})
+
+    req = urllib.request.Request(
+        url.rstrip('/') + path,
+        data=json.dumps(body).encode(),
+        method='POST',
+        headers={'Content-Type': 'application/json'},
+    )
     try:
         with urllib.request.urlopen(req, timeout=30) as r:
             return json.load(r)
@@ -307,28 +357,42 @@ def test_estop_vents_the_simulated_plant_within_100_ms(live):
     button = d.find_element('id', 'estop')
     t_click = time.time()
     button.click()
-    vented = wait_for(lambda: [v for _, v in w.diagnostics
-                               if v.get('estop_vented_at_s')
-                               and float(v['estop_vented_at_s']) > t_click], 5,
-                      'sim_plant to report the vent')[0]
+    vented = wait_for(
+        lambda: [
+            v
+            for _, v in w.diagnostics
+            if v.get('estop_vented_at_s') and float(v['estop_vented_at_s']) > t_click
+        ],
+        5,
+        'sim_plant to report the vent',
+    )[0]
     vented_at = float(vented['estop_vented_at_s'])
-    pressed_at, received_at, service_ms = wait_for(lambda: d.execute_script(
-        'const s = window.consoleStats; return s.estopResult && '
-        '[s.estopClickedAt, s.estopResult.received_unix_s, s.estopResult.took_ms];'), 5,
-        "the page's e-stop answer")
+    pressed_at, received_at, service_ms = wait_for(
+        lambda: d.execute_script(
+            'const s = window.consoleStats; return s.estopResult && '
+            '[s.estopClickedAt, s.estopResult.received_unix_s, s.estopResult.took_ms];'
+        ),
+        5,
+        "the page's e-stop answer",
+    )
     delay_s = vented_at - pressed_at
-    print(f'e-stop: press in the page to the plant step that vented the regulators '
-          f'{1e3 * delay_s:.1f} ms (page to console {1e3 * (received_at - pressed_at):.1f} ms, '
-          f'console to vent {1e3 * (vented_at - received_at):.1f} ms, service answered in '
-          f'{service_ms:.1f} ms; WebDriver took {1e3 * (pressed_at - t_click):.0f} ms to '
-          'deliver the click)')
+    print(
+        f'e-stop: press in the page to the plant step that vented the regulators '
+        f'{1e3 * delay_s:.1f} ms (page to console {1e3 * (received_at - pressed_at):.1f} ms, '
+        f'console to vent {1e3 * (vented_at - received_at):.1f} ms, service answered in '
+        f'{service_ms:.1f} ms; WebDriver took {1e3 * (pressed_at - t_click):.0f} ms to '
+        'deliver the click)'
+    )
     # One clock (this machine's); the press is the browser's pointerdown event.
     assert t_click <= pressed_at < vented_at, (t_click, pressed_at, vented_at)
     assert delay_s <= 0.1, delay_s
     assert 'operator request' in vented['estop_reason']
     assert vented['setpoints_pa'] == ', '.join(['0'] * 6)
-    wait_for(lambda: 'EMERGENCY STOP LATCHED' in d.find_element('id', 'banner').text, 5,
-             'the page to show the latched e-stop')
+    wait_for(
+        lambda: 'EMERGENCY STOP LATCHED' in d.find_element('id', 'banner').text,
+        5,
+        'the page to show the latched e-stop',
+    )
     # The muscles empty behind the regulators (0.1 s lag): ~0 within a second.
     time.sleep(1.2)
     latest = w.diagnostics[-1][1]
@@ -340,10 +404,12 @@ def test_estop_vents_the_simulated_plant_within_100_ms(live):
 def test_reset_is_guarded_and_goes_through_the_plant(live):
     d, w = live['driver'], live['watcher']
     # The e-stop also stopped the walk; the reset is offered once the reference stands.
-    wait_for(lambda: d.find_element('id', 'walk-state').text == 'standing', 10,
-             'the walk to stop')
-    opener = wait_for(lambda: (lambda b: b if b.is_enabled() else None)(
-        d.find_element('id', 'reset-open')), 10, 'the reset to be offered')
+    wait_for(lambda: d.find_element('id', 'walk-state').text == 'standing', 10, 'the walk to stop')
+    opener = wait_for(
+        lambda: (lambda b: b if b.is_enabled() else None)(d.find_element('id', 'reset-open')),
+        10,
+        'the reset to be offered',
+    )
     opener.click()
     confirm = d.find_element('id', 'reset-do')
     assert not confirm.is_enabled()  # not before the operator ticks the check
@@ -352,9 +418,11 @@ def test_reset_is_guarded_and_goes_through_the_plant(live):
     n0 = len(w.diagnostics)
     confirm.click()
     wait_for(lambda: 'emergency stop cleared' in result_text(d), 10, 'the reset')
-    wait_for(lambda: any(v['estop'] == 'clear' for _, v in w.diagnostics[n0:]), 10,
-             'sim_plant to clear its e-stop')
+    wait_for(
+        lambda: any(v['estop'] == 'clear' for _, v in w.diagnostics[n0:]),
+        10,
+        'sim_plant to clear its e-stop',
+    )
     d.find_element('id', 'walk-start').click()
-    wait_for(lambda: d.find_element('id', 'walk-state').text == 'walking', 10,
-             'walking again')
+    wait_for(lambda: d.find_element('id', 'walk-state').text == 'walking', 10, 'walking again')
     assert math.isfinite(float(w.diagnostics[-1][1]['loop_rate_hz']))

@@ -47,8 +47,8 @@ def test_running_metrics_against_the_analytic_values():
 def test_metrics_cover_only_the_last_cycles():
     clock = Clock()
     state = LiveState(history_s=30.0, metrics_cycles=2.0, clock=clock)
-    _walk(state, clock, 0.0, 10.0, 1.0, 0.10)   # badly lagging first
-    _walk(state, clock, 10.0, 13.0, 1.0, 0.0)   # then perfect for 3 cycles
+    _walk(state, clock, 0.0, 10.0, 1.0, 0.10)  # badly lagging first
+    _walk(state, clock, 10.0, 13.0, 1.0, 0.0)  # then perfect for 3 cycles
     m = state.update_metrics()
     assert m['hip']['rmse_deg'] < 1e-9 and m['knee']['rmse_deg'] < 1e-9
 
@@ -103,8 +103,9 @@ def test_bridge_diagnostics_are_filtered_by_name_and_go_stale():
     state = LiveState(bridge_name='/sim_plant:', clock=clock)
     state.on_diagnostics('/other: thing', 0, 'fine', {})
     assert state.frame()['bridge'] is None
-    state.on_diagnostics('/sim_plant: simulated leg', 2, 'EMERGENCY STOP latched',
-                         {'estop': 'latched'})
+    state.on_diagnostics(
+        '/sim_plant: simulated leg', 2, 'EMERGENCY STOP latched', {'estop': 'latched'}
+    )
     bridge = state.frame()['bridge']
     assert bridge['level'] == 2 and bridge['values']['estop'] == 'latched'
     assert not bridge['stale']
@@ -116,14 +117,15 @@ def test_regulator_estimate_is_the_dead_time_and_lag_step_response():
     reg = RegulatorEstimate(tau_s=0.1, dead_time_s=0.02)
     reg.command(0.0, [0.0] * 6)
     reg.command(0.001, [4e5] * 6)  # a step sent at 1 ms, held
-    for t, in zip(np.arange(0.002, 0.5, 0.005), strict=False):
+    for (t,) in zip(np.arange(0.002, 0.5, 0.005), strict=False):
         reg.advance(t)
         expected = 0.0 if t < 0.021 else 4e5 * (1.0 - math.exp(-(t - 0.021) / 0.1))
         assert reg.pressures_pa[0] == pytest.approx(expected, abs=1.0), t
     reg.vent(0.5)
     reg.advance(0.52 + 0.3)
     assert reg.pressures_pa[0] == pytest.approx(
-        4e5 * (1.0 - math.exp(-(0.52 - 0.021) / 0.1)) * math.exp(-0.3 / 0.1), rel=1e-6)
+        4e5 * (1.0 - math.exp(-(0.52 - 0.021) / 0.1)) * math.exp(-0.3 / 0.1), rel=1e-6
+    )
 
 
 def test_regulator_estimate_vents_while_the_bridge_latches_its_estop():
@@ -136,12 +138,13 @@ def test_regulator_estimate_vents_while_the_bridge_latches_its_estop():
     for t in np.arange(1.0, 2.0, 0.005):
         state.on_controller_state(t, (0.0, 0.0), (0.0, 0.0), [3e5] * 6, True, 'couple', 'ok')
     frame = state.frame()
-    assert frame['pressure_command_pa'][0] == 3e5      # what the controller still asks
+    assert frame['pressure_command_pa'][0] == 3e5  # what the controller still asks
     assert frame['pressure_estimate_pa'][0] < 3e5 * math.exp(-9.0)  # what the leg gets
 
 
-@pytest.mark.parametrize(('tau', 'dead'), [(0.0, 0.0), (-1.0, 0.0), (0.1, -0.01),
-                                           (math.nan, 0.0), (0.1, math.inf)])
+@pytest.mark.parametrize(
+    ('tau', 'dead'), [(0.0, 0.0), (-1.0, 0.0), (0.1, -0.01), (math.nan, 0.0), (0.1, math.inf)]
+)
 def test_regulator_estimate_rejects_bad_models(tau, dead):
     with pytest.raises(InputError):
         RegulatorEstimate(tau, dead)
@@ -149,5 +152,6 @@ def test_regulator_estimate_rejects_bad_models(tau, dead):
 
 def test_frames_are_valid_json_without_nan():
     import json
+
     text = dumps({'a': math.nan, 'b': [1.0, math.inf, {'c': -math.inf}], 'd': 'x'})
     assert json.loads(text) == {'a': None, 'b': [1.0, None, {'c': None}], 'd': 'x'}

@@ -19,28 +19,36 @@ pytestmark = [pytest.mark.live, pytest.mark.timeout(180)]
 
 
 def _console(*params):
-    argv = [executable('airgait_console', 'console'), '--ros-args', '--params-file',
-            os.path.join(config_dir(), 'console.yaml')]
+    argv = [
+        executable('airgait_console', 'console'),
+        '--ros-args',
+        '--params-file',
+        os.path.join(config_dir(), 'console.yaml'),
+    ]
     for p in params:
         argv += ['-p', p]
     return argv
 
 
-@pytest.mark.parametrize('params', [('host:=0.0.0.0',), ('host:=192.168.7.2',),
-                                    ('host:=0.0.0.0', 'token:=short')])
+@pytest.mark.parametrize(
+    'params', [('host:=0.0.0.0',), ('host:=192.168.7.2',), ('host:=0.0.0.0', 'token:=short')]
+)
 def test_an_exposed_address_without_a_good_token_is_refused(params):
     env = dict(os.environ)
     env.pop('AIRGAIT_CONSOLE_TOKEN', None)
-    proc = subprocess.run(_console(*params), capture_output=True, text=True, timeout=60,
-                          env=env)
+    proc = subprocess.run(_console(*params), capture_output=True, text=True, timeout=60, env=env)
     out = proc.stdout + proc.stderr
     assert proc.returncode == 2, out
     assert 'cannot start' in out and 'token' in out and 'Traceback' not in out
 
 
 def test_console_serves_on_loopback_and_stops_on_sigterm(tmp_path):
-    proc = subprocess.Popen(_console('port:=0', f'trials_dir:={tmp_path}'),
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(
+        _console('port:=0', f'trials_dir:={tmp_path}'),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     try:
         line = ''
         deadline = time.monotonic() + 60
@@ -54,22 +62,25 @@ def test_console_serves_on_loopback_and_stops_on_sigterm(tmp_path):
         assert state['controller'] is None and state['bridge'] is None
 
         def post(path, body):
-            req = urllib.request.Request(f'http://127.0.0.1:{port}{path}',
-                                         data=json.dumps(body).encode(), method='POST',
-                                         headers={'Content-Type': 'application/json'})
+            req = urllib.request.Request(
+                f'http://127.0.0.1:{port}{path}',
+                data=json.dumps(body).encode(),
+                method='POST',
+                headers={'Content-Type': 'application/json'},
+            )
             try:
                 with urllib.request.urlopen(req, timeout=30) as r:
                     return r.status, json.load(r)
             except urllib.error.HTTPError as exc:
                 return exc.code, json.load(exc)
+
         # Nobody to stop: the e-stop is reported as not confirmed, never as done.
         status, body = post('/api/estop', {})
         assert status == 503 and not body['ok'], body
         assert 'E-STOP NOT CONFIRMED' in body['message'] and 'sim_plant/estop' in body['message']
         status, body = post('/api/param', {'node': 'gait', 'name': 'period_s', 'value': 1.0})
         assert status == 503 and 'gait_reference/set_parameters' in body['message'], body
-        status, body = post('/api/param', {'node': 'controller', 'name': 'rate_hz',
-                                           'value': 1.0})
+        status, body = post('/api/param', {'node': 'controller', 'name': 'rate_hz', 'value': 1.0})
         assert status == 400 and 'not a console control' in body['message'], body
         proc.send_signal(signal.SIGTERM)
         out, _ = proc.communicate(timeout=20)
@@ -82,13 +93,29 @@ def test_console_serves_on_loopback_and_stops_on_sigterm(tmp_path):
 
 def test_demo_with_console_keeps_walking_until_ctrl_c(tmp_path):
     import socket
+
     with socket.socket() as sock:
         sock.bind(('127.0.0.1', 0))
         port = sock.getsockname()[1]
-    proc = subprocess.Popen([sys.executable, '-m', 'airgait_bringup.cli', 'demo', '--console',
-                             '--console-port', str(port), '--cycles', '1', '--results',
-                             str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True, start_new_session=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            '-m',
+            'airgait_bringup.cli',
+            'demo',
+            '--console',
+            '--console-port',
+            str(port),
+            '--cycles',
+            '1',
+            '--results',
+            str(tmp_path),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
     try:
         out = ''
         deadline = time.monotonic() + 120
@@ -101,8 +128,7 @@ def test_demo_with_console_keeps_walking_until_ctrl_c(tmp_path):
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
             try:
-                with urllib.request.urlopen(f'http://127.0.0.1:{port}/api/state',
-                                            timeout=5) as r:
+                with urllib.request.urlopen(f'http://127.0.0.1:{port}/api/state', timeout=5) as r:
                     state = json.load(r)
                 if state['controller'] and state['controller']['commanding']:
                     break

@@ -66,6 +66,7 @@ def served():
         server = ConsoleServer('127.0.0.1', 0, backend, web_dir(), token, **kwargs).start()
         servers.append(server)
         return server, backend
+
     yield make
     for server in servers:
         server.stop()
@@ -94,7 +95,7 @@ def test_page_and_assets_are_served_locally_with_a_strict_policy(served):
     refs = re.findall(rb'(?:src|href)="([^"]+)"', page)
     assert refs, page
     for ref in refs:
-        assert ref.startswith(b'/static/'), ref   # nothing from another host (no CDN)
+        assert ref.startswith(b'/static/'), ref  # nothing from another host (no CDN)
         status, _, body = request(server, 'GET', ref.decode())
         assert status == 200 and body
     for name in os.listdir(web_dir()):
@@ -102,8 +103,16 @@ def test_page_and_assets_are_served_locally_with_a_strict_policy(served):
         assert not re.search(r'https?://', text), name
 
 
-@pytest.mark.parametrize('path', ['/static/../server.py', '/static/.hidden', '/static/',
-                                  '/etc/passwd', '/api/trials/x/../../secret.png'])
+@pytest.mark.parametrize(
+    'path',
+    [
+        '/static/../server.py',
+        '/static/.hidden',
+        '/static/',
+        '/etc/passwd',
+        '/api/trials/x/../../secret.png',
+    ],
+)
 def test_nothing_outside_the_page_is_served(served, path):
     server, _ = served()
     status, _, _ = request(server, 'GET', path)
@@ -112,7 +121,7 @@ def test_nothing_outside_the_page_is_served(served, path):
 
 def test_api_needs_the_token_when_one_is_set(served):
     server, backend = served(token=TOKEN)
-    assert request(server, 'GET', '/')[0] == 200           # the page itself is public
+    assert request(server, 'GET', '/')[0] == 200  # the page itself is public
     assert request(server, 'GET', '/api/state')[0] == 401
     assert request(server, 'GET', '/api/state?token=wrong')[0] == 401
     assert request(server, 'GET', f'/api/state?token={TOKEN}')[0] == 200
@@ -129,36 +138,56 @@ def test_requests_for_another_host_name_are_refused(served):
     assert request(server, 'GET', '/api/state', headers=headers)[0] == 403
     assert request(server, 'POST', '/api/estop', {}, headers)[0] == 403
     assert backend.calls == []
-    assert request(server, 'GET', '/api/state',
-                   headers={'Host': f'localhost:{server.port}'})[0] == 200
+    assert (
+        request(server, 'GET', '/api/state', headers={'Host': f'localhost:{server.port}'})[0]
+        == 200
+    )
 
 
 def test_controls_from_another_site_or_as_a_form_are_refused(served):
     server, backend = served()
-    status, _, body = request(server, 'POST', '/api/walk', {'walking': True},
-                              {'Origin': 'https://elsewhere.example'})
+    status, _, body = request(
+        server, 'POST', '/api/walk', {'walking': True}, {'Origin': 'https://elsewhere.example'}
+    )
     assert status == 403, body
-    status, _, body = request(server, 'POST', '/api/walk', b'walking=true',
-                              {'Content-Type': 'application/x-www-form-urlencoded'})
+    status, _, body = request(
+        server,
+        'POST',
+        '/api/walk',
+        b'walking=true',
+        {'Content-Type': 'application/x-www-form-urlencoded'},
+    )
     assert status == 415, body
     assert backend.calls == []
-    status, _, _ = request(server, 'POST', '/api/walk', {'walking': True},
-                           {'Origin': f'http://127.0.0.1:{server.port}'})
+    status, _, _ = request(
+        server,
+        'POST',
+        '/api/walk',
+        {'walking': True},
+        {'Origin': f'http://127.0.0.1:{server.port}'},
+    )
     assert status == 200 and backend.calls == [('walk', True)]
 
 
 def test_bad_requests_get_the_reason_and_reach_no_node(served):
     server, backend = served()
-    cases = [('/api/walk', b'{not json'), ('/api/walk', {'walking': 'yes'}),
-             ('/api/walk', [1, 2]), ('/api/param', {'node': 'gait'}),
-             ('/api/reset', {}), ('/api/reset', {'confirm': True}), ('/api/nope', {})]
+    cases = [
+        ('/api/walk', b'{not json'),
+        ('/api/walk', {'walking': 'yes'}),
+        ('/api/walk', [1, 2]),
+        ('/api/param', {'node': 'gait'}),
+        ('/api/reset', {}),
+        ('/api/reset', {'confirm': True}),
+        ('/api/nope', {}),
+    ]
     for path, body in cases:
         status, _, payload = request(server, 'POST', path, body)
         assert status in (400, 404), (path, status)
         assert json.loads(payload)['message'], payload
     assert backend.calls == []
-    status, _, payload = request(server, 'POST', '/api/param',
-                                 {'node': 'gait', 'name': 'period_s', 'value': 0.1})
+    status, _, payload = request(
+        server, 'POST', '/api/param', {'node': 'gait', 'name': 'period_s', 'value': 0.1}
+    )
     assert status == 409 and 'refused' in json.loads(payload)['message']
     status, _, payload = request(server, 'POST', '/api/walk', b'x' * 20000)
     assert status == 400
@@ -201,6 +230,7 @@ def test_estop_answers_at_once_while_the_stream_is_saturated(served):
         while not stop.is_set():
             broadcaster.publish(frame)
             published[0] += 1
+
     thread = threading.Thread(target=flood)
     thread.start()
     try:

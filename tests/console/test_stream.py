@@ -79,6 +79,7 @@ def test_a_reading_client_gets_every_frame_in_order():
             if item is None:
                 return
             got.append(item)
+
     thread = threading.Thread(target=reader)
     thread.start()
     for i in range(500):

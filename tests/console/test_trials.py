@@ -9,15 +9,17 @@ from airgait_common.errors import InputError
 from airgait_console import trials
 
 
-@pytest.mark.parametrize(('name', 'expected'), [('subject01', 'subject01'),
-                                                ('s 01 2s', 's_01_2s'),
-                                                ('  a.b-c_d ', 'a.b-c_d')])
+@pytest.mark.parametrize(
+    ('name', 'expected'),
+    [('subject01', 'subject01'), ('s 01 2s', 's_01_2s'), ('  a.b-c_d ', 'a.b-c_d')],
+)
 def test_good_names(name, expected):
     assert trials.check_name(name) == expected
 
 
-@pytest.mark.parametrize('name', ['', '..', '.hidden', 'a/b', '../x', 'x' * 65, None, 3,
-                                  'é', 'a\nb'])
+@pytest.mark.parametrize(
+    'name', ['', '..', '.hidden', 'a/b', '../x', 'x' * 65, None, 3, 'é', 'a\nb']
+)
 def test_bad_names_are_refused_with_the_rule(name):
     with pytest.raises(InputError, match='trial name'):
         trials.check_name(name)

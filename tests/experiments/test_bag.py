@@ -19,49 +19,102 @@ PERIOD_S = 2.0
 @pytest.fixture(scope='module')
 def trace():
     law, plant, params = make_law(CONFIG_DIR, 'couple', seed=5)
-    return run_closed_loop(law, plant, 4 * PERIOD_S, period_s=PERIOD_S,
-                           control_rate_hz=params['rate_hz'])
+    return run_closed_loop(
+        law, plant, 4 * PERIOD_S, period_s=PERIOD_S, control_rate_hz=params['rate_hz']
+    )
 
 
 def _messages(store, trace):
     """The graph's topics for every control step of a harness trace (stamp = step time)."""
     T = store.types
     time_t, header_t = T['builtin_interfaces/msg/Time'], T['std_msgs/msg/Header']
-    out = {'/controller_state': [], '/gait_reference': [], '/joint_states': [],
-           '/pressure_command': []}
+    out = {
+        '/controller_state': [],
+        '/gait_reference': [],
+        '/joint_states': [],
+        '/pressure_command': [],
+    }
     for row in trace.data:
         t_ns = int(round(row[0] * 1e9))
         header = header_t(stamp=time_t(sec=t_ns // 10**9, nanosec=t_ns % 10**9), frame_id='')
         ref, meas, tau, p = row[1:3], row[3:5], row[7:9], row[9:15]
         clamped = np.arange(6) < int(row[15])
         zeros2 = np.zeros(2)
-        out['/controller_state'].append((t_ns, T['airgait_msgs/msg/CoupleControllerState'](
-            header=header, mode='couple', commanding=True, status='ok', step=0,
-            joint_state_stamp=header.stamp, reference_position_rad=ref,
-            reference_velocity_rad_s=zeros2, reference_acceleration_rad_s2=zeros2,
-            measured_position_rad=meas, measured_velocity_rad_s=zeros2,
-            tracking_error_rad=ref - meas, couple_c1_nm=0.0, couple_c2_nm=0.0,
-            joint_torque_nm=tau, contraction=np.zeros(6), force_n=np.zeros(6),
-            pressure_pa=p, clamped=clamped, contraction_clipped=np.zeros(6, dtype=bool),
-            slew_limited=np.zeros(6, dtype=bool),
-            mpc_solved=False, mpc_fallback='', mpc_solve_time_s=0.0, mpc_step_time_s=0.0,
-            mpc_iterations=0, mpc_fallbacks=0, joint_states_rejected=0,
-            gait_reference_rejected=0, last_input_rejection='',
-            parameter_changes_rejected=0)))
-        out['/gait_reference'].append((t_ns, T['airgait_msgs/msg/GaitReference'](
-            header=header, phase=0.0, period_s=PERIOD_S, hip_position_rad=ref[0],
-            hip_velocity_rad_s=0.0, hip_acceleration_rad_s2=0.0, knee_position_rad=ref[1],
-            knee_velocity_rad_s=0.0, knee_acceleration_rad_s2=0.0)))
-        out['/joint_states'].append((t_ns, T['sensor_msgs/msg/JointState'](
-            header=header, name=['hip', 'knee'], position=meas, velocity=np.zeros(2),
-            effort=np.zeros(0))))
-        out['/pressure_command'].append((t_ns, T['airgait_msgs/msg/MusclePressures'](
-            header=header, pressure_pa=p)))
+        out['/controller_state'].append(
+            (
+                t_ns,
+                T['airgait_msgs/msg/CoupleControllerState'](
+                    header=header,
+                    mode='couple',
+                    commanding=True,
+                    status='ok',
+                    step=0,
+                    joint_state_stamp=header.stamp,
+                    reference_position_rad=ref,
+                    reference_velocity_rad_s=zeros2,
+                    reference_acceleration_rad_s2=zeros2,
+                    measured_position_rad=meas,
+                    measured_velocity_rad_s=zeros2,
+                    tracking_error_rad=ref - meas,
+                    couple_c1_nm=0.0,
+                    couple_c2_nm=0.0,
+                    joint_torque_nm=tau,
+                    contraction=np.zeros(6),
+                    force_n=np.zeros(6),
+                    pressure_pa=p,
+                    clamped=clamped,
+                    contraction_clipped=np.zeros(6, dtype=bool),
+                    slew_limited=np.zeros(6, dtype=bool),
+                    mpc_solved=False,
+                    mpc_fallback='',
+                    mpc_solve_time_s=0.0,
+                    mpc_step_time_s=0.0,
+                    mpc_iterations=0,
+                    mpc_fallbacks=0,
+                    joint_states_rejected=0,
+                    gait_reference_rejected=0,
+                    last_input_rejection='',
+                    parameter_changes_rejected=0,
+                ),
+            )
+        )
+        out['/gait_reference'].append(
+            (
+                t_ns,
+                T['airgait_msgs/msg/GaitReference'](
+                    header=header,
+                    phase=0.0,
+                    period_s=PERIOD_S,
+                    hip_position_rad=ref[0],
+                    hip_velocity_rad_s=0.0,
+                    hip_acceleration_rad_s2=0.0,
+                    knee_position_rad=ref[1],
+                    knee_velocity_rad_s=0.0,
+                    knee_acceleration_rad_s2=0.0,
+                ),
+            )
+        )
+        out['/joint_states'].append(
+            (
+                t_ns,
+                T['sensor_msgs/msg/JointState'](
+                    header=header,
+                    name=['hip', 'knee'],
+                    position=meas,
+                    velocity=np.zeros(2),
+                    effort=np.zeros(0),
+                ),
+            )
+        )
+        out['/pressure_command'].append(
+            (t_ns, T['airgait_msgs/msg/MusclePressures'](header=header, pressure_pa=p))
+        )
     return out
 
 
 def _write(path, trace, topics, storage='mcap'):
     from rosbags.rosbag2 import StoragePlugin, Writer
+
     store = bag.typestore()
     messages = _messages(store, trace)
     plugin = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3
@@ -104,8 +157,7 @@ def test_lab_bag_without_controller_state_uses_joint_states_and_reference(tmp_pa
     want = trace.metrics()
     for joint in ('hip', 'knee'):
         assert got[joint]['rmse_deg'] == pytest.approx(want[joint]['rmse_deg'], abs=1e-6)
-        assert got[joint]['time_shift_ms'] == pytest.approx(want[joint]['time_shift_ms'],
-                                                            abs=1e-3)
+        assert got[joint]['time_shift_ms'] == pytest.approx(want[joint]['time_shift_ms'], abs=1e-3)
     assert got['peak_pressure_pa'] == pytest.approx(want['peak_pressure_pa'])
     assert got['clamped_step_share'] is None  # a lab bag has no clamp flags
     # Without pressure_command the pressure numbers are unknown, not zero.
@@ -153,8 +205,21 @@ def test_report_says_what_to_pass_for_a_folder_without_a_bag(tmp_path, trace, ca
     out = capsys.readouterr().out
     assert 'no metadata.yaml' in out and '.mcap' in out
     (mcap,) = glob.glob(str(empty / 'run1' / '*.mcap'))
-    assert main(['report', mcap, '--period', '2', '--out-dir', str(tmp_path / 'out'), '--ramp',
-                 str(trace.ramp_s)]) == 0
+    assert (
+        main(
+            [
+                'report',
+                mcap,
+                '--period',
+                '2',
+                '--out-dir',
+                str(tmp_path / 'out'),
+                '--ramp',
+                str(trace.ramp_s),
+            ]
+        )
+        == 0
+    )
     # Some other file.
     (tmp_path / 'notes.txt').write_text('x')
     assert main(['report', str(tmp_path / 'notes.txt')]) == 1
@@ -164,6 +229,7 @@ def test_report_says_what_to_pass_for_a_folder_without_a_bag(tmp_path, trace, ca
 def test_airgait_types_hash_like_rosidl():
     """The RIHS01 hashes of the .msg-registered types equal rosidl's (the built share)."""
     from ament_index_python.packages import get_package_share_directory
+
     share = os.path.join(get_package_share_directory('airgait_msgs'), 'msg')
     store = bag.typestore()
     found = sorted(glob.glob(os.path.join(share, '*.json')))

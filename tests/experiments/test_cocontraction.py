@@ -23,9 +23,14 @@ from airgait_control.model.cocontraction import CoContractionLaw, CoContractionS
 from airgait_control.model.params import load_model
 
 MODEL = load_model(os.path.join(CONFIG_DIR, 'airgait_model.yaml'))
-ZERO_GAINS = dict(cocontraction_kp_hip_pa_per_rad=0.0, cocontraction_kp_knee_pa_per_rad=0.0,
-                  cocontraction_ki_hip_pa_per_rad_s=0.0, cocontraction_ki_knee_pa_per_rad_s=0.0,
-                  cocontraction_kd_hip_pa_s_per_rad=0.0, cocontraction_kd_knee_pa_s_per_rad=0.0)
+ZERO_GAINS = dict(
+    cocontraction_kp_hip_pa_per_rad=0.0,
+    cocontraction_kp_knee_pa_per_rad=0.0,
+    cocontraction_ki_hip_pa_per_rad_s=0.0,
+    cocontraction_ki_knee_pa_per_rad_s=0.0,
+    cocontraction_kd_hip_pa_s_per_rad=0.0,
+    cocontraction_kd_knee_pa_s_per_rad=0.0,
+)
 POSE = (0.2, 0.5)  # rad, inside the joint range
 
 
@@ -34,8 +39,10 @@ def _law(**changes):
 
 
 def _step(law, ref=POSE, meas=POSE, qd_ref=(0.0, 0.0), qd=(0.0, 0.0), integral=(0.0, 0.0)):
-    return law.step(*flat(ref[0], ref[1], qd_ref[0], qd_ref[1], 0.0, 0.0, meas[0], meas[1],
-                          qd[0], qd[1]), tuple(integral))
+    return law.step(
+        *flat(ref[0], ref[1], qd_ref[0], qd_ref[1], 0.0, 0.0, meas[0], meas[1], qd[0], qd[1]),
+        tuple(integral),
+    )
 
 
 def test_static_model_holds_the_cocontraction_force_at_the_reference_contractions():
@@ -72,8 +79,9 @@ def test_correction_pushes_the_agonist_and_relaxes_the_antagonist(joint):
     meas = (POSE[0] - e, POSE[1]) if joint == 'hip' else (POSE[0], POSE[1] - e)
     out = _step(law, meas=meas).pressures
     dp = np.subtract(out, base)
-    flexor, extensor = (HIP_FLEXOR, HIP_EXTENSOR) if joint == 'hip' else (KNEE_FLEXOR,
-                                                                         KNEE_EXTENSOR)
+    flexor, extensor = (
+        (HIP_FLEXOR, HIP_EXTENSOR) if joint == 'hip' else (KNEE_FLEXOR, KNEE_EXTENSOR)
+    )
     assert dp[flexor] == pytest.approx(kp * e)
     assert dp[extensor] == pytest.approx(-kp * e)
     # Bi-articular: half, with the muscle's sign for that joint (rectus femoris flexes the
@@ -86,9 +94,14 @@ def test_correction_pushes_the_agonist_and_relaxes_the_antagonist(joint):
 
 
 def test_derivative_and_integral_terms_and_the_bound():
-    law = _law(**dict(ZERO_GAINS, cocontraction_kd_hip_pa_s_per_rad=1.0e4,
-                      cocontraction_ki_hip_pa_per_rad_s=3.0e4,
-                      cocontraction_max_correction_pa=5.0e4))
+    law = _law(
+        **dict(
+            ZERO_GAINS,
+            cocontraction_kd_hip_pa_s_per_rad=1.0e4,
+            cocontraction_ki_hip_pa_per_rad_s=3.0e4,
+            cocontraction_max_correction_pa=5.0e4,
+        )
+    )
     base = _step(law).pressures[HIP_FLEXOR]
     # Rate error 1 rad/s and integral 0.5 rad·s: 1e4 + 1.5e4 Pa.
     out = _step(law, qd_ref=(1.0, 0.0), integral=(0.5, 0.0)).pressures[HIP_FLEXOR]
@@ -99,8 +112,13 @@ def test_derivative_and_integral_terms_and_the_bound():
 
 
 def test_integral_integrates_the_error_and_stops_while_saturated():
-    law = _law(**dict(ZERO_GAINS, cocontraction_ki_hip_pa_per_rad_s=1.0e5,
-                      cocontraction_max_correction_pa=1.0e4))
+    law = _law(
+        **dict(
+            ZERO_GAINS,
+            cocontraction_ki_hip_pa_per_rad_s=1.0e5,
+            cocontraction_max_correction_pa=1.0e4,
+        )
+    )
     args = (POSE[0], POSE[1], 0.0, 0.0, 0.0, 0.0, POSE[0] - 0.05, POSE[1], 0.0, 0.0)
     law.command(0.01, *flat(*args))
     assert law.integral[0] == pytest.approx(0.05 * 0.01)
@@ -134,9 +152,15 @@ def test_bad_input_raises():
         law.command(0.0, *flat(*POSE, 0.0, 0.0, 0.0, 0.0, *POSE, 0.0, 0.0))
 
 
-@pytest.mark.parametrize('field', ['cocontraction_force_n', 'cocontraction_kp_hip_pa_per_rad',
-                                   'cocontraction_ki_knee_pa_per_rad_s',
-                                   'cocontraction_max_correction_pa'])
+@pytest.mark.parametrize(
+    'field',
+    [
+        'cocontraction_force_n',
+        'cocontraction_kp_hip_pa_per_rad',
+        'cocontraction_ki_knee_pa_per_rad_s',
+        'cocontraction_max_correction_pa',
+    ],
+)
 def test_settings_name_the_bad_field(field):
     with pytest.raises(ConfigError, match=field):
         CoContractionSettings(**{field: -1.0})
@@ -150,7 +174,8 @@ def test_settings_and_the_shipped_parameters_agree():
     fields = [f for f in CoContractionSettings.__dataclass_fields__ if f.startswith('cocon')]
     assert fields and all(f in params for f in fields)
     assert CoContractionSettings.from_mapping(params) == CoContractionSettings(
-        **{f: params[f] for f in fields}, use_biarticular=params['use_biarticular'])
+        **{f: params[f] for f in fields}, use_biarticular=params['use_biarticular']
+    )
     # The pressure range and slew limit are not the controller's: they come from safety.yaml.
     assert not {'min_pressure_pa', 'max_pressure_pa', 'max_slew_pa_per_s'} & set(params)
 
@@ -160,8 +185,14 @@ rates = st.tuples(st.floats(-5.0, 5.0), st.floats(-5.0, 5.0))
 
 
 @settings(max_examples=60, deadline=None)
-@given(ref=angles, meas=angles, qd_ref=rates, qd=rates,
-       integral=st.tuples(st.floats(-0.5, 0.5), st.floats(-0.5, 0.5)), mono=st.booleans())
+@given(
+    ref=angles,
+    meas=angles,
+    qd_ref=rates,
+    qd=rates,
+    integral=st.tuples(st.floats(-0.5, 0.5), st.floats(-0.5, 0.5)),
+    mono=st.booleans(),
+)
 def test_step_and_step_batch_agree(ref, meas, qd_ref, qd, integral, mono):
     law = _law(use_biarticular=not mono)
     out = _step(law, ref, meas, qd_ref, qd, integral)

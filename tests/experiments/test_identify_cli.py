@@ -17,8 +17,23 @@ def walk(tmp_path_factory):
     """A 62 s recorded walk of the 70 kg subject under the table model."""
     tmp = tmp_path_factory.mktemp('walk')
     table = tmp / 'table.yaml'
-    assert main(['subject', '--mass-kg', '70', '--height-m', '1.75', '--bws', '0.5',
-                 '--stance-feedback-only', '--out', str(table)]) == 0
+    assert (
+        main(
+            [
+                'subject',
+                '--mass-kg',
+                '70',
+                '--height-m',
+                '1.75',
+                '--bws',
+                '0.5',
+                '--stance-feedback-only',
+                '--out',
+                str(table),
+            ]
+        )
+        == 0
+    )
     config = load_subjects(os.path.join(CONFIG_DIR, 'subjects.yaml'))['s70_bws50']
     law, plant, params = build(CONFIG_DIR, seed=2, subject=config, model_path=str(table))
     trace = run_closed_loop(law, plant, 62.0, period_s=2.0, control_rate_hz=params['rate_hz'])
@@ -28,8 +43,12 @@ def walk(tmp_path_factory):
 
 def test_subject_writes_a_model_the_controller_loads(tmp_path):
     out = tmp_path / 'subject.yaml'
-    assert main(['subject', '--mass-kg', '82', '--height-m', '1.83', '--bws', '0.4',
-                 '--out', str(out)]) == 0
+    assert (
+        main(
+            ['subject', '--mass-kg', '82', '--height-m', '1.83', '--bws', '0.4', '--out', str(out)]
+        )
+        == 0
+    )
     model = load_model(str(out))
     # Winter: thigh 0.245 H, 0.100 M (+ the orthosis's 1.5 kg link).
     assert model.leg.thigh.length_m == pytest.approx(0.245 * 1.83, abs=1e-3)
@@ -39,9 +58,14 @@ def test_subject_writes_a_model_the_controller_loads(tmp_path):
     assert stance.friction_coefficient == 0.0  # friction is left to the feedback
 
 
-@pytest.mark.parametrize('argv', [['--mass-kg', '182', '--height-m', '1.83'],
-                                  ['--mass-kg', '70', '--height-m', '2.40'],
-                                  ['--mass-kg', '70', '--height-m', '1.75', '--bws', '1.5']])
+@pytest.mark.parametrize(
+    'argv',
+    [
+        ['--mass-kg', '182', '--height-m', '1.83'],
+        ['--mass-kg', '70', '--height-m', '2.40'],
+        ['--mass-kg', '70', '--height-m', '1.75', '--bws', '1.5'],
+    ],
+)
 def test_subject_refuses_out_of_range(tmp_path, capsys, argv):
     out = tmp_path / 'bad.yaml'
     assert main(['subject', *argv, '--out', str(out)]) == 2
@@ -71,6 +95,7 @@ def test_identify_bad_input(walk, tmp_path, capsys):
     cases.append((other, 'no joint_states or pressure_command'))
     short = tmp_path / 'short'
     from airgait_sim.harness import Trace
+
     write_trace_bag(short, Trace(trace.data[:1000], trace.period_s, trace.ramp_s, 200.0))
     cases.append((short, 'too short'))
     cases.append((tmp_path / 'missing', 'no such bag'))
@@ -84,7 +109,11 @@ def test_identify_bad_input(walk, tmp_path, capsys):
     data = trace.data.copy()
     data[:, 9] = 6.0e5
     write_trace_bag(saturated, Trace(data, trace.period_s, trace.ramp_s, 200.0))
-    assert main(['identify', str(saturated), '--model', str(table),
-                 '--out', str(tmp_path / 'm.yaml')]) == 2
+    assert (
+        main(
+            ['identify', str(saturated), '--model', str(table), '--out', str(tmp_path / 'm.yaml')]
+        )
+        == 2
+    )
     assert 'saturated' in capsys.readouterr().out
     assert not (tmp_path / 'm.yaml').exists()

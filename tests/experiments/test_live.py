@@ -15,8 +15,13 @@ from airgait_bringup.demo import run_live, summarize
 
 pytestmark = [pytest.mark.live, pytest.mark.timeout(300)]
 
-GRAPH_TOPICS = ('/joint_states', '/sim/true_joint_states', '/gait_reference',
-                '/pressure_command', '/controller_state')
+GRAPH_TOPICS = (
+    '/joint_states',
+    '/sim/true_joint_states',
+    '/gait_reference',
+    '/pressure_command',
+    '/controller_state',
+)
 
 
 @pytest.fixture
@@ -34,14 +39,20 @@ def test_mode_parameter_switches_the_law_at_run_time(ctx):
     from airgait_sim.nodes.sim_plant import SimPlantNode
 
     ns = '/modes'
-    nodes = [GaitReferenceNode(namespace=ns, context=ctx),
-             CoupleControllerNode(namespace=ns, context=ctx),
-             SimPlantNode(namespace=ns, context=ctx)]
+    nodes = [
+        GaitReferenceNode(namespace=ns, context=ctx),
+        CoupleControllerNode(namespace=ns, context=ctx),
+        SimPlantNode(namespace=ns, context=ctx),
+    ]
     controller = nodes[1]
     seen = []
     probe = rclpy.create_node('probe', namespace=ns, context=ctx)
-    probe.create_subscription(CoupleControllerState, 'controller_state',
-                              lambda m: seen.append((m.mode, m.commanding)), 10)
+    probe.create_subscription(
+        CoupleControllerState,
+        'controller_state',
+        lambda m: seen.append((m.mode, m.commanding)),
+        10,
+    )
     executor = SingleThreadedExecutor(context=ctx)
     for node in (*nodes, probe):
         executor.add_node(node)
@@ -64,7 +75,8 @@ def test_mode_parameter_switches_the_law_at_run_time(ctx):
         assert ok.successful
         assert controller.cocontraction_law.settings.cocontraction_force_n == 200.0
         bad = controller.set_parameters(
-            [Parameter('cocontraction_kp_hip_pa_per_rad', value=-1.0)])[0]
+            [Parameter('cocontraction_kp_hip_pa_per_rad', value=-1.0)]
+        )[0]
         assert not bad.successful
         bad = controller.set_parameters([Parameter('mode', value='position')])[0]
         assert not bad.successful and 'mode' in bad.reason
@@ -81,8 +93,12 @@ def test_mode_parameter_switches_the_law_at_run_time(ctx):
 def test_live_recording_round_trips_through_report(tmp_path):
     bag_path = str(tmp_path / 'bag')
     data, period, ramp = run_live(
-        str(tmp_path), cycles=2, period_s=1.0, log=lambda *_: None,
-        extra_nodes=[lambda context: BagRecorder(bag_path, context=context)])
+        str(tmp_path),
+        cycles=2,
+        period_s=1.0,
+        log=lambda *_: None,
+        extra_nodes=[lambda context: BagRecorder(bag_path, context=context)],
+    )
     live = summarize(data, period, ramp)
     meta = yaml.safe_load((tmp_path / 'bag' / 'metadata.yaml').read_text())
     info = meta['rosbag2_bagfile_information']
@@ -115,11 +131,17 @@ def test_live_recording_round_trips_through_report(tmp_path):
 
 def test_a_live_recording_loses_no_message(tmp_path):
     from airgait_bringup.bag_check import bag_losses, format_losses
+
     bag_path = str(tmp_path / 'bag')
     # 2 s ramp + 4 cycles of 2 s: a 10 s walk at the default rates (1 kHz joint_states,
     # 200 Hz commands and states).
-    run_live(str(tmp_path), cycles=3, period_s=2.0, log=lambda *_: None,
-             extra_nodes=[lambda context: BagRecorder(bag_path, context=context)])
+    run_live(
+        str(tmp_path),
+        cycles=3,
+        period_s=2.0,
+        log=lambda *_: None,
+        extra_nodes=[lambda context: BagRecorder(bag_path, context=context)],
+    )
     losses = bag_losses(bag_path)
     text = format_losses(losses)
     for name in ('joint_states', 'pressure_command', 'controller_state'):

@@ -14,15 +14,30 @@ SEED = 3
 
 
 def _spec(controller, period_s, cycles=2, **extra):
-    return dict(controller=controller, period_s=period_s, cycles=cycles, seed=SEED,
-                settle_cycles=1, config_dir=CONFIG_DIR, out_dir=None, **extra)
+    return dict(
+        controller=controller,
+        period_s=period_s,
+        cycles=cycles,
+        seed=SEED,
+        settle_cycles=1,
+        config_dir=CONFIG_DIR,
+        out_dir=None,
+        **extra,
+    )
 
 
 @pytest.fixture(scope='module')
 def short_sweep():
     """Couple and co-contraction at 2 s and 1 s, two evaluated cycles each (~3 s)."""
-    rows = run_sweep(('cocontraction', 'couple'), (2.0, 1.0), cycles=2, seed=SEED,
-                     config_dir=CONFIG_DIR, jobs=1, progress=False)
+    rows = run_sweep(
+        ('cocontraction', 'couple'),
+        (2.0, 1.0),
+        cycles=2,
+        seed=SEED,
+        config_dir=CONFIG_DIR,
+        jobs=1,
+        progress=False,
+    )
     return {(r['controller'], r['period_s']): r for r in rows}
 
 
@@ -34,8 +49,7 @@ def test_couple_tracks_better_than_cocontraction_at_2s(short_sweep):
     couple, base = short_sweep['couple', 2.0], short_sweep['cocontraction', 2.0]
     for c, b in zip(_joints(couple, 'rmse_deg'), _joints(base, 'rmse_deg'), strict=True):
         assert 2.0 * c < b, (couple, base)
-    for c, b in zip(_joints(couple, 'time_shift_ms'), _joints(base, 'time_shift_ms'),
-                    strict=True):
+    for c, b in zip(_joints(couple, 'time_shift_ms'), _joints(base, 'time_shift_ms'), strict=True):
         assert 3.0 * abs(c) < b, (couple, base)
 
 
@@ -56,7 +70,7 @@ def test_an_emergency_stop_in_the_loop_is_in_the_row(short_sweep):
     bridge's rules: the e-stop vents the leg for the rest of the run, and the row says so."""
     row = short_sweep['couple', 1.0]
     assert row['estop'] is not None and 'soft limits' in row['estop'], row
-    assert row['knee_rmse_deg'] > 10.0        # a vented leg does not walk
+    assert row['knee_rmse_deg'] > 10.0  # a vented leg does not walk
 
 
 class _Vented:
@@ -88,12 +102,15 @@ def test_the_bounds_fail_a_broken_controller(controller, broken, monkeypatch):
     def broken_law(*args, **kwargs):
         law, plant, params = make(*args, **kwargs)
         return broken(law), plant, params
+
     monkeypatch.setattr(experiment, 'make_law', broken_law)
     row = run_condition(_spec(controller, 2.0))
     shifts = _joints(row, 'time_shift_ms')
     knee_ok = row['knee_rmse_deg'] < (2.0 if controller == 'couple' else 10.0)
-    lag_ok = all(s is not None and (abs(s) < 40.0 if controller == 'couple'
-                                    else 30.0 < s < 200.0) for s in shifts)
+    lag_ok = all(
+        s is not None and (abs(s) < 40.0 if controller == 'couple' else 30.0 < s < 200.0)
+        for s in shifts
+    )
     assert not (knee_ok and lag_ok), row
 
 
@@ -115,12 +132,18 @@ def test_rows_do_not_depend_on_the_worker_count():
 
 
 def _row(controller, period, hip_rmse, knee_rmse, hip_shift, knee_shift):
-    m = {'hip': {'rmse_deg': hip_rmse, 'time_shift_ms': hip_shift,
-                 'peak_excursion_error_pct': 0.0},
-         'knee': {'rmse_deg': knee_rmse, 'time_shift_ms': knee_shift,
-                  'peak_excursion_error_pct': 0.0},
-         'peak_pressure_pa': 4.0e5, 'rms_pressure_pa': 2.0e5, 'clamped_step_share': 0.25,
-         'clipped_step_share': 0.5}
+    m = {
+        'hip': {'rmse_deg': hip_rmse, 'time_shift_ms': hip_shift, 'peak_excursion_error_pct': 0.0},
+        'knee': {
+            'rmse_deg': knee_rmse,
+            'time_shift_ms': knee_shift,
+            'peak_excursion_error_pct': 0.0,
+        },
+        'peak_pressure_pa': 4.0e5,
+        'rms_pressure_pa': 2.0e5,
+        'clamped_step_share': 0.25,
+        'clipped_step_share': 0.5,
+    }
     return metrics_row(controller, period, m, cycles=4, seed=1, source='harness')
 
 
@@ -133,13 +156,15 @@ def test_metrics_row_units():
 
 
 def test_target_checks_on_hand_made_rows():
-    rows = [_row('couple', 1.0, 2.9, 3.1, 10.0, -29.0),
-            _row('cocontraction', 1.0, 9.0, 9.0, 60.0, 100.0),
-            _row('couple', 2.0, 1.0, 1.0, 41.0, 0.0)]
+    rows = [
+        _row('couple', 1.0, 2.9, 3.1, 10.0, -29.0),
+        _row('cocontraction', 1.0, 9.0, 9.0, 60.0, 100.0),
+        _row('couple', 2.0, 1.0, 1.0, 41.0, 0.0),
+    ]
     checks = {(c['target'].split(':')[1].strip(), c['joint']): c for c in check_targets(rows)}
     assert checks['RMSE <= 3 deg', 'hip']['met']
     assert not checks['RMSE <= 3 deg', 'knee']['met']
-    assert checks['|time shift| <= 30 ms', 'knee']['met']      # |-29| <= 30
+    assert checks['|time shift| <= 30 ms', 'knee']['met']  # |-29| <= 30
     ratio = checks['co-contraction |shift| / couple |shift| >= 5', 'hip']
     assert ratio['value'] == pytest.approx(6.0) and ratio['met']
     ratio = checks['co-contraction |shift| / couple |shift| >= 5', 'knee']
@@ -157,10 +182,13 @@ def test_target_checks_on_hand_made_rows():
     plan_checks = [c for c in check_targets(rows + [plan]) if 'couple_plan' in c['target']]
     assert len(plan_checks) == 10 and all(c['met'] for c in plan_checks)
     # The targets on the loop with the bridge's rules: couple at 2 s within 1 deg, 20 ms.
-    loop = {(c['target'], c['joint']): c for c in check_targets(rows)
-            if c['target'].startswith('2 s cycle, couple: ')}
+    loop = {
+        (c['target'], c['joint']): c
+        for c in check_targets(rows)
+        if c['target'].startswith('2 s cycle, couple: ')
+    }
     assert loop['2 s cycle, couple: RMSE <= 1 deg', 'hip']['met']
-    assert not loop['2 s cycle, couple: |time shift| <= 20 ms', 'hip']['met']   # 41 ms
+    assert not loop['2 s cycle, couple: |time shift| <= 20 ms', 'hip']['met']  # 41 ms
     assert loop['2 s cycle, couple: |time shift| <= 20 ms', 'knee']['met']
     ratio = [c for c in plan_checks if 'co-contraction' in c['target']]
     assert [c['value'] for c in ratio] == pytest.approx([60.0 / 4.0, 100.0 / 5.0])
@@ -170,9 +198,24 @@ def test_target_checks_on_hand_made_rows():
 
 def test_command_writes_table_json_and_plots(tmp_path, capsys):
     from airgait_bringup.cli import main
-    status = main(['experiment', '--out-dir', str(tmp_path), '--controllers', 'couple',
-                   'cocontraction', '--periods', '1', '--cycles', '1', '--jobs', '1',
-                   '--quiet'])
+
+    status = main(
+        [
+            'experiment',
+            '--out-dir',
+            str(tmp_path),
+            '--controllers',
+            'couple',
+            'cocontraction',
+            '--periods',
+            '1',
+            '--cycles',
+            '1',
+            '--jobs',
+            '1',
+            '--quiet',
+        ]
+    )
     assert status == 0
     out = capsys.readouterr().out
     assert 'couple' in out and 'targets:' in out
@@ -192,13 +235,16 @@ def test_command_writes_table_json_and_plots(tmp_path, capsys):
 def test_mpc_rows_are_checked_at_every_cycle_and_amplitude():
     rows = [_row('mpc', 1.0, 1.4, 1.9, 14.0, -15.0), _row('mpc', 2.0, 1.6, 1.0, 3.0, 2.0)]
     rows[1]['amplitude_scale'] = 0.6
-    checks = [c for c in check_targets(rows) if c['target'].endswith(
-        ('deg', 'ms')) and ', mpc' in c['target']]
+    checks = [
+        c
+        for c in check_targets(rows)
+        if c['target'].endswith(('deg', 'ms')) and ', mpc' in c['target']
+    ]
     assert len(checks) == 8
     by = {(c['target'], c['joint']): c['met'] for c in checks}
     assert by['1 s cycle, amplitude 1, mpc: RMSE <= 1.5 deg', 'hip']
     assert by['1 s cycle, amplitude 1, mpc: RMSE <= 2 deg', 'knee']
-    assert by['1 s cycle, amplitude 1, mpc: |time shift| <= 15 ms', 'knee']   # |-15|
+    assert by['1 s cycle, amplitude 1, mpc: |time shift| <= 15 ms', 'knee']  # |-15|
     assert not by['2 s cycle, amplitude 0.6, mpc: RMSE <= 1.5 deg', 'hip']
 
 
@@ -211,8 +257,10 @@ def test_vent_wrapper_vents_then_resets_the_law():
 
         def command(self, dt, *args):
             from airgait_control.model.couple_law import ControlOutput
-            return ControlOutput((1e5,) * 6, (0.0,) * 6, (0.0,) * 6, (False,) * 6,
-                                 0.0, 0.0, 0.0, 0.0, False)
+
+            return ControlOutput(
+                (1e5,) * 6, (0.0,) * 6, (0.0,) * 6, (False,) * 6, 0.0, 0.0, 0.0, 0.0, False
+            )
 
         def reset(self):
             self.calls.append('reset')

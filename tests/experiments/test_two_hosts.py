@@ -11,8 +11,12 @@ import pytest
 
 from airgait_bringup.two_hosts import RATE_WINDOW_S, cut_figures
 
-SAFETY = {'watchdog_timeout_s': 0.05, 'safe_pa': 0.0, 'max_pa': 6e5,
-          'command_loss_ramp_pa_per_s': 2e6}
+SAFETY = {
+    'watchdog_timeout_s': 0.05,
+    'safe_pa': 0.0,
+    'max_pa': 6e5,
+    'command_loss_ramp_pa_per_s': 2e6,
+}
 
 
 def _synthetic(cut=(10.0, 10.5, 10.0), last_cmd=9.998, ramp=2e6, held=2e5, dt=0.001):
@@ -25,7 +29,10 @@ def _synthetic(cut=(10.0, 10.5, 10.0), last_cmd=9.998, ramp=2e6, held=2e5, dt=0.
         setpoints.append((t, [p] * 6, lost))
         t += dt
     arrivals = [(9.9 + 0.005 * k, 9.9 + 0.005 * k) for k in range(19)] + [
-        (last_cmd, last_cmd), (cut[1] + 0.003, cut[1] + 0.002), (cut[1] + 0.008, 9.99)]
+        (last_cmd, last_cmd),
+        (cut[1] + 0.003, cut[1] + 0.002),
+        (cut[1] + 0.008, 9.99),
+    ]
     states = [(cut[1] + 0.001, True, 'ok')]
     samples = [9.95, cut[1] + 0.0005]
     return cut_figures(cut, arrivals, setpoints, states, samples, SAFETY)
@@ -40,7 +47,7 @@ def test_cut_figures_on_a_known_guard():
     assert f['first_command_after_ms'] == pytest.approx(3.0)
     assert f['first_sample_after_ms'] == pytest.approx(0.5)
     assert f['controller_commanding_after_ms'] == pytest.approx(1.0)
-    assert f['late_commands'] == 1          # stamped 9.99 s, before the cut at 10 s
+    assert f['late_commands'] == 1  # stamped 9.99 s, before the cut at 10 s
 
 
 def test_cut_figures_short_cut_does_not_reach_safe():
@@ -53,27 +60,30 @@ def test_cut_figures_short_cut_does_not_reach_safe():
 @pytest.mark.timeout(240)
 def test_link_cuts_vent_by_design_and_commanding_resumes(tmp_path):
     if os.environ.get('AIRGAIT_TWO_HOSTS') != '1':
-        pytest.skip('opt-in: needs root and network namespaces; set AIRGAIT_TWO_HOSTS=1 '
-                    '(make test-two-hosts)')
+        pytest.skip(
+            'opt-in: needs root and network namespaces; set AIRGAIT_TWO_HOSTS=1 '
+            '(make test-two-hosts)'
+        )
     from airgait_bringup.two_hosts import format_figures, run, why_unavailable
+
     problem = why_unavailable()
     if problem:
         pytest.skip(f'two hosts unavailable here: {problem}')
     import yaml
     from conftest import CONFIG_DIR
+
     with open(os.path.join(CONFIG_DIR, 'safety.yaml'), encoding='utf-8') as handle:
         safety = yaml.safe_load(handle)
     watchdog_ms = 1e3 * safety['watchdog_timeout_s']
     ramp = safety['command_loss_ramp_pa_per_s']
     # The lab configuration the README gives: the shipped Fast DDS profile and the peer's
     # MAC as a permanent ARP entry (without it, more cuts wait 1 s for the first packet).
-    result = run(str(tmp_path), cuts_s=(0.2, 2.0), static_neighbours=True,
-                 log=lambda *_: None)
+    result = run(str(tmp_path), cuts_s=(0.2, 2.0), static_neighbours=True, log=lambda *_: None)
     print(format_figures(result['cuts'], os.getloadavg()[0]))
     assert all(code == 0 for code in result['exit_codes'].values()), result['exit_codes']
     # No e-stop: a lost link is command loss (docs/safety.md H2), not a fault to latch.
     assert not result['estops'], result['estops']
-    period_ms = 5.0     # couple_controller at 200 Hz
+    period_ms = 5.0  # couple_controller at 200 Hz
     for row in result['cuts']:
         # Held for the watchdog after the last command that arrived, then the ramp
         # (1 ms set-point period, and a few ms for a plant step held back by the machine).
@@ -90,8 +100,7 @@ def test_link_cuts_vent_by_design_and_commanding_resumes(tmp_path):
         # cut), in order: measured 1-13 ms after that sample, at times more than one
         # control period; bounded here at three.
         assert row['first_command_after_ms'] is not None
-        assert row['first_command_after_ms'] - row['first_sample_after_ms'] <= \
-            3 * period_ms, row
+        assert row['first_command_after_ms'] - row['first_sample_after_ms'] <= 3 * period_ms, row
         # Nothing computed before the cut is applied after it.
         assert row['late_commands'] == 0, row
     short, long = result['cuts']

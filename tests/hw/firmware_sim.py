@@ -48,15 +48,18 @@ _built = {}
 
 def toolchain_missing():
     """Why the firmware cannot be built and emulated here, or '' if it can."""
-    missing = [tool for tool in ('avr-gcc', 'avr-objcopy', 'cc', 'make')
-               if shutil.which(tool) is None]
+    missing = [
+        tool for tool in ('avr-gcc', 'avr-objcopy', 'cc', 'make') if shutil.which(tool) is None
+    ]
     if not os.path.exists('/usr/lib/avr/include/avr/io.h'):
         missing.append('avr-libc')
     if not os.path.exists('/usr/include/simavr/sim_avr.h'):
         missing.append('libsimavr-dev')
     if missing:
-        return (f'AVR toolchain or simavr not installed ({", ".join(missing)}); '
-                'tools/setup_avr.sh installs them (needs root and apt)')
+        return (
+            f'AVR toolchain or simavr not installed ({", ".join(missing)}); '
+            'tools/setup_avr.sh installs them (needs root and apt)'
+        )
     return ''
 
 
@@ -66,8 +69,9 @@ def firmware():
     if why:
         pytest.skip(why)
     if 'ok' not in _built:
-        result = subprocess.run(['make', '-s', '-C', FIRMWARE_DIR], capture_output=True,
-                                text=True, timeout=300)
+        result = subprocess.run(
+            ['make', '-s', '-C', FIRMWARE_DIR], capture_output=True, text=True, timeout=300
+        )
         _built['ok'] = result.returncode == 0
         _built['log'] = result.stdout + result.stderr
     assert _built['ok'], f'the firmware does not build:\n{_built["log"]}'
@@ -81,8 +85,10 @@ class FirmwareDaq:
 
     def __init__(self, hip_v=2.5, knee_v=2.5, *, watchdog_ms=100):
         if watchdog_ms not in ELF_BY_WATCHDOG_MS:
-            raise ValueError(f'no firmware build with a {watchdog_ms} ms watchdog '
-                             f'(built: {sorted(ELF_BY_WATCHDOG_MS)})')
+            raise ValueError(
+                f'no firmware build with a {watchdog_ms} ms watchdog '
+                f'(built: {sorted(ELF_BY_WATCHDOG_MS)})'
+            )
         build = firmware()
         self.elf = os.path.join(build, ELF_BY_WATCHDOG_MS[watchdog_ms])
         self.harness = os.path.join(build, 'daqsim')
@@ -104,9 +110,14 @@ class FirmwareDaq:
 
     def start(self):
         """Start the harness and wait for its pty; return self."""
-        self.proc = subprocess.Popen([self.harness, self.elf], stdin=subprocess.PIPE,
-                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                     text=True, bufsize=1)
+        self.proc = subprocess.Popen(
+            [self.harness, self.elf],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            bufsize=1,
+        )
         self._reader = threading.Thread(target=self._read, name='daqsim-reader', daemon=True)
         self._reader.start()
         self._wait(lambda: self.port is not None, 'the pty')
@@ -132,7 +143,8 @@ class FirmwareDaq:
                         self.unplugged_at = float(parts[2])
                     elif line.startswith('COUNTS'):
                         self._counts = collections.Counter(
-                            {k: int(v) for k, v in (p.split('=') for p in parts[1:])})
+                            {k: int(v) for k, v in (p.split('=') for p in parts[1:])}
+                        )
                 self._cond.notify_all()
         with self._cond:
             self._cond.notify_all()
@@ -143,8 +155,9 @@ class FirmwareDaq:
             while not predicate():
                 left = deadline - time.monotonic()
                 if left <= 0 or self.proc.poll() is not None:
-                    raise AssertionError(f'daqsim: no {what} within {timeout_s:g} s\n'
-                                         + '\n'.join(self.lines[-20:]))
+                    raise AssertionError(
+                        f'daqsim: no {what} within {timeout_s:g} s\n' + '\n'.join(self.lines[-20:])
+                    )
                 self._cond.wait(min(left, 0.05))
 
     def _command(self, *commands):

@@ -52,21 +52,25 @@ class Rig:
 
         self.ns = unique_ns(prefix)
         from conftest import SAFETY_KEYS, write_safety_config
+
         safety = {k: params.pop(k) for k in list(params) if k in SAFETY_KEYS}
         safety.setdefault('max_slew_pa_per_s', 0.0)
         values = {'autostart': False, 'safety_config': write_safety_config(None, **safety)}
         values.update(params)
         self.device = dev if dev is not None else FakeDevice()
-        self.node = HwBridgeNode(namespace=self.ns, context=ctx, device=self.device,
-                                 parameter_overrides=[Parameter(k, value=v)
-                                                      for k, v in values.items()])
+        self.node = HwBridgeNode(
+            namespace=self.ns,
+            context=ctx,
+            device=self.device,
+            parameter_overrides=[Parameter(k, value=v) for k, v in values.items()],
+        )
         self.probe = rclpy.create_node('probe', namespace=self.ns, context=ctx)
         self.msg_type = MusclePressures
-        self.cmd_pub = self.probe.create_publisher(MusclePressures, 'pressure_command',
-                                                   COMMAND_QOS)
+        self.cmd_pub = self.probe.create_publisher(
+            MusclePressures, 'pressure_command', COMMAND_QOS
+        )
         self.joints = []
-        self.probe.create_subscription(JointState, 'joint_states', self.joints.append,
-                                       SENSOR_QOS)
+        self.probe.create_subscription(JointState, 'joint_states', self.joints.append, SENSOR_QOS)
         self.diags = []
         self._diag_name = f'{self.ns}/hw_bridge: orthosis'
         self.probe.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)
@@ -131,6 +135,7 @@ class Rig:
 
     def activate(self):
         from lifecycle_msgs.msg import Transition
+
         assert self.transition(Transition.TRANSITION_CONFIGURE)
         assert self.transition(Transition.TRANSITION_ACTIVATE)
 
@@ -147,6 +152,7 @@ class Rig:
 @pytest.fixture
 def ctx():
     import rclpy
+
     context = rclpy.Context()
     rclpy.init(context=context)
     yield context
@@ -196,11 +202,13 @@ def realtime(priority):
     machine they get the same scheduling as what they stand in for, where the OS allows
     it (otherwise they run normally).
     """
+
     def apply():
         try:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
         except OSError:
             pass
+
     return apply
 
 
@@ -209,9 +217,14 @@ class Proc:
 
     def __init__(self, argv, env=None, priority=0):
         self.lines = []
-        self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                     text=True, env=env,
-                                     preexec_fn=realtime(priority) if priority else None)
+        self.proc = subprocess.Popen(
+            argv,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            env=env,
+            preexec_fn=realtime(priority) if priority else None,
+        )
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
 
@@ -241,18 +254,37 @@ def start_bridge(ns, port, *extra, **safety_changes):
 
     from airgait_bringup.graph import executable
     from airgait_common.config_files import config_dir
+
     safety = write_safety_config(None, **{'watchdog_timeout_s': WATCHDOG_S, **safety_changes})
-    argv = [executable('airgait_hw', 'hw_bridge'), '--ros-args',
-            '--params-file', os.path.join(config_dir(), 'hw_bridge.yaml'),
-            '-r', f'__ns:={ns}', '-p', 'device:=serial', '-p', f'serial_port:={port}',
-            '-p', f'rate_hz:={RATE_HZ}', '-p', f'safety_config:={safety}',
-            '-p', 'allow_nominal_calibration:=true', *SERIAL, *extra]
+    argv = [
+        executable('airgait_hw', 'hw_bridge'),
+        '--ros-args',
+        '--params-file',
+        os.path.join(config_dir(), 'hw_bridge.yaml'),
+        '-r',
+        f'__ns:={ns}',
+        '-p',
+        'device:=serial',
+        '-p',
+        f'serial_port:={port}',
+        '-p',
+        f'rate_hz:={RATE_HZ}',
+        '-p',
+        f'safety_config:={safety}',
+        '-p',
+        'allow_nominal_calibration:=true',
+        *SERIAL,
+        *extra,
+    ]
     return Proc(argv)
 
 
 def start_walker(ns, rate_hz=200.0):
-    return Proc([sys.executable, os.path.join(HERE, 'walker.py'), ns, str(rate_hz)],
-                env=source_env(), priority=30)
+    return Proc(
+        [sys.executable, os.path.join(HERE, 'walker.py'), ns, str(rate_hz)],
+        env=source_env(),
+        priority=30,
+    )
 
 
 def wait_for(predicate, timeout_s, what, *procs):
@@ -272,11 +304,22 @@ class Emulator(Proc):
         self.log_path = str(log_path)
         self._offset = 0
         self._entries = []
-        super().__init__([sys.executable, '-m', 'airgait_hw.devices.emulator', '--log',
-                          self.log_path, '--watchdog-ms', str(watchdog_ms)],
-                         env=source_env(), priority=45)
-        wait_for(lambda: any(line.startswith('PORT ') for line in self.lines), 10.0,
-                 'the emulator port')
+        super().__init__(
+            [
+                sys.executable,
+                '-m',
+                'airgait_hw.devices.emulator',
+                '--log',
+                self.log_path,
+                '--watchdog-ms',
+                str(watchdog_ms),
+            ],
+            env=source_env(),
+            priority=45,
+        )
+        wait_for(
+            lambda: any(line.startswith('PORT ') for line in self.lines), 10.0, 'the emulator port'
+        )
         self.port = next(line.split()[1] for line in self.lines if line.startswith('PORT '))
         self.unplugged_at = None
 
@@ -288,12 +331,11 @@ class Emulator(Proc):
             with open(self.log_path, encoding='ascii') as handle:
                 handle.seek(self._offset)
                 chunk = handle.read()
-            complete = chunk[:chunk.rfind('\n') + 1]
+            complete = chunk[: chunk.rfind('\n') + 1]
             self._offset += len(complete)
             for line in complete.splitlines():
                 parts = line.split()
-                self._entries.append((float(parts[0]), parts[1],
-                                      tuple(int(v) for v in parts[2:])))
+                self._entries.append((float(parts[0]), parts[1], tuple(int(v) for v in parts[2:])))
         return self._entries
 
     def applied_since(self, t0):
@@ -306,10 +348,12 @@ class Emulator(Proc):
 
     def unplug(self):
         self.proc.send_signal(signal.SIGUSR1)
-        wait_for(lambda: any(line.startswith('UNPLUGGED ') for line in self.lines), 5.0,
-                 'the unplug')
-        self.unplugged_at = next(float(line.split()[1]) for line in self.lines
-                                 if line.startswith('UNPLUGGED '))
+        wait_for(
+            lambda: any(line.startswith('UNPLUGGED ') for line in self.lines), 5.0, 'the unplug'
+        )
+        self.unplugged_at = next(
+            float(line.split()[1]) for line in self.lines if line.startswith('UNPLUGGED ')
+        )
 
 
 def walking(emu, since=0.0):

@@ -26,35 +26,65 @@ from unittest import mock
 
 import numpy
 
-MODULE = 14659          # ProductCategory.C_SERIES_MODULE
-CHASSIS = 14658         # ProductCategory.COMPACT_DAQ_CHASSIS
-X_SERIES = 15858        # ProductCategory.X_SERIES_DAQ
-HWTSP = 12522           # AcquisitionType.HW_TIMED_SINGLE_POINT
+MODULE = 14659  # ProductCategory.C_SERIES_MODULE
+CHASSIS = 14658  # ProductCategory.COMPACT_DAQ_CHASSIS
+X_SERIES = 15858  # ProductCategory.X_SERIES_DAQ
+HWTSP = 12522  # AcquisitionType.HW_TIMED_SINGLE_POINT
 FINITE, CONTINUOUS = 10178, 10123
 VOLTAGE_EXPIRY = 10322  # WatchdogAOExpirState.VOLTAGE
-RESET_TIMER, CLEAR_EXPIRATION = 0, 1   # WDTTaskAction
+RESET_TIMER, CLEAR_EXPIRATION = 0, 1  # WDTTaskAction
 
 # A cDAQ-9185 with an NI 9201 (AI) and two NI 9263 (AO): hardware-timed single point on all.
 CDAQ = {
     'cDAQ1': {'category': CHASSIS, 'chassis': '', 'simulated': False, 'ai': [], 'ao': []},
-    'cDAQ1Mod1': {'category': MODULE, 'chassis': 'cDAQ1', 'simulated': False,
-                  'ai': [FINITE, CONTINUOUS, HWTSP], 'ao': []},
-    'cDAQ1Mod2': {'category': MODULE, 'chassis': 'cDAQ1', 'simulated': False, 'ai': [],
-                  'ao': [FINITE, CONTINUOUS, HWTSP]},
-    'cDAQ1Mod3': {'category': MODULE, 'chassis': 'cDAQ1', 'simulated': False, 'ai': [],
-                  'ao': [FINITE, CONTINUOUS, HWTSP]},
+    'cDAQ1Mod1': {
+        'category': MODULE,
+        'chassis': 'cDAQ1',
+        'simulated': False,
+        'ai': [FINITE, CONTINUOUS, HWTSP],
+        'ao': [],
+    },
+    'cDAQ1Mod2': {
+        'category': MODULE,
+        'chassis': 'cDAQ1',
+        'simulated': False,
+        'ai': [],
+        'ao': [FINITE, CONTINUOUS, HWTSP],
+    },
+    'cDAQ1Mod3': {
+        'category': MODULE,
+        'chassis': 'cDAQ1',
+        'simulated': False,
+        'ai': [],
+        'ao': [FINITE, CONTINUOUS, HWTSP],
+    },
 }
 # An X Series board (PCIe-6343 class): on-demand or clocked, no AO watchdog.
-XSERIES = {'Dev1': {'category': X_SERIES, 'chassis': '', 'simulated': False,
-                    'ai': [FINITE, CONTINUOUS], 'ao': [FINITE, CONTINUOUS]}}
+XSERIES = {
+    'Dev1': {
+        'category': X_SERIES,
+        'chassis': '',
+        'simulated': False,
+        'ai': [FINITE, CONTINUOUS],
+        'ao': [FINITE, CONTINUOUS],
+    }
+}
 
 
 class FakeDaqmx:
     """The model behind the mocked interpreter; ``calls`` is every DAQmx call in order."""
 
-    def __init__(self, devices=CDAQ, *, ai_volts=(1.25, 3.75), clear_needs_reset=False,
-                 ao_expiry_supported=True, timeout_readback_s=None):
+    def __init__(
+        self,
+        devices=CDAQ,
+        *,
+        ai_volts=(1.25, 3.75),
+        clear_needs_reset=False,
+        ao_expiry_supported=True,
+        timeout_readback_s=None,
+    ):
         from nidaqmx._base_interpreter import BaseInterpreter
+
         self.devices = {k: dict(v) for k, v in devices.items()}
         self.ai_volts = tuple(ai_volts)
         self.clear_needs_reset = clear_needs_reset
@@ -62,9 +92,9 @@ class FakeDaqmx:
         self.timeout_readback_s = timeout_readback_s
         self.errors = collections.defaultdict(collections.deque)
         self.interpreter = mock.create_autospec(BaseInterpreter, instance=True)
-        self.tasks = {}          # handle -> dict(name, kind, host set, channels, state...)
-        self.chassis_expired = set()   # expired before any task of this run (a dead host)
-        self.outputs = {}        # physical AO channel -> V
+        self.tasks = {}  # handle -> dict(name, kind, host set, channels, state...)
+        self.chassis_expired = set()  # expired before any task of this run (a dead host)
+        self.outputs = {}  # physical AO channel -> V
         self.writes = []
         self._next = 0
         for name in dir(BaseInterpreter):
@@ -101,20 +131,24 @@ class FakeDaqmx:
         def call(*args, **kwargs):
             if self.errors[name]:
                 import nidaqmx.errors
+
                 code, message = self.errors[name].popleft()
                 raise nidaqmx.errors.DaqError(message, code)
             return fn(*args, **kwargs)
+
         return call
 
     @staticmethod
     def _unexpected(name):
         def refuse(*args, **kwargs):
             raise AssertionError(f'DAQmx call the model does not know: {name}{args}')
+
         return refuse
 
     @staticmethod
     def _raise(code, message):
         import nidaqmx.errors
+
         raise nidaqmx.errors.DaqError(message, code)
 
     # -- the hardware rules -------------------------------------------------------------------
@@ -137,35 +171,47 @@ class FakeDaqmx:
     def _handle(self, kind, name, host=None):
         self._next += 1
         handle = f'{kind}{self._next}:{name}'
-        self.tasks[handle] = {'kind': kind, 'name': name, 'hosts': set(), 'channels': [],
-                              'state': 'created', 'host': host, 'expired': False,
-                              'expiry': {}, 'timeout': None, 'timing': None}
+        self.tasks[handle] = {
+            'kind': kind,
+            'name': name,
+            'hosts': set(),
+            'channels': [],
+            'state': 'created',
+            'host': host,
+            'expired': False,
+            'expiry': {},
+            'timeout': None,
+            'timing': None,
+        }
         return handle
 
     def _others(self, host, state):
-        return [t for t in self.tasks.values() if t['kind'] != 'watchdog'
-                and host in t['hosts'] and t['state'] in state]
+        return [
+            t
+            for t in self.tasks.values()
+            if t['kind'] != 'watchdog' and host in t['hosts'] and t['state'] in state
+        ]
 
     # -- interpreter methods (each named after the BaseInterpreter method) ---------------------
 
     def _get_system_info_attribute_string(self, attribute):
-        assert attribute == 0x193B, hex(attribute)       # device names
+        assert attribute == 0x193B, hex(attribute)  # device names
         return ', '.join(self.devices)
 
     def _get_device_attribute_int32(self, device, attribute):
-        assert attribute == 0x29A9, hex(attribute)       # product category
+        assert attribute == 0x29A9, hex(attribute)  # product category
         return self.devices[device]['category']
 
     def _get_device_attribute_string(self, device, attribute):
-        assert attribute == 0x29B7, hex(attribute)       # chassis of a module
+        assert attribute == 0x29B7, hex(attribute)  # chassis of a module
         return self.devices[device]['chassis']
 
     def _get_device_attribute_bool(self, device, attribute):
-        assert attribute == 0x22CA, hex(attribute)       # is simulated
+        assert attribute == 0x22CA, hex(attribute)  # is simulated
         return self.devices[device]['simulated']
 
     def _get_device_attribute_int32_array(self, device, attribute):
-        assert attribute in (0x2FDC, 0x2FDD), hex(attribute)   # AI / AO sample modes
+        assert attribute in (0x2FDC, 0x2FDD), hex(attribute)  # AI / AO sample modes
         return list(self.devices[device]['ai' if attribute == 0x2FDC else 'ao'])
 
     def _reset_device(self, device):
@@ -185,8 +231,7 @@ class FakeDaqmx:
     def _create_watchdog_timer_task_ex(self, device, name, timeout):
         host = device
         if self._others(host, ('committed', 'running')):
-            self._raise(-201477, 'cannot reserve a watchdog task while other tasks are '
-                        'reserved')
+            self._raise(-201477, 'cannot reserve a watchdog task while other tasks are reserved')
         handle = self._handle('watchdog', name, host)
         self.tasks[handle]['timeout'] = timeout
         self.tasks[handle]['expired'] = host in self.chassis_expired
@@ -196,26 +241,28 @@ class FakeDaqmx:
         if not self.ao_expiry_supported:
             self._raise(-200662, 'the watchdog timer is not supported for these channels')
         from nidaqmx.utils import unflatten_channel_string
-        for channel, volts, kind in zip(unflatten_channel_string(channels), states,
-                                        output_types, strict=True):
+
+        for channel, volts, kind in zip(
+            unflatten_channel_string(channels), states, output_types, strict=True
+        ):
             assert kind == VOLTAGE_EXPIRY
             self.tasks[task]['expiry'][channel] = float(volts)
             self.tasks[task]['expiry_kind'] = int(kind)
 
     def _get_watchdog_attribute_double(self, task, lines, attribute):
-        if attribute == 0x21A9:                          # timeout
+        if attribute == 0x21A9:  # timeout
             t = self.tasks[task]['timeout']
             return t if self.timeout_readback_s is None else self.timeout_readback_s
-        assert attribute == 0x305F, hex(attribute)       # AO expiration state of `lines`
+        assert attribute == 0x305F, hex(attribute)  # AO expiration state of `lines`
         return self.tasks[task]['expiry'][lines]
 
     def _get_watchdog_attribute_int32(self, task, lines, attribute):
-        assert attribute == 0x305E, hex(attribute)       # AO expiry output type
+        assert attribute == 0x305E, hex(attribute)  # AO expiry output type
         assert lines in self.tasks[task]['expiry']
         return self.tasks[task]['expiry_kind']
 
     def _get_watchdog_attribute_bool(self, task, lines, attribute):
-        assert attribute == 0x21A8, hex(attribute)       # expired
+        assert attribute == 0x21A8, hex(attribute)  # expired
         return self.tasks[task]['expired']
 
     def _control_watchdog_task(self, task, action):
@@ -247,50 +294,51 @@ class FakeDaqmx:
         self.tasks[task]['timing'] = sample_mode
 
     def _get_timing_attribute_int32(self, task, attribute):
-        assert attribute == 0x1300, hex(attribute)       # sample mode
+        assert attribute == 0x1300, hex(attribute)  # sample mode
         return self.tasks[task]['timing']
 
     def _get_task_attribute_uint32(self, task, attribute):
-        assert attribute == 0x2181, hex(attribute)       # number of channels
+        assert attribute == 0x2181, hex(attribute)  # number of channels
         return len(self.tasks[task]['channels'])
 
     def _get_task_attribute_string(self, task, attribute):
-        if attribute == 0x1273:                          # channel names
+        if attribute == 0x1273:  # channel names
             return ', '.join(self.tasks[task]['channels'])
-        assert attribute == 0x1276, hex(attribute)       # name
+        assert attribute == 0x1276, hex(attribute)  # name
         return self.tasks[task]['name']
 
     def _get_chan_attribute_int32(self, task, channel, attribute):
-        if attribute == 0x695:                           # AI measurement type: voltage
+        if attribute == 0x695:  # AI measurement type: voltage
             return 10322
-        if attribute == 0x1108:                          # AO output type: voltage
+        if attribute == 0x1108:  # AO output type: voltage
             return 10322
-        assert attribute == 0x187F, hex(attribute)       # channel type
+        assert attribute == 0x187F, hex(attribute)  # channel type
         return 10100 if self.tasks[task]['kind_io'] == 'ai' else 10102
 
     def _get_read_attribute_uint32(self, task, attribute):
-        assert attribute == 0x217B, hex(attribute)       # channels read
+        assert attribute == 0x217B, hex(attribute)  # channels read
         return len(self.tasks[task]['channels'])
 
     def _get_read_attribute_string(self, task, attribute):
-        assert attribute == 0x1823, hex(attribute)       # channels to read
+        assert attribute == 0x1823, hex(attribute)  # channels to read
         return ', '.join(self.tasks[task]['channels'])
 
     def _get_timing_attribute_uint64(self, task, attribute):
-        assert attribute == 0x1310, hex(attribute)       # samples per channel
+        assert attribute == 0x1310, hex(attribute)  # samples per channel
         return 1
 
     def _get_write_attribute_uint32(self, task, attribute):
-        assert attribute == 0x217E, hex(attribute)       # channels written
+        assert attribute == 0x217E, hex(attribute)  # channels written
         return len(self.tasks[task]['channels'])
 
     def _task_control(self, task, action):
         t = self.tasks[task]
-        if action == 3:                                  # TASK_COMMIT
+        if action == 3:  # TASK_COMMIT
             if t['kind'] == 'watchdog':
                 if self._others(t['host'], ('committed', 'running')):
-                    self._raise(-201477, 'cannot reserve a watchdog task while other tasks '
-                                'are reserved')
+                    self._raise(
+                        -201477, 'cannot reserve a watchdog task while other tasks are reserved'
+                    )
             if t['state'] == 'created':
                 t['state'] = 'committed'
         else:
@@ -310,8 +358,8 @@ class FakeDaqmx:
 
     def _read_analog_f64(self, task, samples, timeout, fill_mode, data):
         assert self.tasks[task]['state'] == 'running'
-        data.flat[:] = self.ai_volts[:data.size]
-        return data, 1                                   # as LibraryInterpreter returns
+        data.flat[:] = self.ai_volts[: data.size]
+        return data, 1  # as LibraryInterpreter returns
 
     def _write_analog_f64(self, task, samples, auto_start, timeout, fill_mode, data):
         t = self.tasks[task]

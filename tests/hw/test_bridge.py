@@ -21,7 +21,7 @@ pytest_plugins = ['hwtest']
 pytestmark = [pytest.mark.live, pytest.mark.timeout(120)]
 
 SHIPPED = os.path.join(CONFIG_DIR, 'hw_calibration.yaml')
-GAIN = 1.0471976           # rad/V of the shipped nominal calibration, 2.5 V at zero
+GAIN = 1.0471976  # rad/V of the shipped nominal calibration, 2.5 V at zero
 MAX = 600000.0
 WALK = (100000.0, 200000.0, 300000.0, 150000.0, 250000.0, 50000.0)
 VENT_V = (0.0,) * 6
@@ -39,6 +39,7 @@ def applying(rig, target):
     def check():
         got = pressures_now(rig)
         return got is not None and got == pytest.approx(target, abs=1e-3)
+
     return check
 
 
@@ -74,6 +75,7 @@ class BuggyDevice(FakeDevice):
 
 # -- lifecycle -------------------------------------------------------------------------------
 
+
 def test_nothing_is_driven_unless_active(rig_factory):
     rig = rig_factory('life')
     dev = rig.device
@@ -85,7 +87,7 @@ def test_nothing_is_driven_unless_active(rig_factory):
 
     assert rig.transition(Transition.TRANSITION_CONFIGURE)
     assert rig.get_state() == 'inactive'
-    assert dev.is_open and dev.written == [VENT_V]      # configure vents, nothing else
+    assert dev.is_open and dev.written == [VENT_V]  # configure vents, nothing else
     reads = dev.reads
     rig.spin(0.3, command=WALK)
     assert dev.written == [VENT_V] and dev.reads == reads and rig.joints == []
@@ -109,6 +111,7 @@ def test_nothing_is_driven_unless_active(rig_factory):
 
 def test_diagnostics_say_what_the_state_is(rig_factory):
     from diagnostic_msgs.msg import DiagnosticStatus
+
     rig = rig_factory('diagstate', rate_hz=250.0)
 
     def report():
@@ -120,8 +123,11 @@ def test_diagnostics_say_what_the_state_is(rig_factory):
     rig.activate()
     assert rig.spin_until(applying(rig, WALK), command=WALK)
     rig.diags.clear()
-    assert rig.spin_until(lambda: any(_values(s)['watchdog'] == 'commanding'
-                                      for _, s in rig.diags), 3.0, command=WALK)
+    assert rig.spin_until(
+        lambda: any(_values(s)['watchdog'] == 'commanding' for _, s in rig.diags),
+        3.0,
+        command=WALK,
+    )
     assert rig.transition(Transition.TRANSITION_DEACTIVATE)
     status, v = report()
     # Inactive: not commanding anywhere in the report, and the watchdog is off.
@@ -137,6 +143,7 @@ def test_diagnostics_say_what_the_state_is(rig_factory):
 
 def test_shutdown_transition_ends_the_spin_loop_with_status_0(rig_factory):
     from rclpy.executors import SingleThreadedExecutor
+
     rig = rig_factory('finalize')
     rig.activate()
     assert rig.spin_until(applying(rig, WALK), command=WALK)
@@ -147,8 +154,9 @@ def test_shutdown_transition_ends_the_spin_loop_with_status_0(rig_factory):
     executor.add_node(rig.node)
     result = {}
     stop = threading.Event()
-    thread = threading.Thread(target=lambda: result.update(
-        status=spin_bridge(rig.node, executor, stop)), daemon=True)
+    thread = threading.Thread(
+        target=lambda: result.update(status=spin_bridge(rig.node, executor, stop)), daemon=True
+    )
     thread.start()
     try:
         assert rig.transition(Transition.TRANSITION_ACTIVE_SHUTDOWN)
@@ -205,6 +213,7 @@ def test_configure_failures_name_the_problem(rig_factory, tmp_path):
 
 
 # -- commands --------------------------------------------------------------------------------
+
 
 def test_garbage_nan_oversized_and_negative_never_reach_the_device(rig_factory):
     rig = rig_factory('garbage')
@@ -274,6 +283,7 @@ def test_slew_limit_in_the_bridge(rig_factory):
 
 # -- e-stops ---------------------------------------------------------------------------------
 
+
 def _writes(dev):
     """``(time, outputs)`` pairs written so far (the I/O thread appends to both lists)."""
     n = min(len(dev.write_times), len(dev.written))
@@ -298,13 +308,15 @@ def test_soft_limit_latches_estop_until_reset(rig_factory):
     dev.volts = volts(0.2, 0.3)
     assert rig.spin_until(applying(rig, WALK), command=WALK)
     t_bad = time.monotonic()
-    dev.volts = volts(1.2, 0.3)                       # hip 68.8 deg, limit 60 deg
-    assert rig.spin_until(lambda: guard.estop_reason is not None
-                          and _first_vent_after(dev, t_bad) is not None, command=WALK)
+    dev.volts = volts(1.2, 0.3)  # hip 68.8 deg, limit 60 deg
+    assert rig.spin_until(
+        lambda: guard.estop_reason is not None and _first_vent_after(dev, t_bad) is not None,
+        command=WALK,
+    )
     assert 'hip angle 68.8 deg' in guard.estop_reason
     t_vent = _first_vent_after(dev, t_bad)
     assert t_vent - t_bad < 0.05
-    dev.volts = volts(0.1, 0.3)                       # back within limits: still latched
+    dev.volts = volts(0.1, 0.3)  # back within limits: still latched
     rig.spin(0.3, command=WALK)
     assert _all_vent_after(dev, t_vent) and guard.estop_reason is not None
     dev.volts = volts(1.2, 0.3)
@@ -323,8 +335,12 @@ def test_estop_survives_deactivate_cleanup_and_configure(rig_factory):
     rig = rig_factory('persist')
     rig.activate()
     assert rig.estop().success
-    for tid in (Transition.TRANSITION_DEACTIVATE, Transition.TRANSITION_CLEANUP,
-                Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
+    for tid in (
+        Transition.TRANSITION_DEACTIVATE,
+        Transition.TRANSITION_CLEANUP,
+        Transition.TRANSITION_CONFIGURE,
+        Transition.TRANSITION_ACTIVATE,
+    ):
         assert rig.transition(tid)
     t = time.monotonic()
     rig.spin(0.3, command=WALK)
@@ -343,7 +359,7 @@ def test_open_wire_latches_and_publishes_no_angle(rig_factory):
     assert rig.spin_until(lambda: rig.node.guard.estop_reason is not None, command=WALK)
     assert 'open wire' in rig.node.guard.estop_reason
     rig.spin(0.2, command=WALK)
-    assert all(m.position[0] > -1.0 for m in rig.joints)   # 0 V would read -137 deg
+    assert all(m.position[0] > -1.0 for m in rig.joints)  # 0 V would read -137 deg
     assert not rig.reset().success
     dev.volts = (2.5, 2.5)
     assert rig.reset().success
@@ -359,10 +375,15 @@ def test_device_error_latches_and_reset_reopens(rig_factory):
     assert rig.spin_until(lambda: guard.estop_reason is not None, command=WALK)
     assert 'device error: cable cut' in guard.estop_reason
     reads = dev.reads
-    assert rig.spin_until(lambda: any(s.values and 'failed' in dict(
-        (kv.key, kv.value) for kv in s.values)['device_state'] for _, s in rig.diags), 3.0,
-        command=WALK)
-    assert dev.reads == reads                        # the I/O loop leaves a failed device
+    assert rig.spin_until(
+        lambda: any(
+            s.values and 'failed' in dict((kv.key, kv.value) for kv in s.values)['device_state']
+            for _, s in rig.diags
+        ),
+        3.0,
+        command=WALK,
+    )
+    assert dev.reads == reads  # the I/O loop leaves a failed device
     refused = rig.reset()
     assert not refused.success and 'still failed' in refused.message
     dev.broken = False
@@ -375,12 +396,12 @@ def test_device_watchdog_expiry_while_active_latches(rig_factory):
     rig = rig_factory('devdog')
     dev = rig.device
     assert rig.transition(Transition.TRANSITION_CONFIGURE)
-    dev.watchdog_fired = True                 # fired while inactive: expected, not a fault
+    dev.watchdog_fired = True  # fired while inactive: expected, not a fault
     assert rig.transition(Transition.TRANSITION_ACTIVATE)
     assert rig.spin_until(applying(rig, WALK), command=WALK)
     assert rig.node.guard.estop_reason is None
     t = time.monotonic()
-    dev.watchdog_fired = True                 # fired while commanding: the link went silent
+    dev.watchdog_fired = True  # fired while commanding: the link went silent
     assert rig.spin_until(lambda: _first_vent_after(dev, t) is not None, command=WALK)
     assert 'device watchdog expired' in rig.node.guard.estop_reason
     rig.spin(0.1, command=WALK)
@@ -401,12 +422,14 @@ def test_bug_in_the_io_loop_vents_and_exits(rig_factory):
 
 # -- diagnostics and joint_states -----------------------------------------------------------
 
+
 def _values(status):
     return {kv.key: kv.value for kv in status.values}
 
 
 def test_diagnostics_rate_and_content(rig_factory):
     from diagnostic_msgs.msg import DiagnosticStatus
+
     # 250 Hz: in this process the I/O thread shares the GIL with the test's spin loop.
     rig = rig_factory('diag', rate_hz=250.0)
     # Published by a steady timer at diagnostics_rate_hz (2 Hz shipped, >= 1 Hz allowed):
@@ -483,10 +506,12 @@ def test_joint_states_at_the_device_rate_with_sensor_qos(rig_factory):
 
 # -- one commander ---------------------------------------------------------------------------
 
+
 def test_a_second_publisher_mid_walk_is_refused_and_reported(rig_factory):
     from diagnostic_msgs.msg import DiagnosticStatus
 
     from airgait_common.node_helpers import COMMAND_QOS
+
     rig = rig_factory('commander', rate_hz=250.0)
     rig.activate()
     assert rig.spin_until(applying(rig, WALK), command=WALK)
@@ -504,6 +529,7 @@ def test_a_second_publisher_mid_walk_is_refused_and_reported(rig_factory):
         msg.pressure_pa = list(attack)
         pub.publish(msg)
         return WALK
+
     dropped = rig.node.guard.dropped
     assert rig.spin_until(lambda: bool(rig.node._others), 5.0, command=WALK)
     rig.diags.clear()
@@ -533,4 +559,5 @@ def test_a_second_publisher_mid_walk_is_refused_and_reported(rig_factory):
 
 def rclpy_node(rig, name):
     import rclpy
+
     return rclpy.create_node(name, namespace=rig.ns, context=rig.node.context)

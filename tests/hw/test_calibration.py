@@ -34,8 +34,9 @@ def test_shipped_calibration_loads_is_nominal_and_fits_the_shipped_limits():
     # 300 deg over 5 V: one volt is 60 deg.
     assert math.degrees(cal.angles((3.5, 1.5))[0]) == pytest.approx(60.0, abs=1e-4)
     assert math.degrees(cal.angles((3.5, 1.5))[1]) == pytest.approx(-60.0, abs=1e-4)
-    cal.check_against(max_pressure_pa=6e5, safe_pressure_pa=0.0, soft_limits_rad=LIMITS,
-                      max_output_v=10.0)
+    cal.check_against(
+        max_pressure_pa=6e5, safe_pressure_pa=0.0, soft_limits_rad=LIMITS, max_output_v=10.0
+    )
 
 
 def test_regulator_map_0_10_v_for_0_09_mpa():
@@ -67,10 +68,13 @@ def test_pot_round_trip_and_sign():
         assert pot.angle(pot.volts(q)) == pytest.approx(q)
 
 
-@pytest.mark.parametrize(('hip', 'knee'), [
-    (PotCalibration(2.41, 1.013, 1), PotCalibration(2.77, 0.987, -1)),
-    (PotCalibration(1.20, 0.500, -1), PotCalibration(3.90, 2.100, 1)),
-])
+@pytest.mark.parametrize(
+    ('hip', 'knee'),
+    [
+        (PotCalibration(2.41, 1.013, 1), PotCalibration(2.77, 0.987, -1)),
+        (PotCalibration(1.20, 0.500, -1), PotCalibration(3.90, 2.100, 1)),
+    ],
+)
 def test_two_poses_recover_known_potentiometers(hip, knee):
     pose_a = (0.0, 0.0)
     pose_b = (math.radians(30.0), math.radians(60.0))
@@ -88,18 +92,24 @@ def test_two_poses_from_non_zero_poses():
     knee = PotCalibration(2.6, 0.8, -1)
     pose_a = (math.radians(-10.0), math.radians(10.0))
     pose_b = (math.radians(25.0), math.radians(80.0))
-    got = pots_from_two_poses(pose_a, (hip.volts(pose_a[0]), knee.volts(pose_a[1])),
-                              pose_b, (hip.volts(pose_b[0]), knee.volts(pose_b[1])))
+    got = pots_from_two_poses(
+        pose_a,
+        (hip.volts(pose_a[0]), knee.volts(pose_a[1])),
+        pose_b,
+        (hip.volts(pose_b[0]), knee.volts(pose_b[1])),
+    )
     assert got[0].offset_v == pytest.approx(2.0) and got[1].offset_v == pytest.approx(2.6)
 
 
 def test_two_poses_refuse_too_close_poses_or_a_dead_channel():
     with pytest.raises(ValueError, match='hip: poses A and B differ by 5.0 deg'):
-        pots_from_two_poses((0.0, 0.0), (2.5, 2.5), (math.radians(5), math.radians(60)),
-                            (2.6, 3.5))
+        pots_from_two_poses(
+            (0.0, 0.0), (2.5, 2.5), (math.radians(5), math.radians(60)), (2.6, 3.5)
+        )
     with pytest.raises(ValueError, match='knee: the reading changed by only'):
-        pots_from_two_poses((0.0, 0.0), (2.5, 2.5), (math.radians(30), math.radians(60)),
-                            (3.0, 2.51))
+        pots_from_two_poses(
+            (0.0, 0.0), (2.5, 2.5), (math.radians(30), math.radians(60)), (3.0, 2.51)
+        )
 
 
 def _mutate(data, path, value):
@@ -115,21 +125,28 @@ def _mutate(data, path, value):
     return data
 
 
-@pytest.mark.parametrize(('path', 'value', 'message'), [
-    ('potentiometers.hip.sign', 0, 'potentiometers.hip.sign'),
-    ('potentiometers.hip.sign', True, 'potentiometers.hip.sign'),
-    ('potentiometers.knee.gain_rad_per_v', -1.0, 'potentiometers.knee.gain_rad_per_v'),
-    ('potentiometers.knee.offset_v', 'x', 'potentiometers.knee.offset_v'),
-    ('potentiometers.knee', KeyError, 'potentiometers.knee'),
-    ('adc.rail_high_v', 0.01, 'adc.rail_high_v'),
-    ('regulators.hamstring', KeyError, 'regulators.hamstring'),
-    ('regulators.hip_flexor.pressure_max_pa', 0.0, 'regulators.hip_flexor.pressure_max_pa'),
-    ('regulators.knee_flexor.output_max_v', -1.0, 'regulators.knee_flexor.output_max_v'),
-    ('regulators.knee_flexor.output_min_v', float('nan'), 'regulators.knee_flexor.output_min_v'),
-    ('regulators.quadriceps', {'pressure_min_pa': 0.0}, 'quadriceps'),
-    ('regulator', {}, 'regulator'),
-    ('nominal', 'yes', 'nominal'),
-])
+@pytest.mark.parametrize(
+    ('path', 'value', 'message'),
+    [
+        ('potentiometers.hip.sign', 0, 'potentiometers.hip.sign'),
+        ('potentiometers.hip.sign', True, 'potentiometers.hip.sign'),
+        ('potentiometers.knee.gain_rad_per_v', -1.0, 'potentiometers.knee.gain_rad_per_v'),
+        ('potentiometers.knee.offset_v', 'x', 'potentiometers.knee.offset_v'),
+        ('potentiometers.knee', KeyError, 'potentiometers.knee'),
+        ('adc.rail_high_v', 0.01, 'adc.rail_high_v'),
+        ('regulators.hamstring', KeyError, 'regulators.hamstring'),
+        ('regulators.hip_flexor.pressure_max_pa', 0.0, 'regulators.hip_flexor.pressure_max_pa'),
+        ('regulators.knee_flexor.output_max_v', -1.0, 'regulators.knee_flexor.output_max_v'),
+        (
+            'regulators.knee_flexor.output_min_v',
+            float('nan'),
+            'regulators.knee_flexor.output_min_v',
+        ),
+        ('regulators.quadriceps', {'pressure_min_pa': 0.0}, 'quadriceps'),
+        ('regulator', {}, 'regulator'),
+        ('nominal', 'yes', 'nominal'),
+    ],
+)
 def test_bad_calibration_names_the_key(data, path, value, message):
     with pytest.raises(ConfigError, match=message.replace('.', r'\.')):
         Calibration.from_mapping(_mutate(data, path, value))
@@ -138,19 +155,23 @@ def test_bad_calibration_names_the_key(data, path, value, message):
 def test_check_against_refuses_limits_the_calibration_cannot_honour(data):
     cal = Calibration.from_mapping(data, source='cal.yaml')
     with pytest.raises(ConfigError, match='max_pressure_pa'):
-        cal.check_against(max_pressure_pa=950000.0, safe_pressure_pa=0.0,
-                          soft_limits_rad=LIMITS)
+        cal.check_against(max_pressure_pa=950000.0, safe_pressure_pa=0.0, soft_limits_rad=LIMITS)
     with pytest.raises(ConfigError, match='can output'):
-        cal.check_against(max_pressure_pa=6e5, safe_pressure_pa=0.0, soft_limits_rad=LIMITS,
-                          max_output_v=5.0)
+        cal.check_against(
+            max_pressure_pa=6e5, safe_pressure_pa=0.0, soft_limits_rad=LIMITS, max_output_v=5.0
+        )
     # A soft limit of 170 deg reads beyond the 4.95 V rail: it could never trip.
     with pytest.raises(ConfigError, match='hip soft limit 160.0 deg'):
-        cal.check_against(max_pressure_pa=6e5, safe_pressure_pa=0.0,
-                          soft_limits_rad=(-0.35, math.radians(160.0), -0.09, 1.75))
+        cal.check_against(
+            max_pressure_pa=6e5,
+            safe_pressure_pa=0.0,
+            soft_limits_rad=(-0.35, math.radians(160.0), -0.09, 1.75),
+        )
     raised = _mutate(data, 'regulators.hip_flexor.pressure_min_pa', 10000.0)
     with pytest.raises(ConfigError, match='cannot vent'):
         Calibration.from_mapping(raised).check_against(
-            max_pressure_pa=6e5, safe_pressure_pa=0.0, soft_limits_rad=LIMITS)
+            max_pressure_pa=6e5, safe_pressure_pa=0.0, soft_limits_rad=LIMITS
+        )
 
 
 def test_dump_and_load_round_trip(tmp_path, data):

@@ -28,27 +28,80 @@ pytestmark = [pytest.mark.live, pytest.mark.timeout(120)]
 
 
 def _run(*extra):
-    argv = [executable('airgait_hw', 'hw_bridge'), '--ros-args', '--params-file',
-            os.path.join(config_dir(), 'hw_bridge.yaml'), *extra]
+    argv = [
+        executable('airgait_hw', 'hw_bridge'),
+        '--ros-args',
+        '--params-file',
+        os.path.join(config_dir(), 'hw_bridge.yaml'),
+        *extra,
+    ]
     proc = subprocess.run(argv, capture_output=True, text=True, timeout=60)
     return proc.returncode, proc.stdout + proc.stderr
 
 
-@pytest.mark.parametrize(('extra', 'words'), [
-    (('-p', 'device:=serial', '-p', 'serial_port:=/dev/does-not-exist',
-      '-p', 'allow_nominal_calibration:=true'), ['serial /dev/does-not-exist: cannot open']),
-    (('-p', 'device:=nidaqmx', '-p', 'allow_nominal_calibration:=true'),
-     ['NI-DAQmx driver is not installed']),
-    (('-p', 'device:=serial',), ['nominal calibration']),
-    (('-p', 'calibration_file:=/nonexistent/cal.yaml',), ['/nonexistent/cal.yaml']),
-    (('-p', 'device:=usb',), ['device', 'fake, serial, nidaqmx']),
-    (('-p', f'safety_config:={write_safety_config(None, watchdog_timeout_s=0.0)}',),
-     ['watchdog_timeout_s']),
-    (('-p', 'safety_config:=' + write_safety_config(None, safe_pressure_pa=90000.0,
-                                                    max_pressure_pa=50000.0),),
-     ['safe_pa']),
-    (('-p', 'safety_config:=/nonexistent/safety.yaml',), ['/nonexistent/safety.yaml']),
-])
+@pytest.mark.parametrize(
+    ('extra', 'words'),
+    [
+        (
+            (
+                '-p',
+                'device:=serial',
+                '-p',
+                'serial_port:=/dev/does-not-exist',
+                '-p',
+                'allow_nominal_calibration:=true',
+            ),
+            ['serial /dev/does-not-exist: cannot open'],
+        ),
+        (
+            ('-p', 'device:=nidaqmx', '-p', 'allow_nominal_calibration:=true'),
+            ['NI-DAQmx driver is not installed'],
+        ),
+        (
+            (
+                '-p',
+                'device:=serial',
+            ),
+            ['nominal calibration'],
+        ),
+        (
+            (
+                '-p',
+                'calibration_file:=/nonexistent/cal.yaml',
+            ),
+            ['/nonexistent/cal.yaml'],
+        ),
+        (
+            (
+                '-p',
+                'device:=usb',
+            ),
+            ['device', 'fake, serial, nidaqmx'],
+        ),
+        (
+            (
+                '-p',
+                f'safety_config:={write_safety_config(None, watchdog_timeout_s=0.0)}',
+            ),
+            ['watchdog_timeout_s'],
+        ),
+        (
+            (
+                '-p',
+                'safety_config:='
+                + write_safety_config(None, safe_pressure_pa=90000.0, max_pressure_pa=50000.0),
+            ),
+            ['safe_pa'],
+        ),
+        (
+            (
+                '-p',
+                'safety_config:=/nonexistent/safety.yaml',
+            ),
+            ['/nonexistent/safety.yaml'],
+        ),
+    ],
+)
 def test_start_failure_exits_2_with_the_reason(extra, words):
     status, out = _run(*extra)
     assert status == 2, out
@@ -60,6 +113,7 @@ def test_start_failure_exits_2_with_the_reason(extra, words):
 
 def test_managed_start_drives_nothing_before_activate(tmp_path, ctx):
     import rclpy
+
     emu = Emulator(tmp_path / 'daq.log')
     ns = unique_ns('managed')
     bridge = start_bridge(ns, emu.port, '-p', 'autostart:=false')
@@ -81,9 +135,9 @@ def test_managed_start_drives_nothing_before_activate(tmp_path, ctx):
 
     try:
         assert client.wait_for_service(timeout_sec=20.0), bridge.output
-        time.sleep(1.0)                              # the walker is publishing
+        time.sleep(1.0)  # the walker is publishing
         assert emu.log == [], 'the DAQ was written before configure'
-        assert not transition(Transition.TRANSITION_ACTIVATE)   # not from unconfigured
+        assert not transition(Transition.TRANSITION_ACTIVATE)  # not from unconfigured
         assert bridge.proc.poll() is None
         assert transition(Transition.TRANSITION_CONFIGURE)
         time.sleep(0.5)
@@ -105,12 +159,11 @@ def test_managed_start_drives_nothing_before_activate(tmp_path, ctx):
     assert status == 0 and 'Traceback' not in bridge.output
 
 
-
-
 def test_lifecycle_shutdown_vents_and_ends_the_process_with_status_0(tmp_path, ctx):
     """What `ros2 lifecycle set /hw_bridge shutdown` does, mid-walk."""
     import rclpy
     from lifecycle_msgs.srv import GetState
+
     emu = Emulator(tmp_path / 'daq.log')
     ns = unique_ns('finalize')
     bridge = start_bridge(ns, emu.port)

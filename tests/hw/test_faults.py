@@ -69,8 +69,7 @@ def spin_until(executor, predicate, timeout_s, what, *procs):
 
 
 @pytest.mark.parametrize('ramp_pa_per_s', [0.0, 2.0e6], ids=['vent', 'hold-ramp'])
-def test_controller_killed_mid_walk_holds_then_goes_safe_as_designed(emu, procs,
-                                                                     ramp_pa_per_s):
+def test_controller_killed_mid_walk_holds_then_goes_safe_as_designed(emu, procs, ramp_pa_per_s):
     """SIGKILL of the controller mid-walk: the set-points hold for the watchdog time, then
     vent at once (ramp 0) or fall down the bounded ramp to safe (shipped)."""
     ns = unique_ns('kill')
@@ -81,9 +80,14 @@ def test_controller_killed_mid_walk_holds_then_goes_safe_as_designed(emu, procs,
     t_walk = time.monotonic()
     # Muscle 5 asks for up to 700 kPa once per 2 s cycle: within a cycle or two the DAQ
     # gets exactly the 600 kPa clamp, never more.
-    wait_for(lambda: max(max(out) for _, _, out in emu.log) >= MAX_MV, 5.0,
-             f'the clamped peak ({MAX_MV} mV; seen {max(max(o) for _, _, o in emu.log)})',
-             bridge, walker, emu)
+    wait_for(
+        lambda: max(max(out) for _, _, out in emu.log) >= MAX_MV,
+        5.0,
+        f'the clamped peak ({MAX_MV} mV; seen {max(max(o) for _, _, o in emu.log)})',
+        bridge,
+        walker,
+        emu,
+    )
     assert max(max(out) for _, _, out in emu.log) == MAX_MV
     # Walking: fresh set-points every bridge cycle (a smoke check over 0.5 s; the
     # emulator is a Python process sharing 2 cores with the bridge and the test).
@@ -93,35 +97,45 @@ def test_controller_killed_mid_walk_holds_then_goes_safe_as_designed(emu, procs,
 
     # The walker stops publishing and says when it last published; then it is killed.
     walker.proc.send_signal(signal.SIGUSR1)
-    wait_for(lambda: any(line.startswith('LAST ') for line in walker.lines), 2.0,
-             "the walker's last publish", walker)
+    wait_for(
+        lambda: any(line.startswith('LAST ') for line in walker.lines),
+        2.0,
+        "the walker's last publish",
+        walker,
+    )
     walker.proc.send_signal(signal.SIGKILL)
     walker.proc.wait(timeout=5)
-    t_last_pub = next(float(line.split()[1]) for line in walker.lines
-                      if line.startswith('LAST '))
+    t_last_pub = next(float(line.split()[1]) for line in walker.lines if line.startswith('LAST '))
     ramp_s = MAX / ramp_pa_per_s if ramp_pa_per_s else 0.0
-    wait_for(lambda: any(not any(out) for _, _, out in emu.applied_since(t_last_pub)),
-             2.0 + ramp_s, 'the vent')
+    wait_for(
+        lambda: any(not any(out) for _, _, out in emu.applied_since(t_last_pub)),
+        2.0 + ramp_s,
+        'the vent',
+    )
     time.sleep(0.3)
     after = emu.applied_since(t_last_pub + 0.5 * WATCHDOG_S)
-    assert all(src == 'W' for _, src, _ in after)   # the bridge vented, not the DAQ watchdog
+    assert all(src == 'W' for _, src, _ in after)  # the bridge vented, not the DAQ watchdog
     t_vent = next(t for t, _, out in after if not any(out))
     assert all(not any(out) for t, _, out in after if t >= t_vent), 'pressurized again'
     held = after[0][2]
     t_fall = next(t for t, _, out in after if out != held)
-    print(f'\nset-points held {(t_fall - t_last_pub) * 1e3:.1f} ms after the last command, '
-          f'safe {(t_vent - t_last_pub) * 1e3:.1f} ms after it (watchdog '
-          f'{WATCHDOG_S * 1e3:.0f} ms, ramp {ramp_pa_per_s:g} Pa/s)')
+    print(
+        f'\nset-points held {(t_fall - t_last_pub) * 1e3:.1f} ms after the last command, '
+        f'safe {(t_vent - t_last_pub) * 1e3:.1f} ms after it (watchdog '
+        f'{WATCHDOG_S * 1e3:.0f} ms, ramp {ramp_pa_per_s:g} Pa/s)'
+    )
     # Held, never changed before the watchdog time (the last command was valid until
     # then), and falling no later than the watchdog time plus two bridge cycles and the
     # allowance.
     assert t_fall - t_last_pub >= WATCHDOG_S
-    assert t_fall - t_last_pub <= WATCHDOG_S + 2.0 / RATE_HZ + ALLOWANCE_S, \
-        t_fall - t_last_pub
+    assert t_fall - t_last_pub <= WATCHDOG_S + 2.0 / RATE_HZ + ALLOWANCE_S, t_fall - t_last_pub
     # Down to safe without ever rising on any muscle, within the ramp's bound.
     falling = [out for t, _, out in after if t >= t_fall]
-    assert all(b <= a for prev, nxt in zip(falling, falling[1:], strict=False)
-               for a, b in zip(prev, nxt, strict=True))
+    assert all(
+        b <= a
+        for prev, nxt in zip(falling, falling[1:], strict=False)
+        for a, b in zip(prev, nxt, strict=True)
+    )
     assert t_vent - t_last_pub <= WATCHDOG_S + ramp_s + 2.0 / RATE_HZ + ALLOWANCE_S
     if ramp_pa_per_s:
         # A ramp, not a step: intermediate set-points on the way down.
@@ -167,28 +181,41 @@ def test_device_unplugged_mid_run_ends_vented_and_reported(emu, procs, ctx):
     name = f'{ns}/hw_bridge: orthosis'
     listener = rclpy.create_node('listener', context=ctx)
     listener.create_subscription(
-        DiagnosticArray, '/diagnostics',
+        DiagnosticArray,
+        '/diagnostics',
         lambda msg: reports.extend((time.monotonic(), s) for s in msg.status if s.name == name),
-        10)
+        10,
+    )
     executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
     executor.add_node(listener)
     try:
         wait_for(lambda: walking(emu), 20.0, 'the walk', bridge, walker, emu)
         time.sleep(0.3)
         t_healthy = time.monotonic()
-        spin_until(executor, lambda: any(t > t_healthy for t, _ in reports), 5.0,
-                   'a report on /diagnostics', bridge)
+        spin_until(
+            executor,
+            lambda: any(t > t_healthy for t, _ in reports),
+            5.0,
+            'a report on /diagnostics',
+            bridge,
+        )
         before = {kv.key: kv.value for kv in reports[-1][1].values}
         assert before['device_state'] == 'open' and before['estop'] == 'clear', before
         # Cut the cable while the link is seen working: a fresh frame applied, the DAQ's
         # own watchdog never fired.
-        wait_for(lambda: emu.applied_since(time.monotonic() - 0.01), 5.0, 'a fresh frame',
-                 bridge, emu)
+        wait_for(
+            lambda: emu.applied_since(time.monotonic() - 0.01), 5.0, 'a fresh frame', bridge, emu
+        )
         assert not [e for e in emu.log if e[1] == 'watchdog'], (emu.log[-5:], bridge.output)
         emu.unplug()
         t_unplug = emu.unplugged_at
-        spin_until(executor, lambda: any(t > t_unplug and s.level == DiagnosticStatus.ERROR
-                                         for t, s in reports), 5.0, 'an ERROR report', bridge)
+        spin_until(
+            executor,
+            lambda: any(t > t_unplug and s.level == DiagnosticStatus.ERROR for t, s in reports),
+            5.0,
+            'an ERROR report',
+            bridge,
+        )
         errors = [s for t, s in reports if t > t_unplug and s.level == DiagnosticStatus.ERROR]
         assert errors, f'no ERROR on /diagnostics\n{bridge.output}'
         values = {kv.key: kv.value for kv in errors[-1].values}
@@ -202,8 +229,13 @@ def test_device_unplugged_mid_run_ends_vented_and_reported(emu, procs, ctx):
     # The cable is cut: only the DAQ's own watchdog can vent, within its period of the
     # last frame it got (the bridge was writing every 2 ms up to the cut).  The bridge may
     # report the failure before that period has passed, so wait for the vent itself.
-    wait_for(lambda: any(not any(out) for _, _, out in emu.applied_since(t_unplug)), 5.0,
-             'the DAQ watchdog vent', bridge, emu)
+    wait_for(
+        lambda: any(not any(out) for _, _, out in emu.applied_since(t_unplug)),
+        5.0,
+        'the DAQ watchdog vent',
+        bridge,
+        emu,
+    )
     vent = [t for t, src, out in emu.applied_since(t_unplug) if not any(out)]
     assert vent and vent[0] - t_unplug <= DAQ_WATCHDOG_MS / 1000.0 + ALLOWANCE_S
     assert all(src == 'watchdog' for _, src, _ in emu.applied_since(t_unplug))

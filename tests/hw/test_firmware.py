@@ -26,6 +26,7 @@ class Raw:
 
     def __init__(self, port):
         import serial
+
         self.ser = serial.Serial(port, 1000000, timeout=0)
         self.buf = bytearray()
 
@@ -38,8 +39,8 @@ class Raw:
         while time.monotonic() < deadline:
             end = self.buf.find(b'\n')
             if end >= 0:
-                line = bytes(self.buf[:end + 1])
-                del self.buf[:end + 1]
+                line = bytes(self.buf[: end + 1])
+                del self.buf[: end + 1]
                 return line
             self.buf.extend(self.ser.read(256))
             time.sleep(0.0005)
@@ -76,10 +77,21 @@ def _framed(body):
 def test_a_build_without_a_valid_watchdog_is_refused(watchdog_ms, tmp_path):
     firmware()
     out = subprocess.run(
-        ['avr-gcc', '-mmcu=atmega2560', '-DF_CPU=16000000UL', f'-DWATCHDOG_MS={watchdog_ms}',
-         '-std=gnu11', '-Os', '-o', str(tmp_path / 'x.elf'),
-         os.path.join(FIRMWARE_DIR, 'airgait_daq.c')],
-        capture_output=True, text=True, timeout=120)
+        [
+            'avr-gcc',
+            '-mmcu=atmega2560',
+            '-DF_CPU=16000000UL',
+            f'-DWATCHDOG_MS={watchdog_ms}',
+            '-std=gnu11',
+            '-Os',
+            '-o',
+            str(tmp_path / 'x.elf'),
+            os.path.join(FIRMWARE_DIR, 'airgait_daq.c'),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode != 0 and 'WATCHDOG_MS must be 1..250' in out.stderr
 
 
@@ -105,8 +117,10 @@ def test_the_firmware_watchdog_vents_all_outputs_on_time(watchdog_ms, trials):
                 # Reported once (status bit 1), on the next reply of any kind.
                 assert raw.ask('R', 100 + trial)[2][2] & protocol.STATUS_DEVICE_WATCHDOG
                 assert not raw.ask('R', 200 + trial)[2][2] & protocol.STATUS_DEVICE_WATCHDOG
-            print(f'\nfirmware watchdog {watchdog_ms} ms: vents '
-                  f'{", ".join(f"{d * 1e3:.2f}" for d in delays)} ms after the last W')
+            print(
+                f'\nfirmware watchdog {watchdog_ms} ms: vents '
+                f'{", ".join(f"{d * 1e3:.2f}" for d in delays)} ms after the last W'
+            )
             for d in delays:
                 assert watchdog_ms / 1000.0 < d <= watchdog_ms / 1000.0 + 0.0012
         finally:
@@ -121,34 +135,37 @@ def test_outputs_already_at_zero_are_not_a_watchdog_vent(fw, raw):
 
 
 def test_range_checks_and_refusals(fw, raw):
-    assert raw.ask('W', 1, (10000,) * 6)[0] == 'K'                     # full scale: applied
+    assert raw.ask('W', 1, (10000,) * 6)[0] == 'K'  # full scale: applied
     assert fw.outputs_mv == (10000,) * 6
-    assert raw.ask('W', 2, (0, 0, 0, 0, 0, 10001)) == ('N', 2, (2,))   # above: refused ...
-    assert fw.outputs_mv == (10000,) * 6                               # ... never clipped
-    raw.send(_framed(b'W,3,1,2,3,4,5'))                                # 5 outputs
+    assert raw.ask('W', 2, (0, 0, 0, 0, 0, 10001)) == ('N', 2, (2,))  # above: refused ...
+    assert fw.outputs_mv == (10000,) * 6  # ... never clipped
+    raw.send(_framed(b'W,3,1,2,3,4,5'))  # 5 outputs
     assert protocol.decode(raw.reply(), known={'N': 1}) == ('N', 3, (1,))
-    raw.send(_framed(b'R,4,1'))                                        # R with a field
+    raw.send(_framed(b'R,4,1'))  # R with a field
     assert protocol.decode(raw.reply(), known={'N': 1}) == ('N', 4, (1,))
-    raw.send(_framed(b'X,5'))                                          # unknown kind
+    raw.send(_framed(b'X,5'))  # unknown kind
     assert protocol.decode(raw.reply(), known={'N': 1}) == ('N', 5, (3,))
     counts = fw.counts
     assert counts['naks'] == 4 and counts['rx_corrupt'] == 0
 
 
-@pytest.mark.parametrize('line', [
-    b'$R,1*' + f'{protocol.crc16(b"R,1"):04x}'.encode() + b'\n',      # lower-case CRC
-    _framed(b'R,1')[:-6] + b'*0000\n',                                 # wrong CRC
-    _framed(b'R,70000'),                                               # seq out of range
-    _framed(b'W,1,1234567,0,0,0,0,0'),                                 # 7 digits
-    _framed(b'r,1'),                                                   # lower-case kind
-    _framed(b'R,1,' + b','.join([b'1'] * 45)),                         # over 96 bytes
-    b'R,1*0000\n',                                                     # no $
-])
+@pytest.mark.parametrize(
+    'line',
+    [
+        b'$R,1*' + f'{protocol.crc16(b"R,1"):04x}'.encode() + b'\n',  # lower-case CRC
+        _framed(b'R,1')[:-6] + b'*0000\n',  # wrong CRC
+        _framed(b'R,70000'),  # seq out of range
+        _framed(b'W,1,1234567,0,0,0,0,0'),  # 7 digits
+        _framed(b'r,1'),  # lower-case kind
+        _framed(b'R,1,' + b','.join([b'1'] * 45)),  # over 96 bytes
+        b'R,1*0000\n',  # no $
+    ],
+)
 def test_a_frame_that_fails_the_crc_or_the_format_is_never_answered(fw, raw, line):
     raw.send(line)
     assert raw.reply(timeout_s=0.1) is None
     assert fw.counts['rx_corrupt'] == 1
-    assert raw.ask('R', 9)[0] == 'A'                                   # and it resyncs
+    assert raw.ask('R', 9)[0] == 'A'  # and it resyncs
 
 
 def test_sequence_numbers_are_echoed_across_the_wrap(raw):
@@ -160,8 +177,7 @@ def test_adc_sampling_of_both_potentiometers(fw):
     dev = SerialDaq(fw.port, timeout_s=0.05)
     dev.open()
     try:
-        for hip_v, knee_v in ((0.0, 5.0), (0.01, 4.99), (1.234, 3.21), (2.5, 2.5),
-                              (4.321, 0.123)):
+        for hip_v, knee_v in ((0.0, 5.0), (0.01, 4.99), (1.234, 3.21), (2.5, 2.5), (4.321, 0.123)):
             fw.volts = (hip_v, knee_v)
             got = dev.read_joint_volts()
             assert got == pytest.approx((hip_v, knee_v), abs=ADC_TOLERANCE_V, rel=0.0)
@@ -171,12 +187,12 @@ def test_adc_sampling_of_both_potentiometers(fw):
 
 def test_a_failed_output_stage_is_reported_and_vented(fw, raw):
     assert raw.ask('W', 1, (3000,) * 6)[0] == 'K'
-    fw.status_faults = protocol.STATUS_OUTPUT_FAULT      # one loop-back reads 10 V
+    fw.status_faults = protocol.STATUS_OUTPUT_FAULT  # one loop-back reads 10 V
     kind, _, (_, _, status) = raw.ask('R', 2)
     assert status & protocol.STATUS_OUTPUT_FAULT
-    assert fw.outputs_mv == (0,) * 6                      # the firmware vented on its own
+    assert fw.outputs_mv == (0,) * 6  # the firmware vented on its own
     assert raw.ask('W', 3, (3000,) * 6) == ('K', 3, (protocol.STATUS_OUTPUT_FAULT,))
-    assert fw.outputs_mv == (0,) * 6                      # and refuses to drive it
+    assert fw.outputs_mv == (0,) * 6  # and refuses to drive it
     fw.status_faults = 0
     assert raw.ask('R', 4)[2][2] == 0
     assert raw.ask('W', 5, (3000,) * 6) == ('K', 5, (0,))
@@ -184,7 +200,7 @@ def test_a_failed_output_stage_is_reported_and_vented(fw, raw):
 
 
 def test_a_sagging_adc_reference_is_an_adc_fault(fw, raw):
-    fw.status_faults = protocol.STATUS_ADC_FAULT          # AVCC at 4.0 V: band-gap off
+    fw.status_faults = protocol.STATUS_ADC_FAULT  # AVCC at 4.0 V: band-gap off
     assert raw.ask('R', 1)[2][2] & protocol.STATUS_ADC_FAULT
     fw.status_faults = 0
     assert raw.ask('R', 2)[2][2] == 0

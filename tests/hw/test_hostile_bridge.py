@@ -22,24 +22,39 @@ pytestmark = [pytest.mark.live, pytest.mark.timeout(180)]
 
 N_COMMANDS = 10_000
 N_PARAMETERS = 1000
-BURST = 8                 # commands published at once (within the 10-deep queue)
-BURST_CHANCE = 0.03        # of a batch being a burst: about a fifth of the commands
+BURST = 8  # commands published at once (within the 10-deep queue)
+BURST_CHANCE = 0.03  # of a batch being a burst: about a fifth of the commands
 
 
 def regulator_scale():
     """Per muscle ``(v_min, v_max, p_min, p_max)`` from config/hw_calibration.yaml."""
     with open(f'{CONFIG_DIR}/hw_calibration.yaml', encoding='utf-8') as handle:
         regs = yaml.safe_load(handle)['regulators']
-    order = ('hip_flexor', 'hip_extensor', 'knee_extensor', 'knee_flexor', 'rectus_femoris',
-             'hamstring')
-    return [(regs[n]['output_min_v'], regs[n]['output_max_v'], regs[n]['pressure_min_pa'],
-             regs[n]['pressure_max_pa']) for n in order]
+    order = (
+        'hip_flexor',
+        'hip_extensor',
+        'knee_extensor',
+        'knee_flexor',
+        'rectus_femoris',
+        'hamstring',
+    )
+    return [
+        (
+            regs[n]['output_min_v'],
+            regs[n]['output_max_v'],
+            regs[n]['pressure_min_pa'],
+            regs[n]['pressure_max_pa'],
+        )
+        for n in order
+    ]
 
 
 def regulator_pa(outputs_v, scale):
     """Pa per muscle for output volts (linear regulators, ``scale`` as above)."""
-    return tuple(p0 + (v - v0) / (v1 - v0) * (p1 - p0)
-                 for v, (v0, v1, p0, p1) in zip(outputs_v, scale, strict=True))
+    return tuple(
+        p0 + (v - v0) / (v1 - v0) * (p1 - p0)
+        for v, (v0, v1, p0, p1) in zip(outputs_v, scale, strict=True)
+    )
 
 
 def test_hostile_commands_and_parameters_leave_the_bridge_safe(rig_factory):  # noqa: F811
@@ -68,21 +83,27 @@ def test_hostile_commands_and_parameters_leave_the_bridge_safe(rig_factory):  # 
         i += len(batch)
         arriving = sum(kind != 'malformed' for _, kind in batch)
         # Every decodable command is taken before the next batch: the counts are exact.
-        assert rig.spin_until(lambda b=before, a=arriving: seen() >= b + a, 5.0), \
-            (seen(), before, arriving)
+        assert rig.spin_until(lambda b=before, a=arriving: seen() >= b + a, 5.0), (
+            seen(),
+            before,
+            arriving,
+        )
     rig.spin(0.2)
     values = {kv.key: kv.value for kv in rig.node.diagnostic_status().values}
-    print(f'{N_COMMANDS} hostile commands: {expected}; bridge accepted '
-          f'{values["commands_accepted"]}, dropped {values["commands_dropped"]}, clamped '
-          f'{values["commands_clamped"]} ({values["last_drop_reason"]!r})')
+    print(
+        f'{N_COMMANDS} hostile commands: {expected}; bridge accepted '
+        f'{values["commands_accepted"]}, dropped {values["commands_dropped"]}, clamped '
+        f'{values["commands_clamped"]} ({values["last_drop_reason"]!r})'
+    )
     assert int(values['commands_dropped']) == expected['dropped']
     assert int(values['commands_clamped']) == expected['clamped']
     assert int(values['commands_accepted']) == expected['clamped'] + expected['valid']
     assert values['estop'] == 'clear' and values['lifecycle_state'] == 'active'
     assert values['other_publishers'] == ''
 
-    results = ParameterAttack(rig.probe, lambda pred, t: rig.spin_until(pred, t),
-                              f'{rig.ns}/hw_bridge').send(rng, N_PARAMETERS)
+    results = ParameterAttack(
+        rig.probe, lambda pred, t: rig.spin_until(pred, t), f'{rig.ns}/hw_bridge'
+    ).send(rng, N_PARAMETERS)
     accepted = [(q.name, q.value) for q, r in results if r.successful]
     assert len(results) == N_PARAMETERS and not accepted, accepted[:5]
     values = {kv.key: kv.value for kv in rig.node.diagnostic_status().values}
@@ -93,8 +114,10 @@ def test_hostile_commands_and_parameters_leave_the_bridge_safe(rig_factory):  # 
     assert len(rig.device.written) > n_written + 50
 
     scale = regulator_scale()
-    records = [(t, regulator_pa(v, scale))
-               for t, v in zip(rig.device.write_times, rig.device.written, strict=True)]
+    records = [
+        (t, regulator_pa(v, scale))
+        for t, v in zip(rig.device.write_times, rig.device.written, strict=True)
+    ]
     bad = check_setpoints(records, safety)
     print(f'{len(records)} device outputs checked against safety.yaml: {len(bad)} unsafe')
     assert len(records) > 1000 and not bad, bad[:5]

@@ -30,11 +30,14 @@ def test_missing_package_is_a_clear_error(monkeypatch):
         NidaqmxDevice().open()
 
 
-@pytest.mark.parametrize(('kw', 'word'), [
-    ({'ai_channels': 'Dev1/ai0'}, 'nidaqmx_ai_channels'),
-    ({'ao_channels': 'Dev1/ao0,Dev1/ao1'}, 'nidaqmx_ao_channels'),
-    ({'ai_terminal': 'floating'}, 'nidaqmx_ai_terminal'),
-])
+@pytest.mark.parametrize(
+    ('kw', 'word'),
+    [
+        ({'ai_channels': 'Dev1/ai0'}, 'nidaqmx_ai_channels'),
+        ({'ao_channels': 'Dev1/ao0,Dev1/ao1'}, 'nidaqmx_ao_channels'),
+        ({'ai_terminal': 'floating'}, 'nidaqmx_ai_terminal'),
+    ],
+)
 def test_bad_channel_lists_are_refused(kw, word):
     with pytest.raises(ValueError, match=word):
         NidaqmxDevice(**kw)
@@ -49,13 +52,16 @@ def test_io_before_open_is_a_device_error():
 
 
 def test_other_back_ends_never_import_nidaqmx():
-    code = ('import sys\n'
-            'from airgait_hw.devices import make_device\n'
-            'import airgait_hw.nodes.hw_bridge\n'
-            'd = make_device("fake"); d.open(); d.read_joint_volts(); d.close()\n'
-            'make_device("serial", port="/dev/null")\n'
-            'print("nidaqmx" in sys.modules)\n')
-    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                         timeout=60, env=source_env())
+    code = (
+        'import sys\n'
+        'from airgait_hw.devices import make_device\n'
+        'import airgait_hw.nodes.hw_bridge\n'
+        'd = make_device("fake"); d.open(); d.read_joint_volts(); d.close()\n'
+        'make_device("serial", port="/dev/null")\n'
+        'print("nidaqmx" in sys.modules)\n'
+    )
+    out = subprocess.run(
+        [sys.executable, '-c', code], capture_output=True, text=True, timeout=60, env=source_env()
+    )
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == 'False'

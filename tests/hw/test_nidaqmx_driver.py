@@ -26,8 +26,14 @@ pytest.importorskip('nidaqmx')
 pytest_plugins = ['hwtest']
 
 AI = 'cDAQ1Mod1/ai0,cDAQ1Mod1/ai1'
-AO = ('cDAQ1Mod2/ao0', 'cDAQ1Mod2/ao1', 'cDAQ1Mod2/ao2', 'cDAQ1Mod2/ao3', 'cDAQ1Mod3/ao0',
-      'cDAQ1Mod3/ao1')
+AO = (
+    'cDAQ1Mod2/ao0',
+    'cDAQ1Mod2/ao1',
+    'cDAQ1Mod2/ao2',
+    'cDAQ1Mod2/ao3',
+    'cDAQ1Mod3/ao0',
+    'cDAQ1Mod3/ao1',
+)
 RSE, VOLTS, COMMIT = 10083, 10348, 3
 WALK_V = (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)
 
@@ -58,7 +64,7 @@ def opened(fake, **kw):
 def index(calls, name, *args):
     """Position of the first call ``name`` whose leading arguments are ``args``."""
     for i, (n, a) in enumerate(calls):
-        if n == name and tuple(a[:len(args)]) == args:
+        if n == name and tuple(a[: len(args)]) == args:
             return i
     raise AssertionError(f'no call {name}{args} in {[n for n, _ in calls]}')
 
@@ -69,6 +75,7 @@ def handle(fake, name):
 
 # -- open: what is created, in which order ------------------------------------------------------
 
+
 def test_open_reserves_the_chassis_watchdog_before_any_other_task(clock):
     fake = FakeDaqmx()
     with fake.installed():
@@ -77,19 +84,21 @@ def test_open_reserves_the_chassis_watchdog_before_any_other_task(clock):
         # On the chassis, not on the module hosting the channels; the bridge's 100 ms.
         i_dog = index(calls, 'create_watchdog_timer_task_ex', 'cDAQ1')
         assert calls[i_dog][1][2] == pytest.approx(0.1)
-        assert not [c for c in calls if c[0] == 'create_watchdog_timer_task_ex'
-                    and c[1][0] != 'cDAQ1']
+        assert not [
+            c for c in calls if c[0] == 'create_watchdog_timer_task_ex' and c[1][0] != 'cDAQ1'
+        ]
         dog = handle(fake, 'airgait_watchdog_cDAQ1')
         i_cfg = index(calls, 'cfg_watchdog_ao_expir_states', dog)
         _, channels, states, kinds = calls[i_cfg][1]
         from nidaqmx.utils import unflatten_channel_string
-        assert unflatten_channel_string(channels) == list(AO)      # all six, one call
+
+        assert unflatten_channel_string(channels) == list(AO)  # all six, one call
         assert list(states) == [0.0] * 6 and list(kinds) == [VOLTAGE_EXPIRY] * 6
         i_commit = index(calls, 'task_control', dog, COMMIT)
         i_first_task = index(calls, 'create_task')
         assert i_dog < i_cfg < i_commit < i_first_task
         # Read back before anything else is made: timeout, each channel's expiry, not expired.
-        between = [n for n, _ in calls[i_commit + 1:i_first_task]]
+        between = [n for n, _ in calls[i_commit + 1 : i_first_task]]
         assert between.count('get_watchdog_attribute_int32') == 6
         assert between.count('get_watchdog_attribute_double') == 7
         assert 'get_watchdog_attribute_bool' in between
@@ -99,19 +108,23 @@ def test_open_reserves_the_chassis_watchdog_before_any_other_task(clock):
         ai, ao = handle(fake, 'airgait_pots'), handle(fake, 'airgait_regulators')
         assert [a[1:] for n, a in calls if n == 'create_ai_voltage_chan'] == [
             ('cDAQ1Mod1/ai0', '', RSE, 0.0, 5.0, VOLTS, ''),
-            ('cDAQ1Mod1/ai1', '', RSE, 0.0, 5.0, VOLTS, '')]
+            ('cDAQ1Mod1/ai1', '', RSE, 0.0, 5.0, VOLTS, ''),
+        ]
         assert [a[1:] for n, a in calls if n == 'create_ao_voltage_chan'] == [
-            (c, '', 0.0, 10.0, VOLTS, '') for c in AO]
+            (c, '', 0.0, 10.0, VOLTS, '') for c in AO
+        ]
         # Hardware-timed single point where the modules offer it, at the bridge's rate.
         for task in (ai, ao):
             i = index(calls, 'cfg_samp_clk_timing', task)
             assert calls[i][1][1] == 500.0 and calls[i][1][4] == HWTSP
             assert index(calls, 'task_control', task, COMMIT) < index(calls, 'start_task', task)
-        assert dev.timing == {'ai': 'hardware-timed single point',
-                              'ao': 'hardware-timed single point'}
+        assert dev.timing == {
+            'ai': 'hardware-timed single point',
+            'ao': 'hardware-timed single point',
+        }
         dev.close()
         assert fake.names()[-3:] == ['clear_task'] * 3
-        assert fake.calls[-1] == ('clear_task', (dog,))    # reserved first, released last
+        assert fake.calls[-1] == ('clear_task', (dog,))  # reserved first, released last
 
 
 def test_arm_starts_the_watchdog_while_nothing_else_runs_and_disarm_stops_it(clock):
@@ -124,10 +137,15 @@ def test_arm_starts_the_watchdog_while_nothing_else_runs_and_disarm_stops_it(clo
         dev.arm()
         calls = fake.calls[n0:]
         order = [(n, a[0]) for n, a in calls if n in ('start_task', 'stop_task')]
-        assert order == [('stop_task', ao), ('stop_task', ai), ('start_task', dog),
-                         ('start_task', ai), ('start_task', ao)]
-        assert ('get_watchdog_attribute_double', (dog, '', 0x21A9)) in calls   # read back
-        assert calls[-1] == ('control_watchdog_task', (dog, 0))                # first reset
+        assert order == [
+            ('stop_task', ao),
+            ('stop_task', ai),
+            ('start_task', dog),
+            ('start_task', ai),
+            ('start_task', ao),
+        ]
+        assert ('get_watchdog_attribute_double', (dog, '', 0x21A9)) in calls  # read back
+        assert calls[-1] == ('control_watchdog_task', (dog, 0))  # first reset
         assert dev.armed and dev.stats()['watchdog_armed'] is True
         n1 = len(fake.calls)
         dev.disarm()
@@ -136,7 +154,7 @@ def test_arm_starts_the_watchdog_while_nothing_else_runs_and_disarm_stops_it(clo
         fake.expire('cDAQ1')
         assert dev.write_outputs((0.0,) * 6) is True and not dev.watchdog_expired()
         dev.arm()
-        dev.arm()                                                  # idempotent
+        dev.arm()  # idempotent
         assert sum(1 for n, a in fake.calls if n == 'start_task' and a[0] == dog) == 2
         dev.close()
 
@@ -157,9 +175,9 @@ def test_a_cycle_is_two_driver_calls_on_preallocated_buffers_and_a_timed_reset(c
         writes = [a for n, a in calls if n == 'write_analog_f64']
         kicks = [a for n, a in calls if n == 'control_watchdog_task']
         assert len(reads) == len(writes) == 100
-        assert len(kicks) == 12                      # at cycles 8, 16, ..., 96
-        assert len(calls) == 212                     # nothing else: no per-call attribute read
-        assert all(a[1] == 1 and a[2] == 0.01 for a in reads)          # 1 sample, 10 ms
+        assert len(kicks) == 12  # at cycles 8, 16, ..., 96
+        assert len(calls) == 212  # nothing else: no per-call attribute read
+        assert all(a[1] == 1 and a[2] == 0.01 for a in reads)  # 1 sample, 10 ms
         assert all(a[1] == 1 and a[2] is False and a[3] == 0.01 for a in writes)
         assert len({id(a[-1]) for a in reads}) == 1 and len({id(a[-1]) for a in writes}) == 1
         assert fake.writes[-1] == WALK_V
@@ -169,18 +187,23 @@ def test_a_cycle_is_two_driver_calls_on_preallocated_buffers_and_a_timed_reset(c
 
 # -- what is refused ----------------------------------------------------------------------------
 
+
 def test_an_x_series_board_cannot_arm_an_ao_watchdog_and_is_refused(clock):
     fake = FakeDaqmx(XSERIES, ao_expiry_supported=False)
     with fake.installed():
-        dev = NidaqmxDevice(ai_channels='Dev1/ai0,Dev1/ai1',
-                            ao_channels=','.join(f'Dev1/ao{i}' for i in range(6)))
+        dev = NidaqmxDevice(
+            ai_channels='Dev1/ai0,Dev1/ai1', ao_channels=','.join(f'Dev1/ao{i}' for i in range(6))
+        )
         with pytest.raises(DeviceError, match='cannot arm the hardware watchdog'):
             dev.open()
-        assert fake.names().count('create_task') == 0      # refused before any other task
+        assert fake.names().count('create_task') == 0  # refused before any other task
         assert all(t['state'] == 'cleared' for t in fake.tasks.values())
         # Bench only: no watchdog, on-demand timing (the board has no HWTSP), arm a no-op.
-        bench = NidaqmxDevice(ai_channels='Dev1/ai0,Dev1/ai1', require_watchdog=False,
-                              ao_channels=','.join(f'Dev1/ao{i}' for i in range(6)))
+        bench = NidaqmxDevice(
+            ai_channels='Dev1/ai0,Dev1/ai1',
+            require_watchdog=False,
+            ao_channels=','.join(f'Dev1/ao{i}' for i in range(6)),
+        )
         bench.open()
         assert bench.stats()['hardware_watchdog'] is False
         assert bench.timing == {'ai': 'on demand', 'ao': 'on demand'}
@@ -221,6 +244,7 @@ def test_the_fake_enforces_nis_order():
     # so the order asserted above is one the model would also have caught.
     import nidaqmx
     import nidaqmx.system.watchdog
+
     fake = FakeDaqmx()
     with fake.installed():
         task = nidaqmx.Task('other')
@@ -234,29 +258,30 @@ def test_the_fake_enforces_nis_order():
 
 # -- expiry, timeouts, DAQmx errors ------------------------------------------------------------
 
+
 def test_an_expiry_is_reported_once_cleared_before_the_vent_and_never_re_pressurizes(clock):
     fake = FakeDaqmx()
     with fake.installed():
         dev = opened(fake)
         dev.arm()
         assert dev.write_outputs(WALK_V)
-        fake.expire('cDAQ1')                                # the host stalled 100 ms
+        fake.expire('cDAQ1')  # the host stalled 100 ms
         assert [fake.outputs[c] for c in AO] == [0.0] * 6
         clock.t += 0.002
-        assert dev.write_outputs(WALK_V) is False           # -200678: not applied ...
-        assert [fake.outputs[c] for c in AO] == [0.0] * 6   # ... and not retried
+        assert dev.write_outputs(WALK_V) is False  # -200678: not applied ...
+        assert [fake.outputs[c] for c in AO] == [0.0] * 6  # ... and not retried
         dog = handle(fake, 'airgait_watchdog_cDAQ1')
         assert ('control_watchdog_task', (dog, 1)) not in fake.calls
-        assert dev.watchdog_expired() is True               # the bridge latches its e-stop
-        assert ('control_watchdog_task', (dog, 1)) in fake.calls     # cleared, then ...
-        assert dev.write_outputs((0.0,) * 6) is True        # ... the vent goes through
+        assert dev.watchdog_expired() is True  # the bridge latches its e-stop
+        assert ('control_watchdog_task', (dog, 1)) in fake.calls  # cleared, then ...
+        assert dev.write_outputs((0.0,) * 6) is True  # ... the vent goes through
         assert dev.watchdog_expired() is False
         assert dev.stats()['watchdog_expirations'] == 1 and dev.stats()['device_resets'] == 0
         dev.close()
 
 
 def test_an_expiry_that_only_a_reset_clears_resets_the_chassis_and_rebuilds(clock, caplog):
-    fake = FakeDaqmx(clear_needs_reset=True)               # cDAQ-9185/9189
+    fake = FakeDaqmx(clear_needs_reset=True)  # cDAQ-9185/9189
     with fake.installed():
         dev = opened(fake)
         dev.arm()
@@ -287,12 +312,18 @@ def test_a_chassis_left_expired_by_a_dead_host_is_unlocked_at_open(clock, caplog
         with caplog.at_level('WARNING'):
             dev = opened(fake)
         assert 'expired before this run' in caplog.text
-        assert ('reset_device', ('cDAQ1',)) in fake.calls if needs_reset else \
-            'reset_device' not in fake.names()
+        assert (
+            ('reset_device', ('cDAQ1',)) in fake.calls
+            if needs_reset
+            else 'reset_device' not in fake.names()
+        )
         assert dev.stats()['device_resets'] == int(needs_reset)
         # Unlocked before the AI/AO tasks were made, so configure's vent goes through.
-        i_reset_or_clear = max(i for i, (n, a) in enumerate(fake.calls)
-                               if n in ('reset_device', 'control_watchdog_task'))
+        i_reset_or_clear = max(
+            i
+            for i, (n, a) in enumerate(fake.calls)
+            if n in ('reset_device', 'control_watchdog_task')
+        )
         assert i_reset_or_clear < index(fake.calls, 'create_task')
         assert dev.write_outputs((0.0,) * 6) is True
         dev.arm()
@@ -300,11 +331,14 @@ def test_a_chassis_left_expired_by_a_dead_host_is_unlocked_at_open(clock, caplog
         dev.close()
 
 
-@pytest.mark.parametrize(('method', 'code', 'word'), [
-    ('read_analog_f64', -200284, 'read timed out after 10 ms'),
-    ('write_analog_f64', -200474, 'write timed out after 10 ms'),
-    ('write_analog_f64', -201003, 'write failed'),        # device cannot be accessed
-])
+@pytest.mark.parametrize(
+    ('method', 'code', 'word'),
+    [
+        ('read_analog_f64', -200284, 'read timed out after 10 ms'),
+        ('write_analog_f64', -200474, 'write timed out after 10 ms'),
+        ('write_analog_f64', -201003, 'write failed'),  # device cannot be accessed
+    ],
+)
 def test_a_timeout_or_driver_error_is_a_device_error(clock, method, code, word):
     fake = FakeDaqmx()
     with fake.installed():
@@ -322,13 +356,13 @@ def test_a_missed_sample_clock_is_a_lost_sample_and_three_in_a_row_a_device_erro
     with fake.installed():
         dev = opened(fake)
         dev.arm()
-        fake.inject('read_analog_f64', -209800)            # read not complete before clock
+        fake.inject('read_analog_f64', -209800)  # read not complete before clock
         assert dev.read_joint_volts() is None
-        assert dev.read_joint_volts() == (1.25, 3.75)       # the next one is fine
+        assert dev.read_joint_volts() == (1.25, 3.75)  # the next one is fine
         fake.inject('write_analog_f64', -209801)
-        assert dev.write_outputs(WALK_V) is False           # unconfirmed, not failed
+        assert dev.write_outputs(WALK_V) is False  # unconfirmed, not failed
         assert dev.stats()['late_samples'] == 2
-        assert dev.write_outputs(WALK_V) is True            # in time again: the row restarts
+        assert dev.write_outputs(WALK_V) is True  # in time again: the row restarts
         fake.inject('read_analog_f64', -209802, count=3)
         assert dev.read_joint_volts() is None
         assert dev.read_joint_volts() is None
@@ -341,7 +375,7 @@ def test_a_failed_arm_leaves_it_disarmed_and_the_vent_possible(clock):
     fake = FakeDaqmx()
     with fake.installed():
         dev = opened(fake)
-        fake.inject('start_task', -201477)                  # the watchdog's start refused
+        fake.inject('start_task', -201477)  # the watchdog's start refused
         with pytest.raises(DeviceError, match='cannot arm the watchdog'):
             dev.arm()
         assert not dev.armed
@@ -351,9 +385,11 @@ def test_a_failed_arm_leaves_it_disarmed_and_the_vent_possible(clock):
 
 # -- through hw_bridge ---------------------------------------------------------------------------
 
+
 def _bridge_device(**kw):
-    return NidaqmxDevice(ai_channels=AI, ao_channels=','.join(AO), watchdog_s=0.1,
-                         rate_hz=200.0, **kw)
+    return NidaqmxDevice(
+        ai_channels=AI, ao_channels=','.join(AO), watchdog_s=0.1, rate_hz=200.0, **kw
+    )
 
 
 def _walk_pa():
@@ -370,17 +406,15 @@ def test_bridge_lifecycle_arms_on_activate_disarms_on_deactivate(rig_factory):
         assert rig.transition(Transition.TRANSITION_CONFIGURE)
         assert not dev.armed and fake.writes == [(0.0,) * 6]
         dog = handle(fake, 'airgait_watchdog_cDAQ1')
-        for _ in range(2):                                 # deactivate -> activate works
+        for _ in range(2):  # deactivate -> activate works
             assert rig.transition(Transition.TRANSITION_ACTIVATE)
             assert dev.armed
-            assert rig.spin_until(lambda: fake.writes and any(fake.writes[-1]),
-                                  command=_walk_pa())
+            assert rig.spin_until(lambda: fake.writes and any(fake.writes[-1]), command=_walk_pa())
             assert rig.transition(Transition.TRANSITION_DEACTIVATE)
             assert not dev.armed and fake.writes[-1] == (0.0,) * 6
             # The vent was written while still armed, then the watchdog stopped.
             calls = fake.calls
-            assert index(calls[::-1], 'stop_task', dog) < \
-                index(calls[::-1], 'write_analog_f64')
+            assert index(calls[::-1], 'stop_task', dog) < index(calls[::-1], 'write_analog_f64')
         assert rig.node.guard.estop_reason is None
         assert rig.transition(Transition.TRANSITION_CLEANUP)
         assert all(t['state'] == 'cleared' for t in fake.tasks.values())
@@ -393,38 +427,34 @@ def test_bridge_latches_the_estop_on_a_watchdog_expiry_and_vents(rig_factory):
     with fake.installed():
         rig = rig_factory('niexp', dev=_bridge_device(), rate_hz=200.0)
         rig.activate()
-        assert rig.spin_until(lambda: fake.writes and any(fake.writes[-1]),
-                              command=_walk_pa())
+        assert rig.spin_until(lambda: fake.writes and any(fake.writes[-1]), command=_walk_pa())
         fake.inject('write_analog_f64', -200678)
-        assert rig.spin_until(lambda: rig.node.guard.estop_reason is not None,
-                              command=_walk_pa())
+        assert rig.spin_until(lambda: rig.node.guard.estop_reason is not None, command=_walk_pa())
         assert 'device watchdog expired' in rig.node.guard.estop_reason
         assert rig.spin_until(lambda: fake.writes[-1] == (0.0,) * 6, command=_walk_pa())
         rig.spin(0.2, command=_walk_pa())
-        assert all(not any(w) for w in fake.writes[-20:])   # stays vented
-        assert rig.node._device_failed is None               # the device itself is fine
+        assert all(not any(w) for w in fake.writes[-20:])  # stays vented
+        assert rig.node._device_failed is None  # the device itself is fine
 
 
-@pytest.mark.parametrize(('method', 'code'), [('read_analog_f64', -200284),
-                                              ('write_analog_f64', -200474)])
+@pytest.mark.parametrize(
+    ('method', 'code'), [('read_analog_f64', -200284), ('write_analog_f64', -200474)]
+)
 def test_bridge_treats_a_daqmx_timeout_as_a_device_error(rig_factory, method, code):
     fake = FakeDaqmx(ai_volts=(2.5, 2.5))
     with fake.installed():
         rig = rig_factory('nitmo', dev=_bridge_device(), rate_hz=200.0)
         rig.activate()
-        assert rig.spin_until(lambda: fake.writes and any(fake.writes[-1]),
-                              command=_walk_pa())
+        assert rig.spin_until(lambda: fake.writes and any(fake.writes[-1]), command=_walk_pa())
         fake.inject(method, code)
-        assert rig.spin_until(lambda: rig.node._device_failed is not None,
-                              command=_walk_pa())
+        assert rig.spin_until(lambda: rig.node._device_failed is not None, command=_walk_pa())
         assert 'timed out' in rig.node._device_failed
         assert 'device error' in rig.node.guard.estop_reason
         # The failure is recorded first, then the vent is written (the driver still answers).
         assert rig.spin_until(lambda: fake.writes[-1] == (0.0,) * 6, timeout_s=2.0)
 
 
-def test_bridge_configure_fails_with_the_reason_when_the_watchdog_cannot_be_reserved(
-        rig_factory):
+def test_bridge_configure_fails_with_the_reason_when_the_watchdog_cannot_be_reserved(rig_factory):
     fake = FakeDaqmx()
     fake.inject('create_watchdog_timer_task_ex', -201477)
     with fake.installed():
@@ -436,13 +466,15 @@ def test_bridge_configure_fails_with_the_reason_when_the_watchdog_cannot_be_rese
 
 # -- NI's simulated devices, where the driver is installed ---------------------------------------
 
-SIMULATED_INI = os.path.join(os.path.dirname(os.path.realpath(__file__)), 'data',
-                             'ni_simulated_cdaq.ini')
+SIMULATED_INI = os.path.join(
+    os.path.dirname(os.path.realpath(__file__)), 'data', 'ni_simulated_cdaq.ini'
+)
 
 
 def _ni_driver_missing():
     import nidaqmx.errors
     import nidaqmx.system
+
     try:
         version = nidaqmx.system.System.local().driver_version
     except nidaqmx.errors.DaqNotFoundError:
@@ -456,15 +488,19 @@ def test_on_ni_simulated_devices_where_the_driver_exists():
     why = _ni_driver_missing()
     if why:
         pytest.skip(why)
-    subprocess.run(['nidaqmxconfig', '--import', SIMULATED_INI, '--replace'], check=True,
-                   timeout=120)
+    subprocess.run(
+        ['nidaqmxconfig', '--import', SIMULATED_INI, '--replace'], check=True, timeout=120
+    )
     with pytest.raises(DeviceError, match='simulated device'):
-        NidaqmxDevice(ai_channels='SimMod1/ai0,SimMod1/ai1',
-                      ao_channels=','.join(f'SimMod2/ao{i}' for i in range(4)) +
-                      ',SimMod3/ao0,SimMod3/ao1').open()
-    dev = NidaqmxDevice(ai_channels='SimMod1/ai0,SimMod1/ai1', require_watchdog=False,
-                        ao_channels=','.join(f'SimMod2/ao{i}' for i in range(4)) +
-                        ',SimMod3/ao0,SimMod3/ao1')
+        NidaqmxDevice(
+            ai_channels='SimMod1/ai0,SimMod1/ai1',
+            ao_channels=','.join(f'SimMod2/ao{i}' for i in range(4)) + ',SimMod3/ao0,SimMod3/ao1',
+        ).open()
+    dev = NidaqmxDevice(
+        ai_channels='SimMod1/ai0,SimMod1/ai1',
+        require_watchdog=False,
+        ao_channels=','.join(f'SimMod2/ao{i}' for i in range(4)) + ',SimMod3/ao0,SimMod3/ao1',
+    )
     dev.open()
     try:
         hip_v, knee_v = dev.read_joint_volts()

@@ -32,14 +32,17 @@ def test_encode_decode_round_trip_and_layout():
     assert decode(frame.rstrip(b'\n') + b'\r\n')[0] == 'W'
 
 
-@pytest.mark.parametrize('line', [
-    b'',
-    b'garbage\n',
-    b'W,1,0,0,0,0,0,0*0000\n',                # no $
-    b'$W,1,0,0,0,0,0,0\n',                      # no CRC
-    b'$A,1,2500,2500,0*ZZZZ\n',                 # CRC not hex
-    b'$A,1,2500,2500,0*00\n',                   # CRC too short
-])
+@pytest.mark.parametrize(
+    'line',
+    [
+        b'',
+        b'garbage\n',
+        b'W,1,0,0,0,0,0,0*0000\n',  # no $
+        b'$W,1,0,0,0,0,0,0\n',  # no CRC
+        b'$A,1,2500,2500,0*ZZZZ\n',  # CRC not hex
+        b'$A,1,2500,2500,0*00\n',  # CRC too short
+    ],
+)
 def test_malformed_frames_are_refused(line):
     with pytest.raises(FrameError):
         decode(line)
@@ -51,7 +54,7 @@ def test_every_single_character_change_is_detected():
         for replacement in b'0179AF,*$':
             if frame[i] == replacement:
                 continue
-            bad = frame[:i] + bytes([replacement]) + frame[i + 1:]
+            bad = frame[:i] + bytes([replacement]) + frame[i + 1 :]
             with pytest.raises(FrameError):
                 decode(bad)
 
@@ -60,16 +63,19 @@ def _framed(body):
     return b'$' + body + b'*' + f'{crc16(body):04X}'.encode() + b'\n'
 
 
-@pytest.mark.parametrize(('body', 'why'), [
-    (b'W,1,0,0,0,0,0', 'fields'),               # 5 outputs
-    (b'W,1,0,0,0,0,0,0,0', 'fields'),           # 7 outputs
-    (b'A,1,-5,2500,0', 'bad field'),             # signed
-    (b'A,1,2500.5,2500,0', 'bad field'),         # not an integer
-    (b'A,1,1234567,2500,0', 'bad field'),        # 7 digits
-    (b'A,70000,1,2,0', 'sequence'),
-    (b'a,1,1,2,0', 'kind'),
-    (b'AB,1,1,2,0', 'kind'),
-])
+@pytest.mark.parametrize(
+    ('body', 'why'),
+    [
+        (b'W,1,0,0,0,0,0', 'fields'),  # 5 outputs
+        (b'W,1,0,0,0,0,0,0,0', 'fields'),  # 7 outputs
+        (b'A,1,-5,2500,0', 'bad field'),  # signed
+        (b'A,1,2500.5,2500,0', 'bad field'),  # not an integer
+        (b'A,1,1234567,2500,0', 'bad field'),  # 7 digits
+        (b'A,70000,1,2,0', 'sequence'),
+        (b'a,1,1,2,0', 'kind'),
+        (b'AB,1,1,2,0', 'kind'),
+    ],
+)
 def test_valid_crc_but_bad_content_is_refused(body, why):
     with pytest.raises(FrameError, match=why):
         decode(_framed(body))

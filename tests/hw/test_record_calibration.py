@@ -44,10 +44,25 @@ class Operator:
 
 
 def args_for(emu, out, *extra):
-    return build_parser().parse_args(['--device', 'serial', '--port', emu.port,
-                                      '--pose-a', '0,0', '--pose-b', '30,60', '--out',
-                                      str(out), '--samples', '100', '--rate-hz', '500',
-                                      *extra])
+    return build_parser().parse_args(
+        [
+            '--device',
+            'serial',
+            '--port',
+            emu.port,
+            '--pose-a',
+            '0,0',
+            '--pose-b',
+            '30,60',
+            '--out',
+            str(out),
+            '--samples',
+            '100',
+            '--rate-hz',
+            '500',
+            *extra,
+        ]
+    )
 
 
 @pytest.fixture
@@ -98,8 +113,10 @@ def test_an_open_wire_is_refused(emu, tmp_path):
 
 def test_a_dead_channel_is_refused(emu, tmp_path):
     with pytest.raises(CalibrationAborted, match='knee: the reading changed by only'):
-        run(args_for(emu, tmp_path / 'c.yaml'),
-            stdin=Operator(emu, [leg_volts(POSE_A), (leg_volts(POSE_B)[0], 2.77)]))
+        run(
+            args_for(emu, tmp_path / 'c.yaml'),
+            stdin=Operator(emu, [leg_volts(POSE_A), (leg_volts(POSE_B)[0], 2.77)]),
+        )
 
 
 def test_quit_and_existing_file(emu, tmp_path):
@@ -115,11 +132,28 @@ def test_quit_and_existing_file(emu, tmp_path):
 def test_the_command_line_end_to_end(emu, tmp_path):
     out = tmp_path / 'lab.yaml'
     proc = subprocess.Popen(
-        [sys.executable, '-m', 'airgait_hw.record_calibration', '--device', 'serial', '--port',
-         emu.port, '--pose-a', '0,0', '--pose-b', '30,60', '--out', str(out),
-         '--samples', '100'],
-        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-        env=source_env())
+        [
+            sys.executable,
+            '-m',
+            'airgait_hw.record_calibration',
+            '--device',
+            'serial',
+            '--port',
+            emu.port,
+            '--pose-a',
+            '0,0',
+            '--pose-b',
+            '30,60',
+            '--out',
+            str(out),
+            '--samples',
+            '100',
+        ],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        env=source_env(),
+    )
     seen = bytearray()
 
     def reader():
@@ -151,10 +185,26 @@ def test_the_command_line_end_to_end(emu, tmp_path):
 
 def test_the_command_without_a_device_says_why(tmp_path):
     proc = subprocess.run(
-        [sys.executable, '-m', 'airgait_hw.record_calibration', '--device', 'serial', '--port',
-         '/dev/does-not-exist', '--pose-a', '0,0', '--pose-b', '30,60', '--out',
-         str(tmp_path / 'x.yaml')],
-        capture_output=True, text=True, timeout=60, env=source_env())
+        [
+            sys.executable,
+            '-m',
+            'airgait_hw.record_calibration',
+            '--device',
+            'serial',
+            '--port',
+            '/dev/does-not-exist',
+            '--pose-a',
+            '0,0',
+            '--pose-b',
+            '30,60',
+            '--out',
+            str(tmp_path / 'x.yaml'),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=source_env(),
+    )
     assert proc.returncode == 1
     assert 'calibrate: serial /dev/does-not-exist: cannot open' in proc.stderr
     assert 'Traceback' not in proc.stderr

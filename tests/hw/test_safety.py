@@ -26,24 +26,28 @@ def guard(**kw):
 
 # -- construction -------------------------------------------------------------------------
 
+
 def test_positional_api_used_by_sim_plant_still_works():
     g = CommandGuard(MAX, 1000.0, 0.05)
     assert g.max_pa == (MAX,) * 6 and g.safe_pa == 1000.0 and g.timeout_s == 0.05
     assert g.update(0.0) == (1000.0,) * 6
 
 
-@pytest.mark.parametrize(('kw', 'word'), [
-    ({'max_pressure_pa': (MAX,) * 5}, 'max_pressure_pa'),
-    ({'max_pressure_pa': float('nan')}, 'max_pressure_pa'),
-    ({'max_pressure_pa': -1.0}, 'max_pressure_pa'),
-    ({'safe_pressure_pa': MAX + 1.0}, 'safe_pressure_pa'),
-    ({'safe_pressure_pa': -1.0}, 'safe_pressure_pa'),
-    ({'watchdog_timeout_s': 0.0}, 'watchdog_timeout_s'),
-    ({'watchdog_timeout_s': float('inf')}, 'watchdog_timeout_s'),
-    ({'max_slew_pa_per_s': -5.0}, 'max_slew_pa_per_s'),
-    ({'max_step_dt_s': 0.0}, 'max_step_dt_s'),
-    ({'min_pressure_pa': -1.0}, 'min_pressure_pa'),
-])
+@pytest.mark.parametrize(
+    ('kw', 'word'),
+    [
+        ({'max_pressure_pa': (MAX,) * 5}, 'max_pressure_pa'),
+        ({'max_pressure_pa': float('nan')}, 'max_pressure_pa'),
+        ({'max_pressure_pa': -1.0}, 'max_pressure_pa'),
+        ({'safe_pressure_pa': MAX + 1.0}, 'safe_pressure_pa'),
+        ({'safe_pressure_pa': -1.0}, 'safe_pressure_pa'),
+        ({'watchdog_timeout_s': 0.0}, 'watchdog_timeout_s'),
+        ({'watchdog_timeout_s': float('inf')}, 'watchdog_timeout_s'),
+        ({'max_slew_pa_per_s': -5.0}, 'max_slew_pa_per_s'),
+        ({'max_step_dt_s': 0.0}, 'max_step_dt_s'),
+        ({'min_pressure_pa': -1.0}, 'min_pressure_pa'),
+    ],
+)
 def test_bad_construction_names_the_argument(kw, word):
     with pytest.raises(ValueError, match=word):
         guard(**kw)
@@ -51,20 +55,24 @@ def test_bad_construction_names_the_argument(kw, word):
 
 # -- drop and keep the last safe set-point --------------------------------------------------
 
-@pytest.mark.parametrize(('bad', 'why'), [
-    ((1.0,) * 5, '5 values'),
-    ((1.0,) * 7, '7 values'),
-    ((), '0 values'),
-    ((1.0, 2.0, float('nan'), 4.0, 5.0, 6.0), 'non-finite'),
-    ((1.0, 2.0, 3.0, float('inf'), 5.0, 6.0), 'non-finite'),
-    ((1.0, 2.0, 3.0, 4.0, 5.0, -float('inf')), 'non-finite'),
-    (None, 'not a sequence'),
-    (42.0, 'not a sequence'),
-    ('abcdef', 'not a sequence'),
-    (('1e5',) * 6, 'not a sequence'),
-    ((True,) * 6, 'not a sequence'),
-    ((1.0, 2.0, 3.0, 4.0, 5.0, None), 'not a sequence'),
-])
+
+@pytest.mark.parametrize(
+    ('bad', 'why'),
+    [
+        ((1.0,) * 5, '5 values'),
+        ((1.0,) * 7, '7 values'),
+        ((), '0 values'),
+        ((1.0, 2.0, float('nan'), 4.0, 5.0, 6.0), 'non-finite'),
+        ((1.0, 2.0, 3.0, float('inf'), 5.0, 6.0), 'non-finite'),
+        ((1.0, 2.0, 3.0, 4.0, 5.0, -float('inf')), 'non-finite'),
+        (None, 'not a sequence'),
+        (42.0, 'not a sequence'),
+        ('abcdef', 'not a sequence'),
+        (('1e5',) * 6, 'not a sequence'),
+        ((True,) * 6, 'not a sequence'),
+        ((1.0, 2.0, 3.0, 4.0, 5.0, None), 'not a sequence'),
+    ],
+)
 def test_bad_command_is_dropped_counted_and_last_safe_setpoint_kept(bad, why):
     g = guard()
     assert g.accept(OK, 0.0) is None
@@ -87,6 +95,7 @@ def test_numpy_arrays_are_accepted():
 
 # -- clamp ----------------------------------------------------------------------------------
 
+
 def test_clamp_to_zero_and_max_per_muscle_and_count():
     g = guard(max_pressure_pa=(1e5, 2e5, 3e5, 4e5, 5e5, 6e5))
     cmd = (-5.0, 2.5e5, 1e9, 4e5, -1e9, 6e5)
@@ -105,6 +114,7 @@ def test_values_at_the_bounds_are_not_clamped():
 
 
 # -- slew -------------------------------------------------------------------------------------
+
 
 def test_slew_limits_rise_exactly_and_vent_is_immediate():
     g = guard(max_slew_pa_per_s=1.0e6, watchdog_timeout_s=0.5)
@@ -139,29 +149,30 @@ def test_slew_credit_is_capped_after_a_stalled_loop():
 
 # -- watchdog ------------------------------------------------------------------------------
 
+
 def test_watchdog_vents_after_timeout_and_counts_one_trip():
     g = guard(watchdog_timeout_s=0.05)
-    assert g.update(0.0) == (0.0,) * 6 and g.vented       # no command yet
+    assert g.update(0.0) == (0.0,) * 6 and g.vented  # no command yet
     g.accept(OK, 1.0)
     assert g.update(1.0) == OK and not g.vented
-    assert g.update(1.0499) == OK                         # just inside the timeout: still on
+    assert g.update(1.0499) == OK  # just inside the timeout: still on
     assert g.update(1.0501) == (0.0,) * 6 and g.vented
     assert g.update(1.2) == (0.0,) * 6
     assert g.watchdog_trips == 1
-    g.accept(OK, 1.3)                                       # commands resume
+    g.accept(OK, 1.3)  # commands resume
     assert g.update(1.3) == OK and g.watchdog_trips == 1
 
 
 # -- command loss: hold, then a bounded ramp to safe ------------------------------------------
 
-RAMP = 2.0e6    # Pa/s
+RAMP = 2.0e6  # Pa/s
 
 
 def test_loss_holds_for_the_watchdog_time_then_ramps_down_by_time():
     g = guard(loss_ramp_pa_per_s=RAMP)
     g.accept(OK, 1.0)
     assert g.update(1.0) == OK
-    assert g.update(1.0499) == OK and not g.ramping             # held to the watchdog time
+    assert g.update(1.0499) == OK and not g.ramping  # held to the watchdog time
     # 30 ms after the expiry at 1.05 s: every muscle 60 kPa lower (never below safe).
     expect = tuple(max(0.0, p - RAMP * 0.03) for p in OK)
     assert g.update(1.08) == pytest.approx(expect) and g.ramping and not g.vented
@@ -176,15 +187,15 @@ def test_loss_holds_for_the_watchdog_time_then_ramps_down_by_time():
 def test_commands_resuming_mid_ramp_take_over_from_the_ramp_slew_limited():
     g = guard(loss_ramp_pa_per_s=RAMP, max_slew_pa_per_s=5.0e6)
     g.accept(OK, 0.0)
-    g.update(0.0)                                           # first output: no slew history
-    g.update(0.1)                                           # 50 ms into the ramp: -100 kPa
+    g.update(0.0)  # first output: no slew history
+    g.update(0.1)  # 50 ms into the ramp: -100 kPa
     ramped = g.setpoints
     assert ramped[2] == pytest.approx(200000.0)
     g.accept(OK, 0.1)
-    out = g.update(0.102)                                   # slew: at most +10 kPa in 2 ms
+    out = g.update(0.102)  # slew: at most +10 kPa in 2 ms
     assert out[2] == pytest.approx(210000.0) and not g.ramping and not g.vented
     assert g.watchdog_trips == 1
-    g.update(0.2)                                           # a fresh loss counts again
+    g.update(0.2)  # a fresh loss counts again
     g.update(0.3)
     assert g.watchdog_trips == 2
 
@@ -236,6 +247,7 @@ def test_disarm_needs_a_new_command():
 
 # -- e-stop --------------------------------------------------------------------------------
 
+
 def test_estop_latches_drops_everything_and_keeps_first_reason():
     g = guard()
     g.accept(OK, 0.0)
@@ -262,12 +274,27 @@ def test_reject_counts_an_outside_reason():
 
 
 @settings(max_examples=300, deadline=None)
-@given(st.lists(st.tuples(
-    st.one_of(st.lists(st.one_of(st.floats(allow_nan=True, allow_infinity=True),
-                                 st.integers(-10**12, 10**12)),
-                       min_size=0, max_size=8),
-              st.none(), st.text(max_size=6)),
-    st.floats(0.0, 0.2)), max_size=40), st.booleans())
+@given(
+    st.lists(
+        st.tuples(
+            st.one_of(
+                st.lists(
+                    st.one_of(
+                        st.floats(allow_nan=True, allow_infinity=True),
+                        st.integers(-(10**12), 10**12),
+                    ),
+                    min_size=0,
+                    max_size=8,
+                ),
+                st.none(),
+                st.text(max_size=6),
+            ),
+            st.floats(0.0, 0.2),
+        ),
+        max_size=40,
+    ),
+    st.booleans(),
+)
 def test_whatever_is_offered_setpoints_stay_finite_and_in_bounds(steps, slew):
     g = guard(max_slew_pa_per_s=2.0e6 if slew else None)
     t = 0.0
@@ -280,6 +307,7 @@ def test_whatever_is_offered_setpoints_stay_finite_and_in_bounds(steps, slew):
 
 
 # -- readings ------------------------------------------------------------------------------
+
 
 def test_soft_limits():
     limits = (-0.35, 1.05, -0.09, 1.75)
@@ -308,8 +336,10 @@ def test_sensor_interlock_checks_rails_before_angles():
     assert 'soft limits' in s.check((2.5, 2.5), (1.2, 0.0))
 
 
-@pytest.mark.parametrize('limits', [(0.5, 0.1, 0.0, 1.0), (0.0, 1.0, 1.0, 1.0),
-                                    (0.0, 1.0, 0.0, float('nan')), (0.0, 1.0, 0.0)])
+@pytest.mark.parametrize(
+    'limits',
+    [(0.5, 0.1, 0.0, 1.0), (0.0, 1.0, 1.0, 1.0), (0.0, 1.0, 0.0, float('nan')), (0.0, 1.0, 0.0)],
+)
 def test_sensor_interlock_refuses_bad_limits(limits):
     with pytest.raises(ValueError, match='soft limits'):
         SensorInterlock(limits, 0.05, 4.95)

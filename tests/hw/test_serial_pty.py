@@ -105,10 +105,10 @@ def test_dropped_reply_is_a_lost_sample_then_resync(emu, dev):
 
 def test_late_reply_is_stale_and_ignored(emu, dev):
     emu.inject('delay_reply', delay_s=3 * TIMEOUT_S)
-    assert dev.read_joint_volts() is None          # its reply is late
+    assert dev.read_joint_volts() is None  # its reply is late
     emu.volts = (1.0, 4.0)
-    time.sleep(5 * TIMEOUT_S)                       # the late reply (2.345, 3.456) is queued
-    assert dev.read_joint_volts() == volts(emu, (1.0, 4.0))   # ... and not taken for this
+    time.sleep(5 * TIMEOUT_S)  # the late reply (2.345, 3.456) is queued
+    assert dev.read_joint_volts() == volts(emu, (1.0, 4.0))  # ... and not taken for this
     assert dev.stats()['replies_stale'] == 1
 
 
@@ -131,8 +131,10 @@ def test_unplugged_device_raises_at_once(emu, dev):
     assert time.monotonic() - t0 < 0.5
 
 
-@pytest.mark.parametrize(('flag', 'word'), [(STATUS_ADC_FAULT, 'ADC fault'),
-                                            (STATUS_OUTPUT_FAULT, 'output stage fault')])
+@pytest.mark.parametrize(
+    ('flag', 'word'),
+    [(STATUS_ADC_FAULT, 'ADC fault'), (STATUS_OUTPUT_FAULT, 'output stage fault')],
+)
 def test_fault_reported_by_the_daq_is_a_device_error(emu, dev, flag, word):
     emu.status_faults = flag
     with pytest.raises(DeviceError, match=word):
@@ -163,7 +165,7 @@ def test_daq_watchdog_vents_when_writes_stop(emu, dev):
     vent = [entry for entry in log() if entry[1] == 'watchdog']
     assert len(vent) == 1 and vent[0][2] == (0,) * 6
     assert 0.100 < vent[0][0] - t_last < 0.115
-    assert dev.watchdog_expired() is False           # not reported yet
+    assert dev.watchdog_expired() is False  # not reported yet
     dev.read_joint_volts()
     assert dev.stats()['device_watchdog_vents'] == 1
     assert dev.watchdog_expired() is True and dev.watchdog_expired() is False
@@ -203,6 +205,7 @@ def test_a_write_timeout_after_the_bytes_went_out_is_not_a_disconnect(emu, dev):
     # pyserial raises SerialTimeoutException when its write timeout passed by the time the
     # write returned, even when every byte was written (a host descheduled mid-write).
     import serial
+
     real_write = dev._ser.write
 
     def late_write(data):
@@ -210,6 +213,6 @@ def test_a_write_timeout_after_the_bytes_went_out_is_not_a_disconnect(emu, dev):
         raise serial.SerialTimeoutException('Write timeout')
 
     dev._ser.write = late_write
-    assert dev.write_outputs((2.0,) * 6) is True           # answered: not lost, not failed
+    assert dev.write_outputs((2.0,) * 6) is True  # answered: not lost, not failed
     assert emu.outputs_mv == (2000,) * 6
     assert dev.stats()['write_timeouts'] == 1 and dev.stats()['exchanges_lost'] == 0

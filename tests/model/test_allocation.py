@@ -26,8 +26,9 @@ BI = (cv.RECTUS_FEMORIS, cv.HAMSTRING)
 RF, HAM = cv.RECTUS_FEMORIS, cv.HAMSTRING
 HF, HE, KE, KF = MONO
 
-prop = settings(max_examples=150, deadline=None, database=None,
-                suppress_health_check=[HealthCheck.too_slow])
+prop = settings(
+    max_examples=150, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow]
+)
 
 
 @pytest.fixture(scope='module')
@@ -50,8 +51,10 @@ with open(os.path.join(CONFIG_DIR, 'airgait_model.yaml'), encoding='utf-8') as _
 
 def poses():
     """Hypothesis strategy: a pose inside the shipped joint limits."""
-    return st.tuples(st.floats(LIMITS['hip_min_rad'], LIMITS['hip_max_rad']),
-                     st.floats(LIMITS['knee_min_rad'], LIMITS['knee_max_rad']))
+    return st.tuples(
+        st.floats(LIMITS['hip_min_rad'], LIMITS['hip_max_rad']),
+        st.floats(LIMITS['knee_min_rad'], LIMITS['knee_max_rad']),
+    )
 
 
 torques = st.floats(-150.0, 150.0, allow_nan=False)
@@ -62,11 +65,11 @@ shares = st.floats(0.0, 1.0)
 def test_poses_are_drawn_from_the_geometry_range(geo):
     jr = geo.joint_range
     assert (jr.hip_min_rad, jr.hip_max_rad) == (LIMITS['hip_min_rad'], LIMITS['hip_max_rad'])
-    assert (jr.knee_min_rad, jr.knee_max_rad) == (LIMITS['knee_min_rad'],
-                                                  LIMITS['knee_max_rad'])
+    assert (jr.knee_min_rad, jr.knee_max_rad) == (LIMITS['knee_min_rad'], LIMITS['knee_max_rad'])
 
 
 # ------------------------------------------------------------------ torque balance
+
 
 @prop
 @given(pose=poses(), tau_h=torques, tau_k=torques, r=base_forces, share=shares)
@@ -104,6 +107,7 @@ def test_mono_only_mode_leaves_the_biarticular_pair_out(geo, pose, tau_h, tau_k,
 
 # ------------------------------------------------------------------ eq. (16) by hand
 
+
 def symmetric_arms(r_hip, r_knee):
     """Arms +r (flexor) and -r (extensor), bi-articular pair not attached."""
     arm_h = [0.0] * 6
@@ -114,8 +118,9 @@ def symmetric_arms(r_hip, r_knee):
 
 
 @pytest.mark.parametrize('use_bi', [False, True])
-@pytest.mark.parametrize('c1, c2', [(10.0, -6.0), (-10.0, 6.0), (7.5, 0.0), (0.0, -3.0),
-                                    (-12.0, -4.0)])
+@pytest.mark.parametrize(
+    'c1, c2', [(10.0, -6.0), (-10.0, 6.0), (7.5, 0.0), (0.0, -3.0), (-12.0, -4.0)]
+)
 def test_eq16_with_symmetric_arms(c1, c2, use_bi):
     r = 120.0
     r_hip, r_knee = 0.05, 0.04
@@ -145,15 +150,16 @@ def test_eq16_numbers():
 
 # ------------------------------------------------------------------ bi-articular sharing
 
+
 def reference_allocation(tau_h, tau_k, arm_h, arm_k, r, share):
     """The documented sharing rule, re-derived step by step (bi-articular mode)."""
     f = [r] * 6
     res_h = tau_h - r * sum(arm_h)
     res_k = tau_k - r * sum(arm_k)
-    if res_h > 0 > res_k:        # rectus femoris: hip flexor + knee extensor
+    if res_h > 0 > res_k:  # rectus femoris: hip flexor + knee extensor
         x = share * min(res_h / arm_h[RF], res_k / arm_k[RF])
         f[RF] += x
-    elif res_h < 0 < res_k:      # hamstring: hip extensor + knee flexor
+    elif res_h < 0 < res_k:  # hamstring: hip extensor + knee flexor
         x = share * min(res_h / arm_h[HAM], res_k / arm_k[HAM])
         f[HAM] += x
     res_h -= (f[RF] - r) * arm_h[RF] + (f[HAM] - r) * arm_h[HAM]
@@ -252,21 +258,33 @@ def test_share_zero_is_the_mono_allocation_on_the_mono_muscles(geo, pose, tau_h,
     got = allocate(tau_h, tau_k, arm_h, arm_k, r, 0.0, True).forces
     assert got[RF] == r and got[HAM] == r
     # The same as mono-only mode asked for the torque the bi-articular base forces leave.
-    shifted = allocate(tau_h - r * (arm_h[RF] + arm_h[HAM]),
-                       tau_k - r * (arm_k[RF] + arm_k[HAM]), arm_h, arm_k, r, 0.7,
-                       False).forces
+    shifted = allocate(
+        tau_h - r * (arm_h[RF] + arm_h[HAM]),
+        tau_k - r * (arm_k[RF] + arm_k[HAM]),
+        arm_h,
+        arm_k,
+        r,
+        0.7,
+        False,
+    ).forces
     for i in MONO:
         assert got[i] == pytest.approx(shifted[i], rel=1e-9, abs=1e-9)
 
 
 # ------------------------------------------------------------------ second formulation (LP)
 
+
 def lp(arm_h, arm_k, tau, lower, cost=None):
     """min cost·F  s.t.  A F = tau,  F >= lower  (scipy HiGHS)."""
     a = np.array([arm_h, arm_k], dtype=float)
     n = a.shape[1]
-    res = linprog(np.ones(n) if cost is None else cost, A_eq=a, b_eq=tau,
-                  bounds=[(lo, None) for lo in lower], method='highs')
+    res = linprog(
+        np.ones(n) if cost is None else cost,
+        A_eq=a,
+        b_eq=tau,
+        bounds=[(lo, None) for lo in lower],
+        method='highs',
+    )
     return res
 
 
@@ -314,7 +332,7 @@ def test_full_share_is_the_minimum_total_force_solution(samples):
     # any further newton would cost more than it saves; these are conditions on the arms,
     # checked here at every sample before the comparison with the LP optimum.
     for ah, ak, tau, r in samples:
-        rf_gain = ah[RF] / ah[HF] + ak[RF] / ak[KE]           # both relieved, > 1
+        rf_gain = ah[RF] / ah[HF] + ak[RF] / ak[KE]  # both relieved, > 1
         ham_gain = ah[HAM] / ah[HE] + ak[HAM] / ak[KF]
         assert rf_gain > 1 and ham_gain > 1
         # Past the no-overshoot limit the antagonist of the limiting joint must rise.
@@ -329,13 +347,14 @@ def test_full_share_is_the_minimum_total_force_solution(samples):
 
 # ------------------------------------------------------------------ singular poses
 
+
 def test_tiny_arm_is_flagged_and_never_infinite():
     arm_h, arm_k = symmetric_arms(0.05, 0.04)
-    arm_h[HF] = 0.5 * MIN_ARM_M   # the hip flexor's line of pull passes through the hip
+    arm_h[HF] = 0.5 * MIN_ARM_M  # the hip flexor's line of pull passes through the hip
     out = allocate(10.0, 0.0, arm_h, arm_k, 100.0, 0.5, True)
     assert out.singular
     assert all(math.isfinite(f) and f >= 100.0 for f in out.forces)
-    assert out.forces[HF] == 100.0   # no extra force through a vanishing arm
+    assert out.forces[HF] == 100.0  # no extra force through a vanishing arm
     # The other joint is still produced.
     assert_close(torque_sum(out.forces, arm_k), 0.0)
     # Extension is still possible through the extensor.
@@ -343,8 +362,7 @@ def test_tiny_arm_is_flagged_and_never_infinite():
     assert not out.singular
 
 
-@pytest.mark.parametrize('muscle, tau', [(HE, (-5.0, 0.0)), (KE, (0.0, -5.0)),
-                                         (KF, (0.0, 5.0))])
+@pytest.mark.parametrize('muscle, tau', [(HE, (-5.0, 0.0)), (KE, (0.0, -5.0)), (KF, (0.0, 5.0))])
 def test_each_singular_agonist_is_flagged(muscle, tau):
     arm_h, arm_k = symmetric_arms(0.05, 0.04)
     (arm_h if muscle == HE else arm_k)[muscle] = 0.0
@@ -354,6 +372,7 @@ def test_each_singular_agonist_is_flagged(muscle, tau):
 
 
 # ------------------------------------------------------------------ batch twin
+
 
 @pytest.mark.parametrize('use_bi', [True, False])
 @pytest.mark.parametrize('share', [0.0, 0.4, 1.0])

@@ -33,12 +33,19 @@ CONFIG_DIR = os.path.join(os.path.dirname(os.path.realpath(__file__)), '..', '..
 MODEL_YAML = os.path.join(CONFIG_DIR, 'airgait_model.yaml')
 RF, HAM = cv.RECTUS_FEMORIS, cv.HAMSTRING
 MONO = (cv.HIP_FLEXOR, cv.HIP_EXTENSOR, cv.KNEE_EXTENSOR, cv.KNEE_FLEXOR)
-G_GAINS = dict(kp_hip_nm_per_rad=40.0, kp_knee_nm_per_rad=20.0, kd_hip_nms_per_rad=2.0,
-               kd_knee_nms_per_rad=1.0)
+G_GAINS = dict(
+    kp_hip_nm_per_rad=40.0,
+    kp_knee_nm_per_rad=20.0,
+    kd_hip_nms_per_rad=2.0,
+    kd_knee_nms_per_rad=1.0,
+)
 
-prop = settings(max_examples=80, deadline=None, database=None,
-                suppress_health_check=[HealthCheck.too_slow,
-                                       HealthCheck.function_scoped_fixture])
+prop = settings(
+    max_examples=80,
+    deadline=None,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
 
 
 @pytest.fixture(scope='module')
@@ -53,17 +60,28 @@ def cfg():
 
 
 def make_law(model, fit=None, **changes):
-    return CoupleControlLaw(model.dynamics, model.geometry, fit or model.fit,
-                            LawSettings(**changes))
+    return CoupleControlLaw(
+        model.dynamics, model.geometry, fit or model.fit, LawSettings(**changes)
+    )
 
 
 def random_states(model, rng, n, *, spread=0.1):
     """Reference rows (q, qd, qdd) inside the joint range and measured rows near them."""
     jr = model.geometry.joint_range
-    ref = np.column_stack([rng.uniform(*jr.hip, n), rng.uniform(*jr.knee, n),
-                           rng.uniform(-3.0, 3.0, (n, 2)), rng.uniform(-20.0, 20.0, (n, 2))])
-    meas = np.column_stack([ref[:, 0:2] + rng.uniform(-spread, spread, (n, 2)),
-                            ref[:, 2:4] + rng.uniform(-0.5, 0.5, (n, 2))])
+    ref = np.column_stack(
+        [
+            rng.uniform(*jr.hip, n),
+            rng.uniform(*jr.knee, n),
+            rng.uniform(-3.0, 3.0, (n, 2)),
+            rng.uniform(-20.0, 20.0, (n, 2)),
+        ]
+    )
+    meas = np.column_stack(
+        [
+            ref[:, 0:2] + rng.uniform(-spread, spread, (n, 2)),
+            ref[:, 2:4] + rng.uniform(-0.5, 0.5, (n, 2)),
+        ]
+    )
     meas[:, 0] = np.clip(meas[:, 0], *jr.hip)
     meas[:, 1] = np.clip(meas[:, 1], *jr.knee)
     return ref, meas
@@ -72,21 +90,31 @@ def random_states(model, rng, n, *, spread=0.1):
 def arm_torques(model, out, pose):
     """Joint torques of the output forces through the moment arms at ``pose``."""
     arm_h, arm_k = model.geometry.moment_arms(*pose)
-    return (math.fsum(f * a for f, a in zip(out.forces, arm_h, strict=True)),
-            math.fsum(f * a for f, a in zip(out.forces, arm_k, strict=True)))
+    return (
+        math.fsum(f * a for f, a in zip(out.forces, arm_h, strict=True)),
+        math.fsum(f * a for f, a in zip(out.forces, arm_k, strict=True)),
+    )
 
 
 def close(a, b, tol=1e-9):
     return abs(a - b) <= tol * max(1.0, abs(b))
 
 
-ref_state = st.tuples(st.floats(-0.349, 0.785), st.floats(0.0, 1.57), st.floats(-3.0, 3.0),
-                      st.floats(-3.0, 3.0), st.floats(-20.0, 20.0), st.floats(-20.0, 20.0))
-meas_state = st.tuples(st.floats(-0.349, 0.785), st.floats(0.0, 1.57), st.floats(-3.0, 3.0),
-                       st.floats(-3.0, 3.0))
+ref_state = st.tuples(
+    st.floats(-0.349, 0.785),
+    st.floats(0.0, 1.57),
+    st.floats(-3.0, 3.0),
+    st.floats(-3.0, 3.0),
+    st.floats(-20.0, 20.0),
+    st.floats(-20.0, 20.0),
+)
+meas_state = st.tuples(
+    st.floats(-0.349, 0.785), st.floats(0.0, 1.57), st.floats(-3.0, 3.0), st.floats(-3.0, 3.0)
+)
 
 
 # ------------------------------------------------------------------ the pure model
+
 
 @prop
 @given(ref=ref_state, meas_a=meas_state, meas_b=meas_state)
@@ -115,11 +143,15 @@ def test_static_gravity_torques_by_hand(model, cfg):
     # Effective links by the parallel-axis theorem, from the YAML numbers.
     leg, orth, g = cfg['leg'], cfg['orthosis'], cfg['leg']['gravity_mps2']
     m1 = leg['thigh']['mass_kg'] + orth['thigh']['mass_kg']
-    c1 = (leg['thigh']['mass_kg'] * leg['thigh']['com_m']
-          + orth['thigh']['mass_kg'] * orth['thigh']['com_m']) / m1
+    c1 = (
+        leg['thigh']['mass_kg'] * leg['thigh']['com_m']
+        + orth['thigh']['mass_kg'] * orth['thigh']['com_m']
+    ) / m1
     m2 = leg['shank']['mass_kg'] + orth['shank']['mass_kg']
-    c2 = (leg['shank']['mass_kg'] * leg['shank']['com_m']
-          + orth['shank']['mass_kg'] * orth['shank']['com_m']) / m2
+    c2 = (
+        leg['shank']['mass_kg'] * leg['shank']['com_m']
+        + orth['shank']['mass_kg'] * orth['shank']['com_m']
+    ) / m2
     l1 = leg['thigh']['length_m']
     law = make_law(model)
     for qh, qk in ((0.0, 0.0), (0.4, 0.0), (0.3, 1.2), (-0.2, 0.5)):
@@ -134,6 +166,7 @@ def test_static_gravity_torques_by_hand(model, cfg):
 
 # ------------------------------------------------------------------ PD correction
 
+
 @pytest.mark.parametrize('joint', ['hip', 'knee'])
 def test_p_gain_adds_kp_times_the_error(model, joint):
     kp = 35.0
@@ -144,8 +177,10 @@ def test_p_gain_adds_kp_times_the_error(model, joint):
         out = law.step(*flat(*r, *m))
         tau = model.dynamics.inverse_dynamics(*r)
         e = (r[0] - m[0], r[1] - m[1])
-        want = (tau[0] + (kp * e[0] if joint == 'hip' else 0.0),
-                tau[1] + (kp * e[1] if joint == 'knee' else 0.0))
+        want = (
+            tau[0] + (kp * e[0] if joint == 'hip' else 0.0),
+            tau[1] + (kp * e[1] if joint == 'knee' else 0.0),
+        )
         assert close(out.tau_hip, want[0]) and close(out.tau_knee, want[1])
         # ... and the allocated forces really produce it through the arms (ref pose).
         th_arm, tk_arm = arm_torques(model, out, r[0:2])
@@ -184,6 +219,7 @@ def test_feedback_saturates_at_max_feedback(model, sign):
 
 # ------------------------------------------------------------------ pressures
 
+
 def test_pressures_round_trip_through_the_fit(model):
     law = make_law(model, **G_GAINS)
     fit = model.fit
@@ -194,8 +230,9 @@ def test_pressures_round_trip_through_the_fit(model):
         out = law.step(*flat(*r, *m))
         assert all(math.isfinite(p) for p in out.pressures)
         assert all(0.0 <= p <= 600000.0 for p in out.pressures)
-        for p, f, k, flag in zip(out.pressures, out.forces, out.contractions, out.clamped,
-                                 strict=True):
+        for p, f, k, flag in zip(
+            out.pressures, out.forces, out.contractions, out.clamped, strict=True
+        ):
             lo, hi = fit.force(0.0, k), fit.force(600000.0, k)
             # Flag iff the force is outside what the muscle can make at this contraction.
             assert flag == (not lo <= f <= hi)
@@ -211,8 +248,9 @@ def test_small_max_pressure_clamps_and_flags(model):
     fit = model.fit
     out = law.step(*flat(0.3, 0.8, 1.0, -1.0, 5.0, -5.0, 0.3, 0.8))
     assert any(out.clamped)
-    for p, f, k, flag in zip(out.pressures, out.forces, out.contractions, out.clamped,
-                             strict=True):
+    for p, f, k, flag in zip(
+        out.pressures, out.forces, out.contractions, out.clamped, strict=True
+    ):
         assert 5000.0 <= p <= p_max
         high, low = f > fit.force(p_max, k), f < fit.force(5000.0, k)
         assert flag == (high or low)
@@ -233,8 +271,9 @@ def test_high_min_pressure_clamps_low_and_flags(model):
     low_seen = 0
     for r, m in zip(ref, meas, strict=True):
         out = law.step(*flat(*r, *m))
-        for p, f, k, flag in zip(out.pressures, out.forces, out.contractions, out.clamped,
-                                 strict=True):
+        for p, f, k, flag in zip(
+            out.pressures, out.forces, out.contractions, out.clamped, strict=True
+        ):
             low = f < fit.force(p_min, k)
             high = f > fit.force(600000.0, k)
             assert flag == (low or high)
@@ -259,8 +298,9 @@ def test_contraction_outside_the_fit_is_clipped_and_flagged(model):
     # when the force is out of reach at the clipped contraction.
     assert list(out.contraction_clipped) == outside
     exact_but_clipped = 0
-    for p, f, k, flag, off in zip(out.pressures, out.forces, out.contractions, out.clamped,
-                                  outside, strict=True):
+    for p, f, k, flag, off in zip(
+        out.pressures, out.forces, out.contractions, out.clamped, outside, strict=True
+    ):
         kc = min(max(k, k_lo), k_hi)
         reachable = fit.force(0.0, kc) <= f <= fit.force(600000.0, kc)
         assert flag == (not reachable)
@@ -290,6 +330,7 @@ def test_mono_only_mode_vents_the_biarticular_pair(model, p_min):
 
 
 # ------------------------------------------------------------------ bad input
+
 
 @pytest.mark.parametrize('bad', [math.nan, math.inf, -math.inf])
 @pytest.mark.parametrize('index', range(10))
@@ -326,14 +367,18 @@ def test_batch_rejects_bad_shapes(model):
 
 # ------------------------------------------------------------------ batch twin
 
-@pytest.mark.parametrize('changes', [
-    {},
-    dict(G_GAINS),
-    dict(G_GAINS, regulator_dead_time_s=0.02, max_feedback_nm=5.0),
-    dict(G_GAINS, contraction_source='measured', biarticular_share=1.0),
-    dict(G_GAINS, use_biarticular=False, min_pressure_pa=10000.0),
-    dict(max_pressure_pa=150000.0, base_force_n=250.0, biarticular_share=0.0),
-])
+
+@pytest.mark.parametrize(
+    'changes',
+    [
+        {},
+        dict(G_GAINS),
+        dict(G_GAINS, regulator_dead_time_s=0.02, max_feedback_nm=5.0),
+        dict(G_GAINS, contraction_source='measured', biarticular_share=1.0),
+        dict(G_GAINS, use_biarticular=False, min_pressure_pa=10000.0),
+        dict(max_pressure_pa=150000.0, base_force_n=250.0, biarticular_share=0.0),
+    ],
+)
 def test_step_batch_matches_step(model, changes):
     law = make_law(model, **changes)
     rng = np.random.default_rng(17)
@@ -343,13 +388,15 @@ def test_step_batch_matches_step(model, changes):
         out = law.step(*flat(*ref[i], *meas[i]))
         np.testing.assert_allclose(batch['pressures'][i], out.pressures, rtol=1e-9, atol=1e-6)
         np.testing.assert_allclose(batch['forces'][i], out.forces, rtol=1e-9, atol=1e-9)
-        np.testing.assert_allclose(batch['contractions'][i], out.contractions, rtol=1e-9,
-                                   atol=1e-12)
+        np.testing.assert_allclose(
+            batch['contractions'][i], out.contractions, rtol=1e-9, atol=1e-12
+        )
         assert list(batch['clamped'][i]) == list(out.clamped)
         assert batch['c1'][i] == pytest.approx(out.c1, rel=1e-9, abs=1e-9)
         assert batch['c2'][i] == pytest.approx(out.c2, rel=1e-9, abs=1e-9)
-        np.testing.assert_allclose(batch['tau'][i], (out.tau_hip, out.tau_knee), rtol=1e-9,
-                                   atol=1e-9)
+        np.testing.assert_allclose(
+            batch['tau'][i], (out.tau_hip, out.tau_knee), rtol=1e-9, atol=1e-9
+        )
         assert bool(batch['singular'][i]) == out.singular
 
 
@@ -365,13 +412,19 @@ def test_step_batch_without_measured_rates_uses_zero(model):
 
 # ------------------------------------------------------------------ dead-time preview
 
+
 def test_dead_time_previews_the_reference_by_taylor(model):
     d = 0.03
     ref = (0.2, 0.7, 1.5, -2.0, 8.0, -6.0)
     meas = (0.1, 0.5, 0.0, 0.0)
-    ahead = (ref[0] + d * ref[2] + 0.5 * d * d * ref[4],
-             ref[1] + d * ref[3] + 0.5 * d * d * ref[5],
-             ref[2] + d * ref[4], ref[3] + d * ref[5], ref[4], ref[5])
+    ahead = (
+        ref[0] + d * ref[2] + 0.5 * d * d * ref[4],
+        ref[1] + d * ref[3] + 0.5 * d * d * ref[5],
+        ref[2] + d * ref[4],
+        ref[3] + d * ref[5],
+        ref[4],
+        ref[5],
+    )
     with_d = make_law(model, regulator_dead_time_s=d).step(*flat(*ref, *meas))
     by_hand = make_law(model).step(*flat(*ahead, *meas))
     for name in ('pressures', 'forces', 'contractions'):
@@ -388,9 +441,14 @@ def test_preview_does_not_bias_the_feedback(model):
     law = make_law(model, regulator_dead_time_s=d, **G_GAINS)
     ref = (0.2, 0.7, 1.5, -2.0, 8.0, -6.0)
     out = law.step(*flat(*ref, *ref[0:4]))
-    ahead = (ref[0] + d * ref[2] + 0.5 * d * d * ref[4],
-             ref[1] + d * ref[3] + 0.5 * d * d * ref[5],
-             ref[2] + d * ref[4], ref[3] + d * ref[5], ref[4], ref[5])
+    ahead = (
+        ref[0] + d * ref[2] + 0.5 * d * d * ref[4],
+        ref[1] + d * ref[3] + 0.5 * d * d * ref[5],
+        ref[2] + d * ref[4],
+        ref[3] + d * ref[5],
+        ref[4],
+        ref[5],
+    )
     tau = model.dynamics.inverse_dynamics(*ahead)
     assert out.tau_hip == pytest.approx(tau[0], rel=1e-12)
     assert out.tau_knee == pytest.approx(tau[1], rel=1e-12)
@@ -404,6 +462,7 @@ def test_preview_does_not_bias_the_feedback(model):
 
 
 # ------------------------------------------------------------------ contraction source
+
 
 def hip_flexor_contraction(cfg, q_hip):
     """Eqs. (2)-(3) for the hip flexor, from the YAML: alpha = theta0 - q_hip."""
@@ -431,15 +490,18 @@ def test_contraction_source_picks_the_pose(model, cfg, source):
     assert out.contractions == pytest.approx(model.geometry.contractions(*pose), rel=1e-12)
     assert out.contractions != pytest.approx(model.geometry.contractions(*other), rel=1e-3)
     assert out.contractions[cv.HIP_FLEXOR] == pytest.approx(
-        hip_flexor_contraction(cfg, pose[0]), rel=1e-12)
+        hip_flexor_contraction(cfg, pose[0]), rel=1e-12
+    )
     assert out.contractions[cv.KNEE_EXTENSOR] == pytest.approx(
-        knee_extensor_contraction(cfg, pose[1]), rel=1e-12)
+        knee_extensor_contraction(cfg, pose[1]), rel=1e-12
+    )
     # The forces balance the torque through the arms of that same pose.
     th, tk = arm_torques(model, out, pose)
     assert close(th, out.tau_hip) and close(tk, out.tau_knee)
 
 
 # ------------------------------------------------------------------ lag compensation
+
 
 def test_command_without_lag_compensation_is_step(model):
     law = make_law(model, regulator_tau_s=0.0, **G_GAINS)
@@ -462,8 +524,14 @@ def test_constant_reference_needs_no_lead(model):
 
 def linear_fit():
     """A PAM surface linear in pressure, f = -50 N + 1e-3 N/Pa p - 200 N k (poly11)."""
-    return PamFit(deg_x=1, deg_y=1, coefficients=(-50.0, 1e-3, -200.0),
-                  pressure_range_pa=(0.0, 600000.0), contraction_range=(0.0, 0.3), rmse_n=0.0)
+    return PamFit(
+        deg_x=1,
+        deg_y=1,
+        coefficients=(-50.0, 1e-3, -200.0),
+        pressure_range_pa=(0.0, 600000.0),
+        contraction_range=(0.0, 0.3),
+        rmse_n=0.0,
+    )
 
 
 def ramp_args(t):
@@ -476,15 +544,17 @@ def ramp_args(t):
 @pytest.mark.parametrize('use_bi', [True, False])
 def test_linear_pressure_ramp_gets_the_exact_lead(model, use_bi):
     tau, dt = 0.12, 0.005
-    law = make_law(model, fit=linear_fit(), regulator_tau_s=tau, lead_filter_s=0.01,
-                   use_biarticular=use_bi)
+    law = make_law(
+        model, fit=linear_fit(), regulator_tau_s=tau, lead_filter_s=0.01, use_biarticular=use_bi
+    )
     # The step pressures are a straight line in t (the construction works).
     p0 = np.array(law.step(*flat(*ramp_args(0.0))).pressures)
     p1 = np.array(law.step(*flat(*ramp_args(1.0))).pressures)
-    slope = p1 - p0   # Pa/s
+    slope = p1 - p0  # Pa/s
     for t in (0.25, 0.5, 0.75):
-        np.testing.assert_allclose(law.step(*flat(*ramp_args(t))).pressures, p0 + slope * t,
-                                   rtol=1e-11, atol=1e-6)
+        np.testing.assert_allclose(
+            law.step(*flat(*ramp_args(t))).pressures, p0 + slope * t, rtol=1e-11, atol=1e-6
+        )
     assert np.count_nonzero(np.abs(slope) > 1000.0) >= 2
     assert not any(law.step(*flat(*ramp_args(1.0))).clamped[i] for i in MONO)
     first = law.command(dt, *flat(*ramp_args(0.0)))
@@ -510,7 +580,7 @@ def test_lead_rate_is_a_first_order_low_pass(model, lead_filter):
     slope = np.array(law.step(*flat(*ramp_args(1.0))).pressures) - p0
     i = int(np.argmax(np.abs(slope)))
     law.command(dt, *flat(*ramp_args(0.0)))
-    n = int(round(2.0 * lead_filter / dt))   # two time constants
+    n = int(round(2.0 * lead_filter / dt))  # two time constants
     for j in range(1, n + 1):
         out = law.command(dt, *flat(*ramp_args(j * dt)))
     lead = out.pressures[i] - (p0[i] + slope[i] * n * dt)
@@ -519,8 +589,9 @@ def test_lead_rate_is_a_first_order_low_pass(model, lead_filter):
 
 
 def test_lead_is_clamped_and_flagged(model):
-    law = make_law(model, fit=linear_fit(), regulator_tau_s=1.0, lead_filter_s=0.001,
-                   max_pressure_pa=400000.0)
+    law = make_law(
+        model, fit=linear_fit(), regulator_tau_s=1.0, lead_filter_s=0.001, max_pressure_pa=400000.0
+    )
     law.command(0.005, *flat(*ramp_args(0.0)))
     out = law.command(0.005, *flat(0.2, 0.6, 0.0, 0.0, 60.0, -40.0, 0.2, 0.6))  # a big jump
     step = law.step(*flat(0.2, 0.6, 0.0, 0.0, 60.0, -40.0, 0.2, 0.6))
@@ -550,11 +621,21 @@ def test_reset_and_toggling_forget_the_history(model):
 
 # ------------------------------------------------------------------ settings
 
-NUMERIC_FIELDS = ('base_force_n', 'kp_hip_nm_per_rad', 'kp_knee_nm_per_rad',
-                  'kd_hip_nms_per_rad', 'kd_knee_nms_per_rad', 'max_feedback_nm',
-                  'min_pressure_pa', 'max_pressure_pa', 'biarticular_share',
-                  'regulator_tau_s', 'regulator_dead_time_s', 'lead_filter_s',
-                  'max_slew_pa_per_s')
+NUMERIC_FIELDS = (
+    'base_force_n',
+    'kp_hip_nm_per_rad',
+    'kp_knee_nm_per_rad',
+    'kd_hip_nms_per_rad',
+    'kd_knee_nms_per_rad',
+    'max_feedback_nm',
+    'min_pressure_pa',
+    'max_pressure_pa',
+    'biarticular_share',
+    'regulator_tau_s',
+    'regulator_dead_time_s',
+    'lead_filter_s',
+    'max_slew_pa_per_s',
+)
 
 
 def test_numeric_fields_are_all_covered():
@@ -563,34 +644,41 @@ def test_numeric_fields_are_all_covered():
 
 
 @pytest.mark.parametrize('field', NUMERIC_FIELDS)
-@pytest.mark.parametrize('value', [-1.0, -1e-12, math.nan, math.inf, -math.inf, '1', None,
-                                   True])
+@pytest.mark.parametrize('value', [-1.0, -1e-12, math.nan, math.inf, -math.inf, '1', None, True])
 def test_settings_reject_bad_numbers(field, value):
     with pytest.raises(ConfigError, match=field):
         LawSettings(**{field: value})
 
 
-@pytest.mark.parametrize('changes, field', [
-    ({'biarticular_share': 1.01}, 'biarticular_share'),
-    ({'contraction_source': 'model'}, 'contraction_source'),
-    ({'contraction_source': None}, 'contraction_source'),
-    ({'max_pressure_pa': 1e5, 'min_pressure_pa': 1e5}, 'max_pressure_pa'),
-    ({'max_pressure_pa': 1e5, 'min_pressure_pa': 2e5}, 'max_pressure_pa'),
-    ({'max_pressure_pa': 0.0}, 'max_pressure_pa'),
-    ({'lead_filter_s': 0.0}, 'lead_filter_s'),
-    ({'regulator_tau_s': 1.5}, 'regulator_tau_s'),
-    ({'regulator_dead_time_s': 0.6}, 'regulator_dead_time_s'),
-    ({'use_biarticular': 1}, 'use_biarticular'),
-    ({'use_biarticular': 'false'}, 'use_biarticular'),
-])
+@pytest.mark.parametrize(
+    'changes, field',
+    [
+        ({'biarticular_share': 1.01}, 'biarticular_share'),
+        ({'contraction_source': 'model'}, 'contraction_source'),
+        ({'contraction_source': None}, 'contraction_source'),
+        ({'max_pressure_pa': 1e5, 'min_pressure_pa': 1e5}, 'max_pressure_pa'),
+        ({'max_pressure_pa': 1e5, 'min_pressure_pa': 2e5}, 'max_pressure_pa'),
+        ({'max_pressure_pa': 0.0}, 'max_pressure_pa'),
+        ({'lead_filter_s': 0.0}, 'lead_filter_s'),
+        ({'regulator_tau_s': 1.5}, 'regulator_tau_s'),
+        ({'regulator_dead_time_s': 0.6}, 'regulator_dead_time_s'),
+        ({'use_biarticular': 1}, 'use_biarticular'),
+        ({'use_biarticular': 'false'}, 'use_biarticular'),
+    ],
+)
 def test_settings_reject_bad_values_naming_the_field(changes, field):
     with pytest.raises(ConfigError, match=field):
         LawSettings(**changes)
 
 
 def test_settings_accept_edges_and_replace_validates():
-    s = LawSettings(biarticular_share=1.0, base_force_n=0, regulator_tau_s=1.0,
-                    regulator_dead_time_s=0.5, contraction_source='measured')
+    s = LawSettings(
+        biarticular_share=1.0,
+        base_force_n=0,
+        regulator_tau_s=1.0,
+        regulator_dead_time_s=0.5,
+        contraction_source='measured',
+    )
     assert s.biarticular_share == 1.0
     assert s.replace(kp_hip_nm_per_rad=5).kp_hip_nm_per_rad == 5
     with pytest.raises(ConfigError, match='kp_hip_nm_per_rad'):
@@ -598,8 +686,9 @@ def test_settings_accept_edges_and_replace_validates():
 
 
 def test_settings_from_mapping_ignores_other_keys_and_validates():
-    s = LawSettings.from_mapping({'rate_hz': 200.0, 'model_config': '', 'base_force_n': 80.0,
-                                  'use_biarticular': False})
+    s = LawSettings.from_mapping(
+        {'rate_hz': 200.0, 'model_config': '', 'base_force_n': 80.0, 'use_biarticular': False}
+    )
     assert s == LawSettings(base_force_n=80.0, use_biarticular=False)
     with pytest.raises(ConfigError, match='base_force_n'):
         LawSettings.from_mapping({'base_force_n': -1.0, 'rate_hz': 200.0})
@@ -615,9 +704,14 @@ def test_set_settings_checks_type_and_fit_range(model):
 
 
 def test_law_refuses_a_fit_it_cannot_invert(model):
-    cubic = PamFit(deg_x=3, deg_y=1, coefficients=(0.0, 1e-3, 0.0, 0.0, 0.0, 0.0, 0.0),
-                   pressure_range_pa=(0.0, 600000.0), contraction_range=(0.0, 0.3),
-                   rmse_n=0.0)
+    cubic = PamFit(
+        deg_x=3,
+        deg_y=1,
+        coefficients=(0.0, 1e-3, 0.0, 0.0, 0.0, 0.0, 0.0),
+        pressure_range_pa=(0.0, 600000.0),
+        contraction_range=(0.0, 0.3),
+        rmse_n=0.0,
+    )
     with pytest.raises(ConfigError, match='degree'):
         CoupleControlLaw(model.dynamics, model.geometry, cubic)
 
@@ -632,8 +726,10 @@ def test_output_fields(model):
 def test_step_batch_in_chunks_equals_scalar_steps(model):
     """Across chunk boundaries the batch still equals the scalar step, row by row."""
     from airgait_control.model.couple_law import BATCH_CHUNK
-    law = make_law(model, kp_hip_nm_per_rad=30.0, kd_knee_nms_per_rad=1.0,
-                   regulator_dead_time_s=0.02)
+
+    law = make_law(
+        model, kp_hip_nm_per_rad=30.0, kd_knee_nms_per_rad=1.0, regulator_dead_time_s=0.02
+    )
     rng = np.random.default_rng(5)
     n = 2 * BATCH_CHUNK + 7
     ref, meas = random_states(model, rng, n)
@@ -642,5 +738,4 @@ def test_step_batch_in_chunks_equals_scalar_steps(model):
     for i in (0, BATCH_CHUNK - 1, BATCH_CHUNK, 2 * BATCH_CHUNK, n - 1):
         scalar = law.step(*flat(*ref[i], *meas[i]))
         assert np.allclose(out['pressures'][i], scalar.pressures, rtol=1e-9, atol=1e-6)
-        assert np.allclose(out['tau'][i], (scalar.tau_hip, scalar.tau_knee), rtol=1e-9,
-                           atol=1e-9)
+        assert np.allclose(out['tau'][i], (scalar.tau_hip, scalar.tau_knee), rtol=1e-9, atol=1e-9)

@@ -19,8 +19,9 @@ from airgait_common import conventions as cv
 from airgait_common.errors import ConfigError, InputError
 from airgait_control.model.dynamics import LegDynamics, LegParams, Segment
 
-MODEL_YAML = os.path.join(os.path.dirname(os.path.realpath(__file__)), '..', '..', 'config',
-                          'airgait_model.yaml')
+MODEL_YAML = os.path.join(
+    os.path.dirname(os.path.realpath(__file__)), '..', '..', 'config', 'airgait_model.yaml'
+)
 
 
 @pytest.fixture(scope='module')
@@ -51,8 +52,10 @@ def _lagrange(positions, angles_abs, coords, masses, inertias, g):
     T = 0
     V = 0
     for (x, y), phi, m, inertia in zip(positions, angles_abs, masses, inertias, strict=True):
-        T += sp.Rational(1, 2) * m * (sp.diff(x, t) ** 2 + sp.diff(y, t) ** 2) \
+        T += (
+            sp.Rational(1, 2) * m * (sp.diff(x, t) ** 2 + sp.diff(y, t) ** 2)
             + sp.Rational(1, 2) * inertia * sp.diff(phi, t) ** 2
+        )
         V += m * g * y
     L = T - V
     return [sp.simplify(sp.diff(sp.diff(L, sp.diff(q, t)), t) - sp.diff(L, q)) for q in coords]
@@ -102,8 +105,16 @@ def _lambdify(eqs, coords, consts, t):
 
 def _consts(params):
     th, sh = params.thigh, params.shank
-    return (th.mass_kg, sh.mass_kg, th.com_m, sh.com_m, th.inertia_com_kgm2,
-            sh.inertia_com_kgm2, th.length_m, params.gravity_mps2)
+    return (
+        th.mass_kg,
+        sh.mass_kg,
+        th.com_m,
+        sh.com_m,
+        th.inertia_com_kgm2,
+        sh.inertia_com_kgm2,
+        th.length_m,
+        params.gravity_mps2,
+    )
 
 
 def _random_states(rng, n):
@@ -137,32 +148,48 @@ def test_inverse_dynamics_matches_sympy_lagrange_joint_coordinates(sympy_models,
         want = ref(*a, *b, *c, *_consts(params))
         np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9)
     want = [ref(*a, *b, *c, *_consts(params)) for a, b, c in zip(q, qd, qdd, strict=True)]
-    np.testing.assert_allclose(model.inverse_dynamics_batch(q, qd, qdd), want, rtol=1e-9,
-                               atol=1e-9)
+    np.testing.assert_allclose(
+        model.inverse_dynamics_batch(q, qd, qdd), want, rtol=1e-9, atol=1e-9
+    )
 
 
 def test_printed_eq8_typos_are_really_typos(sympy_models, dyn):
     """The printed eq. (8), taken literally, disagrees with Lagrange; corrected, agrees."""
     p = dyn.params
     m1, m2, d1, d2 = p.thigh.mass_kg, p.shank.mass_kg, p.thigh.com_m, p.shank.com_m
-    i11, i22, d21, g = p.thigh.inertia_com_kgm2, p.shank.inertia_com_kgm2, p.thigh.length_m, \
-        p.gravity_mps2
+    i11, i22, d21, g = (
+        p.thigh.inertia_com_kgm2,
+        p.shank.inertia_com_kgm2,
+        p.thigh.length_m,
+        p.gravity_mps2,
+    )
 
     def printed(t1, t2, t1d, t2d, t1dd, t2dd, fix):
-        a = (i11 * t1dd + i22 * t1dd + i22 * t2dd + t1dd * d1 ** 2 * m1 + t1dd * d2 ** 2 * m2
-             + t2dd * d2 ** 2 * m2 + t1dd * d21 ** 2 * m2
-             + (d2 if fix else d21) * g * m2 * math.cos(t1 + t2) + d1 * g * m1 * math.cos(t1)
-             + d21 * g * m2 * math.cos(t1) - t2d ** 2 * d2 * d21 * m2 * math.sin(t2)
-             + 2 * (t1dd if fix else t1d ** 2) * d2 * d21 * m2 * math.cos(t2)
-             + (t2dd if fix else t2d ** 2) * d2 * d21 * m2 * math.cos(t2)
-             - 2 * t1d * t2d * d2 * d21 * m2 * math.sin(t2))
+        a = (
+            i11 * t1dd
+            + i22 * t1dd
+            + i22 * t2dd
+            + t1dd * d1**2 * m1
+            + t1dd * d2**2 * m2
+            + t2dd * d2**2 * m2
+            + t1dd * d21**2 * m2
+            + (d2 if fix else d21) * g * m2 * math.cos(t1 + t2)
+            + d1 * g * m1 * math.cos(t1)
+            + d21 * g * m2 * math.cos(t1)
+            - t2d**2 * d2 * d21 * m2 * math.sin(t2)
+            + 2 * (t1dd if fix else t1d**2) * d2 * d21 * m2 * math.cos(t2)
+            + (t2dd if fix else t2d**2) * d2 * d21 * m2 * math.cos(t2)
+            - 2 * t1d * t2d * d2 * d21 * m2 * math.sin(t2)
+        )
         return a
 
     def printed9(t1, t2, t1d, t2d, t1dd, t2dd):
-        return i22 * (t1dd + t2dd) + d2 * m2 * (d21 * math.sin(t2) * t1d ** 2
-                                                + g * math.cos(t1 + t2)
-                                                + d2 * (t1dd + t2dd)
-                                                + t1dd * d21 * math.cos(t2))
+        return i22 * (t1dd + t2dd) + d2 * m2 * (
+            d21 * math.sin(t2) * t1d**2
+            + g * math.cos(t1 + t2)
+            + d2 * (t1dd + t2dd)
+            + t1dd * d21 * math.cos(t2)
+        )
 
     rng = np.random.default_rng(7)
     ref = sympy_models['paper']
@@ -172,8 +199,7 @@ def test_printed_eq8_typos_are_really_typos(sympy_models, dyn):
         want = ref(*args, *_consts(p))
         assert printed(*args, fix=True) == pytest.approx(want[0], rel=1e-9, abs=1e-9)
         assert printed9(*args) == pytest.approx(want[1], rel=1e-9, abs=1e-9)
-        assert dyn.couples(*args)[0] == pytest.approx(printed(*args, fix=True), rel=1e-9,
-                                                      abs=1e-9)
+        assert dyn.couples(*args)[0] == pytest.approx(printed(*args, fix=True), rel=1e-9, abs=1e-9)
         literal_err = max(literal_err, abs(printed(*args, fix=False) - want[0]))
     assert literal_err > 1.0  # N·m: the literal print is far off
 
@@ -186,8 +212,12 @@ def _effective_by_hand(cfg):
         h, o = cfg['leg'][seg], cfg['orthosis'][seg]
         m = h['mass_kg'] + o['mass_kg']
         c = (h['mass_kg'] * h['com_m'] + o['mass_kg'] * o['com_m']) / m
-        i = (h['inertia_com_kgm2'] + h['mass_kg'] * (h['com_m'] - c) ** 2
-             + o['inertia_com_kgm2'] + o['mass_kg'] * (o['com_m'] - c) ** 2)
+        i = (
+            h['inertia_com_kgm2']
+            + h['mass_kg'] * (h['com_m'] - c) ** 2
+            + o['inertia_com_kgm2']
+            + o['mass_kg'] * (o['com_m'] - c) ** 2
+        )
         out[seg] = (m, c, i)
     return out
 
@@ -211,8 +241,8 @@ def test_parallel_axis_combination_by_hand():
     # Inertia about the COM: 0.01 + 2 (1/15)² + 0.005 + 1 (2/15)² = 0.015 + 6/225
     assert c.inertia_com_kgm2 == pytest.approx(0.015 + 6.0 / 225.0, rel=1e-12)
     # Same thing about the proximal joint: Σ (I + m c²) = m c² + I.
-    about_joint = 0.01 + 2.0 * 0.1 ** 2 + 0.005 + 1.0 * 0.3 ** 2
-    assert c.inertia_com_kgm2 + c.mass_kg * c.com_m ** 2 == pytest.approx(about_joint)
+    about_joint = 0.01 + 2.0 * 0.1**2 + 0.005 + 1.0 * 0.3**2
+    assert c.inertia_com_kgm2 + c.mass_kg * c.com_m**2 == pytest.approx(about_joint)
     # A massless partner changes nothing.
     z = a.combined(Segment(0.4, 0.0, 0.2, 0.0))
     assert (z.mass_kg, z.com_m, z.inertia_com_kgm2) == pytest.approx((2.0, 0.1, 0.01))
@@ -245,13 +275,12 @@ def test_single_pendulum_limit():
     th = Segment(0.45, 5.0, 0.2, 0.08)
     tiny = Segment(0.4, 1e-9, 0.2, 1e-11)
     model = LegDynamics(LegParams(th, tiny, 9.81))
-    inertia_hip = 0.08 + 5.0 * 0.2 ** 2
+    inertia_hip = 0.08 + 5.0 * 0.2**2
     rng = np.random.default_rng(11)
     for _ in range(100):
         t1, t2, t1d, t2d, t1dd, t2dd = rng.uniform(-3, 3, 6)
         c1, c2 = model.couples(t1, t2, t1d, t2d, t1dd, t2dd)
-        assert c1 == pytest.approx(inertia_hip * t1dd + 5.0 * 9.81 * 0.2 * math.cos(t1),
-                                   abs=1e-6)
+        assert c1 == pytest.approx(inertia_hip * t1dd + 5.0 * 9.81 * 0.2 * math.cos(t1), abs=1e-6)
         assert c2 == pytest.approx(0.0, abs=1e-6)
 
 
@@ -285,10 +314,10 @@ def test_gravity_is_gradient_of_potential_energy(dyn):
     rng = np.random.default_rng(8)
     eps = 1e-6
     for qh, qk in rng.uniform(-math.pi, math.pi, (100, 2)):
-        grad = ((dyn.potential_energy(qh + eps, qk) - dyn.potential_energy(qh - eps, qk))
-                / (2 * eps),
-                (dyn.potential_energy(qh, qk + eps) - dyn.potential_energy(qh, qk - eps))
-                / (2 * eps))
+        grad = (
+            (dyn.potential_energy(qh + eps, qk) - dyn.potential_energy(qh - eps, qk)) / (2 * eps),
+            (dyn.potential_energy(qh, qk + eps) - dyn.potential_energy(qh, qk - eps)) / (2 * eps),
+        )
         assert dyn.gravity(qh, qk) == pytest.approx(grad, rel=1e-7, abs=1e-7)
 
 
@@ -323,8 +352,7 @@ def test_forward_inverse_round_trip(dyn):
         tau = dyn.inverse_dynamics(*a, *b, *c)
         assert dyn.forward_dynamics(a, b, tau) == pytest.approx(tuple(c), rel=1e-9, abs=1e-9)
     tau = dyn.inverse_dynamics_batch(q, qd, qdd)
-    np.testing.assert_allclose(dyn.forward_dynamics_batch(q, qd, tau), qdd, rtol=1e-9,
-                               atol=1e-9)
+    np.testing.assert_allclose(dyn.forward_dynamics_batch(q, qd, tau), qdd, rtol=1e-9, atol=1e-9)
 
 
 def test_free_swing_conserves_energy(dyn):
@@ -335,8 +363,16 @@ def test_free_swing_conserves_energy(dyn):
         return dyn.kinetic_energy(*x) + dyn.potential_energy(x[0], x[1])
 
     x0 = (0.9, 1.2, 2.0, -3.0)
-    sol = solve_ivp(rhs, (0.0, 3.0), x0, method='DOP853', rtol=1e-10, atol=1e-12,
-                    dense_output=False, t_eval=np.linspace(0.0, 3.0, 301))
+    sol = solve_ivp(
+        rhs,
+        (0.0, 3.0),
+        x0,
+        method='DOP853',
+        rtol=1e-10,
+        atol=1e-12,
+        dense_output=False,
+        t_eval=np.linspace(0.0, 3.0, 301),
+    )
     assert sol.success
     e = np.array([energy(x) for x in sol.y.T])
     scale = abs(energy(x0)) + dyn.kinetic_energy(*x0)
@@ -368,22 +404,38 @@ def test_batch_matches_scalar(dyn):
     q, qd, qdd = _random_states(rng, 200)
     tau = rng.uniform(-50, 50, (200, 2))
     rows = list(zip(q, qd, qdd, tau, strict=True))
-    np.testing.assert_allclose(dyn.inverse_dynamics_batch(q, qd, qdd),
-                               [dyn.inverse_dynamics(*a, *b, *c) for a, b, c, _ in rows],
-                               rtol=1e-13, atol=1e-12)
-    np.testing.assert_allclose(dyn.mass_matrix_batch(q), [dyn.mass_matrix(*a) for a in q],
-                               rtol=1e-14)
-    np.testing.assert_allclose(dyn.bias_batch(q, qd), [dyn.bias(*a, *b) for a, b, _, _ in rows],
-                               rtol=1e-13, atol=1e-12)
-    np.testing.assert_allclose(dyn.gravity_batch(q), [dyn.gravity(*a) for a in q],
-                               rtol=1e-13, atol=1e-12)
-    np.testing.assert_allclose(dyn.forward_dynamics_batch(q, qd, tau),
-                               [dyn.forward_dynamics(a, b, t) for a, b, _, t in rows],
-                               rtol=1e-12, atol=1e-11)
-    np.testing.assert_allclose(dyn.kinetic_energy_batch(q, qd),
-                               [dyn.kinetic_energy(*a, *b) for a, b, _, _ in rows], rtol=1e-13)
-    np.testing.assert_allclose(dyn.potential_energy_batch(q),
-                               [dyn.potential_energy(*a) for a in q], rtol=1e-13, atol=1e-12)
+    np.testing.assert_allclose(
+        dyn.inverse_dynamics_batch(q, qd, qdd),
+        [dyn.inverse_dynamics(*a, *b, *c) for a, b, c, _ in rows],
+        rtol=1e-13,
+        atol=1e-12,
+    )
+    np.testing.assert_allclose(
+        dyn.mass_matrix_batch(q), [dyn.mass_matrix(*a) for a in q], rtol=1e-14
+    )
+    np.testing.assert_allclose(
+        dyn.bias_batch(q, qd), [dyn.bias(*a, *b) for a, b, _, _ in rows], rtol=1e-13, atol=1e-12
+    )
+    np.testing.assert_allclose(
+        dyn.gravity_batch(q), [dyn.gravity(*a) for a in q], rtol=1e-13, atol=1e-12
+    )
+    np.testing.assert_allclose(
+        dyn.forward_dynamics_batch(q, qd, tau),
+        [dyn.forward_dynamics(a, b, t) for a, b, _, t in rows],
+        rtol=1e-12,
+        atol=1e-11,
+    )
+    np.testing.assert_allclose(
+        dyn.kinetic_energy_batch(q, qd),
+        [dyn.kinetic_energy(*a, *b) for a, b, _, _ in rows],
+        rtol=1e-13,
+    )
+    np.testing.assert_allclose(
+        dyn.potential_energy_batch(q),
+        [dyn.potential_energy(*a) for a in q],
+        rtol=1e-13,
+        atol=1e-12,
+    )
 
 
 def test_scaled_params_scale_torques(dyn):
@@ -457,26 +509,33 @@ def _with(cfg, path, value):
 _DELETE = object()
 
 
-@pytest.mark.parametrize('path, value, match', [
-    ('leg.thigh.mass_kg', _DELETE, r'leg\.thigh\.mass_kg: missing'),
-    ('leg.thigh.mass_kg', -1.0, r'leg\.thigh\.mass_kg'),
-    ('leg.shank.mass_kg', 0.0, r'leg\.shank\.mass_kg'),
-    ('leg.shank.length_m', 0.0, r'leg\.shank\.length_m'),
-    ('leg.thigh.com_m', 0.5, r'leg\.thigh\.com_m'),
-    ('leg.thigh.com_m', -0.01, r'leg\.thigh\.com_m'),
-    ('leg.shank.inertia_com_kgm2', 0.0, r'leg\.shank\.inertia_com_kgm2'),
-    ('leg.shank.inertia_com_kgm2', 55.0, r'leg\.shank\.inertia_com_kgm2.*unit'),
-    ('leg.thigh.inertia_com_kgm2', 'heavy', r'leg\.thigh\.inertia_com_kgm2: expected a number'),
-    ('leg.gravity_mps2', 981.0, r'leg\.gravity_mps2'),
-    ('leg.gravity_mps2', _DELETE, r'leg\.gravity_mps2: missing'),
-    ('leg.thigh.mass', 7.0, r'leg\.thigh\.mass: unknown key'),
-    ('orthosis.thigh.mass_kg', -0.5, r'orthosis\.thigh\.mass_kg'),
-    ('orthosis.shank.com_m', 0.5, r'orthosis\.shank\.com_m'),
-    ('orthosis.shank.length_m', 0.43, r'orthosis\.shank\.length_m: not allowed'),
-    ('orthosis.thigh', _DELETE, r'orthosis\.thigh: missing'),
-    ('orthosis', _DELETE, r'orthosis: missing'),
-    ('leg.shank', 3.0, r'leg\.shank: expected a mapping'),
-])
+@pytest.mark.parametrize(
+    'path, value, match',
+    [
+        ('leg.thigh.mass_kg', _DELETE, r'leg\.thigh\.mass_kg: missing'),
+        ('leg.thigh.mass_kg', -1.0, r'leg\.thigh\.mass_kg'),
+        ('leg.shank.mass_kg', 0.0, r'leg\.shank\.mass_kg'),
+        ('leg.shank.length_m', 0.0, r'leg\.shank\.length_m'),
+        ('leg.thigh.com_m', 0.5, r'leg\.thigh\.com_m'),
+        ('leg.thigh.com_m', -0.01, r'leg\.thigh\.com_m'),
+        ('leg.shank.inertia_com_kgm2', 0.0, r'leg\.shank\.inertia_com_kgm2'),
+        ('leg.shank.inertia_com_kgm2', 55.0, r'leg\.shank\.inertia_com_kgm2.*unit'),
+        (
+            'leg.thigh.inertia_com_kgm2',
+            'heavy',
+            r'leg\.thigh\.inertia_com_kgm2: expected a number',
+        ),
+        ('leg.gravity_mps2', 981.0, r'leg\.gravity_mps2'),
+        ('leg.gravity_mps2', _DELETE, r'leg\.gravity_mps2: missing'),
+        ('leg.thigh.mass', 7.0, r'leg\.thigh\.mass: unknown key'),
+        ('orthosis.thigh.mass_kg', -0.5, r'orthosis\.thigh\.mass_kg'),
+        ('orthosis.shank.com_m', 0.5, r'orthosis\.shank\.com_m'),
+        ('orthosis.shank.length_m', 0.43, r'orthosis\.shank\.length_m: not allowed'),
+        ('orthosis.thigh', _DELETE, r'orthosis\.thigh: missing'),
+        ('orthosis', _DELETE, r'orthosis: missing'),
+        ('leg.shank', 3.0, r'leg\.shank: expected a mapping'),
+    ],
+)
 def test_bad_config_names_the_key(cfg, path, value, match):
     with pytest.raises(ConfigError, match=match):
         LegParams.from_dict(_with(cfg, path, value))
@@ -487,7 +546,8 @@ def test_massless_orthosis_is_allowed(cfg):
     p = LegParams.from_dict(c)
     h = cfg['leg']['thigh']
     assert (p.thigh.mass_kg, p.thigh.com_m, p.thigh.inertia_com_kgm2) == pytest.approx(
-        (h['mass_kg'], h['com_m'], h['inertia_com_kgm2']))
+        (h['mass_kg'], h['com_m'], h['inertia_com_kgm2'])
+    )
     with pytest.raises(ConfigError, match=r'orthosis\.thigh\.inertia_com_kgm2'):
         LegParams.from_dict(_with(c, 'orthosis.thigh.inertia_com_kgm2', 0.01))
 

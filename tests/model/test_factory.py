@@ -27,8 +27,12 @@ def _build(**changes):
 
 def test_every_mode_of_the_spec_has_its_law():
     ctl = _build()
-    kinds = {'couple': CoupleControlLaw, 'cocontraction': CoContractionLaw,
-             'plan': PlannedCoupleLaw, 'mpc': PredictiveCoupleLaw}
+    kinds = {
+        'couple': CoupleControlLaw,
+        'cocontraction': CoContractionLaw,
+        'plan': PlannedCoupleLaw,
+        'mpc': PredictiveCoupleLaw,
+    }
     assert set(MODES) == set(kinds)
     for mode, kind in kinds.items():
         assert isinstance(ctl.law(mode), kind), mode
@@ -47,7 +51,10 @@ def test_the_settings_are_the_parameters_and_the_safety_rules():
     assert s.base_force_n == SHIPPED['base_force_n'] == 225.0
     assert s.regulator_tau_s == 0.1 and s.biarticular_share == 0.8
     assert (s.min_pressure_pa, s.max_pressure_pa, s.max_slew_pa_per_s) == (
-        SAFETY.min_pressure_pa, SAFETY.max_pressure_pa, SAFETY.max_slew_pa_per_s)
+        SAFETY.min_pressure_pa,
+        SAFETY.max_pressure_pa,
+        SAFETY.max_slew_pa_per_s,
+    )
     assert ctl.cocontraction.settings.max_slew_pa_per_s == SAFETY.max_slew_pa_per_s
     assert ctl.mpc.mpc_settings.mpc_knots == 8
 
@@ -74,8 +81,7 @@ def test_bad_parameters_and_limits_are_refused_by_name():
 
 def test_apply_swaps_every_laws_settings_between_steps():
     ctl = _build()
-    ctl.apply({**SHIPPED, 'base_force_n': 150, 'cocontraction_force_n': 200.0,
-               'mpc_knots': 6})
+    ctl.apply({**SHIPPED, 'base_force_n': 150, 'cocontraction_force_n': 200.0, 'mpc_knots': 6})
     assert ctl.couple.settings.base_force_n == 150.0
     assert ctl.cocontraction.settings.cocontraction_force_n == 200.0
     assert ctl.mpc.mpc_settings.mpc_knots == 6
@@ -96,8 +102,9 @@ def test_the_harness_runs_the_factorys_law_for_each_mode():
     # No wall-clock budget: a late solve must not make the two differ.
     ctl = _build(mpc_budget_s=0.0)
     for mode in ('couple', 'cocontraction', 'mpc'):
-        law, _, params = build(CONFIG_DIR, seed=1,
-                               law_overrides={'mode': mode, 'mpc_budget_s': 0.0})
+        law, _, params = build(
+            CONFIG_DIR, seed=1, law_overrides={'mode': mode, 'mpc_budget_s': 0.0}
+        )
         assert type(law) is type(ctl.law(mode)), mode
         assert params['max_slew_pa_per_s'] == SAFETY.max_slew_pa_per_s
         ours = ctl.law(mode)
@@ -107,7 +114,8 @@ def test_the_harness_runs_the_factorys_law_for_each_mode():
             law.set_phase(0.3, 2.0)
             ours.set_phase(0.3, 2.0)
         assert law.command(0.005, ref, meas).pressures == pytest.approx(
-            ours.command(0.005, ref, meas).pressures, abs=1e-6), mode
+            ours.command(0.005, ref, meas).pressures, abs=1e-6
+        ), mode
 
 
 def test_an_offline_study_may_replace_the_slew_limit_only_through_limits():

@@ -27,6 +27,7 @@ KNEE_B = (-18.90, 6.96, 4.52, 0.64, 0.74, 0.24)
 
 # -- helpers ------------------------------------------------------------------------------
 
+
 def run(gen, dt, n, events=None):
     """Step ``gen`` n times; ``events`` maps step index -> callable(gen) run before it.
 
@@ -59,19 +60,21 @@ def max_step_change(x):
 
 # -- Fourier curves -----------------------------------------------------------------------
 
+
 def test_value_at_heel_strike_is_a0_plus_cosine_sum():
     # cos(0) = 1, sin(0) = 0 for every harmonic.
     assert DEFAULT_HIP.value(0.0) == pytest.approx(math.radians(HIP_A0 + sum(HIP_A)), abs=1e-12)
-    assert DEFAULT_KNEE.value(0.0) == pytest.approx(math.radians(KNEE_A0 + sum(KNEE_A)),
-                                                    abs=1e-12)
+    assert DEFAULT_KNEE.value(0.0) == pytest.approx(math.radians(KNEE_A0 + sum(KNEE_A)), abs=1e-12)
     assert math.degrees(DEFAULT_HIP.value(0.0)) == pytest.approx(10.32, abs=1e-9)
     assert math.degrees(DEFAULT_KNEE.value(0.0)) == pytest.approx(5.15, abs=1e-9)
 
 
 def test_value_at_quarter_phase_by_hand():
     # At s = 1/4: cos(kπ/2) = 0,-1,0,1,0,-1 and sin(kπ/2) = 1,0,-1,0,1,0 for k = 1..6.
-    for curve, a0, a, b in ((DEFAULT_HIP, HIP_A0, HIP_A, HIP_B),
-                            (DEFAULT_KNEE, KNEE_A0, KNEE_A, KNEE_B)):
+    for curve, a0, a, b in (
+        (DEFAULT_HIP, HIP_A0, HIP_A, HIP_B),
+        (DEFAULT_KNEE, KNEE_A0, KNEE_A, KNEE_B),
+    ):
         by_hand = a0 - a[1] + a[3] - a[5] + b[0] - b[2] + b[4]
         assert curve.value(0.25) == pytest.approx(math.radians(by_hand), abs=1e-12)
 
@@ -121,27 +124,33 @@ def test_from_dict_round_trip_and_single_harmonic():
     assert math.degrees(c.value(0.0)) == pytest.approx(15.0)
     assert math.degrees(c.value(0.5)) == pytest.approx(5.0)
     # d²θ/ds² of 5° cos(2πs) at s = 0 is -(2π)²·5°.
-    assert c.d2(0.0) == pytest.approx(-(2 * math.pi) ** 2 * math.radians(5.0))
+    assert c.d2(0.0) == pytest.approx(-((2 * math.pi) ** 2) * math.radians(5.0))
     again = FourierCurve.from_dict(DEFAULT_KNEE.to_dict())
     assert again.value(0.3) == DEFAULT_KNEE.value(0.3)
 
 
-@pytest.mark.parametrize('cfg, fragment', [
-    ({'a_deg': [1.0], 'b_deg': [1.0]}, 'gait.hip.a0_deg: missing'),
-    ({'a0_deg': 1.0, 'a_deg': [1.0, 2.0], 'b_deg': [1.0]}, 'same length'),
-    ({'a0_deg': 1.0, 'a_deg': [1.0, float('nan')], 'b_deg': [1.0, 2.0]},
-     'gait.hip.a_deg[1]: must be finite'),
-    ({'a0_deg': 'x', 'a_deg': [1.0], 'b_deg': [1.0]}, 'gait.hip.a0_deg: expected a number'),
-    ({'a0_deg': 1.0, 'a_deg': [], 'b_deg': []}, 'at least one harmonic'),
-    ({'a0_deg': 1.0, 'a_deg': 3.0, 'b_deg': [1.0]}, 'expected a list'),
-    ([1, 2, 3], 'expected a mapping'),
-])
+@pytest.mark.parametrize(
+    'cfg, fragment',
+    [
+        ({'a_deg': [1.0], 'b_deg': [1.0]}, 'gait.hip.a0_deg: missing'),
+        ({'a0_deg': 1.0, 'a_deg': [1.0, 2.0], 'b_deg': [1.0]}, 'same length'),
+        (
+            {'a0_deg': 1.0, 'a_deg': [1.0, float('nan')], 'b_deg': [1.0, 2.0]},
+            'gait.hip.a_deg[1]: must be finite',
+        ),
+        ({'a0_deg': 'x', 'a_deg': [1.0], 'b_deg': [1.0]}, 'gait.hip.a0_deg: expected a number'),
+        ({'a0_deg': 1.0, 'a_deg': [], 'b_deg': []}, 'at least one harmonic'),
+        ({'a0_deg': 1.0, 'a_deg': 3.0, 'b_deg': [1.0]}, 'expected a list'),
+        ([1, 2, 3], 'expected a mapping'),
+    ],
+)
 def test_from_dict_errors_name_the_key(cfg, fragment):
     with pytest.raises(ConfigError, match=fragment.replace('[', r'\[').replace(']', r'\]')):
         FourierCurve.from_dict(cfg, 'gait.hip')
 
 
 # -- generator: start ramp ----------------------------------------------------------------
+
 
 def test_starts_exactly_at_standing_with_zero_rates():
     gen = GaitGenerator()
@@ -168,7 +177,7 @@ def test_ramp_follows_quintic_smoothstep_blend():
     t, q, _, _, phase = run(gen, 0.001, 3000)
     for i in (250, 1000, 1700):
         u = t[i] / 2.0
-        w = u ** 3 * (10 - 15 * u + 6 * u * u)
+        w = u**3 * (10 - 15 * u + 6 * u * u)
         assert q[i, 0] == pytest.approx(w * DEFAULT_HIP.value(phase[i]), abs=1e-12)
         assert q[i, 1] == pytest.approx(w * DEFAULT_KNEE.value(phase[i]), abs=1e-12)
 
@@ -191,7 +200,7 @@ def test_steady_state_matches_fourier_curve_and_batch():
     for i in (1500, 2500, 3999):
         assert q[i, 0] == pytest.approx(DEFAULT_HIP.value(phase[i]), abs=1e-12)
         assert qd[i, 1] == pytest.approx(DEFAULT_KNEE.d1(phase[i]) / 1.6, abs=1e-10)
-        assert qdd[i, 1] == pytest.approx(DEFAULT_KNEE.d2(phase[i]) / 1.6 ** 2, abs=1e-8)
+        assert qdd[i, 1] == pytest.approx(DEFAULT_KNEE.d2(phase[i]) / 1.6**2, abs=1e-8)
 
 
 def test_derivatives_are_analytic_in_steady_state():
@@ -203,6 +212,7 @@ def test_derivatives_are_analytic_in_steady_state():
 
 
 # -- generator: phase ---------------------------------------------------------------------
+
 
 def test_phase_wraps_and_advances_at_rate():
     gen = GaitGenerator(period_s=0.5)
@@ -223,12 +233,14 @@ def test_start_phase():
 
 # -- generator: period and amplitude changes ----------------------------------------------
 
+
 def test_period_change_mid_cycle_keeps_phase_and_derivatives_consistent():
     dt = 2e-4
     gen = GaitGenerator(period_s=2.0, ramp_time_s=1.0, smoothing_time_s=0.8)
     change = int(2.7 / dt)  # mid-cycle (phase 0.35)
-    t, q, qd, qdd, phase = run(gen, dt, int(5.0 / dt),
-                               events={change: lambda g: g.set_period(1.0)})
+    t, q, qd, qdd, phase = run(
+        gen, dt, int(5.0 / dt), events={change: lambda g: g.set_period(1.0)}
+    )
     assert_derivatives_match(dt, q, qd, qdd)
     inc = np.diff(np.unwrap(phase, period=1.0))
     # Phase rate moves monotonically from 1/2 to 1 per s: never a jump or a step back.
@@ -274,18 +286,22 @@ def test_acceleration_has_no_jump_across_period_change():
     assert small < 0.2 * big
 
 
-@pytest.mark.parametrize('command', [
-    None,                                   # the start ramp alone
-    lambda g: g.set_amplitude(0.4),
-    lambda g: g.stop(),
-    lambda g: g.set_period(0.7),
-])
+@pytest.mark.parametrize(
+    'command',
+    [
+        None,  # the start ramp alone
+        lambda g: g.set_amplitude(0.4),
+        lambda g: g.stop(),
+        lambda g: g.set_period(0.7),
+    ],
+)
 def test_acceleration_has_no_jump(command):
     def worst(dt):
         gen = GaitGenerator(ramp_time_s=0.7, smoothing_time_s=0.5)
         events = {} if command is None else {round(0.5 / dt): command}
         _, _, _, qdd, _ = run(gen, dt, round(1.5 / dt), events=events)
         return max_step_change(qdd)
+
     assert worst(1e-4) < 0.2 * worst(1e-3)
 
 
@@ -303,21 +319,22 @@ def test_continuity_with_1ms_steps_during_start_ramp():
 def test_amplitude_change_is_smooth_and_settles():
     dt = 2e-4
     gen = GaitGenerator(period_s=1.2, ramp_time_s=0.6, smoothing_time_s=0.7)
-    _, q, qd, qdd, phase = run(gen, dt, int(3.0 / dt),
-                               events={int(1.0 / dt): lambda g: g.set_amplitude(0.5)})
+    _, q, qd, qdd, phase = run(
+        gen, dt, int(3.0 / dt), events={int(1.0 / dt): lambda g: g.set_amplitude(0.5)}
+    )
     assert_derivatives_match(dt, q, qd, qdd)
     assert gen.amplitude_scale == 0.5
     s = gen.sample()
     assert s.hip == pytest.approx(0.5 * DEFAULT_HIP.value(s.phase), abs=1e-12)
-    assert s.knee_acc == pytest.approx(0.5 * DEFAULT_KNEE.d2(s.phase) / 1.2 ** 2, abs=1e-9)
+    assert s.knee_acc == pytest.approx(0.5 * DEFAULT_KNEE.d2(s.phase) / 1.2**2, abs=1e-9)
 
 
 def test_retarget_in_mid_transition_stays_consistent():
     dt = 2e-4
     gen = GaitGenerator(period_s=2.0, ramp_time_s=0.5, smoothing_time_s=1.0)
     events = {
-        int(0.3 / dt): lambda g: g.set_period(0.8),      # during the ramp
-        int(0.9 / dt): lambda g: g.set_period(3.0),      # mid-transition reversal
+        int(0.3 / dt): lambda g: g.set_period(0.8),  # during the ramp
+        int(0.9 / dt): lambda g: g.set_period(3.0),  # mid-transition reversal
         int(1.2 / dt): lambda g: g.set_amplitude(1.3),
         int(1.5 / dt): lambda g: g.set_amplitude(0.2),
     }
@@ -354,8 +371,13 @@ def test_repeating_a_command_does_not_restart_the_transition():
 
 
 @settings(max_examples=25, deadline=None)
-@given(st.lists(st.tuples(st.floats(0.0, 3.0), st.sampled_from(['period', 'amp']),
-                          st.floats(0.0, 1.0)), min_size=1, max_size=6))
+@given(
+    st.lists(
+        st.tuples(st.floats(0.0, 3.0), st.sampled_from(['period', 'amp']), st.floats(0.0, 1.0)),
+        min_size=1,
+        max_size=6,
+    )
+)
 def test_random_command_sequences_keep_reference_finite_and_moving_forward(cmds):
     dt = 0.002
     gen = GaitGenerator(period_s=1.0, ramp_time_s=0.5, smoothing_time_s=0.6)
@@ -374,11 +396,11 @@ def test_random_command_sequences_keep_reference_finite_and_moving_forward(cmds)
 
 # -- generator: stop ----------------------------------------------------------------------
 
+
 def test_stop_returns_smoothly_to_start_pose():
     dt = 2e-4
     gen = GaitGenerator(period_s=1.0, ramp_time_s=0.8, start_pose=(0.05, 0.1))
-    _, q, qd, qdd, _ = run(gen, dt, int(2.5 / dt),
-                           events={int(1.3 / dt): lambda g: g.stop()})
+    _, q, qd, qdd, _ = run(gen, dt, int(2.5 / dt), events={int(1.3 / dt): lambda g: g.stop()})
     assert_derivatives_match(dt, q, qd, qdd)
     assert gen.at_rest and not gen.running
     s = gen.sample()
@@ -413,8 +435,8 @@ def test_reset_returns_to_rest():
 
 # -- validation ---------------------------------------------------------------------------
 
-@pytest.mark.parametrize('dt', [0.0, -0.001, float('nan'), float('inf'), 5.0, 'x', None,
-                                True])
+
+@pytest.mark.parametrize('dt', [0.0, -0.001, float('nan'), float('inf'), 5.0, 'x', None, True])
 def test_step_rejects_bad_dt(dt):
     with pytest.raises(InputError, match='dt'):
         GaitGenerator().step(dt)
@@ -432,26 +454,34 @@ def test_set_amplitude_rejects_bad_values(scale):
         GaitGenerator().set_amplitude(scale)
 
 
-@pytest.mark.parametrize('kwargs, key', [
-    ({'period_s': 0.2}, 'period_s'),
-    ({'period_s': float('nan')}, 'period_s'),
-    ({'amplitude_scale': 3.0}, 'amplitude_scale'),
-    ({'ramp_time_s': 0.0}, 'ramp_time_s'),
-    ({'smoothing_time_s': -1.0}, 'smoothing_time_s'),
-    ({'start_phase': 1.0}, 'start_phase'),
-    ({'start_pose': (0.0,)}, 'start_pose'),
-    ({'start_pose': (0.0, 3.0)}, 'start_pose'),
-    ({'hip': 'curve'}, 'hip'),
-])
+@pytest.mark.parametrize(
+    'kwargs, key',
+    [
+        ({'period_s': 0.2}, 'period_s'),
+        ({'period_s': float('nan')}, 'period_s'),
+        ({'amplitude_scale': 3.0}, 'amplitude_scale'),
+        ({'ramp_time_s': 0.0}, 'ramp_time_s'),
+        ({'smoothing_time_s': -1.0}, 'smoothing_time_s'),
+        ({'start_phase': 1.0}, 'start_phase'),
+        ({'start_pose': (0.0,)}, 'start_pose'),
+        ({'start_pose': (0.0, 3.0)}, 'start_pose'),
+        ({'hip': 'curve'}, 'hip'),
+    ],
+)
 def test_constructor_rejects_bad_config(kwargs, key):
     with pytest.raises(ConfigError, match=key):
         GaitGenerator(**kwargs)
 
 
 def test_from_dict():
-    gen = GaitGenerator.from_dict({
-        'period_s': 1.5, 'amplitude_scale': 0.8, 'start_knee_rad': 0.1,
-        'knee': {'a0_deg': 20.0, 'a_deg': [10.0], 'b_deg': [0.0]}})
+    gen = GaitGenerator.from_dict(
+        {
+            'period_s': 1.5,
+            'amplitude_scale': 0.8,
+            'start_knee_rad': 0.1,
+            'knee': {'a0_deg': 20.0, 'a_deg': [10.0], 'b_deg': [0.0]},
+        }
+    )
     assert gen.period_s == 1.5 and gen.amplitude_scale == 0.8
     assert gen.start_pose == (0.0, 0.1)
     for _ in range(3000):  # past the default ramp of one period
@@ -460,13 +490,16 @@ def test_from_dict():
     assert GaitGenerator.from_dict({}).period_s == 2.0
 
 
-@pytest.mark.parametrize('cfg, fragment', [
-    ({'period_s': 0.1}, 'gait.period_s'),
-    ({'ramp_time_s': 'slow'}, 'gait.ramp_time_s'),
-    ({'start_hip_rad': 9.0}, 'gait.start_hip_rad'),
-    ({'start_phase': 1.5}, 'gait.start_phase'),
-    ({'hip': {'a0_deg': 1.0}}, 'gait.hip.a_deg'),
-])
+@pytest.mark.parametrize(
+    'cfg, fragment',
+    [
+        ({'period_s': 0.1}, 'gait.period_s'),
+        ({'ramp_time_s': 'slow'}, 'gait.ramp_time_s'),
+        ({'start_hip_rad': 9.0}, 'gait.start_hip_rad'),
+        ({'start_phase': 1.5}, 'gait.start_phase'),
+        ({'hip': {'a0_deg': 1.0}}, 'gait.hip.a_deg'),
+    ],
+)
 def test_from_dict_errors_name_the_key_path(cfg, fragment):
     with pytest.raises(ConfigError, match=fragment):
         GaitGenerator.from_dict(cfg)

@@ -16,8 +16,13 @@ from airgait_control.model.gaps import (
 
 
 def _point(sample):
-    return ReferencePoint(sample.phase, sample.period_s, (sample.hip, sample.knee),
-                          (sample.hip_vel, sample.knee_vel), (sample.hip_acc, sample.knee_acc))
+    return ReferencePoint(
+        sample.phase,
+        sample.period_s,
+        (sample.hip, sample.knee),
+        (sample.hip_vel, sample.knee_vel),
+        (sample.hip_acc, sample.knee_acc),
+    )
 
 
 @pytest.mark.parametrize('period_s', [1.0, 2.0, 5.0])
@@ -25,7 +30,7 @@ def _point(sample):
 def test_steady_gait_is_carried_exactly_through_any_gap(period_s, amplitude):
     gen = GaitGenerator(period_s=period_s, amplitude_scale=amplitude, ramp_time_s=0.5)
     dt = 0.005
-    for _ in range(int((0.5 + 1.2 * period_s) / dt)):     # past the ramp
+    for _ in range(int((0.5 + 1.2 * period_s) / dt)):  # past the ramp
         gen.step(dt)
     carrier = ReferenceCarrier()
     carrier.observe(_point(gen.sample()))
@@ -44,7 +49,7 @@ def test_steady_gait_is_carried_exactly_through_any_gap(period_s, amplitude):
 
 def test_start_ramp_is_not_the_curve_and_gets_only_a_short_taylor_carry():
     gen = GaitGenerator(period_s=1.0, ramp_time_s=2.0)
-    for _ in range(100):                                   # 0.5 s into the 2 s ramp
+    for _ in range(100):  # 0.5 s into the 2 s ramp
         gen.step(0.005)
     carrier = ReferenceCarrier()
     first = _point(gen.sample())
@@ -71,9 +76,11 @@ def test_taylor_carry_is_what_limits_an_off_curve_gap():
 
 def test_bad_samples_are_never_on_the_curve():
     carrier = ReferenceCarrier()
-    for bad in (ReferencePoint(float('nan'), 1.0, (0.1, 0.2), (0, 0), (0, 0)),
-                ReferencePoint(0.3, 0.0, (0.1, 0.2), (0, 0), (0, 0)),
-                ReferencePoint(0.3, 1.0, (5.0, -3.0), (0, 0), (0, 0))):
+    for bad in (
+        ReferencePoint(float('nan'), 1.0, (0.1, 0.2), (0, 0), (0, 0)),
+        ReferencePoint(0.3, 0.0, (0.1, 0.2), (0, 0), (0, 0)),
+        ReferencePoint(0.3, 1.0, (5.0, -3.0), (0, 0), (0, 0)),
+    ):
         carrier.observe(bad)
         assert not carrier.on_curve
 

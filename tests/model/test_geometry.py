@@ -19,8 +19,9 @@ from airgait_common import conventions as cv
 from airgait_common.errors import ConfigError, InputError
 from airgait_control.model.geometry import JointRange, LegGeometry, MuscleGeometry
 
-MODEL_YAML = os.path.join(os.path.dirname(os.path.realpath(__file__)), '..', '..', 'config',
-                          'airgait_model.yaml')
+MODEL_YAML = os.path.join(
+    os.path.dirname(os.path.realpath(__file__)), '..', '..', 'config', 'airgait_model.yaml'
+)
 DEG = math.pi / 180.0
 
 
@@ -85,16 +86,24 @@ class VectorLeg:
             return MuscleGeometry(name, ac, bc, angle(p1, p2), rest_length_m)
         if name in ('knee_extensor', 'knee_flexor'):  # A thigh, B shank, C knee
             ca, cb = p1 - knee, p2 - knee
-            return MuscleGeometry(name, np.linalg.norm(ca), np.linalg.norm(cb), angle(ca, cb),
-                                  rest_length_m)
+            return MuscleGeometry(
+                name, np.linalg.norm(ca), np.linalg.norm(cb), angle(ca, cb), rest_length_m
+            )
         # bi-articular: B pelvis, A shank; C hip, D knee.
         b, a = p1, p2 - knee
         theta0 = angle(b, knee)
         side = 1.0 if name == 'rectus_femoris' else -1.0
         # ∠CDA measured from DC (straight up) towards the muscle's side, signed.
         alpha2 = math.atan2(side * a[0], a[1])
-        return MuscleGeometry(name, float(np.linalg.norm(b)), float(np.linalg.norm(a)), theta0,
-                              rest_length_m, gamma_rad=math.pi - alpha2, thigh_length_m=self.l1)
+        return MuscleGeometry(
+            name,
+            float(np.linalg.norm(b)),
+            float(np.linalg.norm(a)),
+            theta0,
+            rest_length_m,
+            gamma_rad=math.pi - alpha2,
+            thigh_length_m=self.l1,
+        )
 
 
 def random_vector_leg(rng):
@@ -104,20 +113,44 @@ def random_vector_leg(rng):
     knee = np.array([0.0, -l1])
     pts = {
         # pelvis point in front of / behind the hip, thigh point far down the thigh.
-        'hip_flexor': ('pelvis', (u(0.03, 0.08), u(-0.02, 0.04)),
-                       'thigh', (u(0.0, 0.03), -u(0.2, 0.35))),
-        'hip_extensor': ('pelvis', (-u(0.03, 0.08), u(-0.02, 0.04)),
-                         'thigh', (-u(0.0, 0.03), -u(0.2, 0.35))),
+        'hip_flexor': (
+            'pelvis',
+            (u(0.03, 0.08), u(-0.02, 0.04)),
+            'thigh',
+            (u(0.0, 0.03), -u(0.2, 0.35)),
+        ),
+        'hip_extensor': (
+            'pelvis',
+            (-u(0.03, 0.08), u(-0.02, 0.04)),
+            'thigh',
+            (-u(0.0, 0.03), -u(0.2, 0.35)),
+        ),
         # thigh point far above the knee, shank lever in front of / behind the knee.
-        'knee_extensor': ('thigh', (u(0.0, 0.03), -l1 + u(0.2, 0.35)),
-                          'shank', knee + (u(0.03, 0.06), u(-0.03, 0.04))),
-        'knee_flexor': ('thigh', (-u(0.0, 0.03), -l1 + u(0.2, 0.35)),
-                        'shank', knee + (-u(0.03, 0.06), u(-0.04, 0.03))),
+        'knee_extensor': (
+            'thigh',
+            (u(0.0, 0.03), -l1 + u(0.2, 0.35)),
+            'shank',
+            knee + (u(0.03, 0.06), u(-0.03, 0.04)),
+        ),
+        'knee_flexor': (
+            'thigh',
+            (-u(0.0, 0.03), -l1 + u(0.2, 0.35)),
+            'shank',
+            knee + (-u(0.03, 0.06), u(-0.04, 0.03)),
+        ),
         # pelvis lever and shank point (above or below the knee) in front / behind.
-        'rectus_femoris': ('pelvis', (u(0.03, 0.07), u(-0.02, 0.04)),
-                           'shank', knee + (u(0.02, 0.06), u(-0.05, 0.04))),
-        'hamstring': ('pelvis', (-u(0.03, 0.07), u(-0.02, 0.04)),
-                      'shank', knee + (-u(0.02, 0.06), u(-0.05, 0.04))),
+        'rectus_femoris': (
+            'pelvis',
+            (u(0.03, 0.07), u(-0.02, 0.04)),
+            'shank',
+            knee + (u(0.02, 0.06), u(-0.05, 0.04)),
+        ),
+        'hamstring': (
+            'pelvis',
+            (-u(0.03, 0.07), u(-0.02, 0.04)),
+            'shank',
+            knee + (-u(0.02, 0.06), u(-0.05, 0.04)),
+        ),
     }
     return VectorLeg(l1, pts)
 
@@ -153,19 +186,31 @@ def test_shipped_config_lengths_match_vector_kinematics(cfg, geo):
     # muscle's side (front = counter-clockwise from "down", back = clockwise).
     for name, side in (('hip_flexor', 1), ('hip_extensor', -1)):
         p = m[name]
-        pts[name] = ('pelvis', p['proximal_m'] * rot(down, side * p['theta0_rad']),
-                     'thigh', p['distal_m'] * down)
+        pts[name] = (
+            'pelvis',
+            p['proximal_m'] * rot(down, side * p['theta0_rad']),
+            'thigh',
+            p['distal_m'] * down,
+        )
     # Knee pair: thigh point on the thigh axis above the knee, shank lever θ0 from it
     # (front = clockwise from "up").
     for name, side in (('knee_extensor', 1), ('knee_flexor', -1)):
         p = m[name]
-        pts[name] = ('thigh', knee + p['proximal_m'] * up,
-                     'shank', knee + p['distal_m'] * rot(up, -side * p['theta0_rad']))
+        pts[name] = (
+            'thigh',
+            knee + p['proximal_m'] * up,
+            'shank',
+            knee + p['distal_m'] * rot(up, -side * p['theta0_rad']),
+        )
     for name, side in (('rectus_femoris', 1), ('hamstring', -1)):
         p = m[name]
         alpha2 = math.pi - p['gamma_rad']
-        pts[name] = ('pelvis', p['proximal_m'] * rot(down, side * p['theta0_rad']),
-                     'shank', knee + p['distal_m'] * rot(up, -side * alpha2))
+        pts[name] = (
+            'pelvis',
+            p['proximal_m'] * rot(down, side * p['theta0_rad']),
+            'shank',
+            knee + p['distal_m'] * rot(up, -side * alpha2),
+        )
     vleg = VectorLeg(l1, pts)
     rng = np.random.default_rng(20)
     for a, b in zip(*range_samples(rng, 300), strict=True):
@@ -173,33 +218,48 @@ def test_shipped_config_lengths_match_vector_kinematics(cfg, geo):
         assert geo.lengths(a, b) == pytest.approx(want, abs=1e-12, rel=0)
     # The shipped levers sit on the anatomical sides (x > 0: in front) standing: the
     # pelvis point of the hip pair, the shank point of the knee pair, both for the bi.
-    levers = {'hip_flexor': (0,), 'hip_extensor': (0,), 'knee_extensor': (1,),
-              'knee_flexor': (1,), 'rectus_femoris': (0, 1), 'hamstring': (0, 1)}
+    levers = {
+        'hip_flexor': (0,),
+        'hip_extensor': (0,),
+        'knee_extensor': (1,),
+        'knee_flexor': (1,),
+        'rectus_femoris': (0, 1),
+        'hamstring': (0, 1),
+    }
     front = {n: {bool(pts[n][2 * i + 1][0] > 0) for i in idx} for n, idx in levers.items()}
-    assert front == {'hip_flexor': {True}, 'hip_extensor': {False}, 'knee_extensor': {True},
-                     'knee_flexor': {False}, 'rectus_femoris': {True}, 'hamstring': {False}}
+    assert front == {
+        'hip_flexor': {True},
+        'hip_extensor': {False},
+        'knee_extensor': {True},
+        'knee_flexor': {False},
+        'rectus_femoris': {True},
+        'hamstring': {False},
+    }
 
 
 def test_paper_unsigned_beta_fails_when_shank_point_crosses_thigh_line():
     """Eq. (6)'s acos β is |β|: wrong once the shank attachment crosses the thigh line."""
     l1, ad, cb, theta0, gamma = 0.43, 0.04, 0.06, 100 * DEG, 30 * DEG  # A below the knee
-    rf = MuscleGeometry('rectus_femoris', cb, ad, theta0, 0.6, gamma_rad=gamma,
-                        thigh_length_m=l1)
-    pts = {'rectus_femoris': ('pelvis', cb * rot(np.array([0.0, -1.0]), theta0),
-                              'shank', np.array([0.0, -l1])
-                              + ad * rot(np.array([0.0, 1.0]), -(math.pi - gamma)))}
+    rf = MuscleGeometry('rectus_femoris', cb, ad, theta0, 0.6, gamma_rad=gamma, thigh_length_m=l1)
+    pts = {
+        'rectus_femoris': (
+            'pelvis',
+            cb * rot(np.array([0.0, -1.0]), theta0),
+            'shank',
+            np.array([0.0, -l1]) + ad * rot(np.array([0.0, 1.0]), -(math.pi - gamma)),
+        )
+    }
     vleg = VectorLeg(l1, pts)
 
     def paper(qh, qk):
         alpha2 = math.pi - gamma + qk
-        ac = math.sqrt(ad ** 2 + l1 ** 2 - 2 * ad * l1 * math.cos(alpha2))
-        beta = math.acos((l1 ** 2 + ac ** 2 - ad ** 2) / (2 * l1 * ac))
+        ac = math.sqrt(ad**2 + l1**2 - 2 * ad * l1 * math.cos(alpha2))
+        beta = math.acos((l1**2 + ac**2 - ad**2) / (2 * l1 * ac))
         alpha3 = theta0 - qh - beta
-        return math.sqrt(ac ** 2 + cb ** 2 - 2 * ac * cb * math.cos(alpha3))
+        return math.sqrt(ac**2 + cb**2 - 2 * ac * cb * math.cos(alpha3))
 
     for qk in (0.0, 10 * DEG, 25 * DEG):  # A still in front of the thigh line
-        assert paper(0.2, qk) == pytest.approx(vleg.length('rectus_femoris', 0.2, qk),
-                                               abs=1e-12)
+        assert paper(0.2, qk) == pytest.approx(vleg.length('rectus_femoris', 0.2, qk), abs=1e-12)
     for qk in (45 * DEG, 70 * DEG, 90 * DEG):  # A behind it: α2 > π
         true = vleg.length('rectus_femoris', 0.2, qk)
         assert abs(paper(0.2, qk) - true) > 1e-4
@@ -245,8 +305,9 @@ def test_virtual_work(geo):
         dq = rng.normal(size=2) * 1e-5
         _, _, arm_h, arm_k = geo.evaluate(a, b)
         tau = (np.dot(forces, arm_h), np.dot(forces, arm_k))
-        dl = (np.array(geo.lengths(a + dq[0], b + dq[1]))
-              - np.array(geo.lengths(a - dq[0], b - dq[1])))
+        dl = np.array(geo.lengths(a + dq[0], b + dq[1])) - np.array(
+            geo.lengths(a - dq[0], b - dq[1])
+        )
         work_muscles = float(np.dot(forces, dl))
         work_joints = -2.0 * (tau[0] * dq[0] + tau[1] * dq[1])
         assert work_muscles == pytest.approx(work_joints, rel=1e-6, abs=1e-10)
@@ -337,10 +398,12 @@ def test_shipped_config_contraction_window(cfg, geo, capsys):
     with capsys.disabled():
         print('\nmuscle           length (m)     contraction    hip arm (cm)   knee arm (cm)')
         for i, name in enumerate(cv.MUSCLES):
-            print(f'{name:15s}  {lengths[:, i].min():.3f}-{lengths[:, i].max():.3f}    '
-                  f'{ks[:, i].min():.3f}-{ks[:, i].max():.3f}    '
-                  f'{100 * arm_h[:, i].min():+.1f}..{100 * arm_h[:, i].max():+.1f}    '
-                  f'{100 * arm_k[:, i].min():+.1f}..{100 * arm_k[:, i].max():+.1f}')
+            print(
+                f'{name:15s}  {lengths[:, i].min():.3f}-{lengths[:, i].max():.3f}    '
+                f'{ks[:, i].min():.3f}-{ks[:, i].max():.3f}    '
+                f'{100 * arm_h[:, i].min():+.1f}..{100 * arm_h[:, i].max():+.1f}    '
+                f'{100 * arm_k[:, i].min():+.1f}..{100 * arm_k[:, i].max():+.1f}'
+            )
     assert ks.min() >= 0.0
     assert ks.max() <= 0.28
     for i, m in enumerate(geo.muscles):
@@ -393,39 +456,57 @@ def _with(cfg, path, value):
     return out
 
 
-@pytest.mark.parametrize('path, value, match', [
-    ('muscles.hip_flexor.proximal_m', _DELETE, r'muscles\.hip_flexor\.proximal_m: missing'),
-    ('muscles.hip_flexor.distal_m', -0.3, r'muscles\.hip_flexor\.distal_m'),
-    ('muscles.knee_flexor.rest_length_m', 0.0, r'muscles\.knee_flexor\.rest_length_m'),
-    ('muscles.knee_flexor.theta0_rad', 4.0, r'muscles\.knee_flexor\.theta0_rad'),
-    ('muscles.hamstring.gamma_rad', _DELETE, r'muscles\.hamstring\.gamma_rad: missing'),
-    ('muscles.hip_flexor.gamma_rad', 0.5, r'muscles\.hip_flexor\.gamma_rad: unknown key'),
-    ('muscles.hip_flexor.rest_length', 0.3, r'muscles\.hip_flexor\.rest_length: unknown'),
-    ('muscles.vastus', {'proximal_m': 0.1}, r'muscles\.vastus: unknown muscle'),
-    ('muscles.rectus_femoris', _DELETE, r'muscles\.rectus_femoris: missing'),
-    ('muscles.hip_flexor.distal_m', 0.5, r'muscles\.hip_flexor\.distal_m.*beyond the thigh'),
-    ('muscles.knee_flexor.distal_m', 0.5, r'muscles\.knee_flexor\.distal_m.*beyond the shank'),
-    ('muscles.hip_extensor.distal_m', 0.06, r'muscles\.hip_extensor\.distal_m.*reaches 0'),
-    ('muscles.rectus_femoris.proximal_m', 0.40,
-     r'muscles\.rectus_femoris\.proximal_m.*reach 0'),
-    # Rest length shorter than the muscle: negative contraction.
-    ('muscles.hip_flexor.rest_length_m', 0.30,
-     r'muscles\.hip_flexor\.rest_length_m.*negative.*>= 0\.33'),
-    ('muscles.hamstring.rest_length_m', 0.45, r'muscles\.hamstring\.rest_length_m'),
-    # Rest length far too long: contraction beyond the McKibben limit.
-    ('muscles.knee_extensor.rest_length_m', 0.6,
-     r'muscles\.knee_extensor: contraction reaches'),
-    # The line of pull crosses the joint within the range.
-    ('muscles.knee_extensor.theta0_rad', 120 * DEG,
-     r'muscles\.knee_extensor\.theta0_rad: the knee moment arm changes sign'),
-    ('muscles.rectus_femoris.gamma_rad', 60 * DEG,
-     r'muscles\.rectus_femoris\.theta0_rad.*knee moment arm changes sign'),
-    ('joint_limits.hip_max_rad', -0.5, r'joint_limits\.hip_max_rad'),
-    ('joint_limits.knee_min_rad', 'zero', r'joint_limits\.knee_min_rad'),
-    ('joint_limits.ankle_max_rad', 0.3, r'joint_limits\.ankle_max_rad: unknown key'),
-    ('leg.thigh.length_m', _DELETE, r'leg\.thigh\.length_m: missing'),
-    ('muscles', _DELETE, r'muscles: missing'),
-])
+@pytest.mark.parametrize(
+    'path, value, match',
+    [
+        ('muscles.hip_flexor.proximal_m', _DELETE, r'muscles\.hip_flexor\.proximal_m: missing'),
+        ('muscles.hip_flexor.distal_m', -0.3, r'muscles\.hip_flexor\.distal_m'),
+        ('muscles.knee_flexor.rest_length_m', 0.0, r'muscles\.knee_flexor\.rest_length_m'),
+        ('muscles.knee_flexor.theta0_rad', 4.0, r'muscles\.knee_flexor\.theta0_rad'),
+        ('muscles.hamstring.gamma_rad', _DELETE, r'muscles\.hamstring\.gamma_rad: missing'),
+        ('muscles.hip_flexor.gamma_rad', 0.5, r'muscles\.hip_flexor\.gamma_rad: unknown key'),
+        ('muscles.hip_flexor.rest_length', 0.3, r'muscles\.hip_flexor\.rest_length: unknown'),
+        ('muscles.vastus', {'proximal_m': 0.1}, r'muscles\.vastus: unknown muscle'),
+        ('muscles.rectus_femoris', _DELETE, r'muscles\.rectus_femoris: missing'),
+        ('muscles.hip_flexor.distal_m', 0.5, r'muscles\.hip_flexor\.distal_m.*beyond the thigh'),
+        ('muscles.knee_flexor.distal_m', 0.5, r'muscles\.knee_flexor\.distal_m.*beyond the shank'),
+        ('muscles.hip_extensor.distal_m', 0.06, r'muscles\.hip_extensor\.distal_m.*reaches 0'),
+        (
+            'muscles.rectus_femoris.proximal_m',
+            0.40,
+            r'muscles\.rectus_femoris\.proximal_m.*reach 0',
+        ),
+        # Rest length shorter than the muscle: negative contraction.
+        (
+            'muscles.hip_flexor.rest_length_m',
+            0.30,
+            r'muscles\.hip_flexor\.rest_length_m.*negative.*>= 0\.33',
+        ),
+        ('muscles.hamstring.rest_length_m', 0.45, r'muscles\.hamstring\.rest_length_m'),
+        # Rest length far too long: contraction beyond the McKibben limit.
+        (
+            'muscles.knee_extensor.rest_length_m',
+            0.6,
+            r'muscles\.knee_extensor: contraction reaches',
+        ),
+        # The line of pull crosses the joint within the range.
+        (
+            'muscles.knee_extensor.theta0_rad',
+            120 * DEG,
+            r'muscles\.knee_extensor\.theta0_rad: the knee moment arm changes sign',
+        ),
+        (
+            'muscles.rectus_femoris.gamma_rad',
+            60 * DEG,
+            r'muscles\.rectus_femoris\.theta0_rad.*knee moment arm changes sign',
+        ),
+        ('joint_limits.hip_max_rad', -0.5, r'joint_limits\.hip_max_rad'),
+        ('joint_limits.knee_min_rad', 'zero', r'joint_limits\.knee_min_rad'),
+        ('joint_limits.ankle_max_rad', 0.3, r'joint_limits\.ankle_max_rad: unknown key'),
+        ('leg.thigh.length_m', _DELETE, r'leg\.thigh\.length_m: missing'),
+        ('muscles', _DELETE, r'muscles: missing'),
+    ],
+)
 def test_bad_config_names_the_key(cfg, path, value, match):
     with pytest.raises(ConfigError, match=match):
         LegGeometry.from_dict(_with(cfg, path, value))

@@ -28,6 +28,7 @@ def t4():
 
 # -- time shift ---------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize('delay', [0.037, 0.0373, 0.0, 0.0005, 0.2487])
 def test_time_shift_of_delayed_sine(t4, delay):
     # 37.3 ms is 37.3 samples: the sub-sample parabola has to find the 0.3.
@@ -84,22 +85,28 @@ def test_time_shift_search_window(t4):
     assert m['knee']['time_shift_at_limit'] is False
 
 
-@pytest.mark.parametrize('args, fragment', [
-    ((np.arange(10.0), np.zeros(10), np.zeros(9)), 'differ in shape'),
-    ((np.arange(5.0), np.arange(5.0), np.arange(5.0)), 'at least'),
-    ((np.arange(20.0), np.r_[np.arange(19.0), np.nan], np.arange(20.0)), 'NaN'),
-    ((np.r_[np.arange(10.0), 5.0, np.arange(11.0, 20.0)], np.arange(20.0), np.arange(20.0)),
-     'strictly increasing'),
-    ((np.arange(20.0), np.zeros(20), np.arange(20.0), 3.0), 'constant'),
-    ((np.arange(20.0), np.arange(20.0), np.arange(20.0)), 'shorter than one sample'),
-    ((np.arange(30.0), np.arange(30.0), np.arange(30.0), -1.0), 'max_lag_s'),
-])
+@pytest.mark.parametrize(
+    'args, fragment',
+    [
+        ((np.arange(10.0), np.zeros(10), np.zeros(9)), 'differ in shape'),
+        ((np.arange(5.0), np.arange(5.0), np.arange(5.0)), 'at least'),
+        ((np.arange(20.0), np.r_[np.arange(19.0), np.nan], np.arange(20.0)), 'NaN'),
+        (
+            (np.r_[np.arange(10.0), 5.0, np.arange(11.0, 20.0)], np.arange(20.0), np.arange(20.0)),
+            'strictly increasing',
+        ),
+        ((np.arange(20.0), np.zeros(20), np.arange(20.0), 3.0), 'constant'),
+        ((np.arange(20.0), np.arange(20.0), np.arange(20.0)), 'shorter than one sample'),
+        ((np.arange(30.0), np.arange(30.0), np.arange(30.0), -1.0), 'max_lag_s'),
+    ],
+)
 def test_time_shift_errors(args, fragment):
     with pytest.raises(InputError, match=fragment):
         time_shift(*args)
 
 
 # -- RMSE ---------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize('c', [0.0, 0.03, -1.7])
 def test_rmse_of_constant_offset(t4, c):
@@ -124,6 +131,7 @@ def test_rmse_per_column():
 
 # -- peak excursion -----------------------------------------------------------------------
 
+
 @pytest.mark.parametrize('scale, expected', [(0.9, -10.0), (1.2, 20.0), (1.0, 0.0)])
 def test_peak_excursion_error_of_scaled_signal(t4, scale, expected):
     # An offset does not change the range; only the scale does.
@@ -143,6 +151,7 @@ def test_peak_excursion_error_constant_reference():
 
 
 # -- tracking_metrics ---------------------------------------------------------------------
+
 
 def test_tracking_metrics_on_known_signals():
     period = 2.0
@@ -168,9 +177,11 @@ def test_tracking_metrics_on_known_signals():
     # the same (post-settle) samples, and the max error 0.1 × its largest deviation.
     kept = ref[n_discarded:, 1]
     assert knee['rmse_deg'] == pytest.approx(
-        math.degrees(0.1 * np.sqrt(np.mean((kept - mean_k) ** 2))), rel=1e-9)
+        math.degrees(0.1 * np.sqrt(np.mean((kept - mean_k) ** 2))), rel=1e-9
+    )
     assert knee['max_abs_error_deg'] == pytest.approx(
-        math.degrees(0.1 * np.max(np.abs(kept - mean_k))), rel=1e-9)
+        math.degrees(0.1 * np.max(np.abs(kept - mean_k))), rel=1e-9
+    )
     assert hip['rmse_deg'] > 2.0  # offset plus the delay's error
 
 
@@ -193,13 +204,16 @@ def test_tracking_metrics_locked_joint_keeps_other_joint(t4):
     assert m['knee']['rmse_deg'] == 0.0
 
 
-@pytest.mark.parametrize('kind, fragment', [
-    ('short_meas', 'has 3999 samples'),
-    ('one_col', r'shape \(N, 2\)'),
-    ('nan', 'NaN'),
-    ('settle', 'leaves'),
-    ('neg_settle', 'settle_s'),
-])
+@pytest.mark.parametrize(
+    'kind, fragment',
+    [
+        ('short_meas', 'has 3999 samples'),
+        ('one_col', r'shape \(N, 2\)'),
+        ('nan', 'NaN'),
+        ('settle', 'leaves'),
+        ('neg_settle', 'settle_s'),
+    ],
+)
 def test_tracking_metrics_errors(t4, kind, fragment):
     ref = np.column_stack([sine(t4), sine(t4)])
     meas = ref.copy()

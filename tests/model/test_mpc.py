@@ -29,8 +29,13 @@ def model():
 
 
 def _couple(model, **changes):
-    settings = LawSettings(base_force_n=300.0, regulator_tau_s=0.1,
-                           regulator_dead_time_s=0.02, max_slew_pa_per_s=5e6, **changes)
+    settings = LawSettings(
+        base_force_n=300.0,
+        regulator_tau_s=0.1,
+        regulator_dead_time_s=0.02,
+        max_slew_pa_per_s=5e6,
+        **changes,
+    )
     return CoupleControlLaw(model.dynamics, model.geometry, model.fit, settings)
 
 
@@ -73,8 +78,8 @@ def test_knots_and_interpolation():
     np.testing.assert_allclose(t.sum(axis=1), 1.0)
     z = np.arange(len(steps), dtype=float) ** 2
     u = t @ z
-    np.testing.assert_allclose(u[steps], z)            # knots are hit
-    assert np.all(np.diff(u) >= 0.0)                   # linear in between, monotone here
+    np.testing.assert_allclose(u[steps], z)  # knots are hit
+    assert np.all(np.diff(u) >= 0.0)  # linear in between, monotone here
     with pytest.raises(ConfigError):
         knot_steps(1, 8)
 
@@ -94,8 +99,10 @@ def test_linearization_matches_the_forward_dynamics(model):
     def accel(qq, vv, pp):
         _, kk, ah, ak = model.geometry.evaluate(qq[0], qq[1])
         f = [model.fit.force(pp[i], kk[i]) for i in range(6)]
-        tau = (sum(fi * a for fi, a in zip(f, ah, strict=True)),
-               sum(fi * a for fi, a in zip(f, ak, strict=True)))
+        tau = (
+            sum(fi * a for fi, a in zip(f, ah, strict=True)),
+            sum(fi * a for fi, a in zip(f, ak, strict=True)),
+        )
         return np.array(model.dynamics.forward_dynamics(tuple(qq), tuple(vv), tau))
 
     for k in range(n):
@@ -124,10 +131,11 @@ def test_pressure_prediction_is_the_simulated_regulators(model):
     rng = np.random.default_rng(5)
     start = rng.uniform(0.0, 3e5, 6)
     pending = rng.uniform(0.0, 6e5, (d, 6))
-    z = rng.uniform(0.0, 6.0, (nk, 6))                # knots, in units of 1e5 Pa
-    u = law._t @ z * 1e5                               # commands u_0 .. u_{n_in-1}
-    p_pred = law._f_p0[:, None] * start + law._f_pend @ pending + \
-        (law._h @ z) * 1e5                             # pressure at the start of step j
+    z = rng.uniform(0.0, 6.0, (nk, 6))  # knots, in units of 1e5 Pa
+    u = law._t @ z * 1e5  # commands u_0 .. u_{n_in-1}
+    p_pred = (
+        law._f_p0[:, None] * start + law._f_pend @ pending + (law._h @ z) * 1e5
+    )  # pressure at the start of step j
     reg = PressureRegulators(6, 0.1, 0.02, 0.001)
     reg.restore(start, list(pending), 5)
     sim = []
@@ -148,8 +156,14 @@ def _walk(law, period, duration, seed=1):
 
 
 def test_mpc_respects_range_and_slew_and_beats_the_couple_law_at_1s(model):
-    couple = _couple(model, kp_hip_nm_per_rad=40.0, kp_knee_nm_per_rad=20.0,
-                     kd_hip_nms_per_rad=2.0, kd_knee_nms_per_rad=1.0, biarticular_share=0.8)
+    couple = _couple(
+        model,
+        kp_hip_nm_per_rad=40.0,
+        kp_knee_nm_per_rad=20.0,
+        kd_hip_nms_per_rad=2.0,
+        kd_knee_nms_per_rad=1.0,
+        biarticular_share=0.8,
+    )
     mpc = PredictiveCoupleLaw(couple, DT, MpcSettings(mpc_budget_s=0.0))
     trace = _walk(mpc, 1.0, 3.0)
     p = trace.data[:, 9:15]
@@ -160,8 +174,14 @@ def test_mpc_respects_range_and_slew_and_beats_the_couple_law_at_1s(model):
     step = np.abs(np.diff(p, axis=0)).max(axis=1)
     assert np.mean(step <= 5e6 * DT + 1e-6) > 0.95
     m_mpc = trace.metrics()
-    couple2 = _couple(model, kp_hip_nm_per_rad=40.0, kp_knee_nm_per_rad=20.0,
-                      kd_hip_nms_per_rad=2.0, kd_knee_nms_per_rad=1.0, biarticular_share=0.8)
+    couple2 = _couple(
+        model,
+        kp_hip_nm_per_rad=40.0,
+        kp_knee_nm_per_rad=20.0,
+        kd_hip_nms_per_rad=2.0,
+        kd_knee_nms_per_rad=1.0,
+        biarticular_share=0.8,
+    )
     m_couple = _walk(couple2, 1.0, 3.0).metrics()
     # The couple law behind the slew limit at 1 s: about 9 / 12 deg; the MPC a third.
     for joint in ('hip', 'knee'):
@@ -170,19 +190,26 @@ def test_mpc_respects_range_and_slew_and_beats_the_couple_law_at_1s(model):
 
 class _Result:
     def __init__(self, status, status_val, x):
-        self.info = type('Info', (), {'status': status, 'status_val': status_val,
-                                      'iter': 3, 'solve_time': 1e-4})()
+        self.info = type(
+            'Info', (), {'status': status, 'status_val': status_val, 'iter': 3, 'solve_time': 1e-4}
+        )()
         self.x = x
 
 
-@pytest.mark.parametrize('status, val, reason', [
-    ('primal infeasible', 3, 'infeasible'), ('time limit reached', 8, 'timeout'),
-    ('problem non convex', 9, 'unsolved'), ('solved', 1, 'non-finite')])
+@pytest.mark.parametrize(
+    'status, val, reason',
+    [
+        ('primal infeasible', 3, 'infeasible'),
+        ('time limit reached', 8, 'timeout'),
+        ('problem non convex', 9, 'unsolved'),
+        ('solved', 1, 'non-finite'),
+    ],
+)
 def test_a_failed_solve_falls_back_to_the_couple_law(model, status, val, reason):
     law = _mpc(model)
     args = (0.1, 0.3, 0.5, -0.2, 0.0, 1.0, 0.1, 0.3, 0.5, -0.2)
     law.set_phase(0.2, 1.0)
-    law.command(DT, *flat(*args))                             # builds the QP
+    law.command(DT, *flat(*args))  # builds the QP
     x = np.full(law._nz, math.nan) if reason == 'non-finite' else np.zeros(law._nz)
     law._solver.solve = lambda **_: _Result(status, val, x)
     want = copy.deepcopy(law.couple).command(DT, *flat(*args)).pressures
@@ -194,9 +221,10 @@ def test_a_failed_solve_falls_back_to_the_couple_law(model, status, val, reason)
 
 
 def test_a_step_past_its_budget_falls_back(model):
-    ticks = iter(np.arange(0.0, 100.0, 0.01))        # 10 ms between clock reads
-    law = PredictiveCoupleLaw(_couple(model), DT, MpcSettings(mpc_budget_s=0.002),
-                              clock=lambda: next(ticks))
+    ticks = iter(np.arange(0.0, 100.0, 0.01))  # 10 ms between clock reads
+    law = PredictiveCoupleLaw(
+        _couple(model), DT, MpcSettings(mpc_budget_s=0.002), clock=lambda: next(ticks)
+    )
     law.set_phase(0.2, 1.0)
     out = law.command(DT, *flat(0.1, 0.3, 0.5, -0.2, 0.0, 1.0, 0.1, 0.3, 0.5, -0.2))
     assert law.last.fallback == 'timeout' and law.fallback_counts['timeout'] == 1
@@ -210,9 +238,14 @@ def test_bad_input_and_bad_settings_are_refused(model):
         law.command(DT, *flat(0.1, 0.3, 0.5, -0.2, 0.0, 1.0, math.nan, 0.3, 0.5, -0.2))
     with pytest.raises(InputError):
         law.observe([1.0] * 5)
-    for bad in ({'mpc_horizon_s': 0.0}, {'mpc_knots': 1}, {'mpc_weight_angle_per_rad2': 0.0},
-                {'mpc_min_force_n': math.nan}, {'mpc_disturbance_gain': 2.0},
-                {'mpc_max_iterations': 2.5}):
+    for bad in (
+        {'mpc_horizon_s': 0.0},
+        {'mpc_knots': 1},
+        {'mpc_weight_angle_per_rad2': 0.0},
+        {'mpc_min_force_n': math.nan},
+        {'mpc_disturbance_gain': 2.0},
+        {'mpc_max_iterations': 2.5},
+    ):
         with pytest.raises(ConfigError):
             MpcSettings(**bad)
 
@@ -248,7 +281,7 @@ def test_a_late_step_advances_the_regulator_model_by_the_time_elapsed(model):
         law.reset_regulators(0.0)
         law.observe([2e5] * 6)
     for _ in range(3):
-        on_time.observe(on_time._sent)       # the same command held three more steps
+        on_time.observe(on_time._sent)  # the same command held three more steps
     assert late.elapse(4 * DT) == 3
     np.testing.assert_allclose(late._p, on_time._p)
     np.testing.assert_allclose(np.array(late._pending), np.array(on_time._pending))

@@ -26,8 +26,17 @@ PAPER_TERMS = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2), (2, 1), (1, 2), (
 def poly23_reference(p, k):
     """Eq. (1) written out term by term (independent of the module's term ordering)."""
     a1, a2, a3, a4, a5, a6, a7, a8, a9 = POLY23_SI
-    return (a1 + a2 * p + a3 * k + a4 * p**2 + a5 * p * k + a6 * k**2 + a7 * p**2 * k
-            + a8 * p * k**2 + a9 * k**3)
+    return (
+        a1
+        + a2 * p
+        + a3 * k
+        + a4 * p**2
+        + a5 * p * k
+        + a6 * k**2
+        + a7 * p**2 * k
+        + a8 * p * k**2
+        + a9 * k**3
+    )
 
 
 def tondu_force(p, k, r0=0.01, alpha0_deg=23.0):
@@ -68,24 +77,38 @@ def poly24_fit():
 
 def negative_b_fit():
     """f = 1e-9 p^2 - 1e-4 p + 50 k on p in [1e5, 6e5]: B < 0 but df/dp > 0 (root q/A)."""
-    return mf.PamFit(deg_x=2, deg_y=1, coefficients=(0.0, -1.0e-4, 50.0, 1.0e-9, 0.0),
-                     pressure_range_pa=(1.0e5, P_MAX), contraction_range=(0.0, K_MAX),
-                     rmse_n=0.0)
+    return mf.PamFit(
+        deg_x=2,
+        deg_y=1,
+        coefficients=(0.0, -1.0e-4, 50.0, 1.0e-9, 0.0),
+        pressure_range_pa=(1.0e5, P_MAX),
+        contraction_range=(0.0, K_MAX),
+        rmse_n=0.0,
+    )
 
 
 def a_crossing_fit():
     """poly23 with A(k) = a4 + a7 k = 2e-9 (k - 0.1), changing sign inside the range."""
-    return mf.PamFit(deg_x=2, deg_y=3,
-                     coefficients=(10.0, 2.0e-3, -100.0, -2.0e-10, 0.0, 0.0, 2.0e-9, 0.0, 0.0),
-                     pressure_range_pa=(0.0, P_MAX), contraction_range=(0.0, K_MAX),
-                     rmse_n=0.0)
+    return mf.PamFit(
+        deg_x=2,
+        deg_y=3,
+        coefficients=(10.0, 2.0e-3, -100.0, -2.0e-10, 0.0, 0.0, 2.0e-9, 0.0, 0.0),
+        pressure_range_pa=(0.0, P_MAX),
+        contraction_range=(0.0, K_MAX),
+        rmse_n=0.0,
+    )
 
 
 def non_monotone_fit():
     """f = 3e-3 p - 4e-9 p^2: df/dp < 0 above 3.75e5 Pa."""
-    return mf.PamFit(deg_x=2, deg_y=1, coefficients=(0.0, 3.0e-3, 0.0, -4.0e-9, 0.0),
-                     pressure_range_pa=(0.0, P_MAX), contraction_range=(0.0, K_MAX),
-                     rmse_n=0.0)
+    return mf.PamFit(
+        deg_x=2,
+        deg_y=1,
+        coefficients=(0.0, 3.0e-3, 0.0, -4.0e-9, 0.0),
+        pressure_range_pa=(0.0, P_MAX),
+        contraction_range=(0.0, K_MAX),
+        rmse_n=0.0,
+    )
 
 
 FITS = {
@@ -98,16 +121,15 @@ FITS = {
 INVERTIBLE = ('realistic', 'linear', 'poly24', 'negative_b')
 
 any_float = st.floats(allow_nan=True, allow_infinity=True)
-slow = settings(deadline=None, max_examples=300,
-                suppress_health_check=[HealthCheck.too_slow])
+slow = settings(deadline=None, max_examples=300, suppress_health_check=[HealthCheck.too_slow])
 
 
 # ---- term sets ----------------------------------------------------------------------
 
+
 def test_poly23_terms_are_the_papers_eq1_order():
     assert mf.term_exponents(2, 3) == PAPER_TERMS
-    assert mf.term_names(2, 3) == ('1', 'x', 'y', 'x^2', 'x*y', 'y^2', 'x^2*y', 'x*y^2',
-                                   'y^3')
+    assert mf.term_names(2, 3) == ('1', 'x', 'y', 'x^2', 'x*y', 'y^2', 'x^2*y', 'x*y^2', 'y^3')
 
 
 def test_small_term_sets_match_matlab_documentation():
@@ -115,8 +137,17 @@ def test_small_term_sets_match_matlab_documentation():
     # MATLAB poly21: p00 + p10*x + p01*y + p20*x^2 + p11*x*y
     assert mf.term_exponents(2, 1) == ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1))
     # MATLAB poly32: ... + p20*x^2 + p11*x*y + p02*y^2 + p30*x^3 + p21*x^2*y + p12*x*y^2
-    assert mf.term_exponents(3, 2) == ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2),
-                                       (3, 0), (2, 1), (1, 2))
+    assert mf.term_exponents(3, 2) == (
+        (0, 0),
+        (1, 0),
+        (0, 1),
+        (2, 0),
+        (1, 1),
+        (0, 2),
+        (3, 0),
+        (2, 1),
+        (1, 2),
+    )
 
 
 @pytest.mark.parametrize('deg_x', range(6))
@@ -139,6 +170,7 @@ def test_term_exponents_rejects_bad_degree(bad):
 
 # ---- fitting ------------------------------------------------------------------------
 
+
 def test_exact_poly23_is_recovered_in_si():
     p, k = grid()
     fit = fd.fit_surface(p, k, poly23_reference(p, k), 2, 3)
@@ -148,8 +180,7 @@ def test_exact_poly23_is_recovered_in_si():
     assert fit.pressure_range_pa == (0.0, P_MAX)
     assert fit.contraction_range == (0.0, K_MAX)
     for pp, kk in [(0.0, 0.0), (1.234e5, 0.0567), (P_MAX, K_MAX), (7.0e5, 0.3)]:
-        assert fit.force(pp, kk) == pytest.approx(poly23_reference(pp, kk), rel=1e-10,
-                                                  abs=1e-8)
+        assert fit.force(pp, kk) == pytest.approx(poly23_reference(pp, kk), rel=1e-10, abs=1e-8)
 
 
 @pytest.mark.parametrize('deg_x, deg_y', [(1, 1), (1, 4), (2, 2), (2, 4), (3, 3), (2, 5)])
@@ -158,8 +189,9 @@ def test_exact_recovery_other_degrees(deg_x, deg_y):
     exps = mf.term_exponents(deg_x, deg_y)
     # scaled coefficients of order one, converted to SI by the known column scales
     scaled = rng.uniform(0.5, 2.0, len(exps)) * rng.choice([-1.0, 1.0], len(exps))
-    si = np.array([c * 1000.0 / (P_MAX**a * K_MAX**b)
-                   for c, (a, b) in zip(scaled, exps, strict=True)])
+    si = np.array(
+        [c * 1000.0 / (P_MAX**a * K_MAX**b) for c, (a, b) in zip(scaled, exps, strict=True)]
+    )
     p, k = grid(31, 29)
     f = sum(c * p**a * k**b for c, (a, b) in zip(si, exps, strict=True))
     fit = fd.fit_surface(p, k, f, deg_x, deg_y)
@@ -196,15 +228,18 @@ def test_fit_needs_enough_points():
         fd.fit_surface(p, k, p * 1e-3, 2, 3)
 
 
-@pytest.mark.parametrize('case, match', [
-    ('unequal', 'equal lengths'),
-    ('two_d', '1-D'),
-    ('nan', 'non-finite value nan at index 3'),
-    ('percent', 'fraction'),
-    ('bar', 'Pa'),
-    ('rank', 'distinct pressures'),
-    ('text', 'expected numbers'),
-])
+@pytest.mark.parametrize(
+    'case, match',
+    [
+        ('unequal', 'equal lengths'),
+        ('two_d', '1-D'),
+        ('nan', 'non-finite value nan at index 3'),
+        ('percent', 'fraction'),
+        ('bar', 'Pa'),
+        ('rank', 'distinct pressures'),
+        ('text', 'expected numbers'),
+    ],
+)
 def test_fit_rejects_bad_samples(case, match):
     p, k = grid()
     f = tondu_force(p, k)
@@ -220,7 +255,7 @@ def test_fit_rejects_bad_samples(case, match):
     elif case == 'bar':
         p = p / 1e5
     elif case == 'rank':
-        p = np.where(p > 3e5, P_MAX, 0.0)     # only two distinct pressures for deg_x = 2
+        p = np.where(p > 3e5, P_MAX, 0.0)  # only two distinct pressures for deg_x = 2
     elif case == 'text':
         f = ['a'] * p.size
     with pytest.raises(InputError, match=match):
@@ -229,8 +264,16 @@ def test_fit_rejects_bad_samples(case, match):
 
 def test_fit_uses_given_domain_and_source():
     p, k = grid()
-    fit = fd.fit_surface(p, k, tondu_force(p, k), 1, 2, pressure_range_pa=(1e4, 5e5),
-                         contraction_range=(0.02, 0.2), source='bench 3')
+    fit = fd.fit_surface(
+        p,
+        k,
+        tondu_force(p, k),
+        1,
+        2,
+        pressure_range_pa=(1e4, 5e5),
+        contraction_range=(0.02, 0.2),
+        source='bench 3',
+    )
     assert fit.pressure_range_pa == (1e4, 5e5)
     assert fit.contraction_range == (0.02, 0.2)
     assert fit.source == 'bench 3'
@@ -240,19 +283,30 @@ def test_fit_uses_given_domain_and_source():
 
 def test_pamfit_constructor_validates():
     with pytest.raises(ConfigError, match='PamFit.coefficients: poly23 has 9 terms, got 3'):
-        mf.PamFit(deg_x=2, deg_y=3, coefficients=(1.0, 2.0, 3.0),
-                  pressure_range_pa=(0.0, P_MAX), contraction_range=(0.0, K_MAX), rmse_n=0.0)
+        mf.PamFit(
+            deg_x=2,
+            deg_y=3,
+            coefficients=(1.0, 2.0, 3.0),
+            pressure_range_pa=(0.0, P_MAX),
+            contraction_range=(0.0, K_MAX),
+            rmse_n=0.0,
+        )
     with pytest.raises(ConfigError, match='PamFit.rmse_n'):
-        mf.PamFit(deg_x=1, deg_y=1, coefficients=(1.0, 2.0, 3.0),
-                  pressure_range_pa=(0.0, P_MAX), contraction_range=(0.0, K_MAX),
-                  rmse_n=math.nan)
+        mf.PamFit(
+            deg_x=1,
+            deg_y=1,
+            coefficients=(1.0, 2.0, 3.0),
+            pressure_range_pa=(0.0, P_MAX),
+            contraction_range=(0.0, K_MAX),
+            rmse_n=math.nan,
+        )
 
 
 # ---- evaluation ---------------------------------------------------------------------
 
+
 @pytest.mark.parametrize('name', sorted(FITS))
-@given(p=st.lists(st.floats(-1e6, 1e6), min_size=1, max_size=20),
-       k=st.floats(-0.5, 0.5))
+@given(p=st.lists(st.floats(-1e6, 1e6), min_size=1, max_size=20), k=st.floats(-0.5, 0.5))
 @slow
 def test_force_and_slope_scalar_equal_batch(name, p, k):
     fit = FITS[name]
@@ -285,6 +339,7 @@ def test_force_rejects_non_finite_input():
 
 # ---- inversion ----------------------------------------------------------------------
 
+
 @pytest.mark.parametrize('name', INVERTIBLE)
 def test_invertible_fits_pass_the_check(name):
     FITS[name].check_invertible()
@@ -315,8 +370,7 @@ def test_pressure_matches_a_bracketing_solver(name, u, v):
     p, flag = fit.pressure(target, k)
     assert flag == mf.PRESSURE_EXACT
     if f_lo < target < f_hi:
-        ref = brentq(lambda x: fit.force(x, k) - target, p_min, p_max, xtol=1e-9,
-                     rtol=1e-14)
+        ref = brentq(lambda x: fit.force(x, k) - target, p_min, p_max, xtol=1e-9, rtol=1e-14)
         assert p == pytest.approx(ref, rel=1e-9, abs=1e-6)
 
 
@@ -342,12 +396,19 @@ def test_clamping_and_safe_values():
     assert fit.pressure(-50.0, 0.1) == (p_min, mf.PRESSURE_CLAMPED_LOW)
     assert fit.pressure(1e9, 0.1) == (p_max, mf.PRESSURE_CLAMPED_HIGH)
     assert fit.pressure(1e308, 0.1) == (p_max, mf.PRESSURE_CLAMPED_HIGH)
-    for f, k in [(math.nan, 0.1), (math.inf, 0.1), (-math.inf, 0.1), (100.0, math.nan),
-                 (100.0, math.inf)]:
+    for f, k in [
+        (math.nan, 0.1),
+        (math.inf, 0.1),
+        (-math.inf, 0.1),
+        (100.0, math.nan),
+        (100.0, math.inf),
+    ]:
         assert fit.pressure(f, k) == (p_min, mf.PRESSURE_NON_FINITE)
     # force just above what p_max can give at this contraction
     assert fit.pressure(fit.force(p_max, 0.2) * (1 + 1e-9), 0.2) == (
-        p_max, mf.PRESSURE_CLAMPED_HIGH)
+        p_max,
+        mf.PRESSURE_CLAMPED_HIGH,
+    )
 
 
 def test_contraction_outside_range_is_clipped_and_flagged():
@@ -431,7 +492,9 @@ def test_pressure_batch_is_the_scalar_inversion_bit_for_bit(name):
     assert [p for p, _ in scalar] == p_batch.tolist()
     assert [fl for _, fl in scalar] == flag_batch.tolist()
     assert {fl & mf.PRESSURE_STATUS_MASK for _, fl in scalar} >= {
-        mf.PRESSURE_EXACT, mf.PRESSURE_NON_FINITE}
+        mf.PRESSURE_EXACT,
+        mf.PRESSURE_NON_FINITE,
+    }
 
 
 def test_check_invertible_rejects_cubic_in_pressure():
@@ -446,8 +509,14 @@ def test_check_invertible_rejects_cubic_in_pressure():
 
 
 def test_check_invertible_rejects_pressure_independent_fit():
-    fit = mf.PamFit(deg_x=0, deg_y=1, coefficients=(1.0, 2.0), pressure_range_pa=(0.0, P_MAX),
-                    contraction_range=(0.0, K_MAX), rmse_n=0.0)
+    fit = mf.PamFit(
+        deg_x=0,
+        deg_y=1,
+        coefficients=(1.0, 2.0),
+        pressure_range_pa=(0.0, P_MAX),
+        contraction_range=(0.0, K_MAX),
+        rmse_n=0.0,
+    )
     with pytest.raises(ConfigError, match='does not depend on pressure'):
         fit.check_invertible()
 
@@ -462,8 +531,14 @@ def test_check_invertible_finds_a_narrow_dip_between_grid_points():
     k0 = 0.1234
     b2, b1, b0 = 1e-3, -2e-3 * k0, 1e-3 * (k0**2 - 1e-8)
     # terms of poly13: 1, x, y, x*y, y^2, x*y^2, y^3
-    fit = mf.PamFit(deg_x=1, deg_y=3, coefficients=(0.0, b0, 0.0, b1, 0.0, b2, 0.0),
-                    pressure_range_pa=(0.0, P_MAX), contraction_range=(0.0, K_MAX), rmse_n=0.0)
+    fit = mf.PamFit(
+        deg_x=1,
+        deg_y=3,
+        coefficients=(0.0, b0, 0.0, b1, 0.0, b2, 0.0),
+        pressure_range_pa=(0.0, P_MAX),
+        contraction_range=(0.0, K_MAX),
+        rmse_n=0.0,
+    )
     grid_k = np.linspace(0.0, K_MAX, 257)
     assert np.all(fit.dforce_dpressure_batch(np.zeros_like(grid_k), grid_k) > 0)
     with pytest.raises(ConfigError, match='not monotone'):
@@ -471,6 +546,7 @@ def test_check_invertible_finds_a_narrow_dip_between_grid_points():
 
 
 # ---- YAML ---------------------------------------------------------------------------
+
 
 def test_dict_round_trip_through_yaml():
     fit = FITS['realistic']
@@ -488,25 +564,35 @@ def good_dict(**changes):
     return d
 
 
-@pytest.mark.parametrize('changes, match', [
-    ({'coefficients': [1.0] * 8}, r'pam_fit\.coefficients: poly23 has 9 terms, got 8'),
-    ({'coefficients': [1.0] * 4 + [float('nan')] + [1.0] * 4},
-     r'pam_fit\.coefficients\[4\]: must be finite'),
-    ({'coefficients': 'abc'}, r'pam_fit\.coefficients: expected a list'),
-    ({'degree_pressure': 7}, r'pam_fit\.degree_pressure: degree must be in 0\.\.5'),
-    ({'degree_contraction': 2.5}, r'pam_fit\.degree_contraction: expected an integer'),
-    ({'pressure_range_pa': [6e5, 0.0]}, r'pam_fit\.pressure_range_pa: min must be < max'),
-    ({'pressure_range_pa': [0.0, 6.0]}, r'pam_fit\.pressure_range_pa: .* in Pa'),
-    ({'pressure_range_pa': [0.0]}, r'pam_fit\.pressure_range_pa: expected \[min, max\]'),
-    ({'contraction_range': [0.0, 25.0]}, r'pam_fit\.contraction_range: contraction is a '
-                                         'fraction'),
-    ({'contraction_range': [0.0, float('inf')]},
-     r'pam_fit\.contraction_range\[1\]: must be finite'),
-    ({'rmse_n': -1.0}, r'pam_fit\.rmse_n'),
-    ({'source': 3}, r'pam_fit\.source'),
-    ({'terms': ['1', 'x', 'y']}, r'pam_fit\.terms: poly23 terms are'),
-    ({'rmse': 1.0}, r'pam_fit: unknown key\(s\) rmse'),
-])
+@pytest.mark.parametrize(
+    'changes, match',
+    [
+        ({'coefficients': [1.0] * 8}, r'pam_fit\.coefficients: poly23 has 9 terms, got 8'),
+        (
+            {'coefficients': [1.0] * 4 + [float('nan')] + [1.0] * 4},
+            r'pam_fit\.coefficients\[4\]: must be finite',
+        ),
+        ({'coefficients': 'abc'}, r'pam_fit\.coefficients: expected a list'),
+        ({'degree_pressure': 7}, r'pam_fit\.degree_pressure: degree must be in 0\.\.5'),
+        ({'degree_contraction': 2.5}, r'pam_fit\.degree_contraction: expected an integer'),
+        ({'pressure_range_pa': [6e5, 0.0]}, r'pam_fit\.pressure_range_pa: min must be < max'),
+        ({'pressure_range_pa': [0.0, 6.0]}, r'pam_fit\.pressure_range_pa: .* in Pa'),
+        ({'pressure_range_pa': [0.0]}, r'pam_fit\.pressure_range_pa: expected \[min, max\]'),
+        (
+            {'contraction_range': [0.0, 25.0]},
+            r'pam_fit\.contraction_range: contraction is a '
+            'fraction',
+        ),
+        (
+            {'contraction_range': [0.0, float('inf')]},
+            r'pam_fit\.contraction_range\[1\]: must be finite',
+        ),
+        ({'rmse_n': -1.0}, r'pam_fit\.rmse_n'),
+        ({'source': 3}, r'pam_fit\.source'),
+        ({'terms': ['1', 'x', 'y']}, r'pam_fit\.terms: poly23 terms are'),
+        ({'rmse': 1.0}, r'pam_fit: unknown key\(s\) rmse'),
+    ],
+)
 def test_from_dict_rejects_bad_values(changes, match):
     with pytest.raises(ConfigError, match=match):
         mf.PamFit.from_dict(good_dict(**changes))
@@ -515,8 +601,11 @@ def test_from_dict_rejects_bad_values(changes, match):
 def test_from_dict_names_missing_key_and_custom_path():
     d = good_dict()
     del d['contraction_range']
-    with pytest.raises(ConfigError, match=r'muscles\.knee\.pam_fit\.contraction_range: '
-                                          'missing'):
+    with pytest.raises(
+        ConfigError,
+        match=r'muscles\.knee\.pam_fit\.contraction_range: '
+        'missing',
+    ):
         mf.PamFit.from_dict(d, where='muscles.knee.pam_fit')
     with pytest.raises(ConfigError, match='expected a mapping'):
         mf.PamFit.from_dict([1, 2, 3])
@@ -533,8 +622,14 @@ def test_from_dict_checks_invertibility():
 
 
 def test_from_dict_accepts_paper_style_hand_entry():
-    d = {'degree_pressure': 1, 'degree_contraction': 1, 'coefficients': [0, 3e-3, -100],
-         'pressure_range_pa': [0, 600000], 'contraction_range': [0, 0.25], 'rmse_n': 88.2}
+    d = {
+        'degree_pressure': 1,
+        'degree_contraction': 1,
+        'coefficients': [0, 3e-3, -100],
+        'pressure_range_pa': [0, 600000],
+        'contraction_range': [0, 0.25],
+        'rmse_n': 88.2,
+    }
     fit = mf.PamFit.from_dict(d)
     assert fit.source == '' and fit.coefficients == (0.0, 3e-3, -100.0)
     assert fit.pressure(3e-3 * 2e5 - 100 * 0.1, 0.1)[0] == pytest.approx(2e5, rel=1e-12)
@@ -542,8 +637,16 @@ def test_from_dict_accepts_paper_style_hand_entry():
 
 # ---- sensitivity analysis -----------------------------------------------------------
 
-PAPER_TABLE1 = [(1, 1, 88.2), (2, 1, 36.7), (2, 2, 23.2), (2, 3, 11.6), (2, 4, 7.4),
-                (1, 2, 24.3), (1, 3, 18.4), (1, 4, 17.2)]
+PAPER_TABLE1 = [
+    (1, 1, 88.2),
+    (2, 1, 36.7),
+    (2, 2, 23.2),
+    (2, 3, 11.6),
+    (2, 4, 7.4),
+    (1, 2, 24.3),
+    (1, 3, 18.4),
+    (1, 4, 17.2),
+]
 
 
 def paper_rows():
@@ -586,8 +689,10 @@ def test_choose_degree_reproduces_the_papers_choice():
     # in the deg_x = 1 column only 88.2 -> 24.3 is a large gain
     assert choose_from(paper_rows(), max_deg_x=1) == (1, 2)
     # a small step does not hide a later large one: 40 -> 36 (0.1) then 36 -> 10 (0.65)
-    rows = [fd.SensitivityRow(2, dy, mf.n_terms(2, dy), r)
-            for dy, r in [(1, 40.0), (2, 36.0), (3, 10.0), (4, 9.5)]]
+    rows = [
+        fd.SensitivityRow(2, dy, mf.n_terms(2, dy), r)
+        for dy, r in [(1, 40.0), (2, 36.0), (3, 10.0), (4, 9.5)]
+    ]
     assert choose_from(rows) == (2, 3)
     with pytest.raises(InputError, match='no row'):
         fd.choose_degree(paper_rows(), max_deg_x=0)
@@ -604,6 +709,7 @@ def test_format_sensitivity_table_is_aligned():
 
 
 # ---- characterization files ---------------------------------------------------------
+
 
 def write(tmp_path, text, name='char.csv'):
     path = tmp_path / name
@@ -627,44 +733,58 @@ def test_csv_write_load_round_trip(tmp_path):
 
 def test_csv_units_are_converted_and_comments_skipped(tmp_path):
     rows = '\n'.join(f'{100 * i},{2 * i},{10.0 * i},trial{i}' for i in range(12))
-    path = write(tmp_path, f'# kPa and percent\n\n Pressure_kPa , contraction_pct,force_n,'
-                           f'note\n# a comment between rows\n{rows}\n')
+    path = write(
+        tmp_path,
+        f'# kPa and percent\n\n Pressure_kPa , contraction_pct,force_n,'
+        f'note\n# a comment between rows\n{rows}\n',
+    )
     data = cc.load_characterization_csv(path)
     np.testing.assert_allclose(data.pressure_pa, 1e5 * np.arange(12))
     np.testing.assert_allclose(data.contraction, 0.02 * np.arange(12))
     np.testing.assert_allclose(data.force_n, 10.0 * np.arange(12))
     rows = '\n'.join(f'{0.1 * i},{0.01 * i},{i}' for i in range(10))
-    data = cc.load_characterization_csv(write(tmp_path, 'pressure_mpa,contraction,force_n\n'
-                                                        + rows, 'mpa.csv'))
+    data = cc.load_characterization_csv(
+        write(tmp_path, 'pressure_mpa,contraction,force_n\n' + rows, 'mpa.csv')
+    )
     np.testing.assert_allclose(data.pressure_pa, 1e5 * np.arange(10))
 
 
 def csv_text(header='pressure_pa,contraction,force_n', n=12, bad=None):
     lines = [header] + [f'{1e4 * i},{0.02 * i},{5.0 * i}' for i in range(n)]
     if bad is not None:
-        lines[bad[0]] = bad[1]       # replace data row bad[0] (1-based after header)
+        lines[bad[0]] = bad[1]  # replace data row bad[0] (1-based after header)
     return '# comment line 1\n' + '\n'.join(lines) + '\n'
 
 
-@pytest.mark.parametrize('text, match', [
-    (csv_text(header='pressure_pa,contraction'),
-     'no force column; expected exactly one of force_n; found columns: pressure_pa, '
-     'contraction'),
-    (csv_text(header='pressure_psi,contraction,force_n'),
-     r'no pressure column; expected exactly one of pressure_pa, pressure_kpa, pressure_mpa'),
-    (csv_text(header='pressure_pa;contraction;force_n'), 'comma-separated'),
-    (csv_text(header='pressure_pa,pressure_kpa,force_n'), 'more than one pressure column'),
-    (csv_text(header='pressure_pa,contraction,force_n,force_n'), 'duplicate column'),
-    # data row 5 is file line 7 (one comment line, then the header)
-    (csv_text(bad=(5, '5e4,0.1,abc')), r"line 7, column 'force_n': 'abc' is not a number"),
-    (csv_text(bad=(5, '5e4,nan,50')), r"line 7, column 'contraction': non-finite value"),
-    (csv_text(bad=(3, '3e4,,15')), r"line 5, column 'contraction': empty cell"),
-    (csv_text(bad=(4, '4e4,0.08')), r'line 6: expected 3 cells'),
-    (csv_text(bad=(2, '2e4,12,10')), r"line 4, column 'contraction': contraction 12.0 is not "
-                                     'a fraction'),
-    (csv_text(n=3), 'need at least 10 data rows, got 3'),
-    ('# only a comment\n\n', 'no header line'),
-])
+@pytest.mark.parametrize(
+    'text, match',
+    [
+        (
+            csv_text(header='pressure_pa,contraction'),
+            'no force column; expected exactly one of force_n; found columns: pressure_pa, '
+            'contraction',
+        ),
+        (
+            csv_text(header='pressure_psi,contraction,force_n'),
+            r'no pressure column; expected exactly one of pressure_pa, pressure_kpa, pressure_mpa',
+        ),
+        (csv_text(header='pressure_pa;contraction;force_n'), 'comma-separated'),
+        (csv_text(header='pressure_pa,pressure_kpa,force_n'), 'more than one pressure column'),
+        (csv_text(header='pressure_pa,contraction,force_n,force_n'), 'duplicate column'),
+        # data row 5 is file line 7 (one comment line, then the header)
+        (csv_text(bad=(5, '5e4,0.1,abc')), r"line 7, column 'force_n': 'abc' is not a number"),
+        (csv_text(bad=(5, '5e4,nan,50')), r"line 7, column 'contraction': non-finite value"),
+        (csv_text(bad=(3, '3e4,,15')), r"line 5, column 'contraction': empty cell"),
+        (csv_text(bad=(4, '4e4,0.08')), r'line 6: expected 3 cells'),
+        (
+            csv_text(bad=(2, '2e4,12,10')),
+            r"line 4, column 'contraction': contraction 12.0 is not "
+            'a fraction',
+        ),
+        (csv_text(n=3), 'need at least 10 data rows, got 3'),
+        ('# only a comment\n\n', 'no header line'),
+    ],
+)
 def test_csv_errors_say_what_is_wrong(tmp_path, text, match):
     with pytest.raises(cc.CharacterizationError, match=match):
         cc.load_characterization_csv(write(tmp_path, text))
@@ -686,12 +806,14 @@ def test_fit_from_loaded_file(tmp_path):
     path = tmp_path / 'tondu.csv'
     cc.write_characterization_csv(path, p, k, poly23_reference(p, k))
     data = cc.load_characterization_csv(path)
-    fit = fd.fit_surface(data.pressure_pa, data.contraction, data.force_n, 2, 3,
-                         source=data.source)
+    fit = fd.fit_surface(
+        data.pressure_pa, data.contraction, data.force_n, 2, 3, source=data.source
+    )
     np.testing.assert_allclose(fit.coefficients, POLY23_SI, rtol=1e-9)
 
 
 # ------------------------------------------------------------------ gauge pressure, types
+
 
 def test_negative_gauge_pressures_are_refused():
     p, k = grid()
@@ -708,9 +830,12 @@ def test_a_negative_pressure_line_in_a_file_is_named(tmp_path):
     path = tmp_path / 'abs.csv'
     rows = ['pressure_kpa,contraction,force_n', '0,0,0', '-1.5,0.1,3']
     path.write_text('\n'.join(rows + ['100,0.1,50'] * 10) + '\n')
-    with pytest.raises(cc.CharacterizationError, match=r"abs\.csv: line 3, column "
-                                                       r"'pressure_kpa': pressure -1.5 is "
-                                                       'below 0'):
+    with pytest.raises(
+        cc.CharacterizationError,
+        match=r'abs\.csv: line 3, column '
+        r"'pressure_kpa': pressure -1.5 is "
+        'below 0',
+    ):
         cc.load_characterization_csv(path)
 
 
@@ -723,28 +848,33 @@ def test_utf8_bom_before_the_header_is_not_part_of_a_column_name(tmp_path):
     np.testing.assert_array_equal(data.pressure_pa, p)
 
 
-@pytest.mark.parametrize('call', [
-    lambda: fd.fit_surface(np.full(30, 3.0e5), np.linspace(0, 0.2, 30), np.ones(30), 1, 1),
-    lambda: fd.fit_surface(np.linspace(0, 3e5, 30), np.full(30, np.float32(0.1)),
-                           np.ones(30), 1, 1),
-    lambda: fd.fit_surface(np.linspace(0, 3e5, 30), np.linspace(0, 25.0, 30), np.ones(30),
-                           1, 1),
-    lambda: mf.PamFit(1, 1, (0.0, 1e-3, -1.0), np.array([3e5, 1e5]), (0.0, 0.2), 1.0),
-    lambda: mf.PamFit(1, 1, (0.0, 1e-3, -1.0), (np.float64(0.0), np.float64(500.0)),
-                      (0.0, 0.2), 1.0),
-    lambda: mf.PamFit(1, 1, np.array([0.0, np.inf, 1.0]), (0.0, 3e5), (0.0, 0.2), 1.0),
-    lambda: mf.PamFit(1, 1, (0.0, 1e-3, -1.0), (0.0, 3e5), (0.0, 0.2), np.float64(-2.0)),
-    lambda: mf.PamFit(np.int64(7), 1, (0.0,), (0.0, 3e5), (0.0, 0.2), 1.0),
-    lambda: realistic_fit().force(np.float64(np.nan), 0.1),
-])
+@pytest.mark.parametrize(
+    'call',
+    [
+        lambda: fd.fit_surface(np.full(30, 3.0e5), np.linspace(0, 0.2, 30), np.ones(30), 1, 1),
+        lambda: fd.fit_surface(
+            np.linspace(0, 3e5, 30), np.full(30, np.float32(0.1)), np.ones(30), 1, 1
+        ),
+        lambda: fd.fit_surface(
+            np.linspace(0, 3e5, 30), np.linspace(0, 25.0, 30), np.ones(30), 1, 1
+        ),
+        lambda: mf.PamFit(1, 1, (0.0, 1e-3, -1.0), np.array([3e5, 1e5]), (0.0, 0.2), 1.0),
+        lambda: mf.PamFit(
+            1, 1, (0.0, 1e-3, -1.0), (np.float64(0.0), np.float64(500.0)), (0.0, 0.2), 1.0
+        ),
+        lambda: mf.PamFit(1, 1, np.array([0.0, np.inf, 1.0]), (0.0, 3e5), (0.0, 0.2), 1.0),
+        lambda: mf.PamFit(1, 1, (0.0, 1e-3, -1.0), (0.0, 3e5), (0.0, 0.2), np.float64(-2.0)),
+        lambda: mf.PamFit(np.int64(7), 1, (0.0,), (0.0, 3e5), (0.0, 0.2), 1.0),
+        lambda: realistic_fit().force(np.float64(np.nan), 0.1),
+    ],
+)
 def test_messages_show_numbers_not_numpy_reprs(call):
     with pytest.raises((InputError, ConfigError)) as info:
         call()
     assert 'np.' not in str(info.value) and 'array(' not in str(info.value)
 
 
-@pytest.mark.parametrize('force, k', [('100', 0.1), (100.0, '0.1'), (None, 0.1),
-                                      (b'1', 0.1)])
+@pytest.mark.parametrize('force, k', [('100', 0.1), (100.0, '0.1'), (None, 0.1), (b'1', 0.1)])
 def test_text_into_the_inversion_is_an_input_error(force, k):
     for fit in (realistic_fit(), poly24_fit()):
         with pytest.raises(InputError, match='must be a number'):
@@ -759,9 +889,10 @@ def test_text_into_the_inversion_is_an_input_error(force, k):
 
 def test_choose_degree_stops_where_the_rmse_levels_off():
     """A plateau (the noise floor) wins over a diminishing-returns bar set by poly21."""
-    rows = [fd.SensitivityRow(dx, dy, mf.n_terms(dx, dy), r)
-            for dx, dy, r in [(1, 1, 150.5), (2, 1, 16.8), (2, 2, 9.46), (2, 3, 4.99),
-                              (2, 4, 4.99)]]
+    rows = [
+        fd.SensitivityRow(dx, dy, mf.n_terms(dx, dy), r)
+        for dx, dy, r in [(1, 1, 150.5), (2, 1, 16.8), (2, 2, 9.46), (2, 3, 4.99), (2, 4, 4.99)]
+    ]
     assert choose_from(rows) == (2, 3)
     # Within 5 % of the floor counts as on it; the smallest such degree is kept.
     rows[3] = fd.SensitivityRow(2, 3, 9, 5.2)

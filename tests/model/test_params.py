@@ -42,8 +42,9 @@ def write_model(tmp_path, cfg, fit_doc=None, fit_name='pam_fit.yaml'):
     path = tmp_path / 'airgait_model.yaml'
     path.write_text(yaml.safe_dump(cfg, sort_keys=False), encoding='utf-8')
     if fit_doc is not None:
-        (tmp_path / fit_name).write_text(yaml.safe_dump(fit_doc, sort_keys=False),
-                                         encoding='utf-8')
+        (tmp_path / fit_name).write_text(
+            yaml.safe_dump(fit_doc, sort_keys=False), encoding='utf-8'
+        )
     return str(path)
 
 
@@ -51,13 +52,14 @@ def expect_error(path, *fragments):
     with pytest.raises(ConfigError) as info:
         load_model(path)
     msg = str(info.value)
-    assert msg.startswith(path), msg   # the file ...
-    for fragment in fragments:         # ... and the key path
+    assert msg.startswith(path), msg  # the file ...
+    for fragment in fragments:  # ... and the key path
         assert fragment in msg, (fragment, msg)
     return msg
 
 
 # ------------------------------------------------------------------ the shipped files
+
 
 def test_shipped_config_loads(shipped, shipped_fit):
     model = load_model(MODEL_YAML)
@@ -69,8 +71,12 @@ def test_shipped_config_loads(shipped, shipped_fit):
         h, o = leg[name], orth[name]
         m = h['mass_kg'] + o['mass_kg']
         c = (h['mass_kg'] * h['com_m'] + o['mass_kg'] * o['com_m']) / m
-        i = (h['inertia_com_kgm2'] + h['mass_kg'] * (h['com_m'] - c) ** 2
-             + o['inertia_com_kgm2'] + o['mass_kg'] * (o['com_m'] - c) ** 2)
+        i = (
+            h['inertia_com_kgm2']
+            + h['mass_kg'] * (h['com_m'] - c) ** 2
+            + o['inertia_com_kgm2']
+            + o['mass_kg'] * (o['com_m'] - c) ** 2
+        )
         assert seg.length_m == h['length_m']
         assert seg.mass_kg == pytest.approx(m, rel=1e-12)
         assert seg.com_m == pytest.approx(c, rel=1e-12)
@@ -82,13 +88,21 @@ def test_shipped_config_loads(shipped, shipped_fit):
     for mg in model.geometry.muscles:
         y = shipped['muscles'][mg.name]
         assert (mg.proximal_m, mg.distal_m, mg.theta0_rad, mg.rest_length_m) == (
-            y['proximal_m'], y['distal_m'], y['theta0_rad'], y['rest_length_m'])
+            y['proximal_m'],
+            y['distal_m'],
+            y['theta0_rad'],
+            y['rest_length_m'],
+        )
         assert mg.gamma_rad == y.get('gamma_rad')
     jr = model.geometry.joint_range
-    assert jr.hip == (shipped['joint_limits']['hip_min_rad'],
-                      shipped['joint_limits']['hip_max_rad'])
-    assert jr.knee == (shipped['joint_limits']['knee_min_rad'],
-                       shipped['joint_limits']['knee_max_rad'])
+    assert jr.hip == (
+        shipped['joint_limits']['hip_min_rad'],
+        shipped['joint_limits']['hip_max_rad'],
+    )
+    assert jr.knee == (
+        shipped['joint_limits']['knee_min_rad'],
+        shipped['joint_limits']['knee_max_rad'],
+    )
     # The fit comes from pam_fit.yaml (the model file points there) and is invertible.
     assert shipped['pam_fit'] == {'file': 'pam_fit.yaml'}
     want = shipped_fit['pam_fit']
@@ -124,6 +138,7 @@ def test_read_yaml_returns_the_mapping():
 
 # ------------------------------------------------------------------ the file itself
 
+
 def test_missing_file(tmp_path):
     path = str(tmp_path / 'nope.yaml')
     with pytest.raises(ConfigError, match='no such file') as info:
@@ -134,21 +149,21 @@ def test_missing_file(tmp_path):
 def test_malformed_yaml_says_the_line(tmp_path):
     lines = open(MODEL_YAML, encoding='utf-8').read().splitlines()
     n = next(i for i, line in enumerate(lines) if line.strip().startswith('mass_kg:'))
-    lines[n] = lines[n].replace('mass_kg:', 'mass_kg: [7.0,')   # unclosed flow sequence
+    lines[n] = lines[n].replace('mass_kg:', 'mass_kg: [7.0,')  # unclosed flow sequence
     path = tmp_path / 'airgait_model.yaml'
     path.write_text('\n'.join(lines) + '\n', encoding='utf-8')
     with pytest.raises(ConfigError, match='malformed YAML') as info:
         load_model(str(path))
     msg = str(info.value)
     assert str(path) in msg
-    assert f'line {n + 1}' in msg   # where the bad sequence starts (1-based)
+    assert f'line {n + 1}' in msg  # where the bad sequence starts (1-based)
 
 
 def test_duplicate_key_says_the_line(tmp_path):
     text = open(MODEL_YAML, encoding='utf-8').read()
     lines = text.splitlines()
     n = next(i for i, line in enumerate(lines) if line.strip().startswith('com_m:'))
-    lines.insert(n + 1, lines[n])   # thigh com_m given twice
+    lines.insert(n + 1, lines[n])  # thigh com_m given twice
     path = tmp_path / 'airgait_model.yaml'
     path.write_text('\n'.join(lines) + '\n', encoding='utf-8')
     with pytest.raises(ConfigError, match="duplicate key 'com_m'") as info:
@@ -156,8 +171,10 @@ def test_duplicate_key_says_the_line(tmp_path):
     assert f'line {n + 2}' in str(info.value)
 
 
-@pytest.mark.parametrize('text, kind', [('- 1\n- 2\n', 'list'), ('', 'NoneType'),
-                                        ('42\n', 'int'), ('just text\n', 'str')])
+@pytest.mark.parametrize(
+    'text, kind',
+    [('- 1\n- 2\n', 'list'), ('', 'NoneType'), ('42\n', 'int'), ('just text\n', 'str')],
+)
 def test_top_level_must_be_a_mapping(tmp_path, text, kind):
     path = tmp_path / 'airgait_model.yaml'
     path.write_text(text, encoding='utf-8')
@@ -173,6 +190,7 @@ def test_undecodable_file(tmp_path):
 
 
 # ------------------------------------------------------------------ one bad value each
+
 
 def setkey(cfg, keys, value):
     node = cfg
@@ -194,7 +212,7 @@ BAD_VALUES = [
     ('leg.shank.mass_kg', 0.0, '> 0'),
     ('orthosis.thigh.mass_kg', -1.5, '>= 0'),
     ('leg.thigh.mass_kg', 'heavy', 'number'),
-    ('leg.thigh.mass_kg', '7.0e0', 'number'),   # YAML 1.1 reads this as text
+    ('leg.thigh.mass_kg', '7.0e0', 'number'),  # YAML 1.1 reads this as text
     ('leg.thigh.length_m', 0.0, '> 0'),
     ('leg.shank.length_m', 0.0, '> 0'),
     ('leg.thigh.length_m', -0.4, '> 0'),
@@ -203,7 +221,7 @@ BAD_VALUES = [
     ('orthosis.thigh.com_m', 0.45, 'on the link'),
     ('orthosis.shank.com_m', 0.9, 'on the link'),
     ('leg.thigh.inertia_com_kgm2', 0.0, '> 0'),
-    ('leg.thigh.inertia_com_kgm2', 134000.0, 'unit'),   # g·cm² slip
+    ('leg.thigh.inertia_com_kgm2', 134000.0, 'unit'),  # g·cm² slip
     ('leg.gravity_mps2', 981.0, '<='),
     ('joint_limits.hip_max_rad', -0.5, 'hip_min_rad'),
     ('muscles.hip_flexor.theta0_rad', 3.5, '<='),
@@ -219,9 +237,18 @@ def test_bad_value_names_its_key(tmp_path, shipped, shipped_fit, key, value, fra
     expect_error(path, key, fragment)
 
 
-@pytest.mark.parametrize('key', ['muscles.hamstring', 'muscles.hip_flexor', 'pam_fit',
-                                 'leg.thigh.mass_kg', 'orthosis.shank', 'leg',
-                                 'muscles.rectus_femoris.gamma_rad'])
+@pytest.mark.parametrize(
+    'key',
+    [
+        'muscles.hamstring',
+        'muscles.hip_flexor',
+        'pam_fit',
+        'leg.thigh.mass_kg',
+        'orthosis.shank',
+        'leg',
+        'muscles.rectus_femoris.gamma_rad',
+    ],
+)
 def test_missing_key_is_named(tmp_path, shipped, shipped_fit, key):
     cfg = copy.deepcopy(shipped)
     delkey(cfg, key.split('.'))
@@ -245,12 +272,14 @@ def test_swapped_muscle_order_is_still_read_in_order(tmp_path, shipped, shipped_
 
 # ------------------------------------------------------------------ geometry that cannot work
 
+
 def test_biarticular_triangle_that_lets_the_muscle_vanish(tmp_path, shipped, shipped_fit):
     # CB inside [|l1 - AD|, l1 + AD]: the pelvis attachment can meet the shank one.
     cfg = copy.deepcopy(shipped)
     cfg['muscles']['rectus_femoris']['proximal_m'] = cfg['leg']['thigh']['length_m']
-    expect_error(write_model(tmp_path, cfg, shipped_fit), 'muscles.rectus_femoris.proximal_m',
-                 'reach 0')
+    expect_error(
+        write_model(tmp_path, cfg, shipped_fit), 'muscles.rectus_femoris.proximal_m', 'reach 0'
+    )
 
 
 def test_biarticular_shank_attachment_on_the_hip(tmp_path, shipped, shipped_fit):
@@ -270,33 +299,36 @@ def test_negative_contraction_names_the_rest_length(tmp_path, shipped, shipped_f
     # Rest length shorter than the muscle somewhere in the range: contraction < 0.
     cfg = copy.deepcopy(shipped)
     cfg['muscles']['hip_flexor']['rest_length_m'] = 0.30
-    expect_error(write_model(tmp_path, cfg, shipped_fit), 'muscles.hip_flexor.rest_length_m',
-                 'negative')
+    expect_error(
+        write_model(tmp_path, cfg, shipped_fit), 'muscles.hip_flexor.rest_length_m', 'negative'
+    )
 
 
 def test_contraction_beyond_the_maximum_names_the_muscle(tmp_path, shipped, shipped_fit):
     cfg = copy.deepcopy(shipped)
-    cfg['muscles']['knee_extensor']['rest_length_m'] = 0.6   # 0.27 m of 0.6 m: > 30 %
-    expect_error(write_model(tmp_path, cfg, shipped_fit), 'muscles.knee_extensor',
-                 'max_contraction')
+    cfg['muscles']['knee_extensor']['rest_length_m'] = 0.6  # 0.27 m of 0.6 m: > 30 %
+    expect_error(
+        write_model(tmp_path, cfg, shipped_fit), 'muscles.knee_extensor', 'max_contraction'
+    )
 
 
 def test_wider_joint_range_makes_a_moment_arm_flip(tmp_path, shipped, shipped_fit):
     cfg = copy.deepcopy(shipped)
     # 160 deg of knee flexion: the knee extensor's angle ACB (45 deg + q_knee) passes 180.
     cfg['joint_limits']['knee_max_rad'] = 2.8
-    expect_error(write_model(tmp_path, cfg, shipped_fit), 'muscles.knee_extensor.theta0_rad',
-                 'changes sign')
+    expect_error(
+        write_model(tmp_path, cfg, shipped_fit), 'muscles.knee_extensor.theta0_rad', 'changes sign'
+    )
 
 
 # ------------------------------------------------------------------ the PAM fit
 
+
 def test_missing_fit_file(tmp_path, shipped):
     cfg = copy.deepcopy(shipped)
     cfg['pam_fit'] = {'file': 'nope.yaml'}
-    msg = expect_error(write_model(tmp_path, cfg), 'pam_fit.file', 'nope.yaml',
-                       'no such file')
-    assert str(tmp_path) in msg.split('pam_fit.file', 1)[1]   # where it was looked for
+    msg = expect_error(write_model(tmp_path, cfg), 'pam_fit.file', 'nope.yaml', 'no such file')
+    assert str(tmp_path) in msg.split('pam_fit.file', 1)[1]  # where it was looked for
 
 
 @pytest.mark.parametrize('name', [None, '', 3])
@@ -330,15 +362,18 @@ def test_fit_of_degree_three_in_pressure_inline(tmp_path, shipped, shipped_fit):
     expect_error(write_model(tmp_path, cfg), 'pam_fit.degree_pressure', 'degree 3')
 
 
-@pytest.mark.parametrize('key, value, fragment', [
-    ('coefficients', [1.0, 2.0], '9 terms'),
-    ('coefficients', [0.0] * 8 + ['x'], 'coefficients[8]'),
-    ('terms', ['1', 'x'], 'pam_fit.terms'),
-    ('pressure_range_pa', [0.0, 6.0], 'pam_fit.pressure_range_pa'),   # bar, not Pa
-    ('contraction_range', [0.0, 28.0], 'pam_fit.contraction_range'),  # percent
-    ('rmse_n', -1.0, 'pam_fit.rmse_n'),
-    ('degree_pressure', 'two', 'pam_fit.degree_pressure'),
-])
+@pytest.mark.parametrize(
+    'key, value, fragment',
+    [
+        ('coefficients', [1.0, 2.0], '9 terms'),
+        ('coefficients', [0.0] * 8 + ['x'], 'coefficients[8]'),
+        ('terms', ['1', 'x'], 'pam_fit.terms'),
+        ('pressure_range_pa', [0.0, 6.0], 'pam_fit.pressure_range_pa'),  # bar, not Pa
+        ('contraction_range', [0.0, 28.0], 'pam_fit.contraction_range'),  # percent
+        ('rmse_n', -1.0, 'pam_fit.rmse_n'),
+        ('degree_pressure', 'two', 'pam_fit.degree_pressure'),
+    ],
+)
 def test_bad_fit_values_name_the_key(tmp_path, shipped, shipped_fit, key, value, fragment):
     doc = copy.deepcopy(shipped_fit)
     doc['pam_fit'][key] = value
@@ -347,16 +382,14 @@ def test_bad_fit_values_name_the_key(tmp_path, shipped, shipped_fit, key, value,
 
 def test_fit_not_monotone_in_pressure(tmp_path, shipped, shipped_fit):
     doc = copy.deepcopy(shipped_fit)
-    doc['pam_fit']['coefficients'][3] = -1e-8   # strong negative x^2: df/dp < 0 at 6 bar
+    doc['pam_fit']['coefficients'][3] = -1e-8  # strong negative x^2: df/dp < 0 at 6 bar
     expect_error(write_model(tmp_path, shipped, doc), 'pam_fit.coefficients', 'monotone')
 
 
 def test_malformed_fit_file(tmp_path, shipped):
     write_model(tmp_path, shipped)
-    (tmp_path / 'pam_fit.yaml').write_text('pam_fit: {degree_pressure: 2\n',
-                                           encoding='utf-8')
-    expect_error(str(tmp_path / 'airgait_model.yaml'), 'pam_fit.file', 'malformed YAML',
-                 'line')
+    (tmp_path / 'pam_fit.yaml').write_text('pam_fit: {degree_pressure: 2\n', encoding='utf-8')
+    expect_error(str(tmp_path / 'airgait_model.yaml'), 'pam_fit.file', 'malformed YAML', 'line')
 
 
 def test_every_error_is_a_config_error_with_one_message(tmp_path, shipped, shipped_fit):
@@ -367,4 +400,4 @@ def test_every_error_is_a_config_error_with_one_message(tmp_path, shipped, shipp
     with pytest.raises(ConfigError) as info:
         load_model(write_model(tmp_path, cfg, shipped_fit))
     assert 'leg.thigh.mass_kg' in str(info.value)
-    assert isinstance(info.value, ValueError)   # callers may catch ValueError
+    assert isinstance(info.value, ValueError)  # callers may catch ValueError

@@ -42,18 +42,19 @@ def test_rest_angles_and_signs():
     # Knee at hip 0: +1.45 N·m at 10 deg, -1.42 at 20 deg by hand: rest near 15 deg.
     knee_rest = brentq(lambda k: riener_edrich_moments(0.0, k)[1], 0.0, 1.0) / DEG
     assert 13.0 < knee_rest < 17.0
-    assert riener_edrich_moments(0.0, 40 * DEG)[1] < 0.0   # stretched quadriceps extend
+    assert riener_edrich_moments(0.0, 40 * DEG)[1] < 0.0  # stretched quadriceps extend
     assert riener_edrich_moments(-15 * DEG, 0.0)[0] > 0.0  # stretched hip flexors flex
 
 
 def test_biarticular_dependence():
     # Hamstrings slack with the knee flexed: at 60 deg hip flexion the extension moment
     # is smaller with the knee at 60 deg than straight.
-    assert riener_edrich_moments(60 * DEG, 60 * DEG)[0] > riener_edrich_moments(60 * DEG,
-                                                                                 0.0)[0] + 2.0
+    assert (
+        riener_edrich_moments(60 * DEG, 60 * DEG)[0]
+        > riener_edrich_moments(60 * DEG, 0.0)[0] + 2.0
+    )
     # Hamstrings stretched by hip flexion pull the knee into flexion.
-    assert riener_edrich_moments(60 * DEG, 30 * DEG)[1] > riener_edrich_moments(0.0,
-                                                                                30 * DEG)[1]
+    assert riener_edrich_moments(60 * DEG, 30 * DEG)[1] > riener_edrich_moments(0.0, 30 * DEG)[1]
 
 
 def test_batch_twin_and_scaling():
@@ -66,8 +67,9 @@ def test_batch_twin_and_scaling():
         m_h, m_k = riener_edrich_moments(*q[i])
         assert batch[i, 0] == pytest.approx(1.3 * m_h - 2.0 * qd[i, 0], rel=1e-12)
         assert batch[i, 1] == pytest.approx(0.7 * m_k - 0.5 * qd[i, 1], rel=1e-12)
-    np.testing.assert_allclose(riener_edrich_moments_batch(q)[:, 0],
-                               [riener_edrich_moments(*x)[0] for x in q], rtol=1e-12)
+    np.testing.assert_allclose(
+        riener_edrich_moments_batch(q)[:, 0], [riener_edrich_moments(*x)[0] for x in q], rtol=1e-12
+    )
 
 
 def test_config_errors():
@@ -77,8 +79,9 @@ def test_config_errors():
         PassiveJoints.from_dict({'knee_stifness': 1.0})
     with pytest.raises(ConfigError, match='passive.model'):
         PassiveJoints.from_dict({'model': 'hill'})
-    assert PassiveJoints.from_dict(PassiveJoints(1.2, 0.9, 1.0, 0.4).to_dict()) == \
-        PassiveJoints(1.2, 0.9, 1.0, 0.4)
+    assert PassiveJoints.from_dict(PassiveJoints(1.2, 0.9, 1.0, 0.4).to_dict()) == PassiveJoints(
+        1.2, 0.9, 1.0, 0.4
+    )
 
 
 def _params():
@@ -112,4 +115,5 @@ def test_subject_dynamics_adds_the_external_torques():
     swing = (0.4, 1.0, 0.0, 0.0, 0.0, 0.0)
     np.testing.assert_allclose(
         subj.inverse_dynamics(*swing),
-        np.subtract(rigid.inverse_dynamics(*swing), passive.torques(0.4, 1.0, 0.0, 0.0)))
+        np.subtract(rigid.inverse_dynamics(*swing), passive.torques(0.4, 1.0, 0.0, 0.0)),
+    )

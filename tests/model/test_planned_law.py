@@ -22,24 +22,32 @@ from airgait_control.model.planned_law import (
     model_fingerprint,
 )
 
-N, D, DT, TAU = 20, 2, 0.005, 0.1        # 0.1 s "gait", 10 ms dead time
+N, D, DT, TAU = 20, 2, 0.005, 0.1  # 0.1 s "gait", 10 ms dead time
 NX = 10 + 6 * D
 FP = 'a' * 64
 
 
 def _plan(gains=None, phase0=0.0, **kw):
     t = np.arange(N) / N
-    commands = np.column_stack([1e5 + 1e4 * np.sin(2 * math.pi * (t + i / 6))
-                                for i in range(6)])
+    commands = np.column_stack([1e5 + 1e4 * np.sin(2 * math.pi * (t + i / 6)) for i in range(6)])
     states = np.zeros((N, NX))
     states[:, 0] = 0.1 * np.sin(2 * math.pi * t)
     states[:, 1] = 0.5
     states[:, 4:10] = 1e5
     ref = states[:, :2].copy()
     g = np.zeros((N, 6, NX)) if gains is None else gains
-    args = dict(period_s=N * DT, control_dt_s=DT, commands_pa=commands, states=states,
-                gains=g, reference_rad=ref, regulator_tau_s=TAU, regulator_dead_time_s=D * DT,
-                fingerprint=FP, phase0=phase0)
+    args = dict(
+        period_s=N * DT,
+        control_dt_s=DT,
+        commands_pa=commands,
+        states=states,
+        gains=g,
+        reference_rad=ref,
+        regulator_tau_s=TAU,
+        regulator_dead_time_s=D * DT,
+        fingerprint=FP,
+        phase0=phase0,
+    )
     args.update(kw)
     return FeedforwardPlan(**args)
 
@@ -52,8 +60,12 @@ def test_save_load_round_trip(tmp_path):
     back = FeedforwardPlan.load(str(path))
     for name in ('commands_pa', 'states', 'gains', 'reference_rad'):
         assert np.array_equal(getattr(back, name), getattr(plan, name))
-    assert (back.period_s, back.control_dt_s, back.phase0, back.fingerprint) == \
-        (plan.period_s, plan.control_dt_s, 0.25, FP)
+    assert (back.period_s, back.control_dt_s, back.phase0, back.fingerprint) == (
+        plan.period_s,
+        plan.control_dt_s,
+        0.25,
+        FP,
+    )
     assert back.info == {'made_by': 'test'} and back.delay_steps == D
     assert [p.period_s for p in load_plans(str(tmp_path / 'sub'))] == [plan.period_s]
     assert load_plans(str(tmp_path / 'missing')) == []
@@ -65,16 +77,19 @@ def test_save_load_round_trip(tmp_path):
     assert rejected[0][0].endswith('q.npz') and 'not a plan file' in rejected[0][1]
 
 
-@pytest.mark.parametrize('change, match', [
-    ({'commands_pa': np.zeros((N, 5))}, 'commands_pa'),
-    ({'states': np.full((N, NX), np.nan)}, 'non-finite'),
-    ({'gains': np.zeros((N, 6, NX + 1))}, 'gains'),
-    ({'period_s': 0.1025}, 'whole number'),
-    ({'regulator_dead_time_s': 0.0123}, 'whole control steps'),
-    ({'regulator_tau_s': -1.0}, 'regulator_tau_s'),
-    ({'fingerprint': 'abc'}, 'fingerprint'),
-    ({'phase0': 1.0}, 'phase0'),
-])
+@pytest.mark.parametrize(
+    'change, match',
+    [
+        ({'commands_pa': np.zeros((N, 5))}, 'commands_pa'),
+        ({'states': np.full((N, NX), np.nan)}, 'non-finite'),
+        ({'gains': np.zeros((N, 6, NX + 1))}, 'gains'),
+        ({'period_s': 0.1025}, 'whole number'),
+        ({'regulator_dead_time_s': 0.0123}, 'whole control steps'),
+        ({'regulator_tau_s': -1.0}, 'regulator_tau_s'),
+        ({'fingerprint': 'abc'}, 'fingerprint'),
+        ({'phase0': 1.0}, 'phase0'),
+    ],
+)
 def test_bad_plans_are_refused_with_the_field_named(change, match):
     with pytest.raises(ConfigError, match=match):
         _plan(**change)
@@ -115,25 +130,25 @@ def test_on_the_orbit_the_command_is_the_plan():
     k = 7
     x = plan.states[k]
     tr._p = list(x[4:10])
-    tr._pending = [list(x[10 + 6 * j:16 + 6 * j]) for j in range(D)]
+    tr._pending = [list(x[10 + 6 * j : 16 + 6 * j]) for j in range(D)]
     cmd, clamped = tr.command(k / N, x[:2], x[2:4])
     assert cmd == pytest.approx(plan.commands_pa[k], abs=1e-6) and not any(clamped)
 
 
 def test_feedback_and_its_bounds_by_hand():
     gains = np.zeros((N, 6, NX))
-    gains[:, 0, 0] = 1.0e6            # Pa per rad of hip error on muscle 0
-    gains[:, 1, 1] = -5.0e6           # muscle 1 reacts to the knee, the other way
+    gains[:, 0, 0] = 1.0e6  # Pa per rad of hip error on muscle 0
+    gains[:, 1, 1] = -5.0e6  # muscle 1 reacts to the knee, the other way
     plan = _plan(gains=gains)
     tr = PlanTracker(plan, max_correction_pa=1.0e5)
     tr.reset(1e5)
     k = 3
-    q_hip = plan.states[k, 0] - 0.02                   # 0.02 rad short of the orbit
-    q_knee = plan.states[k, 1] + 0.05                  # 0.05 rad past it
+    q_hip = plan.states[k, 0] - 0.02  # 0.02 rad short of the orbit
+    q_knee = plan.states[k, 1] + 0.05  # 0.05 rad past it
     cmd, clamped = tr.command(k / N, (q_hip, q_knee), (0.0, 0.0))
     u = plan.commands_pa[k]
-    assert cmd[0] == pytest.approx(u[0] + 1.0e6 * 0.02)   # 20 kPa more
-    assert cmd[1] == pytest.approx(u[1] + 1.0e5)          # 250 kPa asked, bounded
+    assert cmd[0] == pytest.approx(u[0] + 1.0e6 * 0.02)  # 20 kPa more
+    assert cmd[1] == pytest.approx(u[1] + 1.0e5)  # 250 kPa asked, bounded
     assert clamped[:2] == (False, True)
     tr2 = PlanTracker(plan, max_pressure_pa=1.05e5)
     cmd2, clamped2 = tr2.command(k / N, (q_hip, q_knee), (0.0, 0.0))
@@ -156,7 +171,7 @@ def test_matches_period_and_reference():
     k = 5
     ref = plan.reference_rad[k]
     assert tr.matches(0.1, k / N, (ref[0] + 0.019, ref[1]))
-    assert not tr.matches(0.1, k / N, (ref[0], ref[1] - 0.021))   # e.g. a start ramp
+    assert not tr.matches(0.1, k / N, (ref[0], ref[1] - 0.021))  # e.g. a start ramp
     assert not tr.matches(0.1, float('nan'), ref)
 
 
@@ -180,8 +195,13 @@ def _couple(model, tau=0.1):
 
 def test_plans_for_another_model_or_rate_are_refused(model):
     fp = model_fingerprint(model.raw)
-    plan = _plan(fingerprint=fp, regulator_dead_time_s=0.02, control_dt_s=0.005,
-                 gains=np.zeros((N, 6, 10 + 6 * 4)), states=np.zeros((N, 10 + 6 * 4)))
+    plan = _plan(
+        fingerprint=fp,
+        regulator_dead_time_s=0.02,
+        control_dt_s=0.005,
+        gains=np.zeros((N, 6, 10 + 6 * 4)),
+        states=np.zeros((N, 10 + 6 * 4)),
+    )
     with pytest.raises(ConfigError, match='another model'):
         PlannedCoupleLaw(_couple(model), [plan], 'b' * 64, 0.005)
     with pytest.raises(ConfigError, match='control step'):
@@ -198,8 +218,12 @@ def test_planned_law_falls_back_to_the_couple_law_and_keeps_its_model(model):
     fp = model_fingerprint(model.raw)
     states = np.zeros((N, 10 + 6 * 4))
     states[:, 1] = 0.5
-    plan = _plan(fingerprint=fp, regulator_dead_time_s=0.02, states=states,
-                 gains=np.zeros((N, 6, 10 + 6 * 4)))
+    plan = _plan(
+        fingerprint=fp,
+        regulator_dead_time_s=0.02,
+        states=states,
+        gains=np.zeros((N, 6, 10 + 6 * 4)),
+    )
     law = PlannedCoupleLaw(_couple(model), [plan], fp, 0.005)
     ref = _couple(model)
     args = (0.1, 0.5, 0.0, 0.0, 0.0, 0.0, 0.1, 0.5, 0.0, 0.0)
@@ -244,8 +268,9 @@ def test_planned_law_falls_back_to_the_couple_law_and_keeps_its_model(model):
 
 
 def _slewed_couple(model):
-    settings = LawSettings(base_force_n=300.0, regulator_tau_s=0.1, regulator_dead_time_s=0.02,
-                           max_slew_pa_per_s=5e6)
+    settings = LawSettings(
+        base_force_n=300.0, regulator_tau_s=0.1, regulator_dead_time_s=0.02, max_slew_pa_per_s=5e6
+    )
     return CoupleControlLaw(model.dynamics, model.geometry, model.fit, settings)
 
 
@@ -255,8 +280,12 @@ def test_predictive_fallback_commands_where_no_plan_fits_and_follows_the_plan(mo
     fp = model_fingerprint(model.raw)
     states = np.zeros((N, 10 + 6 * 4))
     states[:, 1] = 0.5
-    plan = _plan(fingerprint=fp, regulator_dead_time_s=0.02, states=states,
-                 gains=np.zeros((N, 6, 10 + 6 * 4)))
+    plan = _plan(
+        fingerprint=fp,
+        regulator_dead_time_s=0.02,
+        states=states,
+        gains=np.zeros((N, 6, 10 + 6 * 4)),
+    )
     couple = _slewed_couple(model)
     mpc = PredictiveCoupleLaw(couple, DT, MpcSettings(mpc_budget_s=0.0))
     law = PlannedCoupleLaw(couple, [plan], fp, DT, fallback=mpc)

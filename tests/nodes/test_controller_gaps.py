@@ -14,7 +14,7 @@ from airgait_control.model.gait import GaitGenerator
 
 pytestmark = [pytest.mark.live, pytest.mark.timeout(120)]
 
-DT_S = 0.005            # control period at 200 Hz
+DT_S = 0.005  # control period at 200 Hz
 
 
 class FakeClock:
@@ -26,6 +26,7 @@ class FakeClock:
 
         class _T:
             nanoseconds = clock.ns
+
         return _T()
 
 
@@ -35,11 +36,18 @@ def rig():
 
     from airgait_control.nodes.couple_controller import CoupleControllerNode
     from airgait_msgs.msg import GaitReference
+
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
-    node = CoupleControllerNode(namespace='/gaps', context=ctx, parameter_overrides=[
-        Parameter('reference_carry_s', value=0.25), Parameter('joint_prediction_s', value=0.05),
-        Parameter('input_timeout_s', value=0.05)])
+    node = CoupleControllerNode(
+        namespace='/gaps',
+        context=ctx,
+        parameter_overrides=[
+            Parameter('reference_carry_s', value=0.25),
+            Parameter('joint_prediction_s', value=0.05),
+            Parameter('input_timeout_s', value=0.05),
+        ],
+    )
     clock = FakeClock()
     node._steady = clock
     commands, states = [], []
@@ -65,17 +73,17 @@ def rig():
                 msg.phase, msg.period_s = s.phase, s.period_s
                 msg.hip_position_rad, msg.knee_position_rad = s.hip, s.knee
                 msg.hip_velocity_rad_s, msg.knee_velocity_rad_s = s.hip_vel, s.knee_vel
-                msg.hip_acceleration_rad_s2, msg.knee_acceleration_rad_s2 = s.hip_acc, \
-                    s.knee_acc
+                msg.hip_acceleration_rad_s2, msg.knee_acceleration_rad_s2 = s.hip_acc, s.knee_acc
                 node._on_reference(msg)
             if joints:
                 js = JointState()
                 js.name = ['hip', 'knee']
-                js.position = [s.hip - 0.01, s.knee + 0.02]     # a leg 0.6/1.1 deg off
+                js.position = [s.hip - 0.01, s.knee + 0.02]  # a leg 0.6/1.1 deg off
                 sec = int(r.t)
                 js.header.stamp.sec, js.header.stamp.nanosec = sec, int((r.t - sec) * 1e9)
                 node._on_joint_states(js)
             node._tick()
+
     r.advance = advance
     yield r
     node.destroy_node()
@@ -83,7 +91,7 @@ def rig():
 
 
 def _walk_into_steady_gait(rig):
-    rig.advance(0.5 + 2.2)                                  # past the ramp, into the gait
+    rig.advance(0.5 + 2.2)  # past the ramp, into the gait
     assert rig.node._carrier.on_curve
     assert rig.states[-1].commanding and rig.states[-1].status == 'ok'
 
@@ -91,7 +99,7 @@ def _walk_into_steady_gait(rig):
 def test_gait_reference_gap_is_carried_on_by_the_curve(rig):
     _walk_into_steady_gait(rig)
     n = len(rig.commands)
-    rig.advance(0.2, reference=False)                       # gait_reference stalls 200 ms
+    rig.advance(0.2, reference=False)  # gait_reference stalls 200 ms
     # Commanding on every tick through the gap, saying so.
     assert len(rig.commands) - n == 40
     assert all(s.commanding for s in rig.states[-40:])
@@ -100,27 +108,28 @@ def test_gait_reference_gap_is_carried_on_by_the_curve(rig):
     truth = rig.gen.sample()
     assert rig.states[-1].reference_position_rad[0] == pytest.approx(truth.hip, abs=1e-6)
     assert rig.states[-1].reference_position_rad[1] == pytest.approx(truth.knee, abs=1e-6)
-    rig.advance(0.1, reference=False)                       # past reference_carry_s
+    rig.advance(0.1, reference=False)  # past reference_carry_s
     assert not rig.states[-1].commanding
     assert rig.states[-1].status.startswith('gait_reference stale')
-    rig.advance(DT_S)                                       # the reference is back
+    rig.advance(DT_S)  # the reference is back
     assert rig.states[-1].commanding and rig.states[-1].status == 'ok'
 
 
 def test_joint_states_gap_is_predicted_then_stale_then_commanding_on_the_first_sample(rig):
     _walk_into_steady_gait(rig)
-    rig.advance(0.04, joints=False)                         # a 40 ms joint_states gap
+    rig.advance(0.04, joints=False)  # a 40 ms joint_states gap
     assert all(s.commanding for s in rig.states[-8:])
     assert 'joint_states predicted' in rig.states[-1].status
-    rig.advance(0.03, joints=False)                         # 70 ms: past joint_prediction_s
+    rig.advance(0.03, joints=False)  # 70 ms: past joint_prediction_s
     assert not rig.states[-1].commanding
     assert rig.states[-1].status.startswith('joint_states stale')
     n = len(rig.commands)
     # The first fresh sample commands at once, without waiting for a timer tick.
     from sensor_msgs.msg import JointState
+
     js = JointState()
-    js.name, js.position = ['knee', 'hip'], [0.2, 0.1]      # names in any order
-    sec = int(rig.t)                                        # fresh: the rig's time now
+    js.name, js.position = ['knee', 'hip'], [0.2, 0.1]  # names in any order
+    sec = int(rig.t)  # fresh: the rig's time now
     js.header.stamp.sec, js.header.stamp.nanosec = sec, int((rig.t - sec) * 1e9)
     rig.node._on_joint_states(js)
     assert len(rig.commands) == n + 1 and rig.states[-1].commanding
@@ -136,6 +145,7 @@ def test_prediction_uses_the_last_tracking_error(rig):
     def spy(dt, reference, measured):
         seen.append(measured)
         return original(dt, reference, measured)
+
     law.command = spy
     rig.advance(0.03, joints=False)
     ref_hip, ref_knee = rig.gen.sample().hip, rig.gen.sample().knee
@@ -147,7 +157,8 @@ def test_prediction_uses_the_last_tracking_error(rig):
 
 def test_bridges_off_restore_the_plain_timeout(rig):
     _walk_into_steady_gait(rig)
-    assert rig.node.set_parameters([Parameter('reference_carry_s', value=0.0),
-                                    Parameter('joint_prediction_s', value=0.0)])[0].successful
+    assert rig.node.set_parameters(
+        [Parameter('reference_carry_s', value=0.0), Parameter('joint_prediction_s', value=0.0)]
+    )[0].successful
     rig.advance(0.06, reference=False)
     assert rig.states[-1].status.startswith('gait_reference stale')

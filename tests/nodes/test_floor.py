@@ -24,12 +24,20 @@ pytestmark = [pytest.mark.live, pytest.mark.timeout(90)]
 
 
 def _start(role, *options):
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        [os.path.join(REPO_ROOT, 'src', pkg) for pkg in ('airgait_bringup', 'airgait_common')]
-        + [os.environ.get('PYTHONPATH', '')]))
-    return subprocess.Popen([sys.executable, '-m', 'airgait_bringup.floor', '--role', role,
-                             *options], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True, env=env)
+    env = dict(
+        os.environ,
+        PYTHONPATH=os.pathsep.join(
+            [os.path.join(REPO_ROOT, 'src', pkg) for pkg in ('airgait_bringup', 'airgait_common')]
+            + [os.environ.get('PYTHONPATH', '')]
+        ),
+    )
+    return subprocess.Popen(
+        [sys.executable, '-m', 'airgait_bringup.floor', '--role', role, *options],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=env,
+    )
 
 
 def _stop(proc):
@@ -53,33 +61,43 @@ def test_floor_pair_exchanges_and_answers(ctx, trigger):
     from sensor_msgs.msg import JointState
 
     from airgait_msgs.msg import CoupleControllerState, MusclePressures
+
     node = rclpy.create_node('floor_listener', context=ctx)
     stamps, commands, states = set(), [], []
     # The graph's sensor QoS, with a deep queue so this listener keeps every sample.
-    deep_sensor = QoSProfile(history=SENSOR_QOS.history, depth=2000,
-                             reliability=SENSOR_QOS.reliability)
+    deep_sensor = QoSProfile(
+        history=SENSOR_QOS.history, depth=2000, reliability=SENSOR_QOS.reliability
+    )
     node.create_subscription(
-        JointState, 'joint_states',
-        lambda m: stamps.add((m.header.stamp.sec, m.header.stamp.nanosec)), deep_sensor)
+        JointState,
+        'joint_states',
+        lambda m: stamps.add((m.header.stamp.sec, m.header.stamp.nanosec)),
+        deep_sensor,
+    )
     node.create_subscription(
-        MusclePressures, 'pressure_command',
-        lambda m: commands.append((m.header.stamp.sec, m.header.stamp.nanosec)), COMMAND_QOS)
-    node.create_subscription(CoupleControllerState, 'controller_state',
-                             lambda m: states.append(m.step), STATE_QOS)
+        MusclePressures,
+        'pressure_command',
+        lambda m: commands.append((m.header.stamp.sec, m.header.stamp.nanosec)),
+        COMMAND_QOS,
+    )
+    node.create_subscription(
+        CoupleControllerState, 'controller_state', lambda m: states.append(m.step), STATE_QOS
+    )
     executor = SingleThreadedExecutor(context=ctx)
     executor.add_node(node)
     source = _start('source', '--joint-rate-hz', '500', '--reference-rate-hz', '100')
     answer = _start('answer', '--rate-hz', '100', '--trigger', trigger)
     try:
-        assert spin_until(executor, lambda: len(commands) >= 100, timeout_s=30.0), \
+        assert spin_until(executor, lambda: len(commands) >= 100, timeout_s=30.0), (
             f'{len(commands)} commands, {len(stamps)} samples'
+        )
     finally:
         answer_counts = _stop(answer)
         source_counts = _stop(source)
         node.destroy_node()
     # Each command answers a sample the source published (its stamp, as the controller's).
     answered = [c for c in commands if c in stamps]
-    assert len(answered) >= 0.95 * len(commands)   # best effort: a sample may be lost here
+    assert len(answered) >= 0.95 * len(commands)  # best effort: a sample may be lost here
     # One controller_state per step, in order.
     assert states and states == list(range(states[0], states[0] + len(states)))
     assert answer_counts['pressure_command'] == answer_counts['controller_state']

@@ -25,14 +25,22 @@ def test_live_graph_tracks_and_agrees_with_harness(tmp_path):
     # runs of five under the bridge's rules (README, harness against live graph), mpc in
     # none; the comparison is of the loops, so it takes the controller that walks in both.
     from airgait_bringup.experiment import make_law
+
     out = tmp_path / 'run'
-    data, period, ramp = run_live(str(out), log=lambda *_: None, cycles=2,
-                                  overrides={'couple_controller': {'mode': 'mpc'}})
+    data, period, ramp = run_live(
+        str(out), log=lambda *_: None, cycles=2, overrides={'couple_controller': {'mode': 'mpc'}}
+    )
     live = summarize(data, period, ramp)
     law, plant, params = make_law(CONFIG_DIR, 'mpc', seed=11)
     # Long enough to cover the live recording whatever the start-up delay of its graph.
-    trace = run_closed_loop(law, plant, ramp + 8 * period, period_s=period, ramp_time_s=ramp,
-                            control_rate_hz=params['rate_hz'])
+    trace = run_closed_loop(
+        law,
+        plant,
+        ramp + 8 * period,
+        period_s=period,
+        ramp_time_s=ramp,
+        control_rate_hz=params['rate_hz'],
+    )
     offline = trace.metrics()
     # Same trajectory within noise: align the two runs on their (identical) reference
     # curves, then compare what the potentiometers measured, sample by sample.  The live
@@ -43,8 +51,10 @@ def test_live_graph_tracks_and_agrees_with_harness(tmp_path):
     ref_off = trace.column('ref_hip_rad')
 
     def best_offset(sel, candidates):
-        errors = [np.mean((np.interp(t_live[sel] + o, trace.t, ref_off) - ref_live[sel, 0])
-                          ** 2) for o in candidates]
+        errors = [
+            np.mean((np.interp(t_live[sel] + o, trace.t, ref_off) - ref_live[sel, 0]) ** 2)
+            for o in candidates
+        ]
         i = int(np.argmin(errors))
         return candidates[i], math.sqrt(errors[i])
 
@@ -74,8 +84,10 @@ def test_live_graph_tracks_and_agrees_with_harness(tmp_path):
         # Same plant class and controller: the live graph (real time, DDS, timer jitter)
         # stays within a couple of degrees and tens of ms of the lockstep run.
         assert abs(live[joint]['rmse_deg'] - offline[joint]['rmse_deg']) < 2.0, (live, offline)
-        assert abs(live[joint]['time_shift_ms'] - offline[joint]['time_shift_ms']) < 25.0, \
-            (live, offline)
+        assert abs(live[joint]['time_shift_ms'] - offline[joint]['time_shift_ms']) < 25.0, (
+            live,
+            offline,
+        )
     # The controller ran at its rate (200 Hz; a loaded 2-core machine drops some ticks).
     assert live['control_steps'] > 0.7 * params['rate_hz'] * 2 * period, live
     logs = out / 'logs'
@@ -85,9 +97,13 @@ def test_live_graph_tracks_and_agrees_with_harness(tmp_path):
 
 def test_demo_command_writes_results_and_ctrl_c_leaves_no_orphans(tmp_path):
     """`airgait demo` interrupted mid-walk: exit 130, no traceback, no node left running."""
-    proc = subprocess.Popen([sys.executable, '-m', 'airgait_bringup.cli', 'demo', '--results',
-                             str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True, start_new_session=True)
+    proc = subprocess.Popen(
+        [sys.executable, '-m', 'airgait_bringup.cli', 'demo', '--results', str(tmp_path)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
     try:
         deadline = time.monotonic() + 60
         out = ''
@@ -106,9 +122,12 @@ def test_demo_command_writes_results_and_ctrl_c_leaves_no_orphans(tmp_path):
     time.sleep(0.5)
     leftovers = subprocess.run(['pgrep', '-f', str(tmp_path)], capture_output=True, text=True)
     ps = subprocess.run(['ps', '-eo', 'pid,args'], capture_output=True, text=True).stdout
-    nodes = [line for line in ps.splitlines()
-             if any(f'lib/{pkg}/' in line for pkg in ('airgait_control', 'airgait_sim'))
-             and 'pytest' not in line]
+    nodes = [
+        line
+        for line in ps.splitlines()
+        if any(f'lib/{pkg}/' in line for pkg in ('airgait_control', 'airgait_sim'))
+        and 'pytest' not in line
+    ]
     assert not nodes, nodes
     assert leftovers.returncode != 0 or not leftovers.stdout.strip()
     folders = list(tmp_path.iterdir())
@@ -119,9 +138,21 @@ def test_demo_command_writes_results_and_ctrl_c_leaves_no_orphans(tmp_path):
 
 
 def test_demo_metrics_json(tmp_path):
-    proc = subprocess.run([sys.executable, '-m', 'airgait_bringup.cli', 'demo', '--results',
-                           str(tmp_path), '--cycles', '1'], capture_output=True, text=True,
-                          timeout=120)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            '-m',
+            'airgait_bringup.cli',
+            'demo',
+            '--results',
+            str(tmp_path),
+            '--cycles',
+            '1',
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     folder = next(tmp_path.iterdir())
     metrics = json.loads((folder / 'metrics.json').read_text())
@@ -132,8 +163,9 @@ def test_demo_metrics_json(tmp_path):
 
 def test_live_plan_mode_plays_the_1s_plan(tmp_path):
     overrides = {'couple_controller': {'mode': 'plan'}, 'gait_reference': {'period_s': 1.0}}
-    data, period, ramp = run_live(str(tmp_path), cycles=4, overrides=overrides,
-                                  log=lambda *_: None)
+    data, period, ramp = run_live(
+        str(tmp_path), cycles=4, overrides=overrides, log=lambda *_: None
+    )
     log = (tmp_path / 'logs' / 'couple_controller.log').read_text()
     assert 'plans: 1 s' in log and 'playing the 1 s plan' in log, log
     # Per-cycle RMSE, and its median over the evaluated cycles: a loaded 2-core machine stalls the
@@ -146,7 +178,7 @@ def test_live_plan_mode_plays_the_1s_plan(tmp_path):
         sel = (t >= start + c * period) & (t < start + (c + 1) * period)
         if sel.sum() > 50:
             err = np.degrees(data[sel][:, 1:3] - data[sel][:, 3:5])
-            per_cycle.append(np.sqrt(np.mean(err ** 2, axis=0)))
+            per_cycle.append(np.sqrt(np.mean(err**2, axis=0)))
     assert len(per_cycle) >= 3, per_cycle
     median = np.median(np.array(per_cycle), axis=0)
     # Harness: 0.8 / 1.6 deg.  The couple law on the live graph: 4-6 / 9-11 deg, the plan

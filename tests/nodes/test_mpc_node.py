@@ -13,7 +13,6 @@ from airgait_control.model.mpc import FALLBACK_REASONS
 pytestmark = [pytest.mark.live, pytest.mark.timeout(180)]
 
 
-
 def _spin_until(executor, predicate, timeout_s=20.0):
     return spin_until(executor, predicate, timeout_s)
 
@@ -26,13 +25,20 @@ def test_mode_mpc_commands_and_reports_each_step(ctx):
 
     ns = '/mpc'
     controller = CoupleControllerNode(
-        namespace=ns, context=ctx,
-        parameter_overrides=[Parameter('mode', value='mpc'),
-                             Parameter('input_timeout_s', value=0.5),
-                             # Timing is make bench's; here the contract (loaded VM).
-                             Parameter('mpc_budget_s', value=0.05)])
-    nodes = [GaitReferenceNode(namespace=ns, context=ctx), controller,
-             SimPlantNode(namespace=ns, context=ctx)]
+        namespace=ns,
+        context=ctx,
+        parameter_overrides=[
+            Parameter('mode', value='mpc'),
+            Parameter('input_timeout_s', value=0.5),
+            # Timing is make bench's; here the contract (loaded VM).
+            Parameter('mpc_budget_s', value=0.05),
+        ],
+    )
+    nodes = [
+        GaitReferenceNode(namespace=ns, context=ctx),
+        controller,
+        SimPlantNode(namespace=ns, context=ctx),
+    ]
     listener = rclpy.create_node('listener', namespace=ns, context=ctx)
     states = []
     listener.create_subscription(CoupleControllerState, 'controller_state', states.append, 500)
@@ -40,8 +46,10 @@ def test_mode_mpc_commands_and_reports_each_step(ctx):
     for node in (*nodes, listener):
         executor.add_node(node)
     try:
+
         def commanded():
             return sum(s.commanding for s in states) >= 60
+
         assert _spin_until(executor, commanded), [s.status for s in states[-5:]]
         active = [s for s in states if s.commanding]
         assert all(s.mode == 'mpc' for s in states)

@@ -20,10 +20,10 @@ from airgait_common.safety_config import load_safety_config
 
 pytestmark = [pytest.mark.live, pytest.mark.timeout(180)]
 
-DT_S = 0.001           # set-point update period (safety.yaml update_rate_hz)
-CTRL_STEPS = 5         # plant steps per control step (200 Hz)
-N_STEPS = 120          # 0.6 s of control steps
-NAN_STEP, GAP = 40, range(70, 86)   # a NaN command; 16 steps (80 ms) with no command
+DT_S = 0.001  # set-point update period (safety.yaml update_rate_hz)
+CTRL_STEPS = 5  # plant steps per control step (200 Hz)
+N_STEPS = 120  # 0.6 s of control steps
+NAN_STEP, GAP = 40, range(70, 86)  # a NaN command; 16 steps (80 ms) with no command
 
 
 def _stream():
@@ -36,13 +36,13 @@ def _stream():
         t = k * CTRL_STEPS * DT_S
         p = [2.0e5 + 1.5e5 * math.sin(2 * math.pi * t + i) for i in range(6)]
         if 20 <= k < 30:
-            p[0] = 6.0e5                 # a full-scale jump: ramps at the slew limit
+            p[0] = 6.0e5  # a full-scale jump: ramps at the slew limit
         if k == 30:
-            p[1] = -5.0e4                # below range: clamped to 0
+            p[1] = -5.0e4  # below range: clamped to 0
         if k == 31:
-            p[2] = 9.0e5                 # above range: clamped to the maximum
+            p[2] = 9.0e5  # above range: clamped to the maximum
         if k == NAN_STEP:
-            p[3] = float('nan')          # dropped; the last valid command stands
+            p[3] = float('nan')  # dropped; the last valid command stands
         out.append(tuple(p))
     return out
 
@@ -76,8 +76,14 @@ def _harness_setpoints():
     plant.set_pressure_command = _spy(plant.set_pressure_command, seen)
     safety = load_safety_config(resolve_config('', 'safety.yaml'))
     calibration = Calibration.load(resolve_config('', 'hw_calibration.yaml'))
-    run_closed_loop(Replay(), plant, N_STEPS * CTRL_STEPS * DT_S, period_s=2.0,
-                    safety=simulated_safety_layer(safety, calibration, 1.0 / DT_S), timing=None)
+    run_closed_loop(
+        Replay(),
+        plant,
+        N_STEPS * CTRL_STEPS * DT_S,
+        period_s=2.0,
+        safety=simulated_safety_layer(safety, calibration, 1.0 / DT_S),
+        timing=None,
+    )
     return np.array(seen)
 
 
@@ -92,16 +98,19 @@ def _spy(fn, seen):
     def wrapped(pressures):
         seen.append(tuple(pressures))
         return fn(pressures)
+
     return wrapped
 
 
 def _config_dir():
     import os
+
     return os.path.dirname(resolve_config('', 'safety.yaml'))
 
 
 def _message(p):
     from airgait_msgs.msg import MusclePressures
+
     msg = MusclePressures()
     msg.pressure_pa = [float(v) for v in p]
     return msg
@@ -115,9 +124,9 @@ class _Clock:
         return self.now
 
 
-
 def _sim_plant_setpoints(ctx):
     from airgait_sim.nodes.sim_plant import SimPlantNode
+
     node = SimPlantNode(context=ctx, parameter_overrides=[Parameter('seed', value=1)])
     try:
         clock = _Clock()
@@ -126,7 +135,7 @@ def _sim_plant_setpoints(ctx):
         node.plant.set_pressure_command = _spy(node.plant.set_pressure_command, seen)
         arrivals = _arrivals()
         for tick in range(N_STEPS * CTRL_STEPS):
-            clock.now = tick * DT_S      # the harness's own clock: t = tick * dt
+            clock.now = tick * DT_S  # the harness's own clock: t = tick * dt
             if tick in arrivals:
                 node._on_command(_message(arrivals[tick]))
             node._tick()
@@ -138,21 +147,23 @@ def _sim_plant_setpoints(ctx):
 def _hw_bridge_setpoints(ctx):
     from airgait_hw.devices import FakeDevice
     from airgait_hw.nodes.hw_bridge import HwBridgeNode
+
     device = FakeDevice()
-    node = HwBridgeNode(context=ctx, device=device,
-                        parameter_overrides=[Parameter('autostart', value=False)])
+    node = HwBridgeNode(
+        context=ctx, device=device, parameter_overrides=[Parameter('autostart', value=False)]
+    )
     try:
         node.trigger_configure()
         assert node.state == 'inactive', node.last_error
         node.trigger_activate()
         assert node.state == 'active'
-        node._stop_io()           # the test drives the cycles itself, on its own clock
+        node._stop_io()  # the test drives the cycles itself, on its own clock
         clock = _Clock()
         node._now = clock
         del device.written[:]
         arrivals = _arrivals()
         for tick in range(N_STEPS * CTRL_STEPS):
-            clock.now = tick * DT_S      # the harness's own clock: t = tick * dt
+            clock.now = tick * DT_S  # the harness's own clock: t = tick * dt
             if tick in arrivals:
                 node._on_command(_message(arrivals[tick]))
             node._cycle()
@@ -169,27 +180,26 @@ def test_three_paths_give_identical_setpoints(ctx):
     n = N_STEPS * CTRL_STEPS
     assert harness.shape == sim.shape == hw.shape == (n, 6)
     np.testing.assert_array_equal(harness, sim)
-    np.testing.assert_allclose(hw, sim, rtol=0, atol=1e-6)   # Pa, through volts and back
+    np.testing.assert_allclose(hw, sim, rtol=0, atol=1e-6)  # Pa, through volts and back
     # The rules really acted (an independent reading of the stream):
     cfg = load_safety_config(resolve_config('', 'safety.yaml'))
     step = cfg.max_slew_pa_per_s * DT_S
     assert np.max(np.abs(np.diff(sim[1:], axis=0))[~_vent_edges(sim)]) <= step + 1e-6
-    jump = sim[20 * CTRL_STEPS + 1:30 * CTRL_STEPS + 1, 0]
-    assert np.all(np.diff(jump) <= step + 1e-6) and jump[-1] < 6.0e5      # ramping, not there
-    assert sim[30 * CTRL_STEPS + 2, 1] >= 0.0 and sim[31 * CTRL_STEPS + 2:, 2].max() <= 6.0e5
-    gap_start = (GAP.start - 1) * CTRL_STEPS + 1      # last command before the gap
+    jump = sim[20 * CTRL_STEPS + 1 : 30 * CTRL_STEPS + 1, 0]
+    assert np.all(np.diff(jump) <= step + 1e-6) and jump[-1] < 6.0e5  # ramping, not there
+    assert sim[30 * CTRL_STEPS + 2, 1] >= 0.0 and sim[31 * CTRL_STEPS + 2 :, 2].max() <= 6.0e5
+    gap_start = (GAP.start - 1) * CTRL_STEPS + 1  # last command before the gap
     vent_at = gap_start + int(round(cfg.watchdog_timeout_s / DT_S)) + 1
     # Command loss (docs/safety.md, H2): held up to the watchdog, then down the ramp.
-    span = sim[vent_at + 1:GAP.stop * CTRL_STEPS]
+    span = sim[vent_at + 1 : GAP.stop * CTRL_STEPS]
     assert np.any(sim[vent_at - 2] > 0.0)
-    assert np.all(np.diff(span, axis=0) <= 1e-6)                          # never rising
+    assert np.all(np.diff(span, axis=0) <= 1e-6)  # never rising
     ramp = cfg.command_loss_ramp_pa_per_s
     if ramp:
         drop = span[0] - span[-1]
         on_ramp = span[-1] > 0.0
         assert on_ramp.any()
-        np.testing.assert_allclose(drop[on_ramp], ramp * DT_S * (len(span) - 1),
-                                   atol=ramp * DT_S)
+        np.testing.assert_allclose(drop[on_ramp], ramp * DT_S * (len(span) - 1), atol=ramp * DT_S)
     else:
         assert np.all(span == 0.0)
 
@@ -203,10 +213,15 @@ def test_a_custom_safety_file_reaches_every_path(ctx, tmp_path):
     path = write_safety_config(tmp_path, max_slew_pa_per_s=1.0e6, watchdog_timeout_s=0.1)
     from airgait_hw.nodes.hw_bridge import HwBridgeNode
     from airgait_sim.nodes.sim_plant import SimPlantNode
-    sim = SimPlantNode(context=ctx, parameter_overrides=[Parameter('safety_config',
-                                                                   value=path)])
-    hw = HwBridgeNode(context=ctx, parameter_overrides=[Parameter('autostart', value=False),
-                                                        Parameter('safety_config', value=path)])
+
+    sim = SimPlantNode(context=ctx, parameter_overrides=[Parameter('safety_config', value=path)])
+    hw = HwBridgeNode(
+        context=ctx,
+        parameter_overrides=[
+            Parameter('autostart', value=False),
+            Parameter('safety_config', value=path),
+        ],
+    )
     try:
         for guard in (sim.guard, hw.guard):
             assert guard.slew == 1.0e6 and guard.timeout_s == 0.1

@@ -10,7 +10,6 @@ from rclpy.executors import SingleThreadedExecutor
 pytestmark = [pytest.mark.live, pytest.mark.timeout(120)]
 
 
-
 def _spin_until(executor, predicate, timeout_s=10.0):
     return spin_until(executor, predicate, timeout_s, period_s=0.01)
 
@@ -27,13 +26,20 @@ def test_estop_vents_drops_commands_and_reset_needs_new_commands(ctx):
 
     from airgait_msgs.msg import MusclePressures
     from airgait_sim.nodes.sim_plant import SimPlantNode
+
     plant = SimPlantNode(namespace='/estop', context=ctx)
     peer = rclpy.create_node('peer', namespace='/estop', context=ctx)
     diags = []
-    peer.create_subscription(DiagnosticArray, '/diagnostics',
-                             lambda m: diags.extend(
-                                 {kv.key: kv.value for kv in s.values} for s in m.status
-                                 if '/estop/sim_plant:' in s.name), 50)
+    peer.create_subscription(
+        DiagnosticArray,
+        '/diagnostics',
+        lambda m: diags.extend(
+            {kv.key: kv.value for kv in s.values}
+            for s in m.status
+            if '/estop/sim_plant:' in s.name
+        ),
+        50,
+    )
     pub = peer.create_publisher(MusclePressures, 'pressure_command', 10)
     estop = peer.create_client(Trigger, 'sim_plant/estop')
     reset = peer.create_client(Trigger, 'sim_plant/reset_estop')
@@ -45,9 +51,9 @@ def test_estop_vents_drops_commands_and_reset_needs_new_commands(ctx):
         msg = MusclePressures()
         msg.pressure_pa = [p] * 6
         pub.publish(msg)
+
     try:
-        assert _spin_until(executor, lambda: estop.service_is_ready()
-                           and reset.service_is_ready())
+        assert _spin_until(executor, lambda: estop.service_is_ready() and reset.service_is_ready())
         # Commanded: the guard passes 300 kPa to the regulators.
         deadline = time.monotonic() + 3.0
         while time.monotonic() < deadline and plant.guard.setpoints[0] != 3e5:

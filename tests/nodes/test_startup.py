@@ -13,8 +13,12 @@ from airgait_common.config_files import config_dir
 
 pytestmark = [pytest.mark.live, pytest.mark.timeout(120)]
 
-NODES = [('airgait_control', 'gait_reference'), ('airgait_control', 'couple_controller'),
-         ('airgait_sim', 'sim_plant'), ('airgait_hw', 'hw_bridge')]
+NODES = [
+    ('airgait_control', 'gait_reference'),
+    ('airgait_control', 'couple_controller'),
+    ('airgait_sim', 'sim_plant'),
+    ('airgait_hw', 'hw_bridge'),
+]
 BAD = {
     'gait_reference': ('period_s', '-2.0'),
     'couple_controller': ('base_force_n', '-5.0'),
@@ -24,8 +28,13 @@ BAD = {
 
 
 def _argv(package, name, *extra):
-    return [executable(package, name), '--ros-args', '--params-file',
-            os.path.join(config_dir(), f'{name}.yaml'), *extra]
+    return [
+        executable(package, name),
+        '--ros-args',
+        '--params-file',
+        os.path.join(config_dir(), f'{name}.yaml'),
+        *extra,
+    ]
 
 
 def _run_then_sigterm(argv):
@@ -69,8 +78,9 @@ def test_node_starts_with_shipped_yaml_and_stops_on_sigterm(package, name):
 @pytest.mark.parametrize(('package', 'name'), NODES)
 def test_node_rejects_invalid_value_with_reason(package, name):
     param, value = BAD[name]
-    proc = subprocess.run(_argv(package, name, '-p', f'{param}:={value}'),
-                          capture_output=True, text=True, timeout=30)
+    proc = subprocess.run(
+        _argv(package, name, '-p', f'{param}:={value}'), capture_output=True, text=True, timeout=30
+    )
     out = proc.stdout + proc.stderr
     assert proc.returncode == 2, out
     assert 'Traceback' not in out
@@ -80,8 +90,12 @@ def test_node_rejects_invalid_value_with_reason(package, name):
 def _refused(*params):
     """Start couple_controller with overrides; it must refuse (status 2, no traceback)."""
     args = [a for p in params for a in ('-p', p)]
-    proc = subprocess.run(_argv('airgait_control', 'couple_controller', *args),
-                          capture_output=True, text=True, timeout=30)
+    proc = subprocess.run(
+        _argv('airgait_control', 'couple_controller', *args),
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
     out = proc.stdout + proc.stderr
     assert proc.returncode == 2 and 'Traceback' not in out, out
     return out
@@ -101,9 +115,19 @@ def _save_plan(folder, fingerprint):
     import numpy as np
 
     from airgait_control.model.planned_law import FeedforwardPlan
-    n, nx = 20, 34                   # 0.1 s at 200 Hz, 20 ms dead time = 4 steps
-    FeedforwardPlan(0.1, 0.005, np.full((n, 6), 1e5), np.zeros((n, nx)), np.zeros((n, 6, nx)),
-                    np.zeros((n, 2)), 0.1, 0.02, fingerprint).save(str(folder / 'p.npz'))
+
+    n, nx = 20, 34  # 0.1 s at 200 Hz, 20 ms dead time = 4 steps
+    FeedforwardPlan(
+        0.1,
+        0.005,
+        np.full((n, 6), 1e5),
+        np.zeros((n, nx)),
+        np.zeros((n, 6, nx)),
+        np.zeros((n, 2)),
+        0.1,
+        0.02,
+        fingerprint,
+    ).save(str(folder / 'p.npz'))
 
 
 def test_mode_plan_refuses_a_plan_made_for_another_model(tmp_path):
@@ -119,17 +143,18 @@ def test_mode_plan_refuses_an_unreadable_plan(tmp_path):
 
 def test_other_modes_leave_unfit_plans_out_and_say_why():
     # The shipped plans are for 200 Hz: at 500 Hz couple control must still start.
-    out = _run_then_sigterm(_argv('airgait_control', 'couple_controller', '-p',
-                                  'rate_hz:=500.0'))
+    out = _run_then_sigterm(_argv('airgait_control', 'couple_controller', '-p', 'rate_hz:=500.0'))
     assert 'plan 1 s left out: its control step is 0.005 s' in out, out
 
 
-@pytest.mark.parametrize(('package', 'name', 'param', 'value', 'shown'), [
-    ('airgait_control', 'couple_controller', 'base_force_n', '150', 'R = 150 N'),
-    ('airgait_control', 'gait_reference', 'period_s', '3', 'period 3 s'),
-])
-def test_an_integer_literal_is_taken_for_a_double_parameter(package, name, param, value,
-                                                             shown):
+@pytest.mark.parametrize(
+    ('package', 'name', 'param', 'value', 'shown'),
+    [
+        ('airgait_control', 'couple_controller', 'base_force_n', '150', 'R = 150 N'),
+        ('airgait_control', 'gait_reference', 'period_s', '3', 'period 3 s'),
+    ],
+)
+def test_an_integer_literal_is_taken_for_a_double_parameter(package, name, param, value, shown):
     """``-p base_force_n:=150`` (what people type) starts the node with 150.0."""
     out = _run_then_sigterm(_argv(package, name, '-p', f'{param}:={value}'))
     assert shown in out, out

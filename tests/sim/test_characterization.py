@@ -48,8 +48,9 @@ def test_bench_noise_is_seeded_and_has_the_stated_sigma():
     c = bench.run_bench(MUSCLE, 0.34, seed=4)
     assert np.array_equal(a['force_n'], b['force_n'])
     assert not np.array_equal(a['force_n'], c['force_n'])
-    big = bench.run_bench(MUSCLE, 0.34, np.linspace(0, 0.25, 60), np.linspace(0, 6e5, 60),
-                          noise_n=5.0, seed=9)
+    big = bench.run_bench(
+        MUSCLE, 0.34, np.linspace(0, 0.25, 60), np.linspace(0, 6e5, 60), noise_n=5.0, seed=9
+    )
     resid = big['force_n'] - big['force_true_n']
     assert np.std(resid) == pytest.approx(5.0, rel=0.05)
     assert abs(np.mean(resid)) < 0.3
@@ -65,14 +66,17 @@ def test_default_grid_covers_the_muscle():
     assert data['force_true_n'].max() == pytest.approx(1904.0, rel=1e-3)
 
 
-@pytest.mark.parametrize('kwargs', [
-    {'contraction_steps': [0.0, 0.35]},  # beyond the muscle's maximum (29.8 %)
-    {'contraction_steps': [-0.01, 0.1]},
-    {'contraction_steps': []},
-    {'pressure_steps_pa': [math.nan]},
-    {'pressure_steps_pa': [-1.0, 1e5]},
-    {'noise_n': -1.0},
-])
+@pytest.mark.parametrize(
+    'kwargs',
+    [
+        {'contraction_steps': [0.0, 0.35]},  # beyond the muscle's maximum (29.8 %)
+        {'contraction_steps': [-0.01, 0.1]},
+        {'contraction_steps': []},
+        {'pressure_steps_pa': [math.nan]},
+        {'pressure_steps_pa': [-1.0, 1e5]},
+        {'noise_n': -1.0},
+    ],
+)
 def test_bench_rejects_bad_input(kwargs):
     with pytest.raises(InputError):
         bench.run_bench(MUSCLE, 0.34, **kwargs)
@@ -86,8 +90,9 @@ def test_write_csv_roundtrip(tmp_path):
     assert comments == ['# made by a test']
     assert header == 'pressure_pa,contraction,force_n'
     assert len(rows) == data['force_n'].size
-    got = np.array([[float(r['pressure_pa']), float(r['contraction']), float(r['force_n'])]
-                    for r in rows])
+    got = np.array(
+        [[float(r['pressure_pa']), float(r['contraction']), float(r['force_n'])] for r in rows]
+    )
     assert np.allclose(got[:, 0], data['pressure_pa'])
     assert np.allclose(got[:, 1], data['contraction'])
     assert np.allclose(got[:, 2], data['force_n'], atol=5e-4)
@@ -107,21 +112,23 @@ def test_shipped_dataset_is_the_default_muscle():
     assert any('SIMULATED' in c for c in comments)
     assert any('seed' in c for c in comments)
     muscle = load_sim_config(os.path.join(CONFIG_DIR, 'sim_plant_model.yaml')).muscles[0]
-    resid = [float(r['force_n']) - muscle.force(float(r['pressure_pa']), float(r['contraction']))
-             for r in rows]
+    resid = [
+        float(r['force_n']) - muscle.force(float(r['pressure_pa']), float(r['contraction']))
+        for r in rows
+    ]
     assert len(rows) == 156
     assert np.std(resid) == pytest.approx(bench.DEFAULT_NOISE_N, rel=0.25)
     assert max(abs(x) for x in resid) < 5 * bench.DEFAULT_NOISE_N
 
 
 def test_cli_reports_errors(tmp_path, capsys):
-    assert bench.main(['--out', str(tmp_path / 'x.csv'), '--config-dir',
-                       str(tmp_path)]) == 2
+    assert bench.main(['--out', str(tmp_path / 'x.csv'), '--config-dir', str(tmp_path)]) == 2
     assert 'error' in capsys.readouterr().err
 
 
 def test_shipped_dataset_loads_in_the_controllers_fit_tool():
     from airgait_control.model.characterization_csv import load_characterization_csv
+
     data = load_characterization_csv(os.path.join(CONFIG_DIR, 'pam_characterization.csv'))
     assert len(data) == 156
     assert data.pressure_pa.max() == 6e5 and data.contraction.max() == pytest.approx(0.275)

@@ -13,15 +13,23 @@ SHIFT_MAX_MS = 40.0
 
 def _walk(period_s=2.0, cycles=4, seed=7, law=None, **overrides):
     built_law, plant, params = build(CONFIG_DIR, seed=seed, law_overrides=overrides)
-    trace = run_closed_loop(law or built_law, plant, (cycles + 2) * period_s,
-                            period_s=period_s, control_rate_hz=params['rate_hz'])
+    trace = run_closed_loop(
+        law or built_law,
+        plant,
+        (cycles + 2) * period_s,
+        period_s=period_s,
+        control_rate_hz=params['rate_hz'],
+    )
     return trace.metrics(), trace
 
 
 def _tracks(metrics):
-    return all(metrics[j]['rmse_deg'] <= RMSE_MAX_DEG
-               and metrics[j]['time_shift_ms'] is not None
-               and abs(metrics[j]['time_shift_ms']) <= SHIFT_MAX_MS for j in ('hip', 'knee'))
+    return all(
+        metrics[j]['rmse_deg'] <= RMSE_MAX_DEG
+        and metrics[j]['time_shift_ms'] is not None
+        and abs(metrics[j]['time_shift_ms']) <= SHIFT_MAX_MS
+        for j in ('hip', 'knee')
+    )
 
 
 def test_shipped_controller_tracks_2s_gait():
@@ -35,9 +43,14 @@ def test_shipped_controller_tracks_2s_gait():
 
 def test_pure_paper_model_lags_like_the_paper():
     """No feedback, no lag compensation: the couple model alone, with a real time shift."""
-    metrics, _ = _walk(kp_hip_nm_per_rad=0.0, kp_knee_nm_per_rad=0.0, kd_hip_nms_per_rad=0.0,
-                       kd_knee_nms_per_rad=0.0, regulator_tau_s=0.0,
-                       regulator_dead_time_s=0.0)
+    metrics, _ = _walk(
+        kp_hip_nm_per_rad=0.0,
+        kp_knee_nm_per_rad=0.0,
+        kd_hip_nms_per_rad=0.0,
+        kd_knee_nms_per_rad=0.0,
+        regulator_tau_s=0.0,
+        regulator_dead_time_s=0.0,
+    )
     # It still walks (RMSE well below the ~10 deg of standing still) but lags by the
     # regulators' ~0.1 s, the order of the paper's 0.2 s.
     assert metrics['hip']['rmse_deg'] < 10.0

@@ -16,8 +16,15 @@ RAMP_S = 2.0
 @pytest.fixture(scope='module')
 def walk():
     law, plant, params = build(CONFIG_DIR, seed=1)
-    trace = run_closed_loop(law, plant, RAMP_S + 3 * PERIOD_S, period_s=PERIOD_S,
-                            ramp_time_s=RAMP_S, control_rate_hz=params['rate_hz'], timing=None)
+    trace = run_closed_loop(
+        law,
+        plant,
+        RAMP_S + 3 * PERIOD_S,
+        period_s=PERIOD_S,
+        ramp_time_s=RAMP_S,
+        control_rate_hz=params['rate_hz'],
+        timing=None,
+    )
     return trace
 
 
@@ -37,12 +44,18 @@ def test_joint_prediction_bound_on_the_2s_walk(walk, gap_s):
     for name in ('hip', 'knee'):
         ref = walk.column(f'ref_{name}_rad')
         meas = walk.column(f'meas_{name}_rad')
-        pred = np.array([predict_angles((meas[i], 0.0), (ref[i], 0.0), (ref[i + k], 0.0))[0]
-                         for i in range(len(t) - k)])
+        pred = np.array(
+            [
+                predict_angles((meas[i], 0.0), (ref[i], 0.0), (ref[i + k], 0.0))[0]
+                for i in range(len(t) - k)
+            ]
+        )
         worst_pred = max(worst_pred, np.abs(pred - meas[k:])[steady].max())
         worst_hold = max(worst_hold, np.abs(meas[:-k] - meas[k:])[steady].max())
-    print(f'\n{gap_s * 1e3:.0f} ms gap: prediction error {math.degrees(worst_pred):.2f} deg, '
-          f'holding the sample {math.degrees(worst_hold):.2f} deg')
+    print(
+        f'\n{gap_s * 1e3:.0f} ms gap: prediction error {math.degrees(worst_pred):.2f} deg, '
+        f'holding the sample {math.degrees(worst_hold):.2f} deg'
+    )
     # The bound stated in couple_controller's docs (README, model/gaps.py).
     # Measured 1.54 / 3.53 deg with the shipped safety rules (slew limit) in the loop.
     assert math.degrees(worst_pred) < {0.02: 2.0, 0.05: 4.0}[gap_s]

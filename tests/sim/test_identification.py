@@ -31,6 +31,7 @@ def _walk(tmp_path, name, treadmill=True, seconds=62.0, seed=4):
     config = subjects[name]
     if not treadmill:
         import dataclasses
+
         config = dataclasses.replace(config, treadmill=None)
     base = read_yaml(os.path.join(CONFIG_DIR, 'airgait_model.yaml'))
     cfg = controller_model(config.body, 0.5, base)
@@ -39,8 +40,7 @@ def _walk(tmp_path, name, treadmill=True, seconds=62.0, seed=4):
     path = tmp_path / f'{name}.yaml'
     path.write_text(yaml.safe_dump(cfg))
     law, plant, params = build(CONFIG_DIR, seed=seed, subject=config, model_path=str(path))
-    trace = run_closed_loop(law, plant, seconds, period_s=2.0,
-                            control_rate_hz=params['rate_hz'])
+    trace = run_closed_loop(law, plant, seconds, period_s=2.0, control_rate_hz=params['rate_hz'])
     return config, plant, load_model(str(path)), cfg, trace
 
 
@@ -49,31 +49,45 @@ def _truth(config, plant):
     truth = base_parameters(plant.dynamics.params)
     truth['hip_stiffness_scale'] = config.passive.hip_scale
     truth['knee_stiffness_scale'] = config.passive.knee_scale
-    truth['hip_damping_nm_s_per_rad'] = (config.passive.hip_damping_nm_s_per_rad
-                                         + sim.friction[0].viscous_nm_s_per_rad)
-    truth['knee_damping_nm_s_per_rad'] = (config.passive.knee_damping_nm_s_per_rad
-                                          + sim.friction[1].viscous_nm_s_per_rad)
+    truth['hip_damping_nm_s_per_rad'] = (
+        config.passive.hip_damping_nm_s_per_rad + sim.friction[0].viscous_nm_s_per_rad
+    )
+    truth['knee_damping_nm_s_per_rad'] = (
+        config.passive.knee_damping_nm_s_per_rad + sim.friction[1].viscous_nm_s_per_rad
+    )
     return truth
 
 
 def _identify(model, cfg, trace, treadmill, **kw):
     d = trace.data
     stance = cfg['subject']['stance']
-    return identify(d[:, 0], d[:, 3:5], d[:, 9:15], model.geometry, model.fit,
-                    thigh_length_m=model.leg.thigh.length_m,
-                    shank_length_m=model.leg.shank.length_m,
-                    hip_height_m=stance['hip_height_m'] if treadmill else None,
-                    belt_speed_m_s=-stance['stride_length_m'] / 2.0, **kw)
+    return identify(
+        d[:, 0],
+        d[:, 3:5],
+        d[:, 9:15],
+        model.geometry,
+        model.fit,
+        thigh_length_m=model.leg.thigh.length_m,
+        shank_length_m=model.leg.shank.length_m,
+        hip_height_m=stance['hip_height_m'] if treadmill else None,
+        belt_speed_m_s=-stance['stride_length_m'] / 2.0,
+        **kw,
+    )
 
 
-@pytest.mark.parametrize('name, treadmill', [('s70_bws50', True),
-                                             ('s70_bws50', False)])
+@pytest.mark.parametrize('name, treadmill', [('s70_bws50', True), ('s70_bws50', False)])
 def test_identified_within_the_targets(tmp_path, name, treadmill):
     config, plant, model, cfg, trace = _walk(tmp_path, name, treadmill)
     # The regulators' 20 ms plus the loop's latency: the dead time as airgait identify
     # searches it.
-    res = _identify(model, cfg, trace, treadmill, tau_grid_s=(0.1,),
-                    dead_grid_s=tuple(0.02 + 0.001 * i for i in range(11)))
+    res = _identify(
+        model,
+        cfg,
+        trace,
+        treadmill,
+        tau_grid_s=(0.1,),
+        dead_grid_s=tuple(0.02 + 0.001 * i for i in range(11)),
+    )
     truth = _truth(config, plant)
     for key in BASE_INERTIAL:
         assert res.theta[key] == pytest.approx(truth[key], rel=0.10), key
@@ -82,22 +96,25 @@ def test_identified_within_the_targets(tmp_path, name, treadmill):
     # The hip damping misses the 20 % target: measured 20-24 % high on the loop with the
     # bridge's rules (README, "A subject in the orthosis"); this bounds what is reached.
     assert res.theta['hip_damping_nm_s_per_rad'] == pytest.approx(
-        truth['hip_damping_nm_s_per_rad'], rel=0.30)
+        truth['hip_damping_nm_s_per_rad'], rel=0.30
+    )
     # The written segments reproduce the identified base parameters.
     seg = res.segments(model.leg.thigh.length_m, model.leg.thigh.com_m, model.leg.shank.com_m)
     from airgait_control.model.dynamics import LegParams, Segment
-    leg = LegParams(Segment(**seg['thigh']),
-                    Segment(length_m=model.leg.shank.length_m, **seg['shank']))
+
+    leg = LegParams(
+        Segment(**seg['thigh']), Segment(length_m=model.leg.shank.length_m, **seg['shank'])
+    )
     back = base_parameters(leg)
     for key in BASE_INERTIAL:
         assert back[key] == pytest.approx(res.theta[key], rel=1e-9)
 
 
 def test_regulator_search_without_treadmill(tmp_path):
-    config, plant, model, cfg, trace = _walk(tmp_path, 's70_bws50', treadmill=False,
-                                             seconds=40.0)
-    res = _identify(model, cfg, trace, False, tau_grid_s=(0.06, 0.1, 0.14),
-                    dead_grid_s=(0.0, 0.02, 0.04))
+    config, plant, model, cfg, trace = _walk(tmp_path, 's70_bws50', treadmill=False, seconds=40.0)
+    res = _identify(
+        model, cfg, trace, False, tau_grid_s=(0.06, 0.1, 0.14), dead_grid_s=(0.0, 0.02, 0.04)
+    )
     assert (res.regulator_tau_s, res.regulator_dead_time_s) == (0.1, 0.02)
 
 

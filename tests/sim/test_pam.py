@@ -47,7 +47,7 @@ def _braid_force_virtual_work(p, eps, r0, alpha0, l0):
     def volume(length):
         s2 = 1.0 - (length / b) ** 2
         diameter = b * math.sqrt(s2) / (n * math.pi)
-        return math.pi * diameter ** 2 * length / 4.0
+        return math.pi * diameter**2 * length / 4.0
 
     length = l0 * (1.0 - eps)
     h = 1e-6 * l0
@@ -88,14 +88,19 @@ def test_cannot_push_and_slack_past_rest_length():
 
 
 @settings(max_examples=300, deadline=None)
-@given(p=st.floats(-1e5, 1e6), eps=st.floats(-0.5, 1.5), rate=st.floats(-5.0, 5.0),
-       h=st.sampled_from([0.0, 0.05]))
+@given(
+    p=st.floats(-1e5, 1e6),
+    eps=st.floats(-0.5, 1.5),
+    rate=st.floats(-5.0, 5.0),
+    h=st.sampled_from([0.0, 0.05]),
+)
 def test_force_nonnegative_and_batch_twin(p, eps, rate, h):
     m = MusclePhysics(0.010, ALPHA_23, 1.25, hysteresis_fraction=h)
     f = m.force(p, eps, rate)
     assert f >= 0.0 and math.isfinite(f)
-    assert m.force_batch(np.array([p]), np.array([eps]), np.array([rate]))[0] == \
-        pytest.approx(f, rel=1e-12, abs=1e-12)
+    assert m.force_batch(np.array([p]), np.array([eps]), np.array([rate]))[0] == pytest.approx(
+        f, rel=1e-12, abs=1e-12
+    )
 
 
 def test_force_monotone_in_pressure_and_contraction():
@@ -110,8 +115,9 @@ def test_force_monotone_in_pressure_and_contraction():
 def test_hysteresis_off_by_default_and_direction_when_on():
     m0 = MusclePhysics(0.010, ALPHA_23, 1.25)
     assert m0.force(4e5, 0.1, 1.0) == m0.force(4e5, 0.1, -1.0) == m0.force(4e5, 0.1)
-    m = MusclePhysics(0.010, ALPHA_23, 1.25, hysteresis_fraction=0.05,
-                      hysteresis_rate_scale_per_s=0.05)
+    m = MusclePhysics(
+        0.010, ALPHA_23, 1.25, hysteresis_fraction=0.05, hysteresis_rate_scale_per_s=0.05
+    )
     static = m.force(4e5, 0.1)
     assert static == m0.force(4e5, 0.1)
     # Shortening (eps rising) pulls less, lengthening more, by up to 5 %.
@@ -133,9 +139,17 @@ def test_non_finite_input_raises():
         m.force_batch([4e5, math.nan], [0.1, 0.1])
 
 
-@pytest.mark.parametrize('kwargs', [
-    {'r0_m': 0.0}, {'braid_angle_rad': 0.0}, {'braid_angle_rad': 1.2}, {'tondu_k': 0.9},
-    {'hysteresis_fraction': 1.0}, {'r0_m': math.nan}])
+@pytest.mark.parametrize(
+    'kwargs',
+    [
+        {'r0_m': 0.0},
+        {'braid_angle_rad': 0.0},
+        {'braid_angle_rad': 1.2},
+        {'tondu_k': 0.9},
+        {'hysteresis_fraction': 1.0},
+        {'r0_m': math.nan},
+    ],
+)
 def test_bad_physics_rejected(kwargs):
     base = {'r0_m': 0.010, 'braid_angle_rad': ALPHA_23, 'tondu_k': 1.25}
     base.update(kwargs)
@@ -149,8 +163,7 @@ def test_from_dict_names_keys():
     with pytest.raises(ConfigError, match=r'muscles\.hip_flexor\.tondu_k'):
         MusclePhysics.from_dict({**cfg, 'tondu_k': 'big'}, 'muscles.hip_flexor')
     with pytest.raises(ConfigError, match=r'muscles\.hip_flexor\.r0_m: missing'):
-        MusclePhysics.from_dict({'braid_angle_rad': 0.4, 'tondu_k': 1.2},
-                                'muscles.hip_flexor')
+        MusclePhysics.from_dict({'braid_angle_rad': 0.4, 'tondu_k': 1.2}, 'muscles.hip_flexor')
     with pytest.raises(ConfigError, match=r'muscles\.hip_flexor\.radius: unknown'):
         MusclePhysics.from_dict({**cfg, 'radius': 0.01}, 'muscles.hip_flexor')
     with pytest.raises(ConfigError, match=r'braid_angle_rad'):

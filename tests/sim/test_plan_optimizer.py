@@ -30,8 +30,9 @@ def test_periodic_lqr_of_a_constant_system_is_the_dare_gain():
     q = np.diag([10.0, 1.0, 0.1])
     r = np.diag([0.5, 2.0])
     n = 7
-    gains, sweeps = periodic_lqr(np.repeat(a[None], n, 0), np.repeat(b[None], n, 0), q, r,
-                                 tol=1e-13, max_sweeps=400)
+    gains, sweeps = periodic_lqr(
+        np.repeat(a[None], n, 0), np.repeat(b[None], n, 0), q, r, tol=1e-13, max_sweeps=400
+    )
     p = scipy.linalg.solve_discrete_are(a, b, q, r)
     k = np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a)
     assert np.allclose(gains, k[None], rtol=1e-8, atol=1e-10)
@@ -43,10 +44,8 @@ def test_periodic_lqr_stabilizes_a_periodic_system():
     # period: the product of the closed-loop steps must be a contraction.
     n = 12
     a = np.array([[1.05, 0.1], [0.0, 1.02]])
-    bs = [np.array([[np.cos(2 * np.pi * k / n)], [np.sin(2 * np.pi * k / n)]])
-          for k in range(n)]
-    gains, _ = periodic_lqr(np.repeat(a[None], n, 0), np.array(bs), np.eye(2),
-                            np.eye(1) * 0.1)
+    bs = [np.array([[np.cos(2 * np.pi * k / n)], [np.sin(2 * np.pi * k / n)]]) for k in range(n)]
+    gains, _ = periodic_lqr(np.repeat(a[None], n, 0), np.array(bs), np.eye(2), np.eye(1) * 0.1)
     mono = np.eye(2)
     for k in range(n):
         mono = (a - bs[k] @ gains[k]) @ mono
@@ -68,7 +67,7 @@ def test_state_vector_restores_the_plant_exactly(plant):
     assert x.shape == (34,)
     b = copy.deepcopy(plant)
     b.set_pressure_command([0.0] * 6)
-    b.run(23)                                      # somewhere else entirely
+    b.run(23)  # somewhere else entirely
     b.set_state_vector(x, 5)
     assert np.array_equal(b.state_vector(5), x)
     # The integrator's cached acceleration is not state: both recompute it from x.
@@ -90,7 +89,7 @@ def test_state_vector_refuses_wrong_sizes(plant):
     with pytest.raises(InputError):
         p.set_state_vector(np.zeros(33), 5)
     with pytest.raises(InputError, match='whole number'):
-        p.state_vector(3)                          # 20 ms dead time is not 3 ms steps
+        p.state_vector(3)  # 20 ms dead time is not 3 ms steps
 
 
 def test_regulator_pending_round_trip(plant):
@@ -108,8 +107,11 @@ def test_linearization_predicts_the_nonlinear_step(plant):
     u0 = np.array([2.2e5, 1.6e5, 2.4e5, 1.1e5, 2.1e5, 1.7e5])
     a, b = linearize(p, x0[None], u0[None], 5)
     rng = np.random.default_rng(0)
-    dx = np.r_[rng.normal(scale=2e-3, size=2), rng.normal(scale=2e-2, size=2),
-               rng.normal(scale=2e3, size=30)]
+    dx = np.r_[
+        rng.normal(scale=2e-3, size=2),
+        rng.normal(scale=2e-2, size=2),
+        rng.normal(scale=2e3, size=30),
+    ]
     du = rng.normal(scale=2e3, size=6)
 
     def step(x, u):
@@ -164,8 +166,9 @@ def _run_plan(period, zero_gains=False):
     if zero_gains:
         for t in law.trackers:
             t.plan.gains[:] = 0.0
-    trace = run_closed_loop(law, plant, 6 * period, period_s=period,
-                            control_rate_hz=params['rate_hz'])
+    trace = run_closed_loop(
+        law, plant, 6 * period, period_s=period, control_rate_hz=params['rate_hz']
+    )
     return trace.metrics(settle_cycles=1), law
 
 
@@ -174,7 +177,7 @@ def test_plan_meets_the_1s_targets_on_the_mismatched_leg():
     # couple law walks the ramp, then the plan takes the leg onto its orbit within the
     # first scored cycles; the commands it plays are held to the slew limit.
     m, law = _run_plan(1.0)
-    assert law.active_period_s == pytest.approx(1.0)   # the plan, not the fallback
+    assert law.active_period_s == pytest.approx(1.0)  # the plan, not the fallback
     assert m.get('estop') is None
     for joint in ('hip', 'knee'):
         assert m[joint]['rmse_deg'] <= 3.0, m[joint]
@@ -192,8 +195,12 @@ def test_airgait_plan_writes_a_plan_for_the_shipped_model(tmp_path):
     from airgait_bringup.cli import main
 
     out = tmp_path / 'plan_1s.npz'
-    assert main(['plan', '--period', '1.0', '--max-evaluations', '1', '--jobs', '1',
-                 '--out', str(out)]) == 0
+    assert (
+        main(
+            ['plan', '--period', '1.0', '--max-evaluations', '1', '--jobs', '1', '--out', str(out)]
+        )
+        == 0
+    )
     plan = FeedforwardPlan.load(str(out))
     model = load_model(os.path.join(CONFIG_DIR, 'airgait_model.yaml'))
     assert plan.fingerprint == model_fingerprint(model.raw)
@@ -229,16 +236,17 @@ def test_plan_recovers_within_a_cycle_after_the_muscles_vent():
             return out
 
         law.command = vented
-        trace = run_closed_loop(law, plant, 7.0, period_s=1.0,
-                                on_step=lambda k, t, gait, law_: clock.update(t=t))
+        trace = run_closed_loop(
+            law, plant, 7.0, period_s=1.0, on_step=lambda k, t, gait, law_: clock.update(t=t)
+        )
         t = trace.t
         out = []
         for c in range(3, 7):
             sel = (t >= c) & (t < c + 1)
             err = np.degrees(trace.data[sel][:, 1:3] - trace.data[sel][:, 3:5])
-            out.append(np.sqrt(np.mean(err ** 2, axis=0)))
+            out.append(np.sqrt(np.mean(err**2, axis=0)))
         return np.array(out)
 
     calm, hit = per_cycle(False), per_cycle(True)
-    assert hit[1].max() > calm[1].max() + 0.2           # the vent did disturb cycle 4-5
-    assert np.allclose(hit[2:], calm[2:], atol=0.1)     # and was gone by the next one
+    assert hit[1].max() > calm[1].max() + 0.2  # the vent did disturb cycle 4-5
+    assert np.allclose(hit[2:], calm[2:], atol=0.1)  # and was gone by the next one

@@ -38,26 +38,56 @@ THIGH = {'length_m': 0.429, 'mass_kg': 7.0, 'com_m': 0.186, 'inertia_com_kgm2': 
 SHANK = {'length_m': 0.430, 'mass_kg': 3.26, 'com_m': 0.186, 'inertia_com_kgm2': 0.055}
 O_THIGH = {'mass_kg': 1.5, 'com_m': 0.20, 'inertia_com_kgm2': 0.025}
 O_SHANK = {'mass_kg': 1.0, 'com_m': 0.17, 'inertia_com_kgm2': 0.016}
-HIP_FLEXOR = {'proximal_m': 0.06, 'distal_m': 0.30, 'theta0_rad': 100 * DEG,
-              'rest_length_m': 0.339}
-HIP_EXTENSOR = {'proximal_m': 0.06, 'distal_m': 0.30, 'theta0_rad': 80 * DEG,
-                'rest_length_m': 0.342}
+HIP_FLEXOR = {
+    'proximal_m': 0.06,
+    'distal_m': 0.30,
+    'theta0_rad': 100 * DEG,
+    'rest_length_m': 0.339,
+}
+HIP_EXTENSOR = {
+    'proximal_m': 0.06,
+    'distal_m': 0.30,
+    'theta0_rad': 80 * DEG,
+    'rest_length_m': 0.342,
+}
 MODEL = {
     'leg': {'gravity_mps2': G, 'thigh': THIGH, 'shank': SHANK},
     'orthosis': {'thigh': O_THIGH, 'shank': O_SHANK},
-    'joint_limits': {'hip_min_rad': -20 * DEG, 'hip_max_rad': 45 * DEG,
-                     'knee_min_rad': 0.0, 'knee_max_rad': 90 * DEG},
+    'joint_limits': {
+        'hip_min_rad': -20 * DEG,
+        'hip_max_rad': 45 * DEG,
+        'knee_min_rad': 0.0,
+        'knee_max_rad': 90 * DEG,
+    },
     'muscles': {
         'hip_flexor': HIP_FLEXOR,
         'hip_extensor': HIP_EXTENSOR,
-        'knee_extensor': {'proximal_m': 0.30, 'distal_m': 0.05, 'theta0_rad': 45 * DEG,
-                          'rest_length_m': 0.340},
-        'knee_flexor': {'proximal_m': 0.30, 'distal_m': 0.05, 'theta0_rad': 135 * DEG,
-                        'rest_length_m': 0.340},
-        'rectus_femoris': {'proximal_m': 0.05, 'distal_m': 0.045, 'theta0_rad': 105 * DEG,
-                           'gamma_rad': 135 * DEG, 'rest_length_m': 0.496},
-        'hamstring': {'proximal_m': 0.05, 'distal_m': 0.045, 'theta0_rad': 80 * DEG,
-                      'gamma_rad': 45 * DEG, 'rest_length_m': 0.496},
+        'knee_extensor': {
+            'proximal_m': 0.30,
+            'distal_m': 0.05,
+            'theta0_rad': 45 * DEG,
+            'rest_length_m': 0.340,
+        },
+        'knee_flexor': {
+            'proximal_m': 0.30,
+            'distal_m': 0.05,
+            'theta0_rad': 135 * DEG,
+            'rest_length_m': 0.340,
+        },
+        'rectus_femoris': {
+            'proximal_m': 0.05,
+            'distal_m': 0.045,
+            'theta0_rad': 105 * DEG,
+            'gamma_rad': 135 * DEG,
+            'rest_length_m': 0.496,
+        },
+        'hamstring': {
+            'proximal_m': 0.05,
+            'distal_m': 0.045,
+            'theta0_rad': 80 * DEG,
+            'gamma_rad': 45 * DEG,
+            'rest_length_m': 0.496,
+        },
     },
 }
 R0, ALPHA0, TONDU_K = 0.010, 0.401426, 1.25
@@ -66,26 +96,57 @@ SIM = {
     'integration': {'dt_s': 0.001, 'method': 'velocity_verlet', 'max_speed_rad_s': 50.0},
     'seed': 7,
     'muscles': {name: dict(MUSCLE) for name in MUSCLES},
-    'regulators': {'tau_s': 0.1, 'dead_time_s': 0.02, 'p_min_pa': 0.0,
-                   'p_max_pa': 600000.0, 'initial_pa': 0.0},
-    'sensors': {'noise_rad': 0.001, 'adc_bits': 12, 'rate_hz': 1000.0,
-                'range_rad': {'hip': [-135 * DEG, 135 * DEG],
-                              'knee': [-135 * DEG, 135 * DEG]}},
-    'friction': {'velocity_scale_rad_s': 0.02,
-                 'hip': {'viscous_nm_s_per_rad': 0.5, 'coulomb_nm': 0.3},
-                 'knee': {'viscous_nm_s_per_rad': 0.3, 'coulomb_nm': 0.2}},
-    'end_stops': {'enabled': True,
-                  'hip': {'min_rad': -20 * DEG, 'max_rad': 45 * DEG,
-                          'stiffness_nm_per_rad': 20000.0, 'damping_nm_s_per_rad': 300.0},
-                  'knee': {'min_rad': 0.0, 'max_rad': 90 * DEG,
-                           'stiffness_nm_per_rad': 10000.0, 'damping_nm_s_per_rad': 30.0}},
-    'mismatch': {'enabled': True, 'mass_factor': 1.1, 'inertia_factor': 1.1,
-                 'muscle_force_factor': 0.95},
+    'regulators': {
+        'tau_s': 0.1,
+        'dead_time_s': 0.02,
+        'p_min_pa': 0.0,
+        'p_max_pa': 600000.0,
+        'initial_pa': 0.0,
+    },
+    'sensors': {
+        'noise_rad': 0.001,
+        'adc_bits': 12,
+        'rate_hz': 1000.0,
+        'range_rad': {'hip': [-135 * DEG, 135 * DEG], 'knee': [-135 * DEG, 135 * DEG]},
+    },
+    'friction': {
+        'velocity_scale_rad_s': 0.02,
+        'hip': {'viscous_nm_s_per_rad': 0.5, 'coulomb_nm': 0.3},
+        'knee': {'viscous_nm_s_per_rad': 0.3, 'coulomb_nm': 0.2},
+    },
+    'end_stops': {
+        'enabled': True,
+        'hip': {
+            'min_rad': -20 * DEG,
+            'max_rad': 45 * DEG,
+            'stiffness_nm_per_rad': 20000.0,
+            'damping_nm_s_per_rad': 300.0,
+        },
+        'knee': {
+            'min_rad': 0.0,
+            'max_rad': 90 * DEG,
+            'stiffness_nm_per_rad': 10000.0,
+            'damping_nm_s_per_rad': 30.0,
+        },
+    },
+    'mismatch': {
+        'enabled': True,
+        'mass_factor': 1.1,
+        'inertia_factor': 1.1,
+        'muscle_force_factor': 0.95,
+    },
 }
 
 
-def sim_cfg(*, friction=True, stops=True, mismatch=False, method='velocity_verlet',
-            dead_time_s=0.02, viscous=None):
+def sim_cfg(
+    *,
+    friction=True,
+    stops=True,
+    mismatch=False,
+    method='velocity_verlet',
+    dead_time_s=0.02,
+    viscous=None,
+):
     cfg = copy.deepcopy(SIM)
     cfg['integration']['method'] = method
     cfg['regulators']['dead_time_s'] = dead_time_s
@@ -106,14 +167,19 @@ def plant(seed=None, **kw):
 
 # --- independent references --------------------------------------------------------------
 
+
 def lumped(mass_factor=1.0, inertia_factor=1.0):
     """Thigh and shank (human + orthosis) by the parallel-axis theorem: (m, d, I) each."""
     out = []
     for h, o in ((THIGH, O_THIGH), (SHANK, O_SHANK)):
         m = h['mass_kg'] + o['mass_kg']
         d = (h['mass_kg'] * h['com_m'] + o['mass_kg'] * o['com_m']) / m
-        inertia = (h['inertia_com_kgm2'] + h['mass_kg'] * (h['com_m'] - d) ** 2
-                   + o['inertia_com_kgm2'] + o['mass_kg'] * (o['com_m'] - d) ** 2)
+        inertia = (
+            h['inertia_com_kgm2']
+            + h['mass_kg'] * (h['com_m'] - d) ** 2
+            + o['inertia_com_kgm2']
+            + o['mass_kg'] * (o['com_m'] - d) ** 2
+        )
         out.append((m * mass_factor, d, inertia * inertia_factor))
     return out
 
@@ -127,12 +193,15 @@ def energy_from_points(q, qd, mass_factor=1.0, inertia_factor=1.0):
     p1, p2 = q[0], q[0] - q[1]
     w1, w2 = qd[0], qd[0] - qd[1]
     v1 = (d1 * math.cos(p1) * w1, d1 * math.sin(p1) * w1)
-    v2 = (l1 * math.cos(p1) * w1 + d2 * math.cos(p2) * w2,
-          l1 * math.sin(p1) * w1 + d2 * math.sin(p2) * w2)
+    v2 = (
+        l1 * math.cos(p1) * w1 + d2 * math.cos(p2) * w2,
+        l1 * math.sin(p1) * w1 + d2 * math.sin(p2) * w2,
+    )
     y1 = -d1 * math.cos(p1)
     y2 = -l1 * math.cos(p1) - d2 * math.cos(p2)
-    kinetic = 0.5 * (m1 * (v1[0] ** 2 + v1[1] ** 2) + i1 * w1 ** 2
-                     + m2 * (v2[0] ** 2 + v2[1] ** 2) + i2 * w2 ** 2)
+    kinetic = 0.5 * (
+        m1 * (v1[0] ** 2 + v1[1] ** 2) + i1 * w1**2 + m2 * (v2[0] ** 2 + v2[1] ** 2) + i2 * w2**2
+    )
     return kinetic + G * (m1 * y1 + m2 * y2)
 
 
@@ -153,11 +222,12 @@ def tondu(p, eps, factor=1.0):
         return 0.0
     a = 3.0 / math.tan(ALPHA0) ** 2
     b = 1.0 / math.sin(ALPHA0) ** 2
-    f = math.pi * R0 ** 2 * p * (a * (1.0 - TONDU_K * eps) ** 2 - b)
+    f = math.pi * R0**2 * p * (a * (1.0 - TONDU_K * eps) ** 2 - b)
     return max(f, 0.0) * factor
 
 
 # --- rigid body --------------------------------------------------------------------------
+
 
 def test_energy_conserved_free_swing():
     """Zero pressure, no friction, no stops: energy is conserved over 5 s.
@@ -199,8 +269,9 @@ def _normal_modes():
     [m2 l1 d2, I2 + m2 d2²]], K = diag((m1 d1 + m2 l1) g, m2 d2 g)."""
     (m1, d1, i1), (m2, d2, i2) = lumped()
     l1 = THIGH['length_m']
-    mass = np.array([[i1 + m1 * d1 ** 2 + m2 * l1 ** 2, m2 * l1 * d2],
-                     [m2 * l1 * d2, i2 + m2 * d2 ** 2]])
+    mass = np.array(
+        [[i1 + m1 * d1**2 + m2 * l1**2, m2 * l1 * d2], [m2 * l1 * d2, i2 + m2 * d2**2]]
+    )
     stiff = np.diag([(m1 * d1 + m2 * l1) * G, m2 * d2 * G])
     w2, vecs = eigh(stiff, mass)
     return np.sqrt(w2), vecs
@@ -245,6 +316,7 @@ def test_hanging_rest_is_an_equilibrium():
 
 # --- muscles in the leg ------------------------------------------------------------------
 
+
 @pytest.mark.parametrize('p_flex, p_ext', [(3.0e5, 2.0e5), (2.0e5, 2.5e5), (4.0e5, 1.0e5)])
 def test_static_pressure_pair_holds_predicted_hip_angle(p_flex, p_ext):
     """Hip flexor and extensor at fixed pressures, others vented: the shank hangs plumb
@@ -259,16 +331,19 @@ def test_static_pressure_pair_holds_predicted_hip_angle(p_flex, p_ext):
             length = hip_muscle_length(spec, q, flexor)
             eps = (spec['rest_length_m'] - length) / spec['rest_length_m']
             h = 1e-7
-            arm = -(hip_muscle_length(spec, q + h, flexor)
-                    - hip_muscle_length(spec, q - h, flexor)) / (2 * h)
+            arm = -(
+                hip_muscle_length(spec, q + h, flexor) - hip_muscle_length(spec, q - h, flexor)
+            ) / (2 * h)
             tau += arm * tondu(p, eps, force_f)
         return tau
 
     # ∂V/∂q_hip at fixed q_knee (the hip's generalized gravity force), at q_knee = q_hip:
     def hip_gravity(q):
         h = 1e-7
-        return (energy_from_points((q + h, q), (0, 0), mass_f)
-                - energy_from_points((q - h, q), (0, 0), mass_f)) / (2 * h)
+        return (
+            energy_from_points((q + h, q), (0, 0), mass_f)
+            - energy_from_points((q - h, q), (0, 0), mass_f)
+        ) / (2 * h)
 
     q_star = brentq(lambda q: muscle_torque(q) - hip_gravity(q), -0.3, 0.75, xtol=1e-12)
 
@@ -293,8 +368,7 @@ def test_contractions_and_forces_follow_geometry_and_law():
     eps = pl.contractions()
     i = MUSCLES.index('hip_flexor')
     spec = HIP_FLEXOR
-    ref_eps = (spec['rest_length_m'] - hip_muscle_length(spec, 0.3, True)) \
-        / spec['rest_length_m']
+    ref_eps = (spec['rest_length_m'] - hip_muscle_length(spec, 0.3, True)) / spec['rest_length_m']
     assert eps[i] == pytest.approx(ref_eps, abs=1e-12)
     for j, f in enumerate(pl.muscle_forces()):
         assert f == pytest.approx(tondu(p[j], eps[j]), rel=1e-12, abs=1e-9)
@@ -306,6 +380,7 @@ def test_muscle_slack_in_the_leg():
     model['muscles']['hip_extensor']['rest_length_m'] = 0.30
     from airgait_control.model.dynamics import LegDynamics
     from airgait_control.model.geometry import LegGeometry
+
     geo = LegGeometry.from_dict(model, on_range_error='ignore')
     pl = LegPlant(geo, LegDynamics(LegParams.from_dict(model)), parse_sim_config(sim_cfg()))
     pl.reset((0.6, 0.6), (0.0, 0.0), pressures_pa=4e5)
@@ -328,14 +403,19 @@ def test_hysteresis_in_the_leg_follows_the_contraction_rate():
     lm = spec['rest_length_m']
     eps = (lm - hip_muscle_length(spec, q, True)) / lm
     h = 1e-7
-    eps_rate = -(hip_muscle_length(spec, q + h, True)
-                 - hip_muscle_length(spec, q - h, True)) / (2 * h) / lm * v
+    eps_rate = (
+        -(hip_muscle_length(spec, q + h, True) - hip_muscle_length(spec, q - h, True))
+        / (2 * h)
+        / lm
+        * v
+    )
     assert eps_rate > 0.0
     expected = tondu(3e5, eps) * (1.0 - 0.05 * math.tanh(eps_rate / 0.05))
     assert pl.muscle_forces()[i] == pytest.approx(expected, rel=1e-6)
     pl.reset((q, q), (-v, -v), pressures_pa=p)  # lengthening: more force
     assert pl.muscle_forces()[i] == pytest.approx(
-        tondu(3e5, eps) * (1.0 + 0.05 * math.tanh(eps_rate / 0.05)), rel=1e-6)
+        tondu(3e5, eps) * (1.0 + 0.05 * math.tanh(eps_rate / 0.05)), rel=1e-6
+    )
     pl.set_pressure_command([6e5, 0.0, 6e5, 0.0, 6e5, 0.0])
     for _ in range(20):
         pl.run(100)
@@ -343,6 +423,7 @@ def test_hysteresis_in_the_leg_follows_the_contraction_rate():
 
 
 # --- end-stops and robustness ------------------------------------------------------------
+
 
 def _drive(pl, p, seconds):
     pl.set_pressure_command(p)
@@ -416,12 +497,21 @@ def test_non_finite_state_is_reported_not_propagated():
 
 # --- integration error -------------------------------------------------------------------
 
+
 def _reference(pl, q0, p, t_end, t_eval):
     def rhs(_, y):
         ah, ak = pl._accel(y[0], y[1], y[2], y[3], p)
         return [y[2], y[3], ah, ak]
-    sol = solve_ivp(rhs, (0.0, t_end), [q0[0], q0[1], 0.0, 0.0], method='DOP853',
-                    rtol=1e-12, atol=1e-12, t_eval=t_eval)
+
+    sol = solve_ivp(
+        rhs,
+        (0.0, t_end),
+        [q0[0], q0[1], 0.0, 0.0],
+        method='DOP853',
+        rtol=1e-12,
+        atol=1e-12,
+        t_eval=t_eval,
+    )
     return sol.y[:2].T
 
 
@@ -434,16 +524,20 @@ def _trajectory(pl, n):
     return out
 
 
-@pytest.mark.parametrize('method, free_tol, driven_tol', [
-    ('velocity_verlet', 1e-3, 3e-4),   # measured 2.3e-4, 7.5e-5 rad
-    ('rk4', 1e-7, 2e-5),               # measured 1.4e-9, 6.0e-6 rad
-    ('semi_implicit_euler', 0.5, 1e-2),  # measured 0.22, 3.0e-3 rad: why it isn't default
-])
+@pytest.mark.parametrize(
+    'method, free_tol, driven_tol',
+    [
+        ('velocity_verlet', 1e-3, 3e-4),  # measured 2.3e-4, 7.5e-5 rad
+        ('rk4', 1e-7, 2e-5),  # measured 1.4e-9, 6.0e-6 rad
+        ('semi_implicit_euler', 0.5, 1e-2),  # measured 0.22, 3.0e-3 rad: why it isn't default
+    ],
+)
 def test_integration_error_against_solve_ivp(method, free_tol, driven_tol):
     t_end = 5.0
     for free, q0, p, tol in (
-            (True, (0.5, 0.8), [0.0] * 6, free_tol),
-            (False, (0.1, 0.3), [3e5, 2e5, 2.5e5, 2e5, 1.5e5, 1e5], driven_tol)):
+        (True, (0.5, 0.8), [0.0] * 6, free_tol),
+        (False, (0.1, 0.3), [3e5, 2e5, 2.5e5, 2e5, 1.5e5, 1e5], driven_tol),
+    ):
         pl = plant(friction=not free, stops=not free, method=method, dead_time_s=0.0)
         pl.reset(q0, (0.0, 0.0), pressures_pa=p)
         n = int(round(t_end / pl.dt))
@@ -454,6 +548,7 @@ def test_integration_error_against_solve_ivp(method, free_tol, driven_tol):
 
 
 # --- regulators --------------------------------------------------------------------------
+
 
 def test_regulator_step_response_63_percent_at_dead_time_plus_tau():
     reg = PressureRegulators(6, tau_s=0.1, dead_time_s=0.02, dt_s=0.001)
@@ -502,6 +597,7 @@ def test_plant_command_validation():
 
 # --- sensors -----------------------------------------------------------------------------
 
+
 def test_quantize_levels_and_saturation():
     lo, hi = -2.0, 2.0
     lsb = 4.0 / 4095
@@ -527,7 +623,7 @@ def test_potentiometer_noise_statistics_and_quantization():
     levels = (np.array(readings) + 135 * DEG) / lsb
     assert np.allclose(levels, np.round(levels), atol=1e-6)
     # Noise 1 mrad plus uniform quantization error: sigma² = 1e-6 + lsb²/12.
-    assert np.std(r, axis=0) == pytest.approx([math.sqrt(1e-6 + lsb ** 2 / 12)] * 2, rel=0.05)
+    assert np.std(r, axis=0) == pytest.approx([math.sqrt(1e-6 + lsb**2 / 12)] * 2, rel=0.05)
     assert np.all(np.abs(np.mean(r, axis=0)) < 3e-5)
 
 
@@ -549,12 +645,14 @@ def test_measured_angles_track_true_state():
     worst = 0.0
     for _ in range(2000):
         pl.step()
-        worst = max(worst, max(abs(m - q) for m, q in zip(pl.measured_angles(), pl.state.q,
-                                                           strict=True)))
+        worst = max(
+            worst, max(abs(m - q) for m, q in zip(pl.measured_angles(), pl.state.q, strict=True))
+        )
     assert worst < 6 * 0.001  # six sigma of the noise plus half an LSB
 
 
 # --- determinism and mismatch ------------------------------------------------------------
+
 
 def _run_record(seed):
     pl = plant(seed=seed, mismatch=True)
@@ -589,8 +687,9 @@ def test_mismatch_factors_applied_and_switchable():
     on = plant(mismatch=True)
     off = plant(mismatch=False)
     assert on.dynamics.params.thigh.mass_kg == pytest.approx(1.1 * ctrl.thigh.mass_kg)
-    assert on.dynamics.params.shank.inertia_com_kgm2 == \
-        pytest.approx(1.1 * ctrl.shank.inertia_com_kgm2)
+    assert on.dynamics.params.shank.inertia_com_kgm2 == pytest.approx(
+        1.1 * ctrl.shank.inertia_com_kgm2
+    )
     assert all(m.force_factor == 0.95 for m in on.muscles)
     assert off.dynamics.params == ctrl
     assert all(m.force_factor == 1.0 for m in off.muscles)
@@ -599,6 +698,7 @@ def test_mismatch_factors_applied_and_switchable():
 
 
 # --- configuration -----------------------------------------------------------------------
+
 
 def test_shipped_configs_build_a_plant_that_hangs_still():
     model = read_yaml(os.path.join(CONFIG_DIR, 'airgait_model.yaml'))
@@ -615,19 +715,22 @@ def test_shipped_configs_build_a_plant_that_hangs_still():
     assert max(abs(m) for m in pl.measured_angles()) < 0.01
 
 
-@pytest.mark.parametrize('path, value, message', [
-    (('regulators', 'tau_s'), None, r'regulators\.tau_s: missing'),
-    (('regulators', 'tau'), 0.1, r'regulators\.tau: unknown key'),
-    (('regulators', 'p_max_pa'), '6.0e5', r'regulators\.p_max_pa: expected a number'),
-    (('regulators', 'dead_time_s'), 0.0205, r'regulators\.dead_time_s: must be a whole'),
-    (('integration', 'method'), 'euler', r'integration\.method'),
-    (('integration', 'dt_s'), 0.002, r'integration\.dt_s: must be <='),
-    (('sensors', 'adc_bits'), 12.5, r'sensors\.adc_bits: expected an integer'),
-    (('end_stops', 'enabled'), 'yes', r'end_stops\.enabled: expected true or false'),
-    (('muscles', 'hamstring'), None, r'muscles\.hamstring: missing'),
-    (('mismatch', 'mass_factor'), -1.0, r'mismatch\.mass_factor: must be >='),
-    (('friction', 'knee'), {'viscous_nm_s_per_rad': 0.3}, r'friction\.knee\.coulomb_nm'),
-])
+@pytest.mark.parametrize(
+    'path, value, message',
+    [
+        (('regulators', 'tau_s'), None, r'regulators\.tau_s: missing'),
+        (('regulators', 'tau'), 0.1, r'regulators\.tau: unknown key'),
+        (('regulators', 'p_max_pa'), '6.0e5', r'regulators\.p_max_pa: expected a number'),
+        (('regulators', 'dead_time_s'), 0.0205, r'regulators\.dead_time_s: must be a whole'),
+        (('integration', 'method'), 'euler', r'integration\.method'),
+        (('integration', 'dt_s'), 0.002, r'integration\.dt_s: must be <='),
+        (('sensors', 'adc_bits'), 12.5, r'sensors\.adc_bits: expected an integer'),
+        (('end_stops', 'enabled'), 'yes', r'end_stops\.enabled: expected true or false'),
+        (('muscles', 'hamstring'), None, r'muscles\.hamstring: missing'),
+        (('mismatch', 'mass_factor'), -1.0, r'mismatch\.mass_factor: must be >='),
+        (('friction', 'knee'), {'viscous_nm_s_per_rad': 0.3}, r'friction\.knee\.coulomb_nm'),
+    ],
+)
 def test_config_errors_name_the_key(path, value, message):
     cfg = sim_cfg()
     node = cfg
@@ -654,6 +757,7 @@ def test_too_stiff_stop_for_the_step_is_refused():
 
 def test_default_config_dir_env(monkeypatch, tmp_path):
     from airgait_common.config_files import config_dir as default_config_dir
+
     monkeypatch.delenv('AIRGAIT_CONFIG_DIR', raising=False)
     assert os.path.samefile(default_config_dir(), CONFIG_DIR)
     monkeypatch.setenv('AIRGAIT_CONFIG_DIR', str(tmp_path / 'missing'))
@@ -666,8 +770,7 @@ def test_shipped_muscles_can_swing_the_leg():
     shipped muscles (with the 0.95 mismatch) give at least this much in either direction
     at every pose of the joint range."""
     model = read_yaml(os.path.join(CONFIG_DIR, 'airgait_model.yaml'))
-    pl = LegPlant.from_config(model, read_yaml(os.path.join(CONFIG_DIR,
-                                                            'sim_plant_model.yaml')))
+    pl = LegPlant.from_config(model, read_yaml(os.path.join(CONFIG_DIR, 'sim_plant_model.yaml')))
     worst = {'hip': math.inf, 'knee': math.inf}
     for qh in np.linspace(-20 * DEG, 45 * DEG, 27):
         for qk in np.linspace(0.0, 90 * DEG, 31):

@@ -43,17 +43,21 @@ def test_winter_segments_of_the_shipped_model():
     assert th.inertia_com_kgm2 == pytest.approx(0.134, abs=1e-3)
     leg = shank_segment(body, with_foot=False)
     assert (leg.mass_kg, leg.com_m, leg.inertia_com_kgm2) == pytest.approx(
-        (3.26, 0.186, 0.055), abs=6e-3)  # the YAML rounds 3.255 kg
+        (3.26, 0.186, 0.055), abs=6e-3
+    )  # the YAML rounds 3.255 kg
     # The "leg and foot" row (4.27 kg, COM 0.261 m, I 0.137: the model YAML's note).
     lf = shank_segment(body)
     assert (lf.mass_kg, lf.com_m, lf.inertia_com_kgm2) == pytest.approx(
-        (4.27, 0.261, 0.137), abs=2e-3)
+        (4.27, 0.261, 0.137), abs=2e-3
+    )
     # Table consistency: leg + foot masses make the leg-and-foot row.
     assert 0.0465 + 0.0145 == pytest.approx(0.061)
 
 
-@pytest.mark.parametrize('mass, height', [(30.0, 1.7), (140.0, 1.9), (70.0, 1.3),
-                                          (70.0, 2.2), (125.0, 1.6), (41.0, 1.9)])
+@pytest.mark.parametrize(
+    'mass, height',
+    [(30.0, 1.7), (140.0, 1.9), (70.0, 1.3), (70.0, 2.2), (125.0, 1.6), (41.0, 1.9)],
+)
 def test_outside_the_table_range(mass, height):
     with pytest.raises(ConfigError, match='anthropometric table'):
         BodySize(mass, height)
@@ -103,9 +107,15 @@ def test_effort_follows_the_normal_gait_features():
 
 
 def _treadmill(**kw):
-    params = dict(hip_height_m=0.84, support_fraction=0.5, stiffness_n_per_m=30000.0,
-                  damping_n_s_per_m=0.0, friction_coefficient=0.0, slip_velocity_m_s=0.25,
-                  stride_length_m=0.6)
+    params = dict(
+        hip_height_m=0.84,
+        support_fraction=0.5,
+        stiffness_n_per_m=30000.0,
+        damping_n_s_per_m=0.0,
+        friction_coefficient=0.0,
+        slip_velocity_m_s=0.25,
+        stride_length_m=0.6,
+    )
     params.update(kw)
     return Treadmill(TreadmillParams(**params), 70.0, 0.43, 0.43)
 
@@ -136,9 +146,11 @@ def test_treadmill_force_balance():
 def _conservative_plant(subject_raw):
     sim = read_yaml(os.path.join(CONFIG_DIR, 'sim_plant_model.yaml'))
     sim = copy.deepcopy(sim)
-    sim['friction'] = {'velocity_scale_rad_s': 0.02,
-                       'hip': {'viscous_nm_s_per_rad': 0.0, 'coulomb_nm': 0.0},
-                       'knee': {'viscous_nm_s_per_rad': 0.0, 'coulomb_nm': 0.0}}
+    sim['friction'] = {
+        'velocity_scale_rad_s': 0.02,
+        'hip': {'viscous_nm_s_per_rad': 0.0, 'coulomb_nm': 0.0},
+        'knee': {'viscous_nm_s_per_rad': 0.0, 'coulomb_nm': 0.0},
+    }
     sim['end_stops']['enabled'] = False
     sim['sensors']['noise_rad'] = 0.0
     sim['integration']['method'] = 'rk4'
@@ -149,11 +161,17 @@ def _conservative_plant(subject_raw):
 
 
 def test_contact_conserves_energy_without_damping_and_friction():
-    raw = {'body': {'mass_kg': 70.0, 'height_m': 1.75},
-           'passive': {'hip_scale': 0.0, 'knee_scale': 0.0},
-           'treadmill': {'body_weight_support': 0.5, 'stiffness_n_per_m': 20000.0,
-                         'damping_n_s_per_m': 0.0, 'friction_coefficient': 0.0,
-                         'hip_height_m': 0.83}}
+    raw = {
+        'body': {'mass_kg': 70.0, 'height_m': 1.75},
+        'passive': {'hip_scale': 0.0, 'knee_scale': 0.0},
+        'treadmill': {
+            'body_weight_support': 0.5,
+            'stiffness_n_per_m': 20000.0,
+            'damping_n_s_per_m': 0.0,
+            'friction_coefficient': 0.0,
+            'hip_height_m': 0.83,
+        },
+    }
     plant = _conservative_plant(raw)
     tm = plant.subject.treadmill
     plant.reset(q0=(0.5, 0.2))  # swung forward, falls back onto the belt
@@ -169,8 +187,10 @@ def test_contact_conserves_energy_without_damping_and_friction():
 
 
 def test_hanging_subject_rests_where_gravity_meets_the_passive_joints():
-    raw = {'body': {'mass_kg': 70.0, 'height_m': 1.75},
-           'passive': {'hip_damping_nm_s_per_rad': 3.0, 'knee_damping_nm_s_per_rad': 1.0}}
+    raw = {
+        'body': {'mass_kg': 70.0, 'height_m': 1.75},
+        'passive': {'hip_damping_nm_s_per_rad': 3.0, 'knee_damping_nm_s_per_rad': 1.0},
+    }
     plant = _conservative_plant(raw)
     plant.reset(q0=(0.0, 0.0))
     plant.run(20000)
@@ -179,8 +199,10 @@ def test_hanging_subject_rests_where_gravity_meets_the_passive_joints():
 
     def residual(q):
         h, k = q
-        g_h = -G * (th.mass_kg * th.com_m * math.sin(h)
-                    + sh.mass_kg * (th.length_m * math.sin(h) + sh.com_m * math.sin(h - k)))
+        g_h = -G * (
+            th.mass_kg * th.com_m * math.sin(h)
+            + sh.mass_kg * (th.length_m * math.sin(h) + sh.com_m * math.sin(h - k))
+        )
         g_k = G * sh.mass_kg * sh.com_m * math.sin(h - k)
         m_h, m_k = riener_edrich_moments(h, k)
         return [g_h + m_h, g_k + m_k]
@@ -204,8 +226,13 @@ def test_shipped_subjects_load_and_span_the_range():
 
 def test_bad_subject_config():
     with pytest.raises(ConfigError, match='s.treadmill.stifness'):
-        subject_from_dict({'body': {'mass_kg': 70.0, 'height_m': 1.75},
-                           'treadmill': {'body_weight_support': 0.5, 'stifness': 1.0}}, 's')
+        subject_from_dict(
+            {
+                'body': {'mass_kg': 70.0, 'height_m': 1.75},
+                'treadmill': {'body_weight_support': 0.5, 'stifness': 1.0},
+            },
+            's',
+        )
     with pytest.raises(ConfigError, match='s.body.mass_kg'):
         subject_from_dict({'body': {'mass_kg': 170.0, 'height_m': 1.75}}, 's')
     assert dataclasses.is_dataclass(PassiveJoints())

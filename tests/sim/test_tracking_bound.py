@@ -35,7 +35,7 @@ def _problem(plant, period=0.2, knot=0.05, cycles=2):
 
 
 def test_expand_is_periodic_linear_interpolation(plant):
-    pb = _problem(plant)                      # 40 control steps, 4 knots 50 ms apart
+    pb = _problem(plant)  # 40 control steps, 4 knots 50 ms apart
     knots = np.zeros((4, 6))
     knots[:, 0] = (0.0, 100.0, 300.0, 500.0)
     s = pb.expand(knots)
@@ -95,8 +95,9 @@ def test_bad_period_is_refused():
 @pytest.fixture(scope='module')
 def short_bound():
     """A short search at the 1 s cycle (50 ms knots, 4 evaluations)."""
-    return optimal_schedule(CONFIG_DIR, 1.0, seed=1, knot_s=0.05, cycles=2,
-                            max_evaluations=4, jobs=2)
+    return optimal_schedule(
+        CONFIG_DIR, 1.0, seed=1, knot_s=0.05, cycles=2, max_evaluations=4, jobs=2
+    )
 
 
 def test_optimizer_improves_on_its_start_and_respects_bounds(short_bound):
@@ -117,27 +118,58 @@ def test_optimizer_improves_on_its_start_and_respects_bounds(short_bound):
 
 def test_controller_figures_are_those_of_airgait_experiment(short_bound):
     from airgait_bringup.experiment import run_condition
-    row = run_condition({'controller': 'couple', 'period_s': 1.0, 'cycles': 4, 'seed': 1,
-                         'settle_cycles': 1, 'config_dir': CONFIG_DIR, 'out_dir': None})
+
+    row = run_condition(
+        {
+            'controller': 'couple',
+            'period_s': 1.0,
+            'cycles': 4,
+            'seed': 1,
+            'settle_cycles': 1,
+            'config_dir': CONFIG_DIR,
+            'out_dir': None,
+        }
+    )
     for joint in ('hip', 'knee'):
-        assert short_bound.controller_metrics[joint]['rmse_deg'] == \
-            pytest.approx(row[f'{joint}_rmse_deg'], rel=1e-12)
+        assert short_bound.controller_metrics[joint]['rmse_deg'] == pytest.approx(
+            row[f'{joint}_rmse_deg'], rel=1e-12
+        )
 
 
 def test_cli_writes_a_readable_schedule(tmp_path):
     from airgait_bringup.cli import main
+
     out = tmp_path / 'b'
-    assert main(['bound', '--period', '1.0', '--knot-ms', '100', '--cycles', '1',
-                 '--max-evaluations', '1', '--jobs', '1', '--no-plots',
-                 '--out-dir', str(out)]) == 0
+    assert (
+        main(
+            [
+                'bound',
+                '--period',
+                '1.0',
+                '--knot-ms',
+                '100',
+                '--cycles',
+                '1',
+                '--max-evaluations',
+                '1',
+                '--jobs',
+                '1',
+                '--no-plots',
+                '--out-dir',
+                str(out),
+            ]
+        )
+        == 0
+    )
     doc = json.loads((out / 'bound.json').read_text())
     assert doc['period_s'] == pytest.approx(1.0)
     with open(out / 'schedule.csv', newline='') as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 10
     assert [float(r['t_s']) for r in rows] == pytest.approx(np.arange(10) * 0.1)
-    assert np.allclose([[float(r[k]) for k in r if k != 't_s'] for r in rows],
-                       doc['knots_pa'], rtol=1e-5)
+    assert np.allclose(
+        [[float(r[k]) for k in r if k != 't_s'] for r in rows], doc['knots_pa'], rtol=1e-5
+    )
 
 
 def test_cli_sets_the_bound_against_mpc_with_hysteresis(tmp_path, capsys):
@@ -145,28 +177,63 @@ def test_cli_sets_the_bound_against_mpc_with_hysteresis(tmp_path, capsys):
     mpc row on that plant, and the plant the schedule meets has the hysteresis."""
     from airgait_bringup.cli import main
     from airgait_bringup.experiment import run_condition
+
     out = tmp_path / 'b'
-    assert main(['bound', '--period', '1.0', '--knot-ms', '100', '--cycles', '1',
-                 '--max-evaluations', '1', '--jobs', '1', '--no-plots', '--controller', 'mpc',
-                 '--hysteresis', '0.05', '--out-dir', str(out)]) == 0
+    assert (
+        main(
+            [
+                'bound',
+                '--period',
+                '1.0',
+                '--knot-ms',
+                '100',
+                '--cycles',
+                '1',
+                '--max-evaluations',
+                '1',
+                '--jobs',
+                '1',
+                '--no-plots',
+                '--controller',
+                'mpc',
+                '--hysteresis',
+                '0.05',
+                '--out-dir',
+                str(out),
+            ]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     assert 'mpc controller, closed loop' in text and 'muscle hysteresis 0.05' in text
     doc = json.loads((out / 'bound.json').read_text())
-    row = run_condition({'controller': 'mpc', 'period_s': 1.0, 'cycles': 4, 'seed': 1,
-                         'settle_cycles': 1, 'config_dir': CONFIG_DIR, 'out_dir': None,
-                         'sim_overrides': {'hysteresis_fraction': 0.05}})
+    row = run_condition(
+        {
+            'controller': 'mpc',
+            'period_s': 1.0,
+            'cycles': 4,
+            'seed': 1,
+            'settle_cycles': 1,
+            'config_dir': CONFIG_DIR,
+            'out_dir': None,
+            'sim_overrides': {'hysteresis_fraction': 0.05},
+        }
+    )
     for joint in ('hip', 'knee'):
-        assert doc['couple_controller_closed_loop'][joint]['rmse_deg'] == \
-            pytest.approx(row[f'{joint}_rmse_deg'], rel=1e-12)
+        assert doc['couple_controller_closed_loop'][joint]['rmse_deg'] == pytest.approx(
+            row[f'{joint}_rmse_deg'], rel=1e-12
+        )
     assert doc['settings']['hysteresis_fraction'] == 0.05
     assert doc['settings']['controller'] == 'mpc'
     # The hysteresis reaches the schedule's plant: the same knots replay differently
     # on the plant without it.
     from airgait_sim.tracking_bound import cycle_problem, score
+
     knots = np.array(doc['knots_pa'])
     plain, _, _ = cycle_problem(CONFIG_DIR, 1.0, knot_s=0.1, cycles=1)
-    with_h, _, _ = cycle_problem(CONFIG_DIR, 1.0, knot_s=0.1, cycles=1,
-                                 sim_overrides={'hysteresis_fraction': 0.05})
+    with_h, _, _ = cycle_problem(
+        CONFIG_DIR, 1.0, knot_s=0.1, cycles=1, sim_overrides={'hysteresis_fraction': 0.05}
+    )
     a, _, _ = score(plain, knots)
     b, _, _ = score(with_h, knots)
     assert a['knee']['rmse_deg'] != pytest.approx(b['knee']['rmse_deg'], rel=1e-3)
@@ -174,6 +241,7 @@ def test_cli_sets_the_bound_against_mpc_with_hysteresis(tmp_path, capsys):
 
 def test_cli_reports_bad_settings_in_one_line(tmp_path, capsys):
     from airgait_bringup.cli import main
+
     assert main(['bound', '--knot-ms', '30', '--out-dir', str(tmp_path / 'b')]) == 1
     assert 'failed: knot_s' in capsys.readouterr().out
 
@@ -184,11 +252,11 @@ def test_smoothness_adds_the_knot_changes_as_residuals(plant):
     ref = np.column_stack([0.1 * np.sin(2 * math.pi * t / 0.2), 0.3 + 0.0 * t])
     free = PeriodicScheduleProblem(plant, ref, DT_C, 0.05, 2)
     smooth = PeriodicScheduleProblem(plant, ref, DT_C, 0.05, 2, smoothness=4.0)
-    x = np.arange(24, dtype=float) / 10.0          # 4 knots x 6 channels, 100 kPa units
+    x = np.arange(24, dtype=float) / 10.0  # 4 knots x 6 channels, 100 kPa units
     r_free, r_smooth = free.residuals(x), smooth.residuals(x)
     assert r_smooth.size == r_free.size + 24
-    assert np.array_equal(r_smooth[:r_free.size], r_free)
+    assert np.array_equal(r_smooth[: r_free.size], r_free)
     k = x.reshape(4, 6)
     # sqrt(4) x (next knot - this knot), the last wrapping to the first.
-    assert r_smooth[r_free.size:r_free.size + 6] == pytest.approx(2.0 * (k[1] - k[0]))
+    assert r_smooth[r_free.size : r_free.size + 6] == pytest.approx(2.0 * (k[1] - k[0]))
     assert r_smooth[-6:] == pytest.approx(2.0 * (k[0] - k[3]))

@@ -29,6 +29,7 @@ def msg_dir():
     """Folder of the ``airgait_msgs`` ``.msg`` files: the installed share, else the source."""
     try:
         from ament_index_python.packages import get_package_share_directory
+
         path = os.path.join(get_package_share_directory('airgait_msgs'), 'msg')
         if glob.glob(os.path.join(path, '*.msg')):
             return path
@@ -77,11 +78,17 @@ def _rosbags_qos(profile):
         ns = duration.nanoseconds
         return QosTime(ns // 1_000_000_000, ns % 1_000_000_000)
 
-    return Qos(QosHistory[profile.history.name], profile.depth,
-               QosReliability[profile.reliability.name], QosDurability[profile.durability.name],
-               when(profile.deadline), when(profile.lifespan),
-               QosLiveliness[profile.liveliness.name], when(profile.liveliness_lease_duration),
-               bool(profile.avoid_ros_namespace_conventions))
+    return Qos(
+        QosHistory[profile.history.name],
+        profile.depth,
+        QosReliability[profile.reliability.name],
+        QosDurability[profile.durability.name],
+        when(profile.deadline),
+        when(profile.lifespan),
+        QosLiveliness[profile.liveliness.name],
+        when(profile.liveliness_lease_duration),
+        bool(profile.avoid_ros_namespace_conventions),
+    )
 
 
 def subscription_qos(offered):
@@ -89,15 +96,16 @@ def subscription_qos(offered):
 
     Reliable only if every publisher is reliable; transient-local only if every one is.
     """
-    reliable = bool(offered) and all(
-        p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
+    reliable = bool(offered) and all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
     latched = bool(offered) and all(
-        p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RECORD_DEPTH,
-                      reliability=ReliabilityPolicy.RELIABLE if reliable
-                      else ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
-                      else DurabilityPolicy.VOLATILE)
+        p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered
+    )
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=RECORD_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
 
 
 class BagRecorder(Node):
@@ -114,8 +122,16 @@ class BagRecorder(Node):
     machine and lost 1 kHz joint_states (:mod:`airgait_bringup.bag_check`).
     """
 
-    def __init__(self, path, *, topics=None, discovery_period_s=0.1, take_period_s=0.01,
-                 node_name='airgait_bag_recorder', **kwargs):
+    def __init__(
+        self,
+        path,
+        *,
+        topics=None,
+        discovery_period_s=0.1,
+        take_period_s=0.01,
+        node_name='airgait_bag_recorder',
+        **kwargs,
+    ):
         super().__init__(node_name, **kwargs)
         from rosbags.rosbag2 import StoragePlugin, Writer
 
@@ -124,9 +140,10 @@ class BagRecorder(Node):
         self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
         self._writer.open()
         self._wanted = None if topics is None else set(topics)
-        self._reader = Node(f'{node_name}_reader', context=self.context,
-                            namespace=kwargs.get('namespace'))
-        self._subs = {}             # topic -> (subscription, bag connection)
+        self._reader = Node(
+            f'{node_name}_reader', context=self.context, namespace=kwargs.get('namespace')
+        )
+        self._subs = {}  # topic -> (subscription, bag connection)
         self._skipped = set()
         self.counts = {}
         self._discover()
@@ -148,15 +165,19 @@ class BagRecorder(Node):
             try:
                 cls = _message_class(type_name)
                 conn = self._writer.add_connection(
-                    topic, type_name, typestore=self._store,
-                    offered_qos_profiles=[_rosbags_qos(p) for p in offered])
+                    topic,
+                    type_name,
+                    typestore=self._store,
+                    offered_qos_profiles=[_rosbags_qos(p) for p in offered],
+                )
             except (ImportError, AttributeError, KeyError, ValueError) as exc:
                 self.get_logger().warning(f'not recording {topic} ({type_name}): {exc}')
                 self._skipped.add(topic)
                 continue
             self.counts[topic] = 0
-            sub = self._reader.create_subscription(cls, topic, _never_called,
-                                                   subscription_qos(offered), raw=True)
+            sub = self._reader.create_subscription(
+                cls, topic, _never_called, subscription_qos(offered), raw=True
+            )
             self._subs[topic] = (sub, conn)
 
     def take(self, limit=100000):
@@ -191,8 +212,10 @@ def _never_called(_msg):
     """Callback of subscriptions no executor spins (their queues are taken directly)."""
 
 
-_WHAT_TO_PASS = ('pass a rosbag2 folder (the one holding metadata.yaml, as `ros2 bag record` '
-                 'or `airgait experiment --record` writes it) or a single .mcap file')
+_WHAT_TO_PASS = (
+    'pass a rosbag2 folder (the one holding metadata.yaml, as `ros2 bag record` '
+    'or `airgait experiment --record` writes it) or a single .mcap file'
+)
 
 
 class BagPathError(FileNotFoundError):
@@ -215,22 +238,26 @@ def check_bag_path(path):
         if path.endswith('.mcap'):
             return path
         if path.endswith('.db3'):
-            raise BagPathError(f'{path}: a sqlite3 bag is read from its folder; pass '
-                               f'{os.path.dirname(path) or "."}')
+            raise BagPathError(
+                f'{path}: a sqlite3 bag is read from its folder; pass '
+                f'{os.path.dirname(path) or "."}'
+            )
         raise BagPathError(f'{path}: not a rosbag2 recording; {_WHAT_TO_PASS}')
     if os.path.isfile(os.path.join(path, 'metadata.yaml')):
         return path
     mcaps = sorted(glob.glob(os.path.join(path, '*.mcap')))
     if mcaps:
-        raise BagPathError(f'{path}: a folder with .mcap data but no metadata.yaml; pass the '
-                           f'.mcap file itself: {mcaps[0]}')
-    bags = sorted(os.path.dirname(m) for m in glob.glob(os.path.join(path, '*',
-                                                                     'metadata.yaml')))
+        raise BagPathError(
+            f'{path}: a folder with .mcap data but no metadata.yaml; pass the '
+            f'.mcap file itself: {mcaps[0]}'
+        )
+    bags = sorted(os.path.dirname(m) for m in glob.glob(os.path.join(path, '*', 'metadata.yaml')))
     if bags:
         shown = ', '.join(bags[:5]) + (f' (and {len(bags) - 5} more)' if len(bags) > 5 else '')
         raise BagPathError(f'{path}: a folder of recordings, not one; pass one of: {shown}')
-    raise BagPathError(f'{path}: no rosbag2 recording here (no metadata.yaml, no .mcap file); '
-                       f'{_WHAT_TO_PASS}')
+    raise BagPathError(
+        f'{path}: no rosbag2 recording here (no metadata.yaml, no .mcap file); {_WHAT_TO_PASS}'
+    )
 
 
 def find_topic(topics, name):
@@ -275,8 +302,14 @@ def read_topics(path, topics=None):
     return out
 
 
-def write_trace_bag(path, trace, *, joint_topic='/joint_states',
-                    command_topic='/pressure_command', reference_topic='/gait_reference'):
+def write_trace_bag(
+    path,
+    trace,
+    *,
+    joint_topic='/joint_states',
+    command_topic='/pressure_command',
+    reference_topic='/gait_reference',
+):
     """Write a harness run (:class:`airgait_sim.harness.Trace`) as a rosbag2 MCAP folder.
 
     One ``joint_states`` (the potentiometer readings the controller saw),
@@ -301,31 +334,49 @@ def write_trace_bag(path, trace, *, joint_topic='/joint_states',
     writer = Writer(os.fspath(path), version=9, storage_plugin=StoragePlugin.MCAP)
     writer.open()
     try:
-        conns = {name: writer.add_connection(topic, kind, typestore=store)
-                 for name, topic, kind in (
-                     ('joint', joint_topic, 'sensor_msgs/msg/JointState'),
-                     ('cmd', command_topic, 'airgait_msgs/msg/MusclePressures'),
-                     ('ref', reference_topic, 'airgait_msgs/msg/GaitReference'))}
+        conns = {
+            name: writer.add_connection(topic, kind, typestore=store)
+            for name, topic, kind in (
+                ('joint', joint_topic, 'sensor_msgs/msg/JointState'),
+                ('cmd', command_topic, 'airgait_msgs/msg/MusclePressures'),
+                ('ref', reference_topic, 'airgait_msgs/msg/GaitReference'),
+            )
+        }
         period = float(trace.period_s)
         prev = None
         for row in trace.data:
             t_ns = int(round(float(row[col('t_s')]) * 1e9))
-            header = header_cls(stamp=time_cls(sec=t_ns // 1_000_000_000,
-                                               nanosec=t_ns % 1_000_000_000), frame_id='')
-            joint = joint_cls(header=header, name=['hip', 'knee'],
-                              position=np.array([row[col('meas_hip_rad')],
-                                                 row[col('meas_knee_rad')]]),
-                              velocity=np.zeros(0), effort=np.zeros(0))
-            cmd = cmd_cls(header=header, pressure_pa=np.array(row[col('p0_pa'):
-                                                                   col('p5_pa') + 1]))
+            header = header_cls(
+                stamp=time_cls(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000),
+                frame_id='',
+            )
+            joint = joint_cls(
+                header=header,
+                name=['hip', 'knee'],
+                position=np.array([row[col('meas_hip_rad')], row[col('meas_knee_rad')]]),
+                velocity=np.zeros(0),
+                effort=np.zeros(0),
+            )
+            cmd = cmd_cls(
+                header=header, pressure_pa=np.array(row[col('p0_pa') : col('p5_pa') + 1])
+            )
             q_ref = (row[col('ref_hip_rad')], row[col('ref_knee_rad')])
-            ref = ref_cls(header=header, phase=(t_ns * 1e-9 / period) % 1.0, period_s=period,
-                          hip_position_rad=q_ref[0], hip_velocity_rad_s=0.0,
-                          hip_acceleration_rad_s2=0.0, knee_position_rad=q_ref[1],
-                          knee_velocity_rad_s=0.0, knee_acceleration_rad_s2=0.0)
-            for name, msg, kind in (('joint', joint, 'sensor_msgs/msg/JointState'),
-                                    ('cmd', cmd, 'airgait_msgs/msg/MusclePressures'),
-                                    ('ref', ref, 'airgait_msgs/msg/GaitReference')):
+            ref = ref_cls(
+                header=header,
+                phase=(t_ns * 1e-9 / period) % 1.0,
+                period_s=period,
+                hip_position_rad=q_ref[0],
+                hip_velocity_rad_s=0.0,
+                hip_acceleration_rad_s2=0.0,
+                knee_position_rad=q_ref[1],
+                knee_velocity_rad_s=0.0,
+                knee_acceleration_rad_s2=0.0,
+            )
+            for name, msg, kind in (
+                ('joint', joint, 'sensor_msgs/msg/JointState'),
+                ('cmd', cmd, 'airgait_msgs/msg/MusclePressures'),
+                ('ref', ref, 'airgait_msgs/msg/GaitReference'),
+            ):
                 writer.write(conns[name], t_ns, store.serialize_cdr(msg, kind))
             prev = t_ns
     finally:

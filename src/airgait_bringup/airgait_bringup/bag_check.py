@@ -42,8 +42,12 @@ def _counter_marks(diagnostics):
 
 
 def _entry(published, recorded, span_s):
-    return {'published': int(published), 'recorded': int(recorded),
-            'lost': int(published - recorded), 'window_s': float(span_s)}
+    return {
+        'published': int(published),
+        'recorded': int(recorded),
+        'lost': int(published - recorded),
+        'window_s': float(span_s),
+    }
 
 
 def recording_losses(topics):
@@ -68,15 +72,16 @@ def recording_losses(topics):
     out['recording_s'] = (max(received) - min(received)) * 1e-9 if received else 0.0
     marks = _counter_marks(topics[names['diagnostics']]) if names['diagnostics'] else []
     if len(marks) < 2 or not names['joint_states']:
-        out['joint_states'] = ('needs joint_states and two /diagnostics messages with '
-                               f'{COUNTER_KEY} (sim_plant)')
+        out['joint_states'] = (
+            f'needs joint_states and two /diagnostics messages with {COUNTER_KEY} (sim_plant)'
+        )
     else:
         (t0, n0), (t1, n1) = min(marks), max(marks)
-        recorded = sum(1 for _, m in topics[names['joint_states']]
-                       if t0 < _ns(m.header.stamp) < t1)
+        recorded = sum(
+            1 for _, m in topics[names['joint_states']] if t0 < _ns(m.header.stamp) < t1
+        )
         out['joint_states'] = _entry(n1 - n0, recorded, (t1 - t0) * 1e-9)
-    states = [m for _, m in topics[names['controller_state']]] \
-        if names['controller_state'] else []
+    states = [m for _, m in topics[names['controller_state']]] if names['controller_state'] else []
     if not states:
         out['controller_state'] = out['pressure_command'] = 'no controller_state recorded'
         return out
@@ -85,14 +90,19 @@ def recording_losses(topics):
     stamps = [_ns(m.header.stamp) for m in states]
     span_s = (max(stamps) - min(stamps)) * 1e-9
     out['controller_state'] = _entry(last - first + 1, len(set(steps)), span_s)
-    got = collections.Counter(_ns(m.header.stamp) for _, m in
-                              topics[names['pressure_command']]) \
-        if names['pressure_command'] else collections.Counter()
+    got = (
+        collections.Counter(_ns(m.header.stamp) for _, m in topics[names['pressure_command']])
+        if names['pressure_command']
+        else collections.Counter()
+    )
     # The window starts at the first recorded command (its subscription may match after
     # controller_state's).
     start = min(got) if got else 0
-    wanted = collections.Counter(_ns(m.joint_state_stamp) for m in states
-                                 if m.commanding and _ns(m.joint_state_stamp) >= start)
+    wanted = collections.Counter(
+        _ns(m.joint_state_stamp)
+        for m in states
+        if m.commanding and _ns(m.joint_state_stamp) >= start
+    )
     found = sum(min(n, got[stamp]) for stamp, n in wanted.items())
     out['pressure_command'] = _entry(sum(wanted.values()), found, span_s)
     return out
@@ -102,19 +112,19 @@ def bag_losses(path):
     """:func:`recording_losses` of the rosbag2 at ``path``."""
     names = ('joint_states', 'pressure_command', 'controller_state', 'diagnostics')
     topics = read_topics(path)
-    return recording_losses({t: m for t, m in topics.items()
-                             if t.rsplit('/', 1)[-1] in names})
+    return recording_losses({t: m for t, m in topics.items() if t.rsplit('/', 1)[-1] in names})
 
 
 def format_losses(losses):
     """One line per topic: published, recorded, lost over the window."""
-    lines = [f'recording {losses["recording_s"]:.1f} s; checked against the publishers\' '
-             'counters:']
+    lines = [f"recording {losses['recording_s']:.1f} s; checked against the publishers' counters:"]
     for name in TOPICS:
         e = losses[name]
         if isinstance(e, str):
             lines.append(f'  {name}: not checked ({e})')
         else:
-            lines.append(f'  {name}: {e["published"]} published, {e["recorded"]} recorded, '
-                         f'{e["lost"]} lost over {e["window_s"]:.1f} s')
+            lines.append(
+                f'  {name}: {e["published"]} published, {e["recorded"]} recorded, '
+                f'{e["lost"]} lost over {e["window_s"]:.1f} s'
+            )
     return '\n'.join(lines)

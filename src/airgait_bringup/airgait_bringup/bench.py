@@ -78,29 +78,44 @@ class BenchPlan:
     offline_sim_s: float = 10.0
     offline_repeats: int = 3
     mpc_calls: int = 1500
-    live_configs: tuple = tuple((r, e, t) for t in TRIGGERS for e in EXECUTORS
-                                for r in RATES_HZ) + ((200.0, 'events', 'timer', 'mpc'),)
+    live_configs: tuple = tuple(
+        (r, e, t) for t in TRIGGERS for e in EXECUTORS for r in RATES_HZ
+    ) + ((200.0, 'events', 'timer', 'mpc'),)
     live_s: float = 10.0
     live_warmup_s: float = 1.0
 
     @classmethod
     def quick(cls):
         """A ~30 s smoke run: small counts, three short live runs at 500 Hz."""
-        return cls(step_calls=3000, batch_n=10000, batch_repeats=3, plant_calls=3000,
-                   offline_sim_s=2.0, offline_repeats=1, mpc_calls=200,
-                   live_configs=((500.0, 'single_threaded', 'timer'),
-                                 (500.0, 'events', 'timer'),
-                                 (500.0, 'events', 'joint_states'),
-                                 (200.0, 'events', 'timer', 'mpc')),
-                   live_s=3.0, live_warmup_s=0.5)
+        return cls(
+            step_calls=3000,
+            batch_n=10000,
+            batch_repeats=3,
+            plant_calls=3000,
+            offline_sim_s=2.0,
+            offline_repeats=1,
+            mpc_calls=200,
+            live_configs=(
+                (500.0, 'single_threaded', 'timer'),
+                (500.0, 'events', 'timer'),
+                (500.0, 'events', 'joint_states'),
+                (200.0, 'events', 'timer', 'mpc'),
+            ),
+            live_s=3.0,
+            live_warmup_s=0.5,
+        )
 
 
 def environment():
     """What machine and software the figures come from."""
-    meta = {'python': sys.version.split()[0], 'numpy': np.__version__,
-            'machine': platform.machine(), 'cpu_count': os.cpu_count(),
-            'loadavg_start': os.getloadavg(),
-            'utc': datetime.datetime.now(datetime.UTC).isoformat(timespec='seconds')}
+    meta = {
+        'python': sys.version.split()[0],
+        'numpy': np.__version__,
+        'machine': platform.machine(),
+        'cpu_count': os.cpu_count(),
+        'loadavg_start': os.getloadavg(),
+        'utc': datetime.datetime.now(datetime.UTC).isoformat(timespec='seconds'),
+    }
     try:
         with open('/proc/cpuinfo', encoding='utf-8') as handle:
             for text in handle:
@@ -111,6 +126,7 @@ def environment():
         pass
     try:
         from importlib.metadata import version
+
         meta['rclpy'] = version('rclpy')
     except Exception:  # noqa: BLE001 - informational only
         pass
@@ -120,16 +136,23 @@ def environment():
 def run_bench(plan, out_dir, *, config=None, live=True, log=print):
     """Measure everything in ``plan``; return the results dict (also with its table rows)."""
     from airgait_common.config_files import config_dir
+
     config = config or config_dir()
-    results = {'environment': environment(), 'plan': dataclasses.asdict(plan),
-               'budgets': budgets(config), 'targets': {
-                   'step_median_us': TARGET_STEP_US, 'numpy_ratio': TARGET_NUMPY_RATIO,
-                   'offline_realtime': TARGET_REALTIME,
-                   'batch_steps_per_s': TARGET_BATCH_STEPS_PER_S,
-                   'period_dev_p99_ms_at_500hz': TARGET_PERIOD_DEV_P99_MS,
-                   'latency_median_ms': TARGET_LATENCY_MEDIAN_MS,
-                   'latency_p99_ms': TARGET_LATENCY_P99_MS,
-                   'mpc_step_p99_us': TARGET_MPC_STEP_P99_US}}
+    results = {
+        'environment': environment(),
+        'plan': dataclasses.asdict(plan),
+        'budgets': budgets(config),
+        'targets': {
+            'step_median_us': TARGET_STEP_US,
+            'numpy_ratio': TARGET_NUMPY_RATIO,
+            'offline_realtime': TARGET_REALTIME,
+            'batch_steps_per_s': TARGET_BATCH_STEPS_PER_S,
+            'period_dev_p99_ms_at_500hz': TARGET_PERIOD_DEV_P99_MS,
+            'latency_median_ms': TARGET_LATENCY_MEDIAN_MS,
+            'latency_p99_ms': TARGET_LATENCY_P99_MS,
+            'mpc_step_p99_us': TARGET_MPC_STEP_P99_US,
+        },
+    }
     t0 = time.monotonic()
     log('model cost ...')
     gc.collect()
@@ -154,6 +177,7 @@ def run_bench(plan, out_dir, *, config=None, live=True, log=print):
 
 def write_json(path, results):
     """Write ``results`` as JSON (NaN as null)."""
+
     def clean(value):
         if isinstance(value, float) and not math.isfinite(value):
             return None
@@ -164,6 +188,7 @@ def write_json(path, results):
         if isinstance(value, np.generic):
             return clean(value.item())
         return value
+
     with open(path, 'w', encoding='utf-8') as handle:
         json.dump(clean(results), handle, indent=2)
 
@@ -172,11 +197,14 @@ def main(args):
     """Entry point of ``airgait bench``."""
     from airgait_bringup.demo import results_folder
     from airgait_bringup.graph import install_sigterm_as_interrupt
+
     install_sigterm_as_interrupt()
     plan = BenchPlan.quick() if args.quick else BenchPlan()
     out_dir = results_folder(args.results, 'bench')
-    print(f'airgait bench{" --quick" if args.quick else ""}: results in {out_dir}; '
-          f'{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start')
+    print(
+        f'airgait bench{" --quick" if args.quick else ""}: results in {out_dir}; '
+        f'{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start'
+    )
     try:
         results = run_bench(plan, out_dir, live=not args.no_live)
     except KeyboardInterrupt:
@@ -190,9 +218,11 @@ def main(args):
     print()
     print(format_table(results['rows'], results['budgets']))
     env = results['environment']
-    print(f'\nmachine: {env.get("cpu", env["machine"])}, {env["cpu_count"]} cores; load '
-          f'average {env["loadavg_start"][0]:.2f} -> {env["loadavg_end"][0]:.2f} '
-          '(other agents may share this machine: live figures depend on it)')
+    print(
+        f'\nmachine: {env.get("cpu", env["machine"])}, {env["cpu_count"]} cores; load '
+        f'average {env["loadavg_start"][0]:.2f} -> {env["loadavg_end"][0]:.2f} '
+        '(other agents may share this machine: live figures depend on it)'
+    )
     for note in results['notes']:
         print(f'note: {note}')
     print(f'bench took {env["bench_wall_s"]:.0f} s; wrote {os.path.join(out_dir, "bench.json")}')

@@ -20,19 +20,25 @@ from airgait_common.config_files import read_yaml
 TRAFFIC = {
     'sim_plant': ('joint_states', 'pressure_command'),
     'gait_reference': ('gait_reference',),
-    'couple_controller': ('joint_states', 'gait_reference', 'pressure_command',
-                          'controller_state'),
+    'couple_controller': (
+        'joint_states',
+        'gait_reference',
+        'pressure_command',
+        'controller_state',
+    ),
     'floor_source': ('joint_states', 'gait_reference', 'pressure_command'),
     'floor_answer': ('joint_states', 'gait_reference', 'pressure_command', 'controller_state'),
 }
 # The floor process each graph process is compared with.
-FLOOR_OF = {'sim_plant': 'floor_source', 'gait_reference': 'floor_source',
-            'couple_controller': 'floor_answer'}
+FLOOR_OF = {
+    'sim_plant': 'floor_source',
+    'gait_reference': 'floor_source',
+    'couple_controller': 'floor_answer',
+}
 
 
 def _parameters(config, name):
-    return next(iter(read_yaml(os.path.join(config, f'{name}.yaml')).values()))[
-        'ros__parameters']
+    return next(iter(read_yaml(os.path.join(config, f'{name}.yaml')).values()))['ros__parameters']
 
 
 class FloorSpec:
@@ -70,17 +76,32 @@ class FloorBench(LiveBench):
         """floor_source at sim_plant's joint_states rate and gait_reference's rate."""
         plant = _parameters(self.config, 'sim_plant')
         ref = _parameters(self.config, 'gait_reference')
-        return [FloorSpec('floor_source', {
-            'role': 'source', 'joint_rate_hz': plant['publish_rate_hz'],
-            'reference_rate_hz': ref['rate_hz'], 'executor': plant['executor'],
-            'realtime_priority': plant.get('realtime_priority', 0)})]
+        return [
+            FloorSpec(
+                'floor_source',
+                {
+                    'role': 'source',
+                    'joint_rate_hz': plant['publish_rate_hz'],
+                    'reference_rate_hz': ref['rate_hz'],
+                    'executor': plant['executor'],
+                    'realtime_priority': plant.get('realtime_priority', 0),
+                },
+            )
+        ]
 
     def controller_spec(self, rate_hz, executor, trigger, mode):
         """floor_answer at this rate, executor and trigger (the mode has no floor)."""
         ctrl = _parameters(self.config, 'couple_controller')
-        return FloorSpec('floor_answer', {
-            'role': 'answer', 'rate_hz': float(rate_hz), 'trigger': trigger,
-            'executor': executor, 'realtime_priority': ctrl.get('realtime_priority', 0)})
+        return FloorSpec(
+            'floor_answer',
+            {
+                'role': 'answer',
+                'rate_hz': float(rate_hz),
+                'trigger': trigger,
+                'executor': executor,
+                'realtime_priority': ctrl.get('realtime_priority', 0),
+            },
+        )
 
 
 def floor_configs(live_configs):
@@ -100,12 +121,22 @@ def live_floor(out_dir, plan, log=print):
         for rate, executor, trigger in floor_configs(plan.live_configs):
             log(f'  floor {rate:g} Hz, {executor}, trigger {trigger}: {plan.live_s:g} s')
             try:
-                runs.append(bench.run(rate, executor, trigger, plan.live_s,
-                                      plan.live_warmup_s, mode='floor'))
+                runs.append(
+                    bench.run(
+                        rate, executor, trigger, plan.live_s, plan.live_warmup_s, mode='floor'
+                    )
+                )
             except RuntimeError as exc:
                 log(f'    failed: {exc}')
-                runs.append({'rate_nominal_hz': float(rate), 'executor': executor,
-                             'trigger': trigger, 'mode': 'floor', 'error': str(exc)})
+                runs.append(
+                    {
+                        'rate_nominal_hz': float(rate),
+                        'executor': executor,
+                        'trigger': trigger,
+                        'mode': 'floor',
+                        'error': str(exc),
+                    }
+                )
     return runs
 
 
@@ -118,6 +149,7 @@ def interleaved(out_dir, plan, log=print):
     the floor and the graph here).
     """
     from airgait_bringup.bench_live import live_graph
+
     floors, graphs = [], []
     for key in floor_configs(plan.live_configs):
         floors += live_floor(out_dir, dataclasses.replace(plan, live_configs=(key,)), log)
@@ -128,8 +160,12 @@ def interleaved(out_dir, plan, log=print):
 
 def topic_rates_hz(run):
     """Messages per second on each topic of the control traffic during ``run``."""
-    return {'joint_states': run['joint_states_hz'], 'gait_reference': run['reference_hz'],
-            'pressure_command': run['rate_hz'], 'controller_state': run['rate_hz']}
+    return {
+        'joint_states': run['joint_states_hz'],
+        'gait_reference': run['reference_hz'],
+        'pressure_command': run['rate_hz'],
+        'controller_state': run['rate_hz'],
+    }
 
 
 def cpu_us_per_message(run):
@@ -146,8 +182,9 @@ def cpu_us_per_message(run):
 def matching_floor(run, floor_runs):
     """The floor run at ``run``'s rate, executor and trigger (None if there is none)."""
     for floor in floor_runs:
-        if 'error' not in floor and all(floor[k] == run[k] for k in (
-                'rate_nominal_hz', 'executor', 'trigger')):
+        if 'error' not in floor and all(
+            floor[k] == run[k] for k in ('rate_nominal_hz', 'executor', 'trigger')
+        ):
             return floor
     return None
 
@@ -173,10 +210,15 @@ def floor_ratios(run, floor):
     floor_cores = sum(v for k, v in floor['cpu_share'].items() if k in TRAFFIC)
     lat, floor_lat = run['latency_ms'], floor['latency_ms']
     return {
-        'cpu_us_per_msg': graph_us, 'floor_cpu_us_per_msg': floor_us,
-        'cpu_per_msg_ratio': {name: _ratio(us, floor_us.get(FLOOR_OF[name], float('nan')))
-                              for name, us in graph_us.items() if name in FLOOR_OF},
-        'cpu_cores': cores, 'floor_cpu_cores': floor_cores,
+        'cpu_us_per_msg': graph_us,
+        'floor_cpu_us_per_msg': floor_us,
+        'cpu_per_msg_ratio': {
+            name: _ratio(us, floor_us.get(FLOOR_OF[name], float('nan')))
+            for name, us in graph_us.items()
+            if name in FLOOR_OF
+        },
+        'cpu_cores': cores,
+        'floor_cpu_cores': floor_cores,
         'cpu_ratio': _ratio(cores, floor_cores),
         'latency_median_ratio': _ratio(lat['median'], floor_lat['median']),
         'latency_p99_ratio': _ratio(lat['p99'], floor_lat['p99']),

@@ -18,7 +18,7 @@ from airgait_bringup.domain import claim_domain_id
 RATES_HZ = (200.0, 500.0, 1000.0)
 EXECUTORS = ('single_threaded', 'events')
 TRIGGERS = ('timer', 'joint_states')
-_POLL_S = 0.005             # how often the bench takes the messages waiting for it
+_POLL_S = 0.005  # how often the bench takes the messages waiting for it
 
 
 def _proc_cpu_s(pid='self'):
@@ -49,26 +49,39 @@ class _Recorder:
         from sensor_msgs.msg import JointState
 
         from airgait_msgs.msg import MusclePressures
-        self.commands = []      # (header stamp ns, DDS source ns, DDS receipt ns)
-        self.samples = []       # joint_states DDS source ns
+
+        self.commands = []  # (header stamp ns, DDS source ns, DDS receipt ns)
+        self.samples = []  # joint_states DDS source ns
         deep = {'history': HistoryPolicy.KEEP_LAST, 'depth': 2000}
         self._cmd = node.create_subscription(
-            MusclePressures, 'pressure_command', lambda _: None,
-            QoSProfile(reliability=ReliabilityPolicy.RELIABLE, **deep))
+            MusclePressures,
+            'pressure_command',
+            lambda _: None,
+            QoSProfile(reliability=ReliabilityPolicy.RELIABLE, **deep),
+        )
         # Serialized (raw): only the DDS source time is needed, not the fields.
         self._js = node.create_subscription(
-            JointState, 'joint_states', lambda _: None,
-            QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, **deep), raw=True)
+            JointState,
+            'joint_states',
+            lambda _: None,
+            QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, **deep),
+            raw=True,
+        )
 
     def poll(self):
         """Take every message waiting in the reader queues."""
         with self._cmd.handle:
-            while (taken := self._cmd.handle.take_message(self._cmd.msg_type, False)):
+            while taken := self._cmd.handle.take_message(self._cmd.msg_type, False):
                 stamp, info = taken[0].header.stamp, taken[1]
-                self.commands.append((stamp.sec * 1_000_000_000 + stamp.nanosec,
-                                      info['source_timestamp'], info['received_timestamp']))
+                self.commands.append(
+                    (
+                        stamp.sec * 1_000_000_000 + stamp.nanosec,
+                        info['source_timestamp'],
+                        info['received_timestamp'],
+                    )
+                )
         with self._js.handle:
-            while (taken := self._js.handle.take_message(self._js.msg_type, True)):
+            while taken := self._js.handle.take_message(self._js.msg_type, True):
                 self.samples.append(taken[1]['source_timestamp'])
 
     def clear(self):
@@ -108,9 +121,9 @@ def analyze_live(commands, samples, rate_hz):
     else:
         out['rate_hz'] = float('nan')
         out['rate_1s_hz'] = out['period_ms'] = out['period_dev_ms'] = stats([])
-    out['latency_ms'] = stats((c[:, 2] - c[:, 0]) * 1e-6)            # sample -> receipt
-    out['controller_side_ms'] = stats((c[:, 1] - c[:, 0]) * 1e-6)    # sample -> publish
-    out['transport_ms'] = stats((c[:, 2] - c[:, 1]) * 1e-6)          # publish -> receipt
+    out['latency_ms'] = stats((c[:, 2] - c[:, 0]) * 1e-6)  # sample -> receipt
+    out['controller_side_ms'] = stats((c[:, 1] - c[:, 0]) * 1e-6)  # sample -> publish
+    out['transport_ms'] = stats((c[:, 2] - c[:, 1]) * 1e-6)  # publish -> receipt
     if len(s) >= 2:
         span = (s.max() - s.min()) * 1e-9
         out['joint_states_hz'] = float((len(s) - 1) / span) if span > 0 else float('nan')
@@ -124,6 +137,7 @@ class _SleepProbe:
 
     def __init__(self, period_s=0.001):
         import threading
+
         self.period_s = period_s
         self.lateness_ms = []
         self._stop = threading.Event()
@@ -155,7 +169,7 @@ class LiveBench:
     swaps them (the rclpy floor, :mod:`airgait_bringup.bench_floor`).
     """
 
-    logs = 'logs'       # folder of the process logs under out_dir
+    logs = 'logs'  # folder of the process logs under out_dir
 
     def __init__(self, out_dir, log=print, domain_id=None, start_timeout_s=30.0):
         self.out_dir = out_dir
@@ -164,8 +178,11 @@ class LiveBench:
         self._claim = claim_domain_id({}) if domain_id is None else None
         self.domain_id = self._claim.domain_id if domain_id is None else domain_id
         self.start_timeout_s = start_timeout_s
-        self.env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain_id),
-                        ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+        self.env = dict(
+            os.environ,
+            ROS_DOMAIN_ID=str(self.domain_id),
+            ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+        )
         self.base = None
         self.context = None
 
@@ -175,22 +192,29 @@ class LiveBench:
         from airgait_bringup.graph import NodeGraph
         from airgait_common.config_files import config_dir
         from airgait_common.param_spec import node_parameters
+
         self.config = config_dir()
         self.reference_hz = float(node_parameters(self.config, 'gait_reference')['rate_hz'])
         self._saved_range = os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')
         os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
         try:
             context = rclpy.Context()
-            rclpy.init(context=context, domain_id=self.domain_id,
-                       signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+            rclpy.init(
+                context=context,
+                domain_id=self.domain_id,
+                signal_handler_options=rclpy.signals.SignalHandlerOptions.NO,
+            )
             self.context = context
             self.node = rclpy.create_node('airgait_bench', context=context)
             self.recorder = _Recorder(self.node)
-            self.base = NodeGraph(self.base_specs(),
-                                  os.path.join(self.out_dir, self.logs, 'base'), self.env)
+            self.base = NodeGraph(
+                self.base_specs(), os.path.join(self.out_dir, self.logs, 'base'), self.env
+            )
             self.base.start()
-            self._spin_until(lambda: len(self.recorder.samples) > 50,
-                             f'{self.base.specs[-1].name} never published joint_states')
+            self._spin_until(
+                lambda: len(self.recorder.samples) > 50,
+                f'{self.base.specs[-1].name} never published joint_states',
+            )
         except BaseException:
             self.__exit__(None, None, None)
             raise
@@ -198,6 +222,7 @@ class LiveBench:
 
     def __exit__(self, *exc):
         import rclpy
+
         if self.base is not None:
             self.base.stop()
         if self.context is not None:
@@ -234,39 +259,45 @@ class LiveBench:
             dead = graph.dead()
             if dead:
                 name, code = next(iter(dead.items()))
-                raise RuntimeError(f'{name} exited with status {code}:\n'
-                                   f'{graph.log_tail(name)}')
+                raise RuntimeError(f'{name} exited with status {code}:\n{graph.log_tail(name)}')
 
     def base_specs(self):
         """The processes that run through every configuration: gait_reference, sim_plant."""
         from airgait_bringup.graph import NodeSpec
-        return [NodeSpec(pkg, name, [os.path.join(self.config, f'{name}.yaml')])
-                for pkg, name in (('airgait_control', 'gait_reference'),
-                                  ('airgait_sim', 'sim_plant'))]
+
+        return [
+            NodeSpec(pkg, name, [os.path.join(self.config, f'{name}.yaml')])
+            for pkg, name in (('airgait_control', 'gait_reference'), ('airgait_sim', 'sim_plant'))
+        ]
 
     def controller_spec(self, rate_hz, executor, trigger, mode):
         """The process restarted per configuration: couple_controller."""
         from airgait_bringup.graph import NodeSpec
-        return NodeSpec('airgait_control', 'couple_controller',
-                        [os.path.join(self.config, 'couple_controller.yaml')],
-                        {'rate_hz': float(rate_hz), 'executor': executor, 'trigger': trigger,
-                         'mode': mode})
 
-    def run(self, rate_hz, executor, trigger, seconds, warmup_s, keep_commands=False,
-            mode='couple'):
+        return NodeSpec(
+            'airgait_control',
+            'couple_controller',
+            [os.path.join(self.config, 'couple_controller.yaml')],
+            {'rate_hz': float(rate_hz), 'executor': executor, 'trigger': trigger, 'mode': mode},
+        )
+
+    def run(
+        self, rate_hz, executor, trigger, seconds, warmup_s, keep_commands=False, mode='couple'
+    ):
         """Start the controller with this configuration, measure it, stop it."""
         from airgait_bringup.graph import NodeGraph
+
         spec = self.controller_spec(rate_hz, executor, trigger, mode)
         label = f'{trigger}-{executor}-{rate_hz:g}hz-{mode}'
         ctrl = NodeGraph([spec], os.path.join(self.out_dir, self.logs, label), self.env)
         ctrl.start()
         try:
             self.recorder.clear()
-            self._spin_until(lambda: len(self.recorder.commands) > 0,
-                             f'{spec.name} never commanded', (ctrl,))
+            self._spin_until(
+                lambda: len(self.recorder.commands) > 0, f'{spec.name} never commanded', (ctrl,)
+            )
             self._spin_for(warmup_s, (ctrl,))
-            pids = {name: p.pid for name, p in (*self.base.procs.items(),
-                                                 *ctrl.procs.items())}
+            pids = {name: p.pid for name, p in (*self.base.procs.items(), *ctrl.procs.items())}
             cpu0 = {name: _proc_cpu_s(pid) for name, pid in pids.items()}
             cpu0['bench'] = _proc_cpu_s()
             busy0, wall0 = _machine_busy_s(), time.monotonic()
@@ -282,15 +313,22 @@ class LiveBench:
         finally:
             codes = ctrl.stop()
         result = analyze_live(commands, samples, rate_hz)
-        result.update({'rate_nominal_hz': float(rate_hz), 'executor': executor,
-                       'trigger': trigger, 'mode': mode, 'seconds': wall,
-                       'reference_hz': self.reference_hz,
-                       'cpu_share': {k: float(v) for k, v in cpu.items()},
-                       'machine_busy_cores': busy / wall,
-                       'other_load_cores': max(busy / wall - sum(cpu.values()), 0.0),
-                       'loadavg_1min': os.getloadavg()[0],
-                       'sleep_lateness_ms': stats(probe.lateness_ms),
-                       'exit_code': codes.get(spec.name)})
+        result.update(
+            {
+                'rate_nominal_hz': float(rate_hz),
+                'executor': executor,
+                'trigger': trigger,
+                'mode': mode,
+                'seconds': wall,
+                'reference_hz': self.reference_hz,
+                'cpu_share': {k: float(v) for k, v in cpu.items()},
+                'machine_busy_cores': busy / wall,
+                'other_load_cores': max(busy / wall - sum(cpu.values()), 0.0),
+                'loadavg_1min': os.getloadavg()[0],
+                'sleep_lateness_ms': stats(probe.lateness_ms),
+                'exit_code': codes.get(spec.name),
+            }
+        )
         if keep_commands:
             result['raw_commands'] = commands
         return result
@@ -299,12 +337,16 @@ class LiveBench:
 def _write_timing(out_dir, run, log):
     """The run's timing profile for the harness, as ``airgait timing`` writes it."""
     from airgait_bringup.live_timing import profile_from_commands, write_profile
+
     commands = run.pop('raw_commands')
-    label = (f'{run["trigger"]}-{run["executor"]}-{run["rate_nominal_hz"]:g}hz-'
-             f'{run.get("mode", "couple")}')
+    label = (
+        f'{run["trigger"]}-{run["executor"]}-{run["rate_nominal_hz"]:g}hz-'
+        f'{run.get("mode", "couple")}'
+    )
     try:
-        profile = profile_from_commands(commands, run['rate_nominal_hz'], run['seconds'],
-                                        source=f'airgait bench, {label}')
+        profile = profile_from_commands(
+            commands, run['rate_nominal_hz'], run['seconds'], source=f'airgait bench, {label}'
+        )
     except RuntimeError as exc:
         log(f'    no timing profile: {exc}')
         return
@@ -320,14 +362,32 @@ def live_graph(out_dir, plan, log=print):
         log(f'  live graph on ROS_DOMAIN_ID {bench.domain_id} (LOCALHOST)')
         for rate, executor, trigger, *mode in plan.live_configs:
             mode = mode[0] if mode else 'couple'
-            log(f'  couple_controller {rate:g} Hz, {executor}, trigger {trigger}, mode {mode}: '
-                f'{plan.live_s:g} s')
+            log(
+                f'  couple_controller {rate:g} Hz, {executor}, trigger {trigger}, mode {mode}: '
+                f'{plan.live_s:g} s'
+            )
             try:
-                runs.append(bench.run(rate, executor, trigger, plan.live_s,
-                                      plan.live_warmup_s, keep_commands=True, mode=mode))
+                runs.append(
+                    bench.run(
+                        rate,
+                        executor,
+                        trigger,
+                        plan.live_s,
+                        plan.live_warmup_s,
+                        keep_commands=True,
+                        mode=mode,
+                    )
+                )
                 _write_timing(out_dir, runs[-1], log)
             except RuntimeError as exc:
                 log(f'    failed: {exc}')
-                runs.append({'rate_nominal_hz': float(rate), 'executor': executor,
-                             'trigger': trigger, 'mode': mode, 'error': str(exc)})
+                runs.append(
+                    {
+                        'rate_nominal_hz': float(rate),
+                        'executor': executor,
+                        'trigger': trigger,
+                        'mode': mode,
+                        'error': str(exc),
+                    }
+                )
     return runs

@@ -16,8 +16,10 @@ def mpc_costs(config, plan):
     """
     from airgait_bringup.experiment import loop_options, make_law
     from airgait_sim.harness import run_closed_loop
-    law, plant, params = make_law(config, 'mpc', seed=1,
-                                  sim_overrides={'hysteresis_fraction': 0.05})
+
+    law, plant, params = make_law(
+        config, 'mpc', seed=1, sim_overrides={'hysteresis_fraction': 0.05}
+    )
     dt = 1.0 / float(params['rate_hz'])
     warm = int(round(1.0 / dt))
     wall, cpu, solve, iters = [], [], [], []
@@ -33,12 +35,20 @@ def mpc_costs(config, plan):
         return out
 
     law.command = timed
-    run_closed_loop(law, plant, (warm + plan.mpc_calls) * dt, period_s=1.0,
-                    control_rate_hz=float(params['rate_hz']),
-                    **loop_options({'config_dir': config}))
+    run_closed_loop(
+        law,
+        plant,
+        (warm + plan.mpc_calls) * dt,
+        period_s=1.0,
+        control_rate_hz=float(params['rate_hz']),
+        **loop_options({'config_dir': config}),
+    )
     us = 1e6
-    return {'step_us': stats(np.array(wall[warm:]) * us),
-            'step_cpu_us': stats(np.array(cpu[warm:]) * us),
-            'solve_us': stats(np.array(solve[warm:]) * us),
-            'iterations': stats(iters[warm:]),
-            'fallbacks': int(law.fallbacks), 'steps': len(wall[warm:])}
+    return {
+        'step_us': stats(np.array(wall[warm:]) * us),
+        'step_cpu_us': stats(np.array(cpu[warm:]) * us),
+        'solve_us': stats(np.array(solve[warm:]) * us),
+        'iterations': stats(iters[warm:]),
+        'fallbacks': int(law.fallbacks),
+        'steps': len(wall[warm:]),
+    }

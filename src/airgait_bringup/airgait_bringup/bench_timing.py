@@ -11,8 +11,13 @@ def stats(values):
     if a.size == 0:
         nan = float('nan')
         return {'median': nan, 'p99': nan, 'min': nan, 'max': nan, 'n': 0}
-    return {'median': float(np.median(a)), 'p99': float(np.percentile(a, 99)),
-            'min': float(a.min()), 'max': float(a.max()), 'n': int(a.size)}
+    return {
+        'median': float(np.median(a)),
+        'p99': float(np.percentile(a, 99)),
+        'min': float(a.min()),
+        'max': float(a.max()),
+        'n': int(a.size),
+    }
 
 
 def per_call_us(fn, args_list, calls):
@@ -20,7 +25,7 @@ def per_call_us(fn, args_list, calls):
     clock = time.perf_counter_ns
     out = np.empty(calls)
     k = len(args_list)
-    for i in range(min(calls, 200)):          # warm caches and branch predictors
+    for i in range(min(calls, 200)):  # warm caches and branch predictors
         fn(*args_list[i % k])
     for i in range(calls):
         args = args_list[i % k]

@@ -65,15 +65,18 @@ def rows_needed(degree: tuple[int, int] | None) -> tuple[int, str]:
     """
     if degree is None:
         top = max(PAPER_TABLE1_PAIRS, key=lambda pair: n_terms(*pair))
-        return (n_terms(*top) + 1,
-                f'the sensitivity sweep up to poly{top[0]}{top[1]} ({n_terms(*top)} terms; '
-                'pass --degree P K to fit fewer terms)')
+        return (
+            n_terms(*top) + 1,
+            f'the sensitivity sweep up to poly{top[0]}{top[1]} ({n_terms(*top)} terms; '
+            'pass --degree P K to fit fewer terms)',
+        )
     need = n_terms(*degree) + 1
     return need, f'the poly{degree[0]}{degree[1]} fit ({need - 1} terms)'
 
 
-def coverage_gaps(contraction_range: tuple[float, float],
-                  muscle_ranges: dict[str, tuple[float, float]]) -> list[str]:
+def coverage_gaps(
+    contraction_range: tuple[float, float], muscle_ranges: dict[str, tuple[float, float]]
+) -> list[str]:
     """One line per muscle whose contraction range leaves the fit's (empty: all covered).
 
     Parameters
@@ -91,8 +94,10 @@ def coverage_gaps(contraction_range: tuple[float, float],
             continue
         k_lo, k_hi = muscle_ranges[name]
         if k_lo < lo - _COVERAGE_TOL or k_hi > hi + _COVERAGE_TOL:
-            gaps.append(f'{name} contracts {100 * k_lo:.1f}-{100 * k_hi:.1f} % over the joint '
-                        f'range, beyond the data ({100 * lo:.1f}-{100 * hi:.1f} %)')
+            gaps.append(
+                f'{name} contracts {100 * k_lo:.1f}-{100 * k_hi:.1f} % over the joint '
+                f'range, beyond the data ({100 * lo:.1f}-{100 * hi:.1f} %)'
+            )
     return gaps
 
 
@@ -108,11 +113,19 @@ def model_contraction_ranges(model_path: str) -> dict[str, tuple[float, float]]:
 def model_path_or_default(path: str | None) -> str:
     """``path``, or the shipped ``airgait_model.yaml`` (see ``config_files.resolve_config``)."""
     from airgait_common.config_files import resolve_config
+
     return resolve_config(path, 'airgait_model.yaml')
 
 
-def characterize(csv_path, out_dir, degree=None, yaml_path=None, *, model_path=None,
-                 allow_partial_coverage=False) -> Characterized:
+def characterize(
+    csv_path,
+    out_dir,
+    degree=None,
+    yaml_path=None,
+    *,
+    model_path=None,
+    allow_partial_coverage=False,
+) -> Characterized:
     """Run the analysis and write the YAML, the table and the figure.
 
     Parameters
@@ -151,9 +164,13 @@ def characterize(csv_path, out_dir, degree=None, yaml_path=None, *, model_path=N
         if degree is None:
             chosen = choose_degree(rows)
             degree = (chosen.deg_x, chosen.deg_y)
-        fit = fit_surface(data.pressure_pa, data.contraction, data.force_n, *degree,
-                          source=f'airgait characterize {os.path.basename(csv_path)} '
-                                 f'({data.source})')
+        fit = fit_surface(
+            data.pressure_pa,
+            data.contraction,
+            data.force_n,
+            *degree,
+            source=f'airgait characterize {os.path.basename(csv_path)} ({data.source})',
+        )
         fit.check_invertible()
     except (InputError, ConfigError) as exc:
         if isinstance(exc, CharacterizationError):
@@ -162,16 +179,21 @@ def characterize(csv_path, out_dir, degree=None, yaml_path=None, *, model_path=N
     model_path = model_path_or_default(model_path)
     gaps = coverage_gaps(fit.contraction_range, model_contraction_ranges(model_path))
     if gaps and not allow_partial_coverage:
-        raise InputError(f'{csv_path}: the data do not cover the muscles of '
-                         f'{model_path}: ' + '; '.join(gaps)
-                         + '. The controller would clip those contractions to the data and '
-                         'command the force of another muscle length. Characterize over the '
-                         'full range, or pass --allow-partial-coverage to write the fit anyway')
+        raise InputError(
+            f'{csv_path}: the data do not cover the muscles of '
+            f'{model_path}: '
+            + '; '.join(gaps)
+            + '. The controller would clip those contractions to the data and '
+            'command the force of another muscle length. Characterize over the '
+            'full range, or pass --allow-partial-coverage to write the fit anyway'
+        )
     os.makedirs(out_dir, exist_ok=True)
     yaml_path = yaml_path or os.path.join(out_dir, 'pam_fit.yaml')
     with open(yaml_path, 'w', encoding='utf-8') as handle:
-        handle.write(f'# PAM force fit f(pressure, contraction), eq. (1); written by airgait '
-                     f'characterize from {os.path.basename(csv_path)}.\n')
+        handle.write(
+            f'# PAM force fit f(pressure, contraction), eq. (1); written by airgait '
+            f'characterize from {os.path.basename(csv_path)}.\n'
+        )
         yaml.safe_dump({'pam_fit': fit.to_dict()}, handle, sort_keys=False)
     table_path = os.path.join(out_dir, 'sensitivity.csv')
     with open(table_path, 'w', newline='', encoding='utf-8') as handle:
@@ -179,22 +201,33 @@ def characterize(csv_path, out_dir, degree=None, yaml_path=None, *, model_path=N
         writer.writerow(['degree_pressure', 'degree_contraction', 'terms', 'rmse_n'])
         for row in rows:
             writer.writerow([row.deg_x, row.deg_y, row.n_terms, f'{row.rmse_n:.6g}'])
-    png_path = plot_fit_surface(os.path.join(out_dir, 'fit_surface.png'), data.pressure_pa,
-                                data.contraction, data.force_n, fit.force_batch,
-                                title=f'PAM force fit {fit.fit_name}, RMSE {fit.rmse_n:.1f} N')
-    return Characterized(rows, fit, {'yaml': yaml_path, 'table': table_path, 'png': png_path},
-                         gaps, skipped)
+    png_path = plot_fit_surface(
+        os.path.join(out_dir, 'fit_surface.png'),
+        data.pressure_pa,
+        data.contraction,
+        data.force_n,
+        fit.force_batch,
+        title=f'PAM force fit {fit.fit_name}, RMSE {fit.rmse_n:.1f} N',
+    )
+    return Characterized(
+        rows, fit, {'yaml': yaml_path, 'table': table_path, 'png': png_path}, gaps, skipped
+    )
 
 
 def main(args):
     """Entry point of ``airgait characterize``."""
     from airgait_bringup.results import results_folder
+
     out_dir = args.out_dir or results_folder(args.results, 'characterize')
     try:
-        result = characterize(args.csv, out_dir,
-                              tuple(args.degree) if args.degree else None, args.yaml,
-                              model_path=args.model,
-                              allow_partial_coverage=args.allow_partial_coverage)
+        result = characterize(
+            args.csv,
+            out_dir,
+            tuple(args.degree) if args.degree else None,
+            args.yaml,
+            model_path=args.model,
+            allow_partial_coverage=args.allow_partial_coverage,
+        )
     except (InputError, ConfigError, OSError) as exc:
         print(f'airgait characterize: {exc}')
         return 1
@@ -204,8 +237,10 @@ def main(args):
     if result.skipped_pairs:
         names = ', '.join(f'poly{dx}{dy}' for dx, dy in result.skipped_pairs)
         print(f'not fitted (more terms than the data have rows): {names}')
-    print(f'chosen: degree {fit.deg_x} in pressure, {fit.deg_y} in contraction '
-          f'({fit.fit_name}, {len(fit.coefficients)} terms), RMSE {fit.rmse_n:.2f} N')
+    print(
+        f'chosen: degree {fit.deg_x} in pressure, {fit.deg_y} in contraction '
+        f'({fit.fit_name}, {len(fit.coefficients)} terms), RMSE {fit.rmse_n:.2f} N'
+    )
     for gap in result.coverage_gaps:
         print(f'warning: {gap}: the controller clips its contraction to the data there')
     for key, label in (('yaml', 'coefficients'), ('table', 'table'), ('png', 'surface')):

@@ -33,8 +33,11 @@ from airgait_control.model.metrics import tracking_metrics
 # work, below every node of the graph (realtime_priority in config/*.yaml, 20-30).
 RECORDER_PRIORITY = 10
 
-GRAPH = (('airgait_control', 'gait_reference'), ('airgait_control', 'couple_controller'),
-         ('airgait_sim', 'sim_plant'))
+GRAPH = (
+    ('airgait_control', 'gait_reference'),
+    ('airgait_control', 'couple_controller'),
+    ('airgait_sim', 'sim_plant'),
+)
 
 
 class DemoError(ToolError):
@@ -46,14 +49,25 @@ def graph_specs(config, overrides=None, plant=GRAPH[2]):
     overrides = overrides or {}
     specs = []
     for package, name in GRAPH[:2] + (plant,):
-        specs.append(NodeSpec(package, name, [os.path.join(config, f'{name}.yaml')],
-                              overrides.get(name)))
+        specs.append(
+            NodeSpec(package, name, [os.path.join(config, f'{name}.yaml')], overrides.get(name))
+        )
     return specs
 
 
-def run_live(out_dir, cycles=4, period_s=None, settle_cycles=1, overrides=None,
-             start_timeout_s=60.0, log=print, extra_nodes=(), extra_specs=(), hold=False,
-             on_walk=None):
+def run_live(
+    out_dir,
+    cycles=4,
+    period_s=None,
+    settle_cycles=1,
+    overrides=None,
+    start_timeout_s=60.0,
+    log=print,
+    extra_nodes=(),
+    extra_specs=(),
+    hold=False,
+    on_walk=None,
+):
     """Run the live graph, record it, stop it; return (recording array, period, ramp).
 
     ``on_walk``: ``on_walk(graph)`` is called once when the walk starts (e.g. to start a
@@ -75,12 +89,12 @@ def run_live(out_dir, cycles=4, period_s=None, settle_cycles=1, overrides=None,
     overrides = {k: dict(v) for k, v in (overrides or {}).items()}
     if period_s is not None:
         overrides.setdefault('gait_reference', {})['period_s'] = float(period_s)
-    period = float(overrides.get('gait_reference', {}).get('period_s',
-                                                           gait_params['period_s']))
+    period = float(overrides.get('gait_reference', {}).get('period_s', gait_params['period_s']))
     ramp = gait_params['ramp_time_s']
     duration = ramp + (settle_cycles + cycles) * period
-    graph = NodeGraph(graph_specs(config, overrides) + list(extra_specs),
-                      os.path.join(out_dir, 'logs'))
+    graph = NodeGraph(
+        graph_specs(config, overrides) + list(extra_specs), os.path.join(out_dir, 'logs')
+    )
     context = rclpy.Context()
     rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     recorder = StateRecorder(context=context)
@@ -105,13 +119,16 @@ def run_live(out_dir, cycles=4, period_s=None, settle_cycles=1, overrides=None,
                 spinner.wait(0.05)
                 _check_alive(graph)
                 if time.monotonic() - t_start > start_timeout_s:
-                    raise DemoError(f'controller never commanded within {start_timeout_s:g} s '
-                                    f'(last status: {recorder.last_status!r})')
+                    raise DemoError(
+                        f'controller never commanded within {start_timeout_s:g} s '
+                        f'(last status: {recorder.last_status!r})'
+                    )
             log(f'walking: {ramp:g} s ramp + {settle_cycles + cycles} cycles of {period:g} s')
             t_walk = time.monotonic()
             last_note = 0
             if on_walk is not None:
                 on_walk(graph)
+
             # The walk ends when the recording covers it (by the samples' stamps), not
             # when this process's clock says so: a recorder that fell behind on a loaded
             # machine still has the last seconds queued.
@@ -120,8 +137,10 @@ def run_live(out_dir, cycles=4, period_s=None, settle_cycles=1, overrides=None,
 
             while covered_s() < duration:
                 if time.monotonic() - t_walk > duration + start_timeout_s:
-                    raise DemoError(f'the recording covers {covered_s():.1f} of {duration:g} '
-                                    f's after {duration + start_timeout_s:g} s')
+                    raise DemoError(
+                        f'the recording covers {covered_s():.1f} of {duration:g} '
+                        f's after {duration + start_timeout_s:g} s'
+                    )
                 spinner.wait(0.02)
                 _check_alive(graph)
                 elapsed = int(time.monotonic() - t_walk)
@@ -158,8 +177,7 @@ def run_live(out_dir, cycles=4, period_s=None, settle_cycles=1, overrides=None,
 
 def _progress(nodes):
     """How many messages the recording nodes have taken so far."""
-    return sum(getattr(n, 'samples', 0) + sum(getattr(n, 'counts', {}).values())
-               for n in nodes)
+    return sum(getattr(n, 'samples', 0) + sum(getattr(n, 'counts', {}).values()) for n in nodes)
 
 
 def _drain(nodes, quiet_s=0.3, limit_s=5.0):
@@ -183,6 +201,7 @@ class _Spinner:
 
     def __init__(self, executor):
         import threading
+
         self._executor = executor
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name='recorder-spin', daemon=True)
@@ -228,27 +247,41 @@ def summarize(data, period, ramp, settle_cycles=1):
     meas = data[keep][:, 3:5]
     metrics = tracking_metrics(t[keep], ref, meas, period_s=period)
     pressures = data[keep][:, 7:13]
-    metrics.update({
-        'period_s': period,
-        'cycles_evaluated': float((t[keep][-1] - t[keep][0]) / period),
-        'peak_pressure_pa': float(pressures.max()),
-        'rms_pressure_pa': float(math.sqrt(float(np.mean(pressures ** 2)))),
-        'clamped_step_share': float(np.mean(data[keep][:, 13] > 0)),
-        'control_steps': int(keep.sum()),
-    })
+    metrics.update(
+        {
+            'period_s': period,
+            'cycles_evaluated': float((t[keep][-1] - t[keep][0]) / period),
+            'peak_pressure_pa': float(pressures.max()),
+            'rms_pressure_pa': float(math.sqrt(float(np.mean(pressures**2)))),
+            'clamped_step_share': float(np.mean(data[keep][:, 13] > 0)),
+            'control_steps': int(keep.sum()),
+        }
+    )
     return metrics
 
 
 def write_results(out_dir, data, metrics, title):
     """Write trace.csv, metrics.json and excursion.png into ``out_dir``."""
     from airgait_bringup.plots import plot_excursions
-    np.savetxt(os.path.join(out_dir, 'trace.csv'), data, delimiter=',',
-               header=','.join(COLUMNS), comments='')
+
+    np.savetxt(
+        os.path.join(out_dir, 'trace.csv'),
+        data,
+        delimiter=',',
+        header=','.join(COLUMNS),
+        comments='',
+    )
     with open(os.path.join(out_dir, 'metrics.json'), 'w', encoding='utf-8') as handle:
         json.dump(metrics, handle, indent=2, sort_keys=True)
     t = data[:, 0] - data[0, 0]
-    plot_excursions(os.path.join(out_dir, 'excursion.png'), t, data[:, 1:3], data[:, 3:5],
-                    title, metrics=metrics)
+    plot_excursions(
+        os.path.join(out_dir, 'excursion.png'),
+        t,
+        data[:, 1:3],
+        data[:, 3:5],
+        title,
+        metrics=metrics,
+    )
 
 
 def format_metrics(metrics):
@@ -260,8 +293,10 @@ def format_metrics(metrics):
         peak = m['peak_excursion_error_pct']
         shift_text = '    n/a' if shift is None else f'{shift:7.1f} ms'
         peak_text = '  n/a' if peak is None else f'{peak:+6.1f} %'
-        lines.append(f'  {joint:5s} RMSE {m["rmse_deg"]:6.2f} deg   time shift {shift_text}'
-                     f'   peak excursion error {peak_text}')
+        lines.append(
+            f'  {joint:5s} RMSE {m["rmse_deg"]:6.2f} deg   time shift {shift_text}'
+            f'   peak excursion error {peak_text}'
+        )
     return '\n'.join(lines)
 
 
@@ -274,22 +309,34 @@ def main(args):
     # run_live has already stopped every node.
     extra = []
     if getattr(args, 'console', False):
-        extra.append(NodeSpec('airgait_console', 'console',
-                              [os.path.join(config_dir(), 'console.yaml')],
-                              {'port': args.console_port,
-                               'trials_dir': os.path.join(out_dir, 'trials')}))
-        print(f'console: http://127.0.0.1:{args.console_port}/ (trials in {out_dir}/trials); '
-              'the graph keeps walking after the evaluated cycles until Ctrl-C')
-    data, period, ramp = run_live(out_dir, cycles=args.cycles, period_s=args.period,
-                                  extra_specs=extra, hold=bool(extra))
+        extra.append(
+            NodeSpec(
+                'airgait_console',
+                'console',
+                [os.path.join(config_dir(), 'console.yaml')],
+                {'port': args.console_port, 'trials_dir': os.path.join(out_dir, 'trials')},
+            )
+        )
+        print(
+            f'console: http://127.0.0.1:{args.console_port}/ (trials in {out_dir}/trials); '
+            'the graph keeps walking after the evaluated cycles until Ctrl-C'
+        )
+    data, period, ramp = run_live(
+        out_dir, cycles=args.cycles, period_s=args.period, extra_specs=extra, hold=bool(extra)
+    )
     metrics = summarize(data, period, ramp)
     metrics['results'] = out_dir
-    write_results(out_dir, data, metrics,
-                  f'Couple control, simulated leg, {period:g} s gait cycle')
-    print(f'tracking over {metrics["cycles_evaluated"]:.1f} cycles of {period:g} s '
-          f'(after the start ramp and one settling cycle):')
+    write_results(
+        out_dir, data, metrics, f'Couple control, simulated leg, {period:g} s gait cycle'
+    )
+    print(
+        f'tracking over {metrics["cycles_evaluated"]:.1f} cycles of {period:g} s '
+        f'(after the start ramp and one settling cycle):'
+    )
     print(format_metrics(metrics))
-    print(f'  peak pressure {metrics["peak_pressure_pa"] / 1e3:.0f} kPa, clamped steps '
-          f'{100 * metrics["clamped_step_share"]:.1f} %')
+    print(
+        f'  peak pressure {metrics["peak_pressure_pa"] / 1e3:.0f} kPa, clamped steps '
+        f'{100 * metrics["clamped_step_share"]:.1f} %'
+    )
     print(f'wrote {os.path.join(out_dir, "metrics.json")} and excursion.png')
     return 0

@@ -59,8 +59,9 @@ def _try_lock(domain_id: int, lock_dir: str):
 def holder(domain_id: int, lock_dir: str | None = None) -> str:
     """The pid written by the run holding ``domain_id`` ('' if unknown)."""
     try:
-        with open(_lock_path(domain_id, lock_dir or tempfile.gettempdir()),
-                  encoding='ascii') as handle:
+        with open(
+            _lock_path(domain_id, lock_dir or tempfile.gettempdir()), encoding='ascii'
+        ) as handle:
             return handle.read().strip()
     except OSError:
         return ''
@@ -94,7 +95,8 @@ def claim_domain_id(environ=None, lock_dir: str | None = None) -> DomainClaim:
         if handle is None:
             raise DomainBusyError(
                 f'ROS_DOMAIN_ID={domain_id} is in use by another run (pid '
-                f'{holder(domain_id, lock_dir) or "?"}): unset it to get a free one')
+                f'{holder(domain_id, lock_dir) or "?"}): unset it to get a free one'
+            )
         return DomainClaim(domain_id, handle, True)
     span = LAST_ID - FIRST_ID + 1
     start = os.getpid() % span

@@ -56,17 +56,42 @@ TARGET_MPC_SHIFT_MS = 15.0
 # Floor of the couple time shift in the ratio (ms): below the metric's resolution.
 _SHIFT_FLOOR_MS = 1.0
 
-ROW_FIELDS = ('controller', 'period_s', 'speed_m_s',
-              'hip_rmse_deg', 'hip_time_shift_ms', 'hip_peak_excursion_error_pct',
-              'knee_rmse_deg', 'knee_time_shift_ms', 'knee_peak_excursion_error_pct',
-              'peak_pressure_kpa', 'rms_pressure_kpa', 'clamped_step_pct',
-              'slew_limited_pct', 'watchdog_trips', 'stalls', 'estop',
-              'clipped_step_pct',
-              'cycles', 'seed', 'source', 'amplitude_scale', 'fallback_steps')
+ROW_FIELDS = (
+    'controller',
+    'period_s',
+    'speed_m_s',
+    'hip_rmse_deg',
+    'hip_time_shift_ms',
+    'hip_peak_excursion_error_pct',
+    'knee_rmse_deg',
+    'knee_time_shift_ms',
+    'knee_peak_excursion_error_pct',
+    'peak_pressure_kpa',
+    'rms_pressure_kpa',
+    'clamped_step_pct',
+    'slew_limited_pct',
+    'watchdog_trips',
+    'stalls',
+    'estop',
+    'clipped_step_pct',
+    'cycles',
+    'seed',
+    'source',
+    'amplitude_scale',
+    'fallback_steps',
+)
 
 
-def make_law(config_dir, controller, seed=None, overrides=None, mismatch=True,
-             sim_overrides=None, subject=None, model_path=None):
+def make_law(
+    config_dir,
+    controller,
+    seed=None,
+    overrides=None,
+    mismatch=True,
+    sim_overrides=None,
+    subject=None,
+    model_path=None,
+):
     """The law, plant and parameters of one controller condition on the harness.
 
     ``overrides`` are couple_controller parameters on top of the shipped YAML and the
@@ -82,27 +107,45 @@ def make_law(config_dir, controller, seed=None, overrides=None, mismatch=True,
     params = dict(CONTROLLERS[controller])
     params.update(overrides or {})
     if params.get('mode') == 'plan' and model_path is not None:
-        raise ValueError('mode plan: the shipped plans are made for the model of '
-                         'config_dir, not for ' + model_path)
+        raise ValueError(
+            'mode plan: the shipped plans are made for the model of '
+            'config_dir, not for ' + model_path
+        )
     if params.get('mode') in ('mpc', 'plan'):
-        params['mpc_budget_s'] = 0.0    # mode plan runs the predictive law between plans
-    return build(config_dir, seed=seed, law_overrides=params, mismatch=mismatch,
-                 sim_overrides=sim_overrides, subject=subject, model_path=model_path)
+        params['mpc_budget_s'] = 0.0  # mode plan runs the predictive law between plans
+    return build(
+        config_dir,
+        seed=seed,
+        law_overrides=params,
+        mismatch=mismatch,
+        sim_overrides=sim_overrides,
+        subject=subject,
+        model_path=model_path,
+    )
 
 
-def metrics_row(controller, period_s, metrics, *, cycles, seed, source, amplitude=1.0,
-                fallbacks=None):
+def metrics_row(
+    controller, period_s, metrics, *, cycles, seed, source, amplitude=1.0, fallbacks=None
+):
     """One table row (flat dict of :data:`ROW_FIELDS`) from harness or live metrics."""
-    row = {'controller': controller, 'period_s': period_s,
-           'speed_m_s': SPEEDS_M_S.get(period_s), 'cycles': cycles, 'seed': seed,
-           'source': source, 'amplitude_scale': amplitude, 'fallback_steps': fallbacks}
+    row = {
+        'controller': controller,
+        'period_s': period_s,
+        'speed_m_s': SPEEDS_M_S.get(period_s),
+        'cycles': cycles,
+        'seed': seed,
+        'source': source,
+        'amplitude_scale': amplitude,
+        'fallback_steps': fallbacks,
+    }
     for joint in ('hip', 'knee'):
         m = metrics[joint]
         row[f'{joint}_rmse_deg'] = m['rmse_deg']
         row[f'{joint}_time_shift_ms'] = m['time_shift_ms']
         row[f'{joint}_peak_excursion_error_pct'] = m['peak_excursion_error_pct']
-    peak, rms, clamped = (metrics.get(k) for k in ('peak_pressure_pa', 'rms_pressure_pa',
-                                                   'clamped_step_share'))
+    peak, rms, clamped = (
+        metrics.get(k) for k in ('peak_pressure_pa', 'rms_pressure_pa', 'clamped_step_share')
+    )
     row['peak_pressure_kpa'] = None if peak is None else peak / 1e3
     row['rms_pressure_kpa'] = None if rms is None else rms / 1e3
     row['clamped_step_pct'] = None if clamped is None else 100.0 * clamped
@@ -135,22 +178,43 @@ def run_condition(spec):
 
     controller, period = spec['controller'], spec['period_s']
     amplitude = float(spec.get('amplitude', 1.0))
-    law, plant, params = make_law(spec['config_dir'], controller, spec['seed'],
-                                  spec.get('overrides'),
-                                  sim_overrides=spec.get('sim_overrides'),
-                                  subject=spec.get('subject'),
-                                  model_path=spec.get('model_path'))
+    law, plant, params = make_law(
+        spec['config_dir'],
+        controller,
+        spec['seed'],
+        spec.get('overrides'),
+        sim_overrides=spec.get('sim_overrides'),
+        subject=spec.get('subject'),
+        model_path=spec.get('model_path'),
+    )
     settle = spec.get('settle_cycles', 1)
     duration = period * (1 + settle + spec['cycles'])  # the ramp is one cycle
-    gait = GaitGenerator(period_s=period, ramp_time_s=period, amplitude_scale=amplitude,
-                         start_pose=tuple(plant.state.q))
-    trace = run_closed_loop(law, plant, duration, period_s=period,
-                            control_rate_hz=params['rate_hz'], gait=gait,
-                            **loop_options(spec))
+    gait = GaitGenerator(
+        period_s=period,
+        ramp_time_s=period,
+        amplitude_scale=amplitude,
+        start_pose=tuple(plant.state.q),
+    )
+    trace = run_closed_loop(
+        law,
+        plant,
+        duration,
+        period_s=period,
+        control_rate_hz=params['rate_hz'],
+        gait=gait,
+        **loop_options(spec),
+    )
     metrics = trace.metrics(settle_cycles=settle)
-    row = metrics_row(controller, period, metrics, cycles=spec['cycles'], seed=spec['seed'],
-                      source='harness', amplitude=amplitude,
-                      fallbacks=getattr(law, 'fallbacks', None))
+    row = metrics_row(
+        controller,
+        period,
+        metrics,
+        cycles=spec['cycles'],
+        seed=spec['seed'],
+        source='harness',
+        amplitude=amplitude,
+        fallbacks=getattr(law, 'fallbacks', None),
+    )
     out_dir = spec.get('out_dir')
     if out_dir:
         stem = spec.get('label') or condition_name(controller, period, amplitude)
@@ -158,17 +222,28 @@ def run_condition(spec):
         keep = t >= t[0] + trace.ramp_s + settle * period
         if spec.get('plot', True):
             from airgait_bringup.plots import plot_excursions
-            plot_excursions(os.path.join(out_dir, f'{stem}.png'), t[keep] - t[keep][0],
-                            trace.data[keep][:, 1:3], trace.data[keep][:, 3:5],
-                            f'{LABELS[controller]}, {period:g} s gait cycle '
-                            f'({SPEEDS_M_S.get(period, math.nan):.2f} m/s), '
-                            f'{spec.get("plant_label", "simulated leg")}',
-                            metrics=metrics)
+
+            plot_excursions(
+                os.path.join(out_dir, f'{stem}.png'),
+                t[keep] - t[keep][0],
+                trace.data[keep][:, 1:3],
+                trace.data[keep][:, 3:5],
+                f'{LABELS[controller]}, {period:g} s gait cycle '
+                f'({SPEEDS_M_S.get(period, math.nan):.2f} m/s), '
+                f'{spec.get("plant_label", "simulated leg")}',
+                metrics=metrics,
+            )
         if spec.get('traces'):
             import numpy as np
+
             os.makedirs(os.path.join(out_dir, 'traces'), exist_ok=True)
-            np.savetxt(os.path.join(out_dir, 'traces', f'{stem}.csv'), trace.data,
-                       delimiter=',', header=','.join(TRACE_COLUMNS), comments='')
+            np.savetxt(
+                os.path.join(out_dir, 'traces', f'{stem}.csv'),
+                trace.data,
+                delimiter=',',
+                header=','.join(TRACE_COLUMNS),
+                comments='',
+            )
     return row
 
 
@@ -181,36 +256,60 @@ def loop_options(spec):
     """
     from airgait_sim.harness import shipped_safety_layer
     from airgait_sim.timing import load_timing_profile
+
     if spec.get('ideal'):
         return {'safety': None, 'timing': None}
     folder = spec['config_dir']
     timing = spec.get('timing') or os.path.join(folder, 'live_timing.yaml')
-    return {'safety': shipped_safety_layer(folder),
-            'timing': load_timing_profile(timing),
-            'timing_seed': spec.get('timing_seed', 0)}
+    return {
+        'safety': shipped_safety_layer(folder),
+        'timing': load_timing_profile(timing),
+        'timing_seed': spec.get('timing_seed', 0),
+    }
 
 
 def describe_loop(config_dir, timing=None, ideal=False):
     """One line naming the rules and the timing model a sweep runs under."""
     from airgait_common.safety_config import load_safety_config
     from airgait_sim.timing import load_timing_profile
+
     if ideal:
-        return ('offline harness, IDEAL loop: no safety rules, lockstep timing (for '
-                'comparison only; no figure of the orthosis comes from it)')
+        return (
+            'offline harness, IDEAL loop: no safety rules, lockstep timing (for '
+            'comparison only; no figure of the orthosis comes from it)'
+        )
     safety = load_safety_config(os.path.join(config_dir, 'safety.yaml'))
     path = timing or os.path.join(config_dir, 'live_timing.yaml')
     profile = load_timing_profile(path)
-    return (f"offline harness with the bridge's rules (safety.yaml: 0-"
-            f'{safety.max_pressure_pa / 1e3:g} kPa, slew {safety.max_slew_pa_per_s / 1e6:g} '
-            f'MPa/s at {safety.update_rate_hz:g} Hz, watchdog '
-            f"{safety.watchdog_timeout_s * 1e3:g} ms, soft limits) and the live graph's "
-            f'timing ({os.path.basename(path)}: {profile.summary()})')
+    return (
+        f"offline harness with the bridge's rules (safety.yaml: 0-"
+        f'{safety.max_pressure_pa / 1e3:g} kPa, slew {safety.max_slew_pa_per_s / 1e6:g} '
+        f'MPa/s at {safety.update_rate_hz:g} Hz, watchdog '
+        f"{safety.watchdog_timeout_s * 1e3:g} ms, soft limits) and the live graph's "
+        f'timing ({os.path.basename(path)}: {profile.summary()})'
+    )
 
 
-def run_sweep(controllers=tuple(CONTROLLERS), periods=PERIODS_S, *, cycles=4, seed=1,
-              settle_cycles=1, config_dir=None, out_dir=None, jobs=1, plot=True, traces=False,
-              overrides=None, progress=True, timing=None, timing_seed=0, ideal=False,
-              amplitudes=(1.0,), sim_overrides=None):
+def run_sweep(
+    controllers=tuple(CONTROLLERS),
+    periods=PERIODS_S,
+    *,
+    cycles=4,
+    seed=1,
+    settle_cycles=1,
+    config_dir=None,
+    out_dir=None,
+    jobs=1,
+    plot=True,
+    traces=False,
+    overrides=None,
+    progress=True,
+    timing=None,
+    timing_seed=0,
+    ideal=False,
+    amplitudes=(1.0,),
+    sim_overrides=None,
+):
     """Run every controller × period (× amplitude) condition; return the rows in order.
 
     ``jobs`` > 1 runs conditions in that many worker processes (each condition is
@@ -218,12 +317,28 @@ def run_sweep(controllers=tuple(CONTROLLERS), periods=PERIODS_S, *, cycles=4, se
     (a profile YAML), ``timing_seed`` and ``ideal``: see :func:`loop_options`.
     """
     config = config_dir or shipped_config_dir()
-    specs = [{'controller': c, 'period_s': float(p), 'cycles': cycles, 'seed': seed,
-              'settle_cycles': settle_cycles, 'config_dir': config, 'out_dir': out_dir,
-              'plot': plot, 'traces': traces, 'overrides': overrides, 'timing': timing,
-              'timing_seed': timing_seed, 'ideal': ideal, 'amplitude': float(a),
-              'sim_overrides': sim_overrides}
-             for c in controllers for p in periods for a in amplitudes]
+    specs = [
+        {
+            'controller': c,
+            'period_s': float(p),
+            'cycles': cycles,
+            'seed': seed,
+            'settle_cycles': settle_cycles,
+            'config_dir': config,
+            'out_dir': out_dir,
+            'plot': plot,
+            'traces': traces,
+            'overrides': overrides,
+            'timing': timing,
+            'timing_seed': timing_seed,
+            'ideal': ideal,
+            'amplitude': float(a),
+            'sim_overrides': sim_overrides,
+        }
+        for c in controllers
+        for p in periods
+        for a in amplitudes
+    ]
     return run_sweep_specs(specs, jobs=jobs, progress=progress)
 
 
@@ -236,6 +351,7 @@ def run_sweep_specs(specs, *, jobs=1, progress=True):
     try:
         if jobs > 1 and len(specs) > 1:
             import multiprocessing
+
             with multiprocessing.get_context('spawn').Pool(min(jobs, len(specs))) as pool:
                 results = pool.imap_unordered(_indexed, [(i, specs[i]) for i in order])
                 for i, row in results:
@@ -259,6 +375,7 @@ def _progress(total, enabled):
     if enabled:
         try:
             from tqdm import tqdm
+
             return tqdm(total=total, desc='airgait experiment', unit='run', file=sys.stderr)
         except ImportError:
             pass
@@ -269,6 +386,7 @@ def _progress(total, enabled):
 
         def close(self):
             pass
+
     return _Quiet()
 
 
@@ -296,8 +414,9 @@ def check_targets(rows):
     checks = []
 
     def add(target, joint, value, limit, met):
-        checks.append({'target': target, 'joint': joint, 'value': value, 'limit': limit,
-                       'met': bool(met)})
+        checks.append(
+            {'target': target, 'joint': joint, 'value': value, 'limit': limit, 'met': bool(met)}
+        )
 
     joints = ('hip', 'knee')
     for name in TARGET_CONTROLLERS:
@@ -305,36 +424,63 @@ def check_targets(rows):
         if row_1:
             for joint in joints:
                 rmse = row_1[f'{joint}_rmse_deg']
-                add(f'1 s cycle, {name}: RMSE <= 3 deg', joint, rmse, TARGET_RMSE_1S_DEG,
-                    rmse <= TARGET_RMSE_1S_DEG)
+                add(
+                    f'1 s cycle, {name}: RMSE <= 3 deg',
+                    joint,
+                    rmse,
+                    TARGET_RMSE_1S_DEG,
+                    rmse <= TARGET_RMSE_1S_DEG,
+                )
             for joint in joints:
                 shift = row_1[f'{joint}_time_shift_ms']
-                add(f'1 s cycle, {name}: |time shift| <= 30 ms', joint, shift,
-                    TARGET_SHIFT_1S_MS, shift is not None and abs(shift) <= TARGET_SHIFT_1S_MS)
+                add(
+                    f'1 s cycle, {name}: |time shift| <= 30 ms',
+                    joint,
+                    shift,
+                    TARGET_SHIFT_1S_MS,
+                    shift is not None and abs(shift) <= TARGET_SHIFT_1S_MS,
+                )
         if row_1 and base_1:
             for joint in joints:
                 c, b = row_1[f'{joint}_time_shift_ms'], base_1[f'{joint}_time_shift_ms']
-                ratio = None if c is None or b is None \
-                    else abs(b) / max(abs(c), _SHIFT_FLOOR_MS)
-                add(f'1 s cycle, {name}: co-contraction |shift| / {name} |shift| >= 5', joint,
-                    ratio, TARGET_SHIFT_RATIO_1S,
-                    ratio is not None and ratio >= TARGET_SHIFT_RATIO_1S)
+                ratio = None if c is None or b is None else abs(b) / max(abs(c), _SHIFT_FLOOR_MS)
+                add(
+                    f'1 s cycle, {name}: co-contraction |shift| / {name} |shift| >= 5',
+                    joint,
+                    ratio,
+                    TARGET_SHIFT_RATIO_1S,
+                    ratio is not None and ratio >= TARGET_SHIFT_RATIO_1S,
+                )
         if row_2:
             for joint in joints:
                 shift = row_2[f'{joint}_time_shift_ms']
-                add(f'2 s cycle, {name}: |time shift| <= 40 ms (paper: 200 ms)', joint, shift,
-                    TARGET_SHIFT_2S_MS, shift is not None and abs(shift) <= TARGET_SHIFT_2S_MS)
+                add(
+                    f'2 s cycle, {name}: |time shift| <= 40 ms (paper: 200 ms)',
+                    joint,
+                    shift,
+                    TARGET_SHIFT_2S_MS,
+                    shift is not None and abs(shift) <= TARGET_SHIFT_2S_MS,
+                )
     for (name, period), limits in LOOP_TARGETS.items():
         row = by.get((name, period))
         if row is None:
             continue
         for joint in joints:
             rmse, shift = row[f'{joint}_rmse_deg'], row[f'{joint}_time_shift_ms']
-            add(f'{period:g} s cycle, {name}: RMSE <= {limits[joint]:g} deg', joint, rmse,
-                limits[joint], rmse is not None and rmse <= limits[joint])
-            add(f'{period:g} s cycle, {name}: |time shift| <= {limits["shift_ms"]:g} ms',
-                joint, shift, limits['shift_ms'],
-                shift is not None and abs(shift) <= limits['shift_ms'])
+            add(
+                f'{period:g} s cycle, {name}: RMSE <= {limits[joint]:g} deg',
+                joint,
+                rmse,
+                limits[joint],
+                rmse is not None and rmse <= limits[joint],
+            )
+            add(
+                f'{period:g} s cycle, {name}: |time shift| <= {limits["shift_ms"]:g} ms',
+                joint,
+                shift,
+                limits['shift_ms'],
+                shift is not None and abs(shift) <= limits['shift_ms'],
+            )
     for r in rows:
         if r['controller'] != 'mpc' or r['source'] != 'harness':
             continue
@@ -344,8 +490,13 @@ def check_targets(rows):
             add(f'{where}: RMSE <= {lim:g} deg', joint, rmse, lim, rmse <= lim)
         for joint in joints:
             shift = r[f'{joint}_time_shift_ms']
-            add(f'{where}: |time shift| <= 15 ms', joint, shift, TARGET_MPC_SHIFT_MS,
-                shift is not None and abs(shift) <= TARGET_MPC_SHIFT_MS)
+            add(
+                f'{where}: |time shift| <= 15 ms',
+                joint,
+                shift,
+                TARGET_MPC_SHIFT_MS,
+                shift is not None and abs(shift) <= TARGET_MPC_SHIFT_MS,
+            )
     return checks
 
 
@@ -355,12 +506,16 @@ def _fmt(value, spec):
 
 def format_table(rows):
     """The results as a fixed-width text table."""
-    head = (f'{"controller":<14} {"cycle":>5} {"amp":>4} | {"hip RMSE":>8} {"shift":>7} '
-            f'{"excur.":>7} | {"knee RMSE":>9} {"shift":>7} {"excur.":>7} | {"p peak":>6} '
-            f'{"p RMS":>6} {"clamp":>6} {"k clip":>6} {"slew":>5} {"vents":>5} {"e-stop":>6}')
-    units = (f'{"":<14} {"s":>5} {"":>4} | {"deg":>8} {"ms":>7} {"%":>7} | {"deg":>9} '
-             f'{"ms":>7} {"%":>7} | {"kPa":>6} {"kPa":>6} {"%":>6} {"%":>6} {"%":>5} {"":>5} '
-             f'{"":>6}')
+    head = (
+        f'{"controller":<14} {"cycle":>5} {"amp":>4} | {"hip RMSE":>8} {"shift":>7} '
+        f'{"excur.":>7} | {"knee RMSE":>9} {"shift":>7} {"excur.":>7} | {"p peak":>6} '
+        f'{"p RMS":>6} {"clamp":>6} {"k clip":>6} {"slew":>5} {"vents":>5} {"e-stop":>6}'
+    )
+    units = (
+        f'{"":<14} {"s":>5} {"":>4} | {"deg":>8} {"ms":>7} {"%":>7} | {"deg":>9} '
+        f'{"ms":>7} {"%":>7} | {"kPa":>6} {"kPa":>6} {"%":>6} {"%":>6} {"%":>5} {"":>5} '
+        f'{"":>6}'
+    )
     lines = [head, units, '-' * len(head)]
     for r in rows:
         lines.append(
@@ -374,7 +529,8 @@ def format_table(rows):
             f'{_fmt(r["clamped_step_pct"], ".1f"):>6} '
             f'{_fmt(r.get("clipped_step_pct"), ".1f"):>6} '
             f'{_fmt(r.get("slew_limited_pct"), ".0f"):>5} '
-            f'{_fmt(r.get("watchdog_trips"), "d"):>5} {"yes" if r.get("estop") else "no":>6}')
+            f'{_fmt(r.get("watchdog_trips"), "d"):>5} {"yes" if r.get("estop") else "no":>6}'
+        )
     return '\n'.join(lines)
 
 
@@ -383,8 +539,10 @@ def format_checks(checks):
     lines = []
     for c in checks:
         value = 'n/a' if c['value'] is None else f'{c["value"]:.2f}'
-        lines.append(f'  [{"met " if c["met"] else "MISS"}] {c["target"]} ({c["joint"]}: '
-                     f'{value}, limit {c["limit"]:g})')
+        lines.append(
+            f'  [{"met " if c["met"] else "MISS"}] {c["target"]} ({c["joint"]}: '
+            f'{value}, limit {c["limit"]:g})'
+        )
     return '\n'.join(lines)
 
 
@@ -397,8 +555,13 @@ def write_table(out_dir, rows, checks, settings):
             writer.writerow({k: ('' if r.get(k) is None else r[k]) for k in ROW_FIELDS})
     with open(os.path.join(out_dir, 'table.txt'), 'w', encoding='utf-8') as f:
         loop = settings.get('loop')
-        f.write((f'loop: {loop}\n' if loop else '') + format_table(rows) + '\n\n'
-                + format_checks(checks) + '\n')
+        f.write(
+            (f'loop: {loop}\n' if loop else '')
+            + format_table(rows)
+            + '\n\n'
+            + format_checks(checks)
+            + '\n'
+        )
     with open(os.path.join(out_dir, 'results.json'), 'w', encoding='utf-8') as f:
         json.dump({'rows': rows, 'targets': checks, 'settings': settings}, f, indent=2)
 
@@ -408,36 +571,53 @@ def _run_live(args, out_dir):
     from airgait_bringup.demo import format_metrics, run_live, summarize, write_results
 
     controller, period = args.live, args.period or 2.0
-    overrides = {'couple_controller': dict(CONTROLLERS[controller]),
-                 'gait_reference': {'period_s': period}}
+    overrides = {
+        'couple_controller': dict(CONTROLLERS[controller]),
+        'gait_reference': {'period_s': period},
+    }
     extra = []
     bag_path = None
     if args.record:
         from airgait_bringup.bag import BagRecorder
+
         bag_path = os.path.join(out_dir, 'bag')
         extra.append(lambda context: BagRecorder(bag_path, context=context))
-    data, period, ramp = run_live(out_dir, cycles=args.cycles, overrides=overrides,
-                                  extra_nodes=extra)  # failures: reported by cli.main
+    data, period, ramp = run_live(
+        out_dir, cycles=args.cycles, overrides=overrides, extra_nodes=extra
+    )  # failures: reported by cli.main
     metrics = summarize(data, period, ramp)
-    write_results(out_dir, data, metrics, f'{LABELS[controller]}, {period:g} s gait cycle, '
-                                          'live ROS graph, simulated leg')
-    row = metrics_row(controller, period, metrics, cycles=args.cycles, seed=None,
-                      source='live')
-    result = {'rows': [row], 'settings': {'live': True, 'controller': controller,
-                                          'period_s': period, 'ramp_s': ramp}}
+    write_results(
+        out_dir,
+        data,
+        metrics,
+        f'{LABELS[controller]}, {period:g} s gait cycle, live ROS graph, simulated leg',
+    )
+    row = metrics_row(controller, period, metrics, cycles=args.cycles, seed=None, source='live')
+    result = {
+        'rows': [row],
+        'settings': {'live': True, 'controller': controller, 'period_s': period, 'ramp_s': ramp},
+    }
     print(format_table([row]))
     print(format_metrics(metrics))
     if bag_path:
         from airgait_bringup.bag_check import bag_losses, format_losses
         from airgait_bringup.report import load, summarize_recording
+
         bag_data, bag_period, info = load(bag_path)
         bag_metrics = summarize_recording(bag_data, bag_period, ramp)
         losses = bag_losses(bag_path)
-        result['bag'] = {'path': bag_path, 'topics': info['topics'], 'losses': losses,
-                         'row': metrics_row(controller, bag_period, bag_metrics,
-                                            cycles=args.cycles, seed=None, source='bag')}
-        print(f'recorded {sum(info["topics"].values())} messages on {len(info["topics"])} '
-              f'topics to {bag_path}; read back:')
+        result['bag'] = {
+            'path': bag_path,
+            'topics': info['topics'],
+            'losses': losses,
+            'row': metrics_row(
+                controller, bag_period, bag_metrics, cycles=args.cycles, seed=None, source='bag'
+            ),
+        }
+        print(
+            f'recorded {sum(info["topics"].values())} messages on {len(info["topics"])} '
+            f'topics to {bag_path}; read back:'
+        )
         print(format_metrics(bag_metrics))
         print(format_losses(losses))
     with open(os.path.join(out_dir, 'results.json'), 'w', encoding='utf-8') as f:
@@ -452,6 +632,7 @@ def main(args):
 
     if args.live:
         from airgait_bringup.graph import install_sigterm_as_interrupt
+
         install_sigterm_as_interrupt()
     label = f'experiment-live-{args.live}' if args.live else 'experiment'
     out_dir = args.out_dir or results_folder(args.results, label)
@@ -461,9 +642,11 @@ def main(args):
         return _run_live(args, out_dir)
     if args.compare_live is not None:
         from airgait_bringup.compare_live import main as compare_main
+
         return compare_main(args, out_dir)
     if args.subjects is not None:
         from airgait_bringup.subject_experiment import main as subjects_main
+
         return subjects_main(args, out_dir)
     controllers = args.controllers or tuple(CONTROLLERS)
     periods = tuple(args.periods or PERIODS_S)
@@ -471,28 +654,46 @@ def main(args):
     loop = describe_loop(config, args.timing, args.ideal_loop)
     amplitudes = tuple(args.amplitudes or (1.0,))
     # The plant's own muscles unless asked: one truth for the plant, sim_plant_model.yaml.
-    sim_overrides = ({} if args.hysteresis is None
-                     else {'hysteresis_fraction': args.hysteresis})
-    hysteresis = ('as sim_plant_model.yaml' if args.hysteresis is None
-                  else f'{args.hysteresis:g}')
+    sim_overrides = {} if args.hysteresis is None else {'hysteresis_fraction': args.hysteresis}
+    hysteresis = 'as sim_plant_model.yaml' if args.hysteresis is None else f'{args.hysteresis:g}'
     loop = f'{loop}; muscle hysteresis {hysteresis}'
-    settings = {'controllers': list(controllers), 'periods_s': list(periods),
-                'amplitudes': list(amplitudes), 'cycles': args.cycles, 'settle_cycles': 1,
-                'seed': args.seed, 'timing_seed': args.timing_seed, 'loop': loop,
-                'plant': 'offline harness, sim_plant_model.yaml with its default mismatch, '
-                         f'muscle hysteresis {hysteresis}',
-                'config_dir': config}
+    settings = {
+        'controllers': list(controllers),
+        'periods_s': list(periods),
+        'amplitudes': list(amplitudes),
+        'cycles': args.cycles,
+        'settle_cycles': 1,
+        'seed': args.seed,
+        'timing_seed': args.timing_seed,
+        'loop': loop,
+        'plant': 'offline harness, sim_plant_model.yaml with its default mismatch, '
+        f'muscle hysteresis {hysteresis}',
+        'config_dir': config,
+    }
     if args.robustness or args.vent:
         from airgait_bringup import robustness
+
         return robustness.main(args, out_dir, controllers, sim_overrides, settings)
     if args.speed_sweep or args.speed_change:
         from airgait_bringup import speed
+
         return speed.main(args, out_dir, controllers, sim_overrides, settings)
-    rows = run_sweep(controllers, periods, cycles=args.cycles, seed=args.seed,
-                     out_dir=out_dir, jobs=args.jobs, plot=not args.no_plots,
-                     traces=args.traces, progress=not args.quiet, timing=args.timing,
-                     timing_seed=args.timing_seed, ideal=args.ideal_loop,
-                     amplitudes=amplitudes, sim_overrides=sim_overrides)
+    rows = run_sweep(
+        controllers,
+        periods,
+        cycles=args.cycles,
+        seed=args.seed,
+        out_dir=out_dir,
+        jobs=args.jobs,
+        plot=not args.no_plots,
+        traces=args.traces,
+        progress=not args.quiet,
+        timing=args.timing,
+        timing_seed=args.timing_seed,
+        ideal=args.ideal_loop,
+        amplitudes=amplitudes,
+        sim_overrides=sim_overrides,
+    )
     checks = check_targets(rows)
     write_table(out_dir, rows, checks, settings)
     print(f'loop: {loop}')
@@ -500,65 +701,119 @@ def main(args):
     if checks:
         print('targets:')
         print(format_checks(checks))
-    print(f'wrote table.csv, table.txt, results.json'
-          f'{"" if args.no_plots else " and one PNG per condition"} to {out_dir}')
+    print(
+        f'wrote table.csv, table.txt, results.json'
+        f'{"" if args.no_plots else " and one PNG per condition"} to {out_dir}'
+    )
     return 0
 
 
 def add_arguments(parser):
     """The options of ``airgait experiment``."""
     parser.add_argument('--results', default='results', help='folder for the results')
-    parser.add_argument('--out-dir', help='exact output folder (default: a new one in '
-                                          '--results)')
-    parser.add_argument('--cycles', type=int, default=4, help='gait cycles evaluated per '
-                                                              'condition (default 4)')
+    parser.add_argument('--out-dir', help='exact output folder (default: a new one in --results)')
+    parser.add_argument(
+        '--cycles', type=int, default=4, help='gait cycles evaluated per condition (default 4)'
+    )
     parser.add_argument('--seed', type=int, default=1, help='sensor-noise seed (default 1)')
-    parser.add_argument('--controllers', nargs='+', choices=tuple(CONTROLLERS),
-                        help='controllers to run (default all)')
-    parser.add_argument('--periods', nargs='+', type=float,
-                        help='gait cycles in s (default 5 2 1)')
-    parser.add_argument('--amplitudes', nargs='+', type=float,
-                        help='gait amplitude scales (default 1)')
-    parser.add_argument('--hysteresis', type=float, default=None,
-                        help="the simulated muscles' hysteresis fraction, which no "
-                             "controller model knows (default: sim_plant_model.yaml's, 0; "
-                             'the predictive-control figures use 0.05)')
-    parser.add_argument('--speed-sweep', action='store_true',
-                        help='RMSE and time shift against gait cycle for each controller '
-                             '(speed_sweep.png) instead of the table')
-    parser.add_argument('--speed-change', action='store_true',
-                        help='walk a 5 s -> 1 s -> 5 s cycle change (10 s each way) with '
-                             'each controller (speed_change.png)')
-    parser.add_argument('--robustness', action='store_true',
-                        help='RMSE at 1 s and 2 s on bodies the model gets wrong '
-                             '(robustness.txt)')
-    parser.add_argument('--vent', action='store_true',
-                        help='an 80 ms vent mid-walk at --periods (default 1 2): recovery')
-    parser.add_argument('--jobs', type=int, default=min(2, os.cpu_count() or 1),
-                        help='worker processes (default 2)')
+    parser.add_argument(
+        '--controllers',
+        nargs='+',
+        choices=tuple(CONTROLLERS),
+        help='controllers to run (default all)',
+    )
+    parser.add_argument(
+        '--periods', nargs='+', type=float, help='gait cycles in s (default 5 2 1)'
+    )
+    parser.add_argument(
+        '--amplitudes', nargs='+', type=float, help='gait amplitude scales (default 1)'
+    )
+    parser.add_argument(
+        '--hysteresis',
+        type=float,
+        default=None,
+        help="the simulated muscles' hysteresis fraction, which no "
+        "controller model knows (default: sim_plant_model.yaml's, 0; "
+        'the predictive-control figures use 0.05)',
+    )
+    parser.add_argument(
+        '--speed-sweep',
+        action='store_true',
+        help='RMSE and time shift against gait cycle for each controller '
+        '(speed_sweep.png) instead of the table',
+    )
+    parser.add_argument(
+        '--speed-change',
+        action='store_true',
+        help='walk a 5 s -> 1 s -> 5 s cycle change (10 s each way) with '
+        'each controller (speed_change.png)',
+    )
+    parser.add_argument(
+        '--robustness',
+        action='store_true',
+        help='RMSE at 1 s and 2 s on bodies the model gets wrong (robustness.txt)',
+    )
+    parser.add_argument(
+        '--vent',
+        action='store_true',
+        help='an 80 ms vent mid-walk at --periods (default 1 2): recovery',
+    )
+    parser.add_argument(
+        '--jobs',
+        type=int,
+        default=min(2, os.cpu_count() or 1),
+        help='worker processes (default 2)',
+    )
     parser.add_argument('--no-plots', action='store_true', help='skip the PNGs')
-    parser.add_argument('--traces', action='store_true',
-                        help="also write each condition's trace CSV")
+    parser.add_argument(
+        '--traces', action='store_true', help="also write each condition's trace CSV"
+    )
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
-    parser.add_argument('--subjects', nargs='*', metavar='NAME',
-                        help='with a person in the orthosis: the subjects of '
-                             'config/subjects.yaml (all if no name is given)')
-    parser.add_argument('--live', choices=tuple(CONTROLLERS),
-                        help='run this one controller on the live ROS graph instead')
-    parser.add_argument('--period', type=float, help='gait cycle of the --live run in s '
-                                                     '(default 2)')
-    parser.add_argument('--timing', help="the live graph's timing profile the harness draws "
-                                         'from (default: config/live_timing.yaml; write '
-                                         'your own with `airgait timing`)')
-    parser.add_argument('--timing-seed', type=int, default=0,
-                        help='seed of the timing draws (default 0)')
-    parser.add_argument('--ideal-loop', action='store_true',
-                        help='no safety rules, lockstep timing: for comparison only')
-    parser.add_argument('--compare-live', nargs='*', metavar='CONTROLLER:CYCLE',
-                        help='run each condition (default couple:2 couple:1 couple_plan:1) '
-                             'on the harness and on the live graph --runs times and print '
-                             'the difference of the median RMSE')
-    parser.add_argument('--runs', type=int, default=5,
-                        help='with --compare-live: runs per condition and loop (default 5)')
-    parser.add_argument('--record', action='store_true',
-                        help='with --live: record every topic to an MCAP rosbag2 (bag/)')
+    parser.add_argument(
+        '--subjects',
+        nargs='*',
+        metavar='NAME',
+        help='with a person in the orthosis: the subjects of '
+        'config/subjects.yaml (all if no name is given)',
+    )
+    parser.add_argument(
+        '--live',
+        choices=tuple(CONTROLLERS),
+        help='run this one controller on the live ROS graph instead',
+    )
+    parser.add_argument(
+        '--period', type=float, help='gait cycle of the --live run in s (default 2)'
+    )
+    parser.add_argument(
+        '--timing',
+        help="the live graph's timing profile the harness draws "
+        'from (default: config/live_timing.yaml; write '
+        'your own with `airgait timing`)',
+    )
+    parser.add_argument(
+        '--timing-seed', type=int, default=0, help='seed of the timing draws (default 0)'
+    )
+    parser.add_argument(
+        '--ideal-loop',
+        action='store_true',
+        help='no safety rules, lockstep timing: for comparison only',
+    )
+    parser.add_argument(
+        '--compare-live',
+        nargs='*',
+        metavar='CONTROLLER:CYCLE',
+        help='run each condition (default couple:2 couple:1 couple_plan:1) '
+        'on the harness and on the live graph --runs times and print '
+        'the difference of the median RMSE',
+    )
+    parser.add_argument(
+        '--runs',
+        type=int,
+        default=5,
+        help='with --compare-live: runs per condition and loop (default 5)',
+    )
+    parser.add_argument(
+        '--record',
+        action='store_true',
+        help='with --live: record every topic to an MCAP rosbag2 (bag/)',
+    )

@@ -52,8 +52,9 @@ class FloorSource(Node):
         self._ref = GaitReference(period_s=2.0)
         self._joint_pub = self.create_publisher(JointState, 'joint_states', SENSOR_QOS)
         self._ref_pub = self.create_publisher(GaitReference, 'gait_reference', COMMAND_QOS)
-        self.create_subscription(MusclePressures, 'pressure_command', self._on_command,
-                                 COMMAND_QOS)
+        self.create_subscription(
+            MusclePressures, 'pressure_command', self._on_command, COMMAND_QOS
+        )
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0 / joint_rate_hz, self._publish_joint, clock=steady)
         self.create_timer(1.0 / reference_rate_hz, self._publish_reference, clock=steady)
@@ -77,18 +78,22 @@ class FloorAnswer(Node):
 
     def __init__(self, rate_hz: float, trigger: str, **kwargs):
         super().__init__('floor_answer', **kwargs)
-        self.counts = {'joint_states': 0, 'gait_reference': 0, 'pressure_command': 0,
-                       'controller_state': 0}
+        self.counts = {
+            'joint_states': 0,
+            'gait_reference': 0,
+            'pressure_command': 0,
+            'controller_state': 0,
+        }
         self._stamp = None
         self._have_ref = False
         self._cmd = MusclePressures()
         self._state = CoupleControllerState(mode='couple', commanding=True, status='ok')
         self._cmd_pub = self.create_publisher(MusclePressures, 'pressure_command', COMMAND_QOS)
-        self._state_pub = self.create_publisher(CoupleControllerState, 'controller_state',
-                                                STATE_QOS)
+        self._state_pub = self.create_publisher(
+            CoupleControllerState, 'controller_state', STATE_QOS
+        )
         self.create_subscription(JointState, 'joint_states', self._on_joint, SENSOR_QOS)
-        self.create_subscription(GaitReference, 'gait_reference', self._on_reference,
-                                 COMMAND_QOS)
+        self.create_subscription(GaitReference, 'gait_reference', self._on_reference, COMMAND_QOS)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._period_ns = int(1e9 / rate_hz)
         self._due_ns = 0
@@ -125,30 +130,47 @@ class FloorAnswer(Node):
 def parse_args(argv=None):
     """The floor's options (ROS arguments are left to rclpy)."""
     from rclpy.utilities import remove_ros_args
-    parser = argparse.ArgumentParser(prog='python -m airgait_bringup.floor',
-                                     description=__doc__.split('\n\n')[0])
+
+    parser = argparse.ArgumentParser(
+        prog='python -m airgait_bringup.floor', description=__doc__.split('\n\n')[0]
+    )
     parser.add_argument('--role', choices=ROLES, required=True)
-    parser.add_argument('--rate-hz', type=float, default=200.0,
-                        help='answer: steps per second (default 200)')
+    parser.add_argument(
+        '--rate-hz', type=float, default=200.0, help='answer: steps per second (default 200)'
+    )
     parser.add_argument('--trigger', choices=TRIGGERS, default='timer')
-    parser.add_argument('--joint-rate-hz', type=float, default=1000.0,
-                        help='source: joint_states per second (default 1000)')
-    parser.add_argument('--reference-rate-hz', type=float, default=200.0,
-                        help='source: gait_reference per second (default 200)')
+    parser.add_argument(
+        '--joint-rate-hz',
+        type=float,
+        default=1000.0,
+        help='source: joint_states per second (default 1000)',
+    )
+    parser.add_argument(
+        '--reference-rate-hz',
+        type=float,
+        default=200.0,
+        help='source: gait_reference per second (default 200)',
+    )
     parser.add_argument('--executor', choices=EXECUTORS, default='events')
-    parser.add_argument('--realtime-priority', type=int, default=0,
-                        help='SCHED_FIFO priority, as the graph node it stands for (0 = none)')
+    parser.add_argument(
+        '--realtime-priority',
+        type=int,
+        default=0,
+        help='SCHED_FIFO priority, as the graph node it stands for (0 = none)',
+    )
     args = parser.parse_args(remove_ros_args(argv)[1:] if argv else None)
     for name in ('rate_hz', 'joint_rate_hz', 'reference_rate_hz'):
         if not 1.0 <= getattr(args, name) <= 5000.0:
-            parser.error(f'--{name.replace("_", "-")}: expected 1-5000 Hz, '
-                         f'got {getattr(args, name):g}')
+            parser.error(
+                f'--{name.replace("_", "-")}: expected 1-5000 Hz, got {getattr(args, name):g}'
+            )
     return args
 
 
 def main(argv=None):
     """Run one floor process until SIGINT/SIGTERM; print its counts on the way out."""
     import sys
+
     argv = sys.argv if argv is None else argv
     args = parse_args(argv)
     built = []
@@ -167,8 +189,9 @@ def main(argv=None):
     status = run_node(factory, argv, lambda: make_executor(args.executor), prepare=prepare)
     if built:
         counts = built[0].counts
-        print(f'floor {args.role}: ' + ', '.join(f'{k} {v}' for k, v in counts.items()),
-              flush=True)
+        print(
+            f'floor {args.role}: ' + ', '.join(f'{k} {v}' for k, v in counts.items()), flush=True
+        )
     return status
 
 

@@ -28,11 +28,13 @@ def _die_with_parent():
 def executable(package, name):
     """Path of an installed node executable, as ``ros2 run package name`` would find it."""
     from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
     try:
         prefix = get_package_prefix(package)
     except PackageNotFoundError as exc:
-        raise FileNotFoundError(f'package {package!r} is not installed: build the workspace '
-                                'and `source ./activate`') from exc
+        raise FileNotFoundError(
+            f'package {package!r} is not installed: build the workspace and `source ./activate`'
+        ) from exc
     path = os.path.join(prefix, 'lib', package, name)
     if not os.access(path, os.X_OK):
         raise FileNotFoundError(f'{path}: not an executable (is the workspace built?)')
@@ -85,8 +87,14 @@ class NodeGraph:
             # Own session: a Ctrl-C in the terminal reaches only this tool, which then
             # stops the nodes in order instead of interrupting them mid-import.
             self.procs[name] = subprocess.Popen(
-                argv, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                env=self.env, start_new_session=True, preexec_fn=_die_with_parent)
+                argv,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+                env=self.env,
+                start_new_session=True,
+                preexec_fn=_die_with_parent,
+            )
         return self
 
     def dead(self):
@@ -147,9 +155,11 @@ def install_sigterm_as_interrupt():
     the flag makes :func:`check_stop` raise it again at the tool's next loop iteration,
     so a Ctrl-C is never lost.
     """
+
     def handler(signum, frame):
         _STOP.set()
         raise KeyboardInterrupt
+
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, handler)
 

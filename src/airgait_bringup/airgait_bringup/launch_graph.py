@@ -24,9 +24,13 @@ from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
 
 #: (package, executable) of every node the loop can start; node name = executable.
-NODES = (('airgait_control', 'gait_reference'), ('airgait_control', 'couple_controller'),
-         ('airgait_sim', 'sim_plant'), ('airgait_hw', 'hw_bridge'),
-         ('airgait_console', 'console'))
+NODES = (
+    ('airgait_control', 'gait_reference'),
+    ('airgait_control', 'couple_controller'),
+    ('airgait_sim', 'sim_plant'),
+    ('airgait_hw', 'hw_bridge'),
+    ('airgait_console', 'console'),
+)
 #: ``plant`` value -> the node that drives the leg.
 PLANTS = {'sim': 'sim_plant', 'hw': 'hw_bridge'}
 
@@ -40,9 +44,12 @@ def _refuse_unknown(declared):
     def check(context):
         unknown = unknown_arguments(context.launch_configurations, declared)
         if unknown:
-            raise RuntimeError(f'unknown launch argument(s): {", ".join(unknown)}; this '
-                               f'launch file takes: {", ".join(sorted(declared))}')
+            raise RuntimeError(
+                f'unknown launch argument(s): {", ".join(unknown)}; this '
+                f'launch file takes: {", ".join(sorted(declared))}'
+            )
         return []
+
     return OpaqueFunction(function=check)
 
 
@@ -56,24 +63,45 @@ def loop_description(plant=None):
     config = os.path.join(get_package_share_directory('airgait_bringup'), 'config')
     ns = LaunchConfiguration('namespace')
     plants = list(PLANTS) if plant is None else [plant]
-    names = [name for _, name in NODES
-             if name not in PLANTS.values() or name in (PLANTS[p] for p in plants)]
-    arguments = [DeclareLaunchArgument('namespace', default_value='',
-                                       description='Namespace of the whole graph')]
+    names = [
+        name
+        for _, name in NODES
+        if name not in PLANTS.values() or name in (PLANTS[p] for p in plants)
+    ]
+    arguments = [
+        DeclareLaunchArgument(
+            'namespace', default_value='', description='Namespace of the whole graph'
+        )
+    ]
     if plant is None:
-        arguments.append(DeclareLaunchArgument(
-            'plant', default_value='sim', choices=list(PLANTS),
-            description='sim: the simulated leg; hw: the orthosis'))
-    arguments += [DeclareLaunchArgument(f'{name}_params',
-                                        default_value=os.path.join(config, f'{name}.yaml'),
-                                        description=f'Parameters YAML of {name}')
-                  for name in names]
-    arguments.append(DeclareLaunchArgument('console', default_value='false',
-                                           choices=['true', 'false'],
-                                           description="Also start the operator's web console"))
+        arguments.append(
+            DeclareLaunchArgument(
+                'plant',
+                default_value='sim',
+                choices=list(PLANTS),
+                description='sim: the simulated leg; hw: the orthosis',
+            )
+        )
+    arguments += [
+        DeclareLaunchArgument(
+            f'{name}_params',
+            default_value=os.path.join(config, f'{name}.yaml'),
+            description=f'Parameters YAML of {name}',
+        )
+        for name in names
+    ]
+    arguments.append(
+        DeclareLaunchArgument(
+            'console',
+            default_value='false',
+            choices=['true', 'false'],
+            description="Also start the operator's web console",
+        )
+    )
     if plant is None:
-        plant_node = PythonExpression(["'hw_bridge' if '", LaunchConfiguration('plant'),
-                                       "' == 'hw' else 'sim_plant'"])
+        plant_node = PythonExpression(
+            ["'hw_bridge' if '", LaunchConfiguration('plant'), "' == 'hw' else 'sim_plant'"]
+        )
     else:
         plant_node = PLANTS[plant]
     nodes = []
@@ -87,7 +115,16 @@ def loop_description(plant=None):
             condition = IfCondition(LaunchConfiguration('console'))
         elif plant is None and name in PLANTS.values():
             condition = _is('plant', next(k for k, v in PLANTS.items() if v == name))
-        nodes.append(Node(package=package, executable=name, name=name, namespace=ns,
-                          parameters=params, output='screen', condition=condition))
+        nodes.append(
+            Node(
+                package=package,
+                executable=name,
+                name=name,
+                namespace=ns,
+                parameters=params,
+                output='screen',
+                condition=condition,
+            )
+        )
     declared = [a.name for a in arguments]
     return LaunchDescription([*arguments, _refuse_unknown(declared), *nodes])

@@ -29,6 +29,7 @@ STALL_FACTOR = 3.0
 def profile_from_commands(commands, rate_hz: float, seconds: float, source: str = ''):
     """A TimingProfile from ``(header stamp, DDS source, DDS receipt)`` ns per command."""
     from airgait_sim.timing import TimingProfile
+
     c = np.asarray(commands, dtype=np.int64).reshape(-1, 3)
     if len(c) < 10:
         raise RuntimeError(f'only {len(c)} commands received: nothing to measure')
@@ -45,29 +46,36 @@ def measure(seconds: float, out_dir: str, log=print):
     """Run the shipped controller live for ``seconds``; (profile, raw run figures)."""
     from airgait_bringup.bench_live import LiveBench
     from airgait_common.param_spec import node_parameters
+
     with LiveBench(out_dir, log) as bench:
         p = node_parameters(bench.config, 'couple_controller')
         rate = p['rate_hz']
-        log(f'  shipped couple_controller ({rate:g} Hz, {p["executor"]}, trigger '
-            f'{p["trigger"]}) for {seconds:g} s on ROS_DOMAIN_ID {bench.domain_id}')
+        log(
+            f'  shipped couple_controller ({rate:g} Hz, {p["executor"]}, trigger '
+            f'{p["trigger"]}) for {seconds:g} s on ROS_DOMAIN_ID {bench.domain_id}'
+        )
         run = bench.run(rate, p['executor'], p['trigger'], seconds, 2.0, keep_commands=True)
     commands = run.pop('raw_commands')
-    return profile_from_commands(commands, rate, run['seconds'],
-                                 source=f'live graph, {platform.node()}'), run
+    return profile_from_commands(
+        commands, rate, run['seconds'], source=f'live graph, {platform.node()}'
+    ), run
 
 
 def write_profile(path: str, profile, run: dict) -> None:
     """Write ``profile`` with a ``measured`` block (machine, date, load, commands)."""
-    measured = {'date': datetime.datetime.now(datetime.UTC).isoformat(
-                    timespec='seconds'),
-                'machine': f'{platform.node()} ({os.cpu_count()} cores)',
-                'seconds': round(float(run['seconds']), 1),
-                'commands': int(run['commands']),
-                'loadavg_1min': round(float(run['loadavg_1min']), 2),
-                'other_load_cores': round(float(run['other_load_cores']), 2)}
-    header = ("# The live graph's timing as the offline harness draws it (airgait_sim.timing):\n"
-              '# quantiles of the sample-to-command delay and the period jitter (s), the\n'
-              '# stall rate (1/s) and stall durations (s).  Written by `airgait timing`.\n')
+    measured = {
+        'date': datetime.datetime.now(datetime.UTC).isoformat(timespec='seconds'),
+        'machine': f'{platform.node()} ({os.cpu_count()} cores)',
+        'seconds': round(float(run['seconds']), 1),
+        'commands': int(run['commands']),
+        'loadavg_1min': round(float(run['loadavg_1min']), 2),
+        'other_load_cores': round(float(run['other_load_cores']), 2),
+    }
+    header = (
+        "# The live graph's timing as the offline harness draws it (airgait_sim.timing):\n"
+        '# quantiles of the sample-to-command delay and the period jitter (s), the\n'
+        '# stall rate (1/s) and stall durations (s).  Written by `airgait timing`.\n'
+    )
     doc = profile.to_mapping(measured)
     for key in ('delay_s', 'jitter_s', 'stall_s'):
         doc[key] = [round(v, 6) for v in doc[key]]
@@ -80,6 +88,7 @@ def write_profile(path: str, profile, run: dict) -> None:
 def main(args) -> int:
     """``airgait timing``: measure and write the profile; print its summary."""
     from airgait_bringup.results import results_folder
+
     out_dir = results_folder(args.results, 'timing')
     profile, run = measure(args.seconds, out_dir)
     path = args.out or os.path.join(out_dir, 'live_timing.yaml')
@@ -92,6 +101,9 @@ def main(args) -> int:
 def add_arguments(parser) -> None:
     """The ``airgait timing`` options."""
     parser.add_argument('--seconds', type=float, default=60.0, help='live run length, s')
-    parser.add_argument('--out', help='where to write the profile (default: the results '
-                                      'folder; config/live_timing.yaml to ship it)')
+    parser.add_argument(
+        '--out',
+        help='where to write the profile (default: the results '
+        'folder; config/live_timing.yaml to ship it)',
+    )
     parser.add_argument('--results', default='results', help='folder for the results')

@@ -93,16 +93,23 @@ def plot_excursions(path, t, ref, meas, title, metrics=None):
     meas = _finite(meas, 'meas', ndim=2)
     for name, arr in (('ref', ref), ('meas', meas)):
         if arr.shape != (t.shape[0], len(JOINTS)):
-            raise InputError(f'{name}: expected shape ({t.shape[0]}, {len(JOINTS)}), got '
-                             f'{arr.shape}')
+            raise InputError(
+                f'{name}: expected shape ({t.shape[0]}, {len(JOINTS)}), got {arr.shape}'
+            )
     fig = _new_figure(8.0, 6.0)
     axes = fig.subplots(len(JOINTS), 1, sharex=True)
     for j, (ax, joint) in enumerate(zip(axes, JOINTS, strict=True)):
         label = _metrics_label((metrics or {}).get(joint))
-        ax.plot(t, np.degrees(ref[:, j]), color='0.2', linestyle='--', linewidth=1.2,
-                label='reference')
-        ax.plot(t, np.degrees(meas[:, j]), color='tab:red' if j == 0 else 'tab:blue',
-                linewidth=1.2, label='measured' + (f' ({label})' if label else ''))
+        ax.plot(
+            t, np.degrees(ref[:, j]), color='0.2', linestyle='--', linewidth=1.2, label='reference'
+        )
+        ax.plot(
+            t,
+            np.degrees(meas[:, j]),
+            color='tab:red' if j == 0 else 'tab:blue',
+            linewidth=1.2,
+            label='measured' + (f' ({label})' if label else ''),
+        )
         ax.set_ylabel(f'{joint} flexion (deg)')
         ax.grid(True, alpha=0.3)
         ax.legend(loc='best', fontsize='small')
@@ -116,8 +123,9 @@ def plot_excursions(path, t, ref, meas, title, metrics=None):
 MAX_SURFACE_POINTS = 1500
 
 
-def plot_fit_surface(path, p_pa, k, f_n, force_fn, title='PAM force fit', n_grid=40,
-                     max_points=MAX_SURFACE_POINTS):
+def plot_fit_surface(
+    path, p_pa, k, f_n, force_fn, title='PAM force fit', n_grid=40, max_points=MAX_SURFACE_POINTS
+):
     """Plot a muscle force fit as a 3-D surface over the measured points; save a PNG.
 
     See :func:`fit_surface_figure` for the parameters.
@@ -131,8 +139,9 @@ def plot_fit_surface(path, p_pa, k, f_n, force_fn, title='PAM force fit', n_grid
     return _save(fig, path)
 
 
-def fit_surface_figure(p_pa, k, f_n, force_fn, title='PAM force fit', n_grid=40,
-                       max_points=MAX_SURFACE_POINTS):
+def fit_surface_figure(
+    p_pa, k, f_n, force_fn, title='PAM force fit', n_grid=40, max_points=MAX_SURFACE_POINTS
+):
     """Draw a muscle force fit as a 3-D surface over the measured points (paper Fig. 1).
 
     Above ``max_points`` points a fixed random subset of that size is drawn (the same
@@ -173,8 +182,9 @@ def fit_surface_figure(p_pa, k, f_n, force_fn, title='PAM force fit', n_grid=40,
     k = _finite(k, 'k', ndim=1)
     f_n = _finite(f_n, 'f_n', ndim=1)
     if not (p_pa.shape == k.shape == f_n.shape):
-        raise InputError(f'p_pa, k and f_n differ in length: {p_pa.shape[0]}, '
-                         f'{k.shape[0]}, {f_n.shape[0]}')
+        raise InputError(
+            f'p_pa, k and f_n differ in length: {p_pa.shape[0]}, {k.shape[0]}, {f_n.shape[0]}'
+        )
     n_grid = int(n_grid)
     if n_grid < 2:
         raise InputError(f'n_grid: must be >= 2, got {n_grid}')
@@ -188,23 +198,30 @@ def fit_surface_figure(p_pa, k, f_n, force_fn, title='PAM force fit', n_grid=40,
     pg, kg = np.meshgrid(np.linspace(p_lo, p_hi, n_grid), np.linspace(k_lo, k_hi, n_grid))
     fg = np.asarray(force_fn(pg, kg), dtype=float)
     if fg.shape != pg.shape:
-        raise InputError(f'force_fn: returned shape {fg.shape} for inputs of shape '
-                         f'{pg.shape}')
+        raise InputError(f'force_fn: returned shape {fg.shape} for inputs of shape {pg.shape}')
     if not np.all(np.isfinite(fg)):
         raise InputError('force_fn: returned NaN or inf inside the measured range')
 
     fig = _new_figure(8.0, 6.5)
     ax = fig.add_subplot(projection='3d')
-    ax.plot_surface(pg / 1e3, kg * 100.0, fg, cmap='viridis', alpha=0.6, linewidth=0,
-                    antialiased=True)
+    ax.plot_surface(
+        pg / 1e3, kg * 100.0, fg, cmap='viridis', alpha=0.6, linewidth=0, antialiased=True
+    )
     n = f_n.shape[0]
     shown = np.arange(n)
     label = 'measured'
     if n > max_points:
         shown = np.sort(np.random.default_rng(0).choice(n, max_points, replace=False))
         label = f'measured ({max_points:,} of {n:,} shown)'
-    ax.scatter(p_pa[shown] / 1e3, k[shown] * 100.0, f_n[shown], color='k',
-               s=10 if n <= max_points else 4, depthshade=False, label=label)
+    ax.scatter(
+        p_pa[shown] / 1e3,
+        k[shown] * 100.0,
+        f_n[shown],
+        color='k',
+        s=10 if n <= max_points else 4,
+        depthshade=False,
+        label=label,
+    )
     f_fit = np.asarray(force_fn(p_pa, k), dtype=float)
     if f_fit.shape == f_n.shape and np.all(np.isfinite(f_fit)):
         rms = math.sqrt(float(np.mean((f_fit - f_n) ** 2)))
@@ -246,18 +263,30 @@ def plot_speed_sweep(path, rows, title):
     axes = fig.subplots(2, 2, sharex=True)
     controllers = list(dict.fromkeys(r['controller'] for r in rows))
     for controller in controllers:
-        sel = sorted((r for r in rows if r['controller'] == controller
-                      and (r.get('amplitude_scale') or 1.0) == 1.0),
-                     key=lambda r: r['period_s'])
+        sel = sorted(
+            (
+                r
+                for r in rows
+                if r['controller'] == controller and (r.get('amplitude_scale') or 1.0) == 1.0
+            ),
+            key=lambda r: r['period_s'],
+        )
         if not sel:
             continue
         x = [r['period_s'] for r in sel]
         for j, joint in enumerate(JOINTS):
-            axes[0, j].plot(x, [r[f'{joint}_rmse_deg'] for r in sel], marker='o',
-                            label=controller)
-            axes[1, j].plot(x, [math.nan if r[f'{joint}_time_shift_ms'] is None
-                                else r[f'{joint}_time_shift_ms'] for r in sel],
-                            marker='o', label=controller)
+            axes[0, j].plot(x, [r[f'{joint}_rmse_deg'] for r in sel], marker='o', label=controller)
+            axes[1, j].plot(
+                x,
+                [
+                    math.nan
+                    if r[f'{joint}_time_shift_ms'] is None
+                    else r[f'{joint}_time_shift_ms']
+                    for r in sel
+                ],
+                marker='o',
+                label=controller,
+            )
     for j, joint in enumerate(JOINTS):
         axes[0, j].set_ylabel(f'{joint} RMSE (deg)')
         axes[0, j].set_yscale('log')
@@ -293,19 +322,26 @@ def plot_speed_change(path, data, title):
     p = _finite(data['pressure_pa'], 'pressure_pa', 2)
     period = _finite(data['period_s'], 'period_s', 1)
     n = t.shape[0]
-    if ref.shape != (n, 2) or meas.shape != (n, 2) or p.shape != (n, 6) or \
-            period.shape != (n,):
-        raise InputError(f'plot_speed_change: expected {n} samples of 2 angles, 2 angles, '
-                         f'6 pressures and a period, got {ref.shape}, {meas.shape}, '
-                         f'{p.shape}, {period.shape}')
+    if ref.shape != (n, 2) or meas.shape != (n, 2) or p.shape != (n, 6) or period.shape != (n,):
+        raise InputError(
+            f'plot_speed_change: expected {n} samples of 2 angles, 2 angles, '
+            f'6 pressures and a period, got {ref.shape}, {meas.shape}, '
+            f'{p.shape}, {period.shape}'
+        )
     fig = _new_figure(11.0, 9.0)
     axes = fig.subplots(4, 1, sharex=True)
     for j, joint in enumerate(JOINTS):
         ax = axes[j]
-        ax.plot(t, np.degrees(ref[:, j]), color='0.2', linestyle='--', linewidth=0.9,
-                label='reference')
-        ax.plot(t, np.degrees(meas[:, j]), color='tab:red' if j == 0 else 'tab:blue',
-                linewidth=0.9, label='measured')
+        ax.plot(
+            t, np.degrees(ref[:, j]), color='0.2', linestyle='--', linewidth=0.9, label='reference'
+        )
+        ax.plot(
+            t,
+            np.degrees(meas[:, j]),
+            color='tab:red' if j == 0 else 'tab:blue',
+            linewidth=0.9,
+            label='measured',
+        )
         ax.set_ylabel(f'{joint} (deg)')
         ax.grid(True, alpha=0.3)
         ax.legend(loc='upper right', fontsize='small')

@@ -45,8 +45,16 @@ def _from_state(messages):
         if not msg.commanding:
             continue
         modes.append(msg.mode)
-        rows.append((_stamp(msg), *msg.reference_position_rad, *msg.measured_position_rad,
-                     *msg.joint_torque_nm, *msg.pressure_pa, float(sum(msg.clamped))))
+        rows.append(
+            (
+                _stamp(msg),
+                *msg.reference_position_rad,
+                *msg.measured_position_rad,
+                *msg.joint_torque_nm,
+                *msg.pressure_pa,
+                float(sum(msg.clamped)),
+            )
+        )
     if not rows:
         return None, None
     data = np.asarray(rows, dtype=float)
@@ -62,8 +70,10 @@ def _from_joint_states(joints, refs, commands):
     rows = []
     for _, msg in joints:
         try:
-            q = (msg.position[list(msg.name).index('hip')],
-                 msg.position[list(msg.name).index('knee')])
+            q = (
+                msg.position[list(msg.name).index('hip')],
+                msg.position[list(msg.name).index('knee')],
+            )
         except (ValueError, IndexError):
             continue
         rows.append((_stamp(msg), *q))
@@ -120,8 +130,10 @@ def load(path, period_s=None):
     from airgait_bringup.bag import find_topic, read_topics
 
     topics = read_topics(path)
-    names = {key: find_topic(topics, key) for key in (STATE_TOPIC, JOINT_TOPIC,
-                                                      REFERENCE_TOPIC, COMMAND_TOPIC)}
+    names = {
+        key: find_topic(topics, key)
+        for key in (STATE_TOPIC, JOINT_TOPIC, REFERENCE_TOPIC, COMMAND_TOPIC)
+    }
     info = {'bag': os.fspath(path), 'topics': {t: len(m) for t, m in sorted(topics.items())}}
     refs = topics.get(names[REFERENCE_TOPIC]) or []
     if period_s is None and refs:
@@ -135,10 +147,13 @@ def load(path, period_s=None):
             info.update(source=names[STATE_TOPIC], mode=mode)
     if data is None:
         if not (names[JOINT_TOPIC] and refs):
-            raise ReportError('the bag needs controller_state (commanding), or joint_states '
-                              f'and gait_reference; it has {sorted(topics)}')
-        data = _from_joint_states(topics[names[JOINT_TOPIC]], refs,
-                                  topics.get(names[COMMAND_TOPIC]) or [])
+            raise ReportError(
+                'the bag needs controller_state (commanding), or joint_states '
+                f'and gait_reference; it has {sorted(topics)}'
+            )
+        data = _from_joint_states(
+            topics[names[JOINT_TOPIC]], refs, topics.get(names[COMMAND_TOPIC]) or []
+        )
         info.update(source=f'{names[JOINT_TOPIC]} + {names[REFERENCE_TOPIC]}', mode=None)
     return data, period_s, info
 
@@ -174,28 +189,38 @@ def main(args):
     ramp = args.ramp
     if ramp is None:
         from airgait_common.param_spec import node_parameters
+
         ramp = node_parameters(config_dir(), 'gait_reference')['ramp_time_s']
     try:
         metrics = summarize_recording(data, period, ramp, args.settle_cycles)
     except (ValueError, IndexError) as exc:
-        print(f'airgait report: the recording is too short for a {ramp:g} s ramp and '
-              f'{args.settle_cycles} settling cycle(s) of {period:g} s: {exc}')
+        print(
+            f'airgait report: the recording is too short for a {ramp:g} s ramp and '
+            f'{args.settle_cycles} settling cycle(s) of {period:g} s: {exc}'
+        )
         return 1
     out_dir = args.out_dir or results_folder(args.results, 'report')
     os.makedirs(out_dir, exist_ok=True)
     metrics.update(info)
     metrics['results'] = out_dir
     mode = info.get('mode') or 'recorded'
-    write_results(out_dir, data, metrics,
-                  f'{mode} control, {os.path.basename(os.path.normpath(args.bag))}, '
-                  f'{period:g} s gait cycle')
-    print(f'airgait report: {args.bag} ({info["source"]}), {period:g} s gait cycle, '
-          f'{metrics["cycles_evaluated"]:.1f} cycles evaluated:')
+    write_results(
+        out_dir,
+        data,
+        metrics,
+        f'{mode} control, {os.path.basename(os.path.normpath(args.bag))}, {period:g} s gait cycle',
+    )
+    print(
+        f'airgait report: {args.bag} ({info["source"]}), {period:g} s gait cycle, '
+        f'{metrics["cycles_evaluated"]:.1f} cycles evaluated:'
+    )
     print(format_metrics(metrics))
     if metrics['peak_pressure_pa'] is not None:
         clamped = metrics['clamped_step_share']
-        print(f'  peak pressure {metrics["peak_pressure_pa"] / 1e3:.0f} kPa, RMS '
-              f'{metrics["rms_pressure_pa"] / 1e3:.0f} kPa, clamped steps '
-              + ('n/a' if clamped is None else f'{100 * clamped:.1f} %'))
+        print(
+            f'  peak pressure {metrics["peak_pressure_pa"] / 1e3:.0f} kPa, RMS '
+            f'{metrics["rms_pressure_pa"] / 1e3:.0f} kPa, clamped steps '
+            + ('n/a' if clamped is None else f'{100 * clamped:.1f} %')
+        )
     print(f'wrote {os.path.join(out_dir, "metrics.json")} and excursion.png')
     return 0

@@ -23,8 +23,11 @@ BODIES = {
     'mass and inertia +20 %': {'mass_factor': 1.2, 'inertia_factor': 1.2},
     # The end stops' damping scaled with the mass: the shipped one is too stiff for the
     # 1 ms plant step on a leg 20 % lighter (LegPlant refuses it).
-    'mass and inertia -20 %': {'mass_factor': 0.8, 'inertia_factor': 0.8,
-                               'end_stop_damping_factor': 0.8},
+    'mass and inertia -20 %': {
+        'mass_factor': 0.8,
+        'inertia_factor': 0.8,
+        'end_stop_damping_factor': 0.8,
+    },
     'muscle force -10 %': {'muscle_force_factor': 0.9},
     'exact body': {'mass_factor': 1.0, 'inertia_factor': 1.0, 'muscle_force_factor': 1.0},
 }
@@ -78,7 +81,7 @@ def _per_cycle_rmse(trace, period, first, count):
     for c in range(first, first + count):
         sel = (t >= trace.ramp_s + c * period) & (t < trace.ramp_s + (c + 1) * period)
         err = np.degrees(trace.data[sel][:, 1:3] - trace.data[sel][:, 3:5])
-        out.append(np.sqrt(np.mean(err ** 2, axis=0)))
+        out.append(np.sqrt(np.mean(err**2, axis=0)))
     return np.array(out)
 
 
@@ -89,24 +92,33 @@ def run_vent(config_dir, controller, period_s, *, seed=1, sim_overrides=None, lo
     """
     from airgait_bringup.experiment import loop_options, make_law
     from airgait_sim.harness import run_closed_loop
+
     law, plant, params = make_law(config_dir, controller, seed, sim_overrides=sim_overrides)
     ramp = period_s
     # Mid-swing of the cycle after VENT_AFTER_CYCLES steady ones.
     start = ramp + (VENT_AFTER_CYCLES + 0.6) * period_s
     vented = VentingLaw(law, start, VENT_S, lambda: plant.t)
     duration = ramp + (VENT_AFTER_CYCLES + 3) * period_s
-    trace = run_closed_loop(vented, plant, duration, period_s=period_s, ramp_time_s=ramp,
-                            control_rate_hz=params['rate_hz'],
-                            **loop_options({'config_dir': config_dir, **(loop or {})}))
+    trace = run_closed_loop(
+        vented,
+        plant,
+        duration,
+        period_s=period_s,
+        ramp_time_s=ramp,
+        control_rate_hz=params['rate_hz'],
+        **loop_options({'config_dir': config_dir, **(loop or {})}),
+    )
     cycles = _per_cycle_rmse(trace, period_s, 0, VENT_AFTER_CYCLES + 3)
-    steady = cycles[VENT_AFTER_CYCLES - 2:VENT_AFTER_CYCLES].mean(axis=0)
-    after = cycles[VENT_AFTER_CYCLES + 1:VENT_AFTER_CYCLES + 3]
-    return {'controller': controller, 'period_s': period_s,
-            'steady_rmse_deg': steady.tolist(),
-            'vent_cycle_rmse_deg': cycles[VENT_AFTER_CYCLES].tolist(),
-            'next_cycles_rmse_deg': after.tolist(),
-            'recovered_within_one_cycle': bool(np.all(after[0] <= steady +
-                                                      TARGET_VENT_RECOVERY_DEG))}
+    steady = cycles[VENT_AFTER_CYCLES - 2 : VENT_AFTER_CYCLES].mean(axis=0)
+    after = cycles[VENT_AFTER_CYCLES + 1 : VENT_AFTER_CYCLES + 3]
+    return {
+        'controller': controller,
+        'period_s': period_s,
+        'steady_rmse_deg': steady.tolist(),
+        'vent_cycle_rmse_deg': cycles[VENT_AFTER_CYCLES].tolist(),
+        'next_cycles_rmse_deg': after.tolist(),
+        'recovered_within_one_cycle': bool(np.all(after[0] <= steady + TARGET_VENT_RECOVERY_DEG)),
+    }
 
 
 def main(args, out_dir, controllers, sim_overrides, settings):
@@ -121,35 +133,55 @@ def main(args, out_dir, controllers, sim_overrides, settings):
         table = []
         for body, factors in BODIES.items():
             over = dict(sim_overrides or {}, **factors)
-            rows = run_sweep(controllers, ROBUSTNESS_PERIODS_S, cycles=args.cycles,
-                             seed=args.seed, plot=False, progress=not args.quiet,
-                             sim_overrides=over, jobs=args.jobs, timing=args.timing,
-                             timing_seed=args.timing_seed, ideal=args.ideal_loop)
+            rows = run_sweep(
+                controllers,
+                ROBUSTNESS_PERIODS_S,
+                cycles=args.cycles,
+                seed=args.seed,
+                plot=False,
+                progress=not args.quiet,
+                sim_overrides=over,
+                jobs=args.jobs,
+                timing=args.timing,
+                timing_seed=args.timing_seed,
+                ideal=args.ideal_loop,
+            )
             for r in rows:
                 r['body'] = body
             table.extend(rows)
         head = f'{"body":<34} {"controller":<12} {"cycle":>5} | {"hip":>6} {"knee":>6} deg'
         lines += ['robustness (RMSE):', head, '-' * len(head)]
         for r in table:
-            lines.append(f'{r["body"]:<34} {r["controller"]:<12} {r["period_s"]:>5g} | '
-                         f'{r["hip_rmse_deg"]:6.2f} {r["knee_rmse_deg"]:6.2f}')
+            lines.append(
+                f'{r["body"]:<34} {r["controller"]:<12} {r["period_s"]:>5g} | '
+                f'{r["hip_rmse_deg"]:6.2f} {r["knee_rmse_deg"]:6.2f}'
+            )
         result['robustness'] = table
     if args.vent:
         vents = []
         lines.append(f'80 ms vent after {VENT_AFTER_CYCLES} cycles (RMSE hip / knee, deg):')
         for period in tuple(args.periods or (1.0, 2.0)):
             for controller in controllers:
-                v = run_vent(config, controller, period, seed=args.seed,
-                             sim_overrides=sim_overrides,
-                             loop={'timing': args.timing, 'timing_seed': args.timing_seed,
-                                   'ideal': args.ideal_loop})
+                v = run_vent(
+                    config,
+                    controller,
+                    period,
+                    seed=args.seed,
+                    sim_overrides=sim_overrides,
+                    loop={
+                        'timing': args.timing,
+                        'timing_seed': args.timing_seed,
+                        'ideal': args.ideal_loop,
+                    },
+                )
                 vents.append(v)
                 s, n = v['steady_rmse_deg'], v['next_cycles_rmse_deg']
                 lines.append(
                     f'  {controller:<12} {period:g} s: steady {s[0]:.2f} / {s[1]:.2f}, vent '
                     f'cycle {v["vent_cycle_rmse_deg"][0]:.2f} / {v["vent_cycle_rmse_deg"][1]:.2f}'
                     f', next {n[0][0]:.2f} / {n[0][1]:.2f}, then {n[1][0]:.2f} / '
-                    f'{n[1][1]:.2f}  [{"met " if v["recovered_within_one_cycle"] else "MISS"}]')
+                    f'{n[1][1]:.2f}  [{"met " if v["recovered_within_one_cycle"] else "MISS"}]'
+                )
         result['vent'] = vents
     text = '\n'.join(lines)
     print(text)

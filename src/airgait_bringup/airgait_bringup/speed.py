@@ -52,9 +52,12 @@ def run_speed_change(config_dir, controller, *, seed=1, sim_overrides=None, loop
     t_down = ramp + CHANGE_SLOW_S
     t_up = t_down + CHANGE_TRANSITION_S + CHANGE_FAST_CYCLES * CHANGE_FAST_S
     duration = t_up + CHANGE_TRANSITION_S + CHANGE_SLOW_S
-    gait = GaitGenerator(period_s=CHANGE_SLOW_S, ramp_time_s=ramp,
-                         smoothing_time_s=CHANGE_TRANSITION_S,
-                         start_pose=tuple(plant.state.q))
+    gait = GaitGenerator(
+        period_s=CHANGE_SLOW_S,
+        ramp_time_s=ramp,
+        smoothing_time_s=CHANGE_TRANSITION_S,
+        start_pose=tuple(plant.state.q),
+    )
     periods = []
     state = {'down': False, 'up': False}
 
@@ -67,25 +70,40 @@ def run_speed_change(config_dir, controller, *, seed=1, sim_overrides=None, loop
             state['up'] = True
         periods.append(gen.period_s)
 
-    trace = run_closed_loop(law, plant, duration, period_s=CHANGE_SLOW_S, ramp_time_s=ramp,
-                            control_rate_hz=params['rate_hz'], gait=gait, on_step=on_step,
-                            **loop_options({'config_dir': config_dir, **(loop or {})}))
+    trace = run_closed_loop(
+        law,
+        plant,
+        duration,
+        period_s=CHANGE_SLOW_S,
+        ramp_time_s=ramp,
+        control_rate_hz=params['rate_hz'],
+        gait=gait,
+        on_step=on_step,
+        **loop_options({'config_dir': config_dir, **(loop or {})}),
+    )
     t = trace.t
     ref = trace.data[:, 1:3]
     meas = trace.data[:, 3:5]
     keep = t >= t[0] + ramp
     err = np.degrees(np.abs(ref[keep] - meas[keep]))
     loop_events = trace.loop
-    summary = {'controller': controller,
-               'peak_error_deg': {'hip': float(err[:, 0].max()),
-                                  'knee': float(err[:, 1].max())},
-               'watchdog_vents': loop_events.get('watchdog_trips'),
-               'estop': loop_events.get('estop'),
-               'fallback_steps': getattr(law, 'fallbacks', None),
-               'transition_s': CHANGE_TRANSITION_S, 'fast_period_s': CHANGE_FAST_S,
-               'slow_period_s': CHANGE_SLOW_S}
-    data = {'t_s': t - t[0], 'period_s': np.array(periods), 'ref_rad': ref,
-            'meas_rad': meas, 'pressure_pa': trace.data[:, 9:15]}
+    summary = {
+        'controller': controller,
+        'peak_error_deg': {'hip': float(err[:, 0].max()), 'knee': float(err[:, 1].max())},
+        'watchdog_vents': loop_events.get('watchdog_trips'),
+        'estop': loop_events.get('estop'),
+        'fallback_steps': getattr(law, 'fallbacks', None),
+        'transition_s': CHANGE_TRANSITION_S,
+        'fast_period_s': CHANGE_FAST_S,
+        'slow_period_s': CHANGE_SLOW_S,
+    }
+    data = {
+        't_s': t - t[0],
+        'period_s': np.array(periods),
+        'ref_rad': ref,
+        'meas_rad': meas,
+        'pressure_pa': trace.data[:, 9:15],
+    }
     return summary, data
 
 
@@ -105,20 +123,34 @@ def main(args, out_dir, controllers, sim_overrides, settings):
     result = {'settings': settings}
     if args.speed_sweep:
         periods = tuple(args.periods or SWEEP_PERIODS_S)
-        rows = run_sweep(controllers, periods, cycles=args.cycles, seed=args.seed,
-                         out_dir=None, jobs=args.jobs, plot=False, progress=not args.quiet,
-                         sim_overrides=sim_overrides, timing=args.timing,
-                         timing_seed=args.timing_seed, ideal=args.ideal_loop)
-        with open(os.path.join(out_dir, 'speed_sweep.csv'), 'w', newline='',
-                  encoding='utf-8') as f:
+        rows = run_sweep(
+            controllers,
+            periods,
+            cycles=args.cycles,
+            seed=args.seed,
+            out_dir=None,
+            jobs=args.jobs,
+            plot=False,
+            progress=not args.quiet,
+            sim_overrides=sim_overrides,
+            timing=args.timing,
+            timing_seed=args.timing_seed,
+            ideal=args.ideal_loop,
+        )
+        with open(
+            os.path.join(out_dir, 'speed_sweep.csv'), 'w', newline='', encoding='utf-8'
+        ) as f:
             writer = csv.DictWriter(f, fieldnames=ROW_FIELDS, extrasaction='ignore')
             writer.writeheader()
             for r in rows:
                 writer.writerow({k: ('' if r.get(k) is None else r[k]) for k in ROW_FIELDS})
-        plots.plot_speed_sweep(os.path.join(out_dir, 'speed_sweep.png'), rows,
-                               'RMSE and time shift against gait cycle, simulated leg ('
-                               + ('ideal loop' if args.ideal_loop
-                                  else "harness, bridge's rules, live timing") + ')')
+        plots.plot_speed_sweep(
+            os.path.join(out_dir, 'speed_sweep.png'),
+            rows,
+            'RMSE and time shift against gait cycle, simulated leg ('
+            + ('ideal loop' if args.ideal_loop else "harness, bridge's rules, live timing")
+            + ')',
+        )
         checks = check_targets(rows)
         result['speed_sweep'] = {'rows': rows, 'targets': checks}
         print(format_table(rows))
@@ -127,25 +159,49 @@ def main(args, out_dir, controllers, sim_overrides, settings):
         summaries = []
         for controller in controllers:
             summary, data = run_speed_change(
-                config, controller, seed=args.seed, sim_overrides=sim_overrides,
-                loop={'timing': args.timing, 'timing_seed': args.timing_seed,
-                      'ideal': args.ideal_loop})
+                config,
+                controller,
+                seed=args.seed,
+                sim_overrides=sim_overrides,
+                loop={
+                    'timing': args.timing,
+                    'timing_seed': args.timing_seed,
+                    'ideal': args.ideal_loop,
+                },
+            )
             summaries.append(summary)
             plots.plot_speed_change(
-                os.path.join(out_dir, f'speed_change_{controller}.png'), data,
+                os.path.join(out_dir, f'speed_change_{controller}.png'),
+                data,
                 f'{controller}: {CHANGE_SLOW_S:g} s -> {CHANGE_FAST_S:g} s -> '
-                f'{CHANGE_SLOW_S:g} s gait cycle over {CHANGE_TRANSITION_S:g} s each way')
+                f'{CHANGE_SLOW_S:g} s gait cycle over {CHANGE_TRANSITION_S:g} s each way',
+            )
             pk = summary['peak_error_deg']
-            met = '' if controller != 'mpc' else (
-                '  [met ]' if max(pk.values()) <= TARGET_CHANGE_PEAK_DEG
-                and not summary['watchdog_vents'] and not summary['estop']
-                else '  [MISS]')
-            print(f'speed change, {controller:<14} peak error hip {pk["hip"]:6.2f} deg, '
-                  f'knee {pk["knee"]:6.2f} deg; watchdog vents {summary["watchdog_vents"]}, '
-                  f'e-stop {summary["estop"] or "no"}{met}')
+            met = (
+                ''
+                if controller != 'mpc'
+                else (
+                    '  [met ]'
+                    if max(pk.values()) <= TARGET_CHANGE_PEAK_DEG
+                    and not summary['watchdog_vents']
+                    and not summary['estop']
+                    else '  [MISS]'
+                )
+            )
+            print(
+                f'speed change, {controller:<14} peak error hip {pk["hip"]:6.2f} deg, '
+                f'knee {pk["knee"]:6.2f} deg; watchdog vents {summary["watchdog_vents"]}, '
+                f'e-stop {summary["estop"] or "no"}{met}'
+            )
         result['speed_change'] = summaries
     with open(os.path.join(out_dir, 'speed.json'), 'w', encoding='utf-8') as f:
-        json.dump(result, f, indent=2, default=lambda v: None if v is None or (
-            isinstance(v, float) and math.isnan(v)) else str(v))
+        json.dump(
+            result,
+            f,
+            indent=2,
+            default=lambda v: (
+                None if v is None or (isinstance(v, float) and math.isnan(v)) else str(v)
+            ),
+        )
     print(f'wrote {out_dir}')
     return 0

@@ -65,6 +65,7 @@ class _GcTimer:
 
 def _summary(lateness_s, gc_timer, steal0, extra=None):
     import numpy as np
+
     late = np.asarray(lateness_s) * 1e3
     steal1 = _steal_ticks()
     total = max(steal1[1] - steal0[1], 1)
@@ -89,6 +90,7 @@ def _summary(lateness_s, gc_timer, steal0, extra=None):
 
 def _rusage():
     import resource
+
     return resource.getrusage(resource.RUSAGE_SELF).ru_nivcsw
 
 
@@ -142,7 +144,7 @@ def probe_ros(rate_hz, seconds, tuned):
             state['due'] += period
             late.append(now - state['due'])
             if now - state['due'] > period:
-                state['due'] = now      # a timer skips missed periods, so does the grid
+                state['due'] = now  # a timer skips missed periods, so does the grid
         sec = int(now)
         msg.header.stamp.sec, msg.header.stamp.nanosec = sec, int((now - sec) * 1e9)
         msg.pressure_pa = [1.0e5] * 6
@@ -152,6 +154,7 @@ def probe_ros(rate_hz, seconds, tuned):
     note = 'default'
     if tuned:
         from airgait_common.realtime import RealtimeSettings, apply_realtime
+
         note = apply_realtime(RealtimeSettings(priority=10, cpus=()))
     executor = EventsExecutor()
     executor.add_node(node)
@@ -166,10 +169,13 @@ def probe_ros(rate_hz, seconds, tuned):
     while time.monotonic() < end:
         executor.spin_once(timeout_sec=0.05)
     import numpy as np
+
     lat = np.asarray(latency) * 1e3
-    extra = {'dds_latency_p99_ms': float(np.percentile(lat, 99)) if lat.size else None,
-             'dds_latency_max_ms': float(lat.max()) if lat.size else None,
-             'realtime': note}
+    extra = {
+        'dds_latency_p99_ms': float(np.percentile(lat, 99)) if lat.size else None,
+        'dds_latency_max_ms': float(lat.max()) if lat.size else None,
+        'realtime': note,
+    }
     out = _summary(late, timer, steal0, extra)
     node.destroy_node()
     rclpy.try_shutdown()
@@ -189,33 +195,48 @@ def run(probes, rate_hz, seconds, log=print):
     """Run each probe in its own process, one after the other; their figures."""
     results = {}
     for name in probes:
-        argv = [sys.executable, '-m', 'airgait_bringup.stalls', '--child', name, '--rate',
-                str(rate_hz), '--seconds', str(seconds)]
+        argv = [
+            sys.executable,
+            '-m',
+            'airgait_bringup.stalls',
+            '--child',
+            name,
+            '--rate',
+            str(rate_hz),
+            '--seconds',
+            str(seconds),
+        ]
         proc = subprocess.run(argv, capture_output=True, text=True, timeout=seconds + 60)
         line = next((ln for ln in proc.stdout.splitlines() if ln.startswith('RESULT ')), None)
         if line is None:
             log(f'{name}: failed (status {proc.returncode})\n{proc.stdout}{proc.stderr}')
             continue
-        results[name] = json.loads(line[len('RESULT '):])
+        results[name] = json.loads(line[len('RESULT ') :])
     return results
 
 
 def table(results, rate_hz, seconds):
     """The figures as a printable table."""
-    head = (f'stall probes: {rate_hz:g} Hz loops, {seconds:g} s each, this machine as loaded '
-            f'now (load average {os.getloadavg()[0]:.2f})\n'
-            'probe      ticks  late p50   p99    max  >10ms >50ms | gc n  gen2  max ms | '
-            'steal %  invol.sw | DDS p99   max ms\n')
+    head = (
+        f'stall probes: {rate_hz:g} Hz loops, {seconds:g} s each, this machine as loaded '
+        f'now (load average {os.getloadavg()[0]:.2f})\n'
+        'probe      ticks  late p50   p99    max  >10ms >50ms | gc n  gen2  max ms | '
+        'steal %  invol.sw | DDS p99   max ms\n'
+    )
     rows = []
     for name, r in results.items():
-        dds = (f'{r["dds_latency_p99_ms"]:7.2f} {r["dds_latency_max_ms"]:7.1f}'
-               if r.get('dds_latency_p99_ms') is not None else '      -       -')
-        rows.append(f'{name:9s} {r["ticks"]:6d} {r["late_p50_ms"]:8.2f} {r["late_p99_ms"]:6.2f} '
-                    f'{r["late_max_ms"]:6.1f} {r["late_over_10ms"]:6d} {r["late_over_50ms"]:5d}'
-                    f' | {r["gc_collections"]:4d} {r["gc_gen2"]:5d} {r["gc_max_ms"]:7.2f} | '
-                    f'{r["steal_pct"]:7.2f} {r["involuntary_switches"]:9d} | {dds}'
-                    + (f'   ({r["realtime"]})' if r.get('realtime', 'default') != 'default'
-                       else ''))
+        dds = (
+            f'{r["dds_latency_p99_ms"]:7.2f} {r["dds_latency_max_ms"]:7.1f}'
+            if r.get('dds_latency_p99_ms') is not None
+            else '      -       -'
+        )
+        rows.append(
+            f'{name:9s} {r["ticks"]:6d} {r["late_p50_ms"]:8.2f} {r["late_p99_ms"]:6.2f} '
+            f'{r["late_max_ms"]:6.1f} {r["late_over_10ms"]:6d} {r["late_over_50ms"]:5d}'
+            f' | {r["gc_collections"]:4d} {r["gc_gen2"]:5d} {r["gc_max_ms"]:7.2f} | '
+            f'{r["steal_pct"]:7.2f} {r["involuntary_switches"]:9d} | {dds}'
+            + (f'   ({r["realtime"]})' if r.get('realtime', 'default') != 'default' else '')
+        )
     return head + '\n'.join(rows)
 
 
@@ -229,6 +250,7 @@ def _stall_thread(graph, name, durations_s, first_s, events):
     """SIGSTOP/SIGCONT ``name`` for each duration, ``STALL_SPACING_S`` apart."""
     import signal
     import threading
+
     proc = graph.procs[name]
 
     def run():
@@ -240,6 +262,7 @@ def _stall_thread(graph, name, durations_s, first_s, events):
             os.kill(proc.pid, signal.SIGCONT)
             events.append((d, t0, time.time()))
             time.sleep(STALL_SPACING_S)
+
     thread = threading.Thread(target=run, daemon=True)
     thread.start()
     return thread
@@ -250,6 +273,7 @@ def inject(name, durations_ms, out_dir, log=print):
     import numpy as np
 
     from airgait_bringup.demo import run_live, summarize
+
     durations_s = [d / 1000.0 for d in durations_ms]
     events = []
     period = 2.0
@@ -259,9 +283,14 @@ def inject(name, durations_ms, out_dir, log=print):
     cycles = max(1, int(math.ceil((walk_s - ramp) / period)) - 1)
     threads = []
     data, period, ramp = run_live(
-        out_dir, cycles=cycles, period_s=period, log=lambda *_: None,
+        out_dir,
+        cycles=cycles,
+        period_s=period,
+        log=lambda *_: None,
         on_walk=lambda graph: threads.append(
-            _stall_thread(graph, name, durations_s, first_s, events)))
+            _stall_thread(graph, name, durations_s, first_s, events)
+        ),
+    )
     for thread in threads:
         thread.join(timeout=10.0)
     t = data[:, 0]
@@ -278,43 +307,60 @@ def inject(name, durations_ms, out_dir, log=print):
         after = t[t > t1]
         back_ms = float((after[0] - t1) * 1e3) if after.size else float('nan')
         fall_pa = min(6.0e5, max(0.0, silent_s - WATCHDOG_S) * LOSS_RAMP_PA_PER_S)
-        rows.append({'stall_ms': d * 1e3, 'controller_silent_ms': silent_s * 1e3,
-                     'plant_ramp_kpa': fall_pa / 1e3,
-                     'commanding_after_sigcont_ms': back_ms,
-                     'peak_error_hip_deg': float(err[win, 0].max()) if win.any() else None,
-                     'peak_error_knee_deg': float(err[win, 1].max()) if win.any() else None})
+        rows.append(
+            {
+                'stall_ms': d * 1e3,
+                'controller_silent_ms': silent_s * 1e3,
+                'plant_ramp_kpa': fall_pa / 1e3,
+                'commanding_after_sigcont_ms': back_ms,
+                'peak_error_hip_deg': float(err[win, 0].max()) if win.any() else None,
+                'peak_error_knee_deg': float(err[win, 1].max()) if win.any() else None,
+            }
+        )
     band = err[quiet].max(axis=0) if quiet.any() else err.max(axis=0)
     for (_d, _t0, t1), row in zip(events, rows, strict=True):
         # Back to normal: the last time within the spacing that the error left the band
         # of the walk away from the stalls (its peak, per joint).
         late = (t > t1) & (t <= t1 + STALL_SPACING_S - 0.1) & np.any(err > band, axis=1)
         row['settled_after_sigcont_ms'] = float((t[late][-1] - t1) * 1e3) if late.any() else 0.0
-    base = {'peak_error_hip_deg': float(err[quiet, 0].max()),
-            'peak_error_knee_deg': float(err[quiet, 1].max()),
-            'band_deg': [float(b) for b in band]}
+    base = {
+        'peak_error_hip_deg': float(err[quiet, 0].max()),
+        'peak_error_knee_deg': float(err[quiet, 1].max()),
+        'band_deg': [float(b) for b in band],
+    }
     whole = summarize(data, period, ramp)
-    return {'node': name, 'stalls': rows, 'unstalled_peak_error': base,
-            'rmse_deg': (whole['hip']['rmse_deg'], whole['knee']['rmse_deg'])}
+    return {
+        'node': name,
+        'stalls': rows,
+        'unstalled_peak_error': base,
+        'rmse_deg': (whole['hip']['rmse_deg'], whole['knee']['rmse_deg']),
+    }
 
 
 def inject_table(results):
     """The injection figures as a printable table."""
-    lines = [f'stalls injected with SIGSTOP/SIGCONT on the live graph (2 s cycle; load '
-             f'average {os.getloadavg()[0]:.2f}: the machine as loaded now)',
-             'node               stall | controller silent  plant ramp | after SIGCONT: '
-             'commanding  settled | peak error hip  knee (deg)']
+    lines = [
+        f'stalls injected with SIGSTOP/SIGCONT on the live graph (2 s cycle; load '
+        f'average {os.getloadavg()[0]:.2f}: the machine as loaded now)',
+        'node               stall | controller silent  plant ramp | after SIGCONT: '
+        'commanding  settled | peak error hip  knee (deg)',
+    ]
     for r in results:
         for row in r['stalls']:
-            lines.append(f'{r["node"]:17s} {row["stall_ms"]:4.0f} ms | '
-                         f'{row["controller_silent_ms"]:11.0f} ms '
-                         f'{row["plant_ramp_kpa"]:7.0f} kPa '
-                         f'| {row["commanding_after_sigcont_ms"]:21.1f} ms '
-                         f'{row["settled_after_sigcont_ms"]:5.0f} ms | '
-                         f'{row["peak_error_hip_deg"]:12.2f} {row["peak_error_knee_deg"]:5.2f}')
+            lines.append(
+                f'{r["node"]:17s} {row["stall_ms"]:4.0f} ms | '
+                f'{row["controller_silent_ms"]:11.0f} ms '
+                f'{row["plant_ramp_kpa"]:7.0f} kPa '
+                f'| {row["commanding_after_sigcont_ms"]:21.1f} ms '
+                f'{row["settled_after_sigcont_ms"]:5.0f} ms | '
+                f'{row["peak_error_hip_deg"]:12.2f} {row["peak_error_knee_deg"]:5.2f}'
+            )
         b = r['unstalled_peak_error']
-        lines.append(f'{r["node"]:17s}  none |    (away from the stalls: peak error hip '
-                     f'{b["peak_error_hip_deg"]:.2f}, knee {b["peak_error_knee_deg"]:.2f}; '
-                     f'walk RMSE {r["rmse_deg"][0]:.2f} / {r["rmse_deg"][1]:.2f} deg)')
+        lines.append(
+            f'{r["node"]:17s}  none |    (away from the stalls: peak error hip '
+            f'{b["peak_error_hip_deg"]:.2f}, knee {b["peak_error_knee_deg"]:.2f}; '
+            f'walk RMSE {r["rmse_deg"][0]:.2f} / {r["rmse_deg"][1]:.2f} deg)'
+        )
     return '\n'.join(lines)
 
 
@@ -323,13 +369,21 @@ def build_parser(parser=None):
     parser = parser or argparse.ArgumentParser(prog='airgait stalls', description=__doc__)
     parser.add_argument('--seconds', type=float, default=20.0, help='length of each probe')
     parser.add_argument('--rate', type=float, default=200.0, help='loop rate, Hz')
-    parser.add_argument('--probe', action='append', choices=PROBES,
-                        help='probe to run (repeatable; default: all)')
+    parser.add_argument(
+        '--probe', action='append', choices=PROBES, help='probe to run (repeatable; default: all)'
+    )
     parser.add_argument('--json', help='also write the figures to this file')
-    parser.add_argument('--inject', action='append', choices=INJECT_NODES,
-                        help='stall this node of the live graph on purpose (repeatable)')
-    parser.add_argument('--durations', default='20,50,100,200',
-                        help='stall lengths for --inject, ms, comma-separated')
+    parser.add_argument(
+        '--inject',
+        action='append',
+        choices=INJECT_NODES,
+        help='stall this node of the live graph on purpose (repeatable)',
+    )
+    parser.add_argument(
+        '--durations',
+        default='20,50,100,200',
+        help='stall lengths for --inject, ms, comma-separated',
+    )
     parser.add_argument('--results', default='results', help='folder for --inject runs')
     parser.add_argument('--child', choices=PROBES, help=argparse.SUPPRESS)
     return parser
@@ -341,12 +395,12 @@ def main(args):
         return _child(args)
     if args.inject:
         from airgait_bringup.results import results_folder
+
         durations = [float(d) for d in args.durations.split(',') if d.strip()]
         out = results_folder(args.results, 'stalls')
         results = [inject(name, durations, os.path.join(out, name)) for name in args.inject]
         print(inject_table(results))
-        with open(args.json or os.path.join(out, 'stalls.json'), 'w',
-                  encoding='utf-8') as handle:
+        with open(args.json or os.path.join(out, 'stalls.json'), 'w', encoding='utf-8') as handle:
             json.dump(results, handle, indent=2)
         return 0
     probes = args.probe or list(PROBES)

@@ -44,6 +44,7 @@ _TICK_S = 1.0 / os.sysconf('SC_CLK_TCK')
 
 # -- figures (no ROS) -------------------------------------------------------------------
 
+
 def rss_slope_mb_per_10min(times_s, rss_mb, warmup_s=WARMUP_S):
     """Least-squares slope of resident memory (MB per 10 min) after ``warmup_s``.
 
@@ -89,8 +90,15 @@ def status_events(statuses):
     stale = bridged = 0
     previous = ''
     for status in statuses:
-        kind = ('stale' if 'stale' in status else 'bridged' if status.startswith('ok (')
-                else 'ok' if status == 'ok' else 'other')
+        kind = (
+            'stale'
+            if 'stale' in status
+            else 'bridged'
+            if status.startswith('ok (')
+            else 'ok'
+            if status == 'ok'
+            else 'other'
+        )
         if kind != previous:
             stale += kind == 'stale'
             bridged += kind == 'bridged'
@@ -103,12 +111,17 @@ def tracking(data, period_s, ramp_s, settle_cycles=1):
     t = data[:, 0] - data[0, 0]
     keep = t >= ramp_s + settle_cycles * period_s
     err = np.degrees(np.abs(data[keep][:, 1:3] - data[keep][:, 3:5]))
-    return {joint: {'peak_deg': float(err[:, j].max()),
-                    'rms_deg': float(math.sqrt(float(np.mean(err[:, j] ** 2))))}
-            for j, joint in enumerate(('hip', 'knee'))}
+    return {
+        joint: {
+            'peak_deg': float(err[:, j].max()),
+            'rms_deg': float(math.sqrt(float(np.mean(err[:, j] ** 2)))),
+        }
+        for j, joint in enumerate(('hip', 'knee'))
+    }
 
 
 # -- what runs beside the graph -----------------------------------------------------------
+
 
 def _normal_scheduling():
     """Run in the child before exec: normal scheduling, not this process's SCHED_FIFO."""
@@ -118,10 +131,15 @@ def _normal_scheduling():
 def start_load(n=None):
     """One busy-loop process per CPU (or ``n``), at normal priority; their Popen objects."""
     n = n or os.cpu_count() or 1
-    return [subprocess.Popen([sys.executable, '-c', 'while True: pass'],
-                             stdin=subprocess.DEVNULL, start_new_session=True,
-                             preexec_fn=_normal_scheduling)
-            for _ in range(n)]
+    return [
+        subprocess.Popen(
+            [sys.executable, '-c', 'while True: pass'],
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+            preexec_fn=_normal_scheduling,
+        )
+        for _ in range(n)
+    ]
 
 
 def stop_load(procs):
@@ -183,9 +201,12 @@ class ProcessSampler:
                 continue
             t, rss, cpu = (np.asarray(col) for col in zip(*rows, strict=True))
             shares = cpu_shares(t, cpu)
-            out[name] = {'rss_first_mb': float(rss[0]), 'rss_last_mb': float(rss[-1]),
-                         'rss_slope_mb_per_10min': rss_slope_mb_per_10min(t, rss),
-                         'cpu_pct': [float(s) for s in shares]}
+            out[name] = {
+                'rss_first_mb': float(rss[0]),
+                'rss_last_mb': float(rss[-1]),
+                'rss_slope_mb_per_10min': rss_slope_mb_per_10min(t, rss),
+                'cpu_pct': [float(s) for s in shares],
+            }
         return out
 
 
@@ -203,8 +224,12 @@ def _monitor(context):
             self.statuses = []
             self.plant = {}
             self.estops = []
-            self.create_subscription(CoupleControllerState, 'controller_state',
-                                     lambda m: self.statuses.append(m.status), STATE_QOS)
+            self.create_subscription(
+                CoupleControllerState,
+                'controller_state',
+                lambda m: self.statuses.append(m.status),
+                STATE_QOS,
+            )
             self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)
 
         def _on_diag(self, msg):
@@ -220,10 +245,12 @@ def _monitor(context):
 
 # -- the runs -----------------------------------------------------------------------------
 
+
 def run(out_dir, minutes, soak=False, period_s=2.0, log=print):
     """Walk for ``minutes`` (loaded unless ``soak``); the figures."""
     from airgait_bringup.demo import run_live
     from airgait_common.realtime import RealtimeSettings, apply_realtime
+
     log(f'recorder scheduling: {apply_realtime(RealtimeSettings(RECORDER_PRIORITY))}')
 
     nodes = {}
@@ -237,8 +264,10 @@ def run(out_dir, minutes, soak=False, period_s=2.0, log=print):
     extra = [make_monitor]
     if soak:
         from airgait_bringup.bag import BagRecorder
-        extra.append(lambda context: BagRecorder(bag_path, topics=['/controller_state'],
-                                                 context=context))
+
+        extra.append(
+            lambda context: BagRecorder(bag_path, topics=['/controller_state'], context=context)
+        )
     load = []
 
     def on_walk(graph):
@@ -259,22 +288,38 @@ def run(out_dir, minutes, soak=False, period_s=2.0, log=print):
 
     cycles = max(1, int(math.ceil(minutes * 60.0 / period_s)))
     try:
-        data, period, ramp = run_live(out_dir, cycles=cycles, period_s=period_s,
-                                      extra_nodes=extra, on_walk=on_walk, log=progress)
+        data, period, ramp = run_live(
+            out_dir,
+            cycles=cycles,
+            period_s=period_s,
+            extra_nodes=extra,
+            on_walk=on_walk,
+            log=progress,
+        )
     finally:
         stop_load(load)
         if 'sampler' in nodes:
             nodes['sampler'].stop()
     from airgait_bringup.recorder import COLUMNS
-    np.savetxt(os.path.join(out_dir, 'trace.csv'), data, delimiter=',',
-               header=','.join(COLUMNS), comments='')
+
+    np.savetxt(
+        os.path.join(out_dir, 'trace.csv'),
+        data,
+        delimiter=',',
+        header=','.join(COLUMNS),
+        comments='',
+    )
     monitor = monitors[0]
     plant = monitor.plant
     result = {
-        'mode': 'soak' if soak else 'stress', 'minutes': minutes, 'period_s': period,
+        'mode': 'soak' if soak else 'stress',
+        'minutes': minutes,
+        'period_s': period,
         'walk_s': time.monotonic() - nodes.get('t0', time.monotonic()),
-        'load_processes': len(load), 'load_average': os.getloadavg()[0],
-        'tracking': tracking(data, period, ramp), 'control_steps': int(data.shape[0]),
+        'load_processes': len(load),
+        'load_average': os.getloadavg()[0],
+        'tracking': tracking(data, period, ramp),
+        'control_steps': int(data.shape[0]),
         **status_events(monitor.statuses),
         'watchdog_trips': int(plant.get('watchdog_trips', 0) or 0),
         'estops': monitor.estops,
@@ -283,43 +328,60 @@ def run(out_dir, minutes, soak=False, period_s=2.0, log=print):
     }
     if soak:
         from airgait_bringup.bag import read_topics
+
         states = read_topics(bag_path, ['/controller_state']).get('/controller_state', [])
-        result['bag'] = {'path': bag_path, 'controller_state': len(states),
-                         'missing': missing_steps(msg.step for _, msg in states)}
+        result['bag'] = {
+            'path': bag_path,
+            'controller_state': len(states),
+            'missing': missing_steps(msg.step for _, msg in states),
+        }
     return result
 
 
 def format_result(r):
     """The figures as printable lines."""
-    lines = [f'{r["mode"]}: live graph (200 Hz), {r["walk_s"] / 60:.1f} min walk at the '
-             f'{r["period_s"]:g} s cycle, {r["load_processes"]} load processes; load '
-             f'average {r["load_average"]:.2f} at the end (this machine as loaded now)',
-             f'  stale events {r["stale_events"]}, bridged gaps {r["bridged_gaps"]}, plant '
-             f'watchdog trips {r["watchdog_trips"]}, e-stops {len(r["estops"])}'
-             + (f' ({"; ".join(r["estops"])})' if r['estops'] else '')]
+    lines = [
+        f'{r["mode"]}: live graph (200 Hz), {r["walk_s"] / 60:.1f} min walk at the '
+        f'{r["period_s"]:g} s cycle, {r["load_processes"]} load processes; load '
+        f'average {r["load_average"]:.2f} at the end (this machine as loaded now)',
+        f'  stale events {r["stale_events"]}, bridged gaps {r["bridged_gaps"]}, plant '
+        f'watchdog trips {r["watchdog_trips"]}, e-stops {len(r["estops"])}'
+        + (f' ({"; ".join(r["estops"])})' if r['estops'] else ''),
+    ]
     for joint, m in r['tracking'].items():
-        lines.append(f'  {joint:5s} peak error {m["peak_deg"]:6.2f} deg   RMS {m["rms_deg"]:5.2f} '
-                     'deg')
+        lines.append(
+            f'  {joint:5s} peak error {m["peak_deg"]:6.2f} deg   RMS {m["rms_deg"]:5.2f} deg'
+        )
     if 'bag' in r:
-        lines.append(f'  controller_state in the bag: {r["bag"]["controller_state"]}, missing '
-                     f'by step number: {r["bag"]["missing"]}')
-    lines.append('  node               RSS MB first  last  slope MB/10 min | CPU % per minute: '
-                 'first  last   min   max')
+        lines.append(
+            f'  controller_state in the bag: {r["bag"]["controller_state"]}, missing '
+            f'by step number: {r["bag"]["missing"]}'
+        )
+    lines.append(
+        '  node               RSS MB first  last  slope MB/10 min | CPU % per minute: '
+        'first  last   min   max'
+    )
     for name, n in r['nodes'].items():
         slope = n['rss_slope_mb_per_10min']
         cpu = n['cpu_pct'] or [float('nan')]
-        lines.append(f'  {name:17s} {n["rss_first_mb"]:10.1f} {n["rss_last_mb"]:5.1f} '
-                     f'{"    -" if slope is None else f"{slope:+8.2f}":>15s} | '
-                     f'{cpu[0]:23.1f} {cpu[-1]:5.1f} {min(cpu):5.1f} {max(cpu):5.1f}')
+        lines.append(
+            f'  {name:17s} {n["rss_first_mb"]:10.1f} {n["rss_last_mb"]:5.1f} '
+            f'{"    -" if slope is None else f"{slope:+8.2f}":>15s} | '
+            f'{cpu[0]:23.1f} {cpu[-1]:5.1f} {min(cpu):5.1f} {max(cpu):5.1f}'
+        )
     return '\n'.join(lines)
 
 
 def add_arguments(parser):
     """The options of `airgait stress`."""
-    parser.add_argument('--minutes', type=float, default=None,
-                        help='walk length (default 10, with --soak 30)')
-    parser.add_argument('--soak', action='store_true',
-                        help='no load; record controller_state; memory and CPU over time')
+    parser.add_argument(
+        '--minutes', type=float, default=None, help='walk length (default 10, with --soak 30)'
+    )
+    parser.add_argument(
+        '--soak',
+        action='store_true',
+        help='no load; record controller_state; memory and CPU over time',
+    )
     parser.add_argument('--period', type=float, default=2.0, help='gait cycle, s')
     parser.add_argument('--results', default='results', help='folder for the results')
 
@@ -328,6 +390,7 @@ def main(args):
     """Entry point of ``airgait stress``."""
     from airgait_bringup.graph import install_sigterm_as_interrupt
     from airgait_bringup.results import results_folder
+
     install_sigterm_as_interrupt()
     minutes = args.minutes if args.minutes is not None else (30.0 if args.soak else 10.0)
     out = results_folder(args.results, 'soak' if args.soak else 'stress')

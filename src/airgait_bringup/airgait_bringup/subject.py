@@ -19,8 +19,7 @@ import os
 EXIT_BAD_INPUT = 2
 
 
-def write_subject_model(out, mass_kg, height_m, support, *, feed_forward=True,
-                        base_model=None):
+def write_subject_model(out, mass_kg, height_m, support, *, feed_forward=True, base_model=None):
     """Write the model YAML for a subject; return the mapping written."""
     import yaml
 
@@ -39,11 +38,13 @@ def write_subject_model(out, mass_kg, height_m, support, *, feed_forward=True,
         cfg['pam_fit'] = {'file': os.path.relpath(src, os.path.dirname(os.path.abspath(out)))}
         model_from_dict(cfg, os.path.dirname(os.path.abspath(out)))  # it loads, or raise
     with open(out, 'w', encoding='utf-8') as handle:
-        handle.write(f'# Written by `airgait subject --mass-kg {mass_kg:g} --height-m '
-                     f'{height_m:g} --bws {support:g}`.\n# Human segments: Winter, '
-                     '"Biomechanics and Motor Control of Human Movement", 4th ed. (2009), '
-                     'Table 4.1\n# (shank = "leg and foot"); passive joints: Riener & '
-                     'Edrich (1999), J. Biomech. 32:539-544.\n')
+        handle.write(
+            f'# Written by `airgait subject --mass-kg {mass_kg:g} --height-m '
+            f'{height_m:g} --bws {support:g}`.\n# Human segments: Winter, '
+            '"Biomechanics and Motor Control of Human Movement", 4th ed. (2009), '
+            'Table 4.1\n# (shank = "leg and foot"); passive joints: Riener & '
+            'Edrich (1999), J. Biomech. 32:539-544.\n'
+        )
         yaml.safe_dump(cfg, handle, sort_keys=False)
     return cfg
 
@@ -54,13 +55,16 @@ def main(args):
 
     out = args.out or 'subject.yaml'
     try:
-        write_subject_model(out, args.mass_kg, args.height_m, args.bws,
-                            feed_forward=not args.stance_feedback_only)
+        write_subject_model(
+            out, args.mass_kg, args.height_m, args.bws, feed_forward=not args.stance_feedback_only
+        )
     except ConfigError as exc:
         print(f'airgait subject: {exc}')
         return EXIT_BAD_INPUT
-    print(f'airgait subject: wrote {out} ({args.mass_kg:g} kg, {args.height_m:g} m, '
-          f'{100 * args.bws:g} % body-weight support)')
+    print(
+        f'airgait subject: wrote {out} ({args.mass_kg:g} kg, {args.height_m:g} m, '
+        f'{100 * args.bws:g} % body-weight support)'
+    )
     return 0
 
 
@@ -68,8 +72,12 @@ def add_arguments(parser):
     """The options of ``airgait subject``."""
     parser.add_argument('--mass-kg', type=float, required=True, help='body mass, kg')
     parser.add_argument('--height-m', type=float, required=True, help='body height, m')
-    parser.add_argument('--bws', type=float, default=0.5,
-                        help='body-weight support fraction 0..1 (default 0.5)')
+    parser.add_argument(
+        '--bws', type=float, default=0.5, help='body-weight support fraction 0..1 (default 0.5)'
+    )
     parser.add_argument('--out', help='YAML to write (default subject.yaml)')
-    parser.add_argument('--stance-feedback-only', action='store_true',
-                        help='do not feed the expected belt force forward in stance')
+    parser.add_argument(
+        '--stance-feedback-only',
+        action='store_true',
+        help='do not feed the expected belt force forward in stance',
+    )

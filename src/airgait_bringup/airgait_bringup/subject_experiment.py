@@ -61,18 +61,21 @@ def _prepare(name, config, cfg_dir, out_dir, seed):
     os.makedirs(models, exist_ok=True)
     support = config.treadmill['body_weight_support'] if config.treadmill else 0.0
     table = os.path.join(models, f'{name}_table.yaml')
-    write_subject_model(table, config.body.mass_kg, config.body.height_m, support,
-                        feed_forward=False)
+    write_subject_model(
+        table, config.body.mass_kg, config.body.height_m, support, feed_forward=False
+    )
     # The identification walk: feedback only in stance, so the commands stay off the
     # regulators' limit (the stance feed-forward clamps 40-50 % of the steps).
     law, plant, params = build(cfg_dir, seed=seed, subject=config, model_path=table)
-    trace = run_closed_loop(law, plant, RECORD_S, period_s=RECORD_PERIOD_S,
-                            control_rate_hz=params['rate_hz'])
+    trace = run_closed_loop(
+        law, plant, RECORD_S, period_s=RECORD_PERIOD_S, control_rate_hz=params['rate_hz']
+    )
     bag = os.path.join(out_dir, 'bags', name)
     shutil.rmtree(bag, ignore_errors=True)
     os.makedirs(os.path.dirname(bag), exist_ok=True)
     write_trace_bag(bag, trace)
     from airgait_control.model.identification import IdentificationError
+
     try:
         result, cfg, elapsed = identify_bag(bag, table)
     except IdentificationError as exc:
@@ -83,9 +86,12 @@ def _prepare(name, config, cfg_dir, out_dir, seed):
         cfg['pam_fit'] = {'file': os.path.join(cfg_dir, 'pam_fit.yaml')}
     else:
         refused = None
-    paths = {'table': table, 'identified': os.path.join(models, f'{name}_identified.yaml'),
-             'identified_fb': os.path.join(models, f'{name}_identified_fb.yaml'),
-             'true': os.path.join(models, f'{name}_true.yaml')}
+    paths = {
+        'table': table,
+        'identified': os.path.join(models, f'{name}_identified.yaml'),
+        'identified_fb': os.path.join(models, f'{name}_identified_fb.yaml'),
+        'true': os.path.join(models, f'{name}_true.yaml'),
+    }
     cfg['subject']['stance']['feed_forward'] = False
     write_model(paths['identified_fb'], cfg, bag)
     ff = copy.deepcopy(cfg)
@@ -93,29 +99,41 @@ def _prepare(name, config, cfg_dir, out_dir, seed):
     write_model(paths['identified'], ff, bag)
     sim = load_sim_config(os.path.join(cfg_dir, 'sim_plant_model.yaml'))
     viscous = tuple(f.viscous_nm_s_per_rad for f in sim.friction)
-    true = true_controller_model(config, read_yaml(os.path.join(cfg_dir,
-                                                                'airgait_model.yaml')),
-                                 viscous)
+    true = true_controller_model(
+        config, read_yaml(os.path.join(cfg_dir, 'airgait_model.yaml')), viscous
+    )
     true['pam_fit'] = {'file': os.path.relpath(os.path.join(cfg_dir, 'pam_fit.yaml'), models)}
     with open(paths['true'], 'w', encoding='utf-8') as handle:
         yaml.safe_dump(true, handle, sort_keys=False)
     truth = base_parameters(plant.dynamics.params)
-    truth.update({'hip_stiffness_scale': config.passive.hip_scale,
-                  'knee_stiffness_scale': config.passive.knee_scale,
-                  'hip_damping_nm_s_per_rad': config.passive.hip_damping_nm_s_per_rad
-                  + viscous[0],
-                  'knee_damping_nm_s_per_rad': config.passive.knee_damping_nm_s_per_rad
-                  + viscous[1]})
-    errors = None if result is None else \
-        {k: 100.0 * (result.theta[k] / v - 1.0) for k, v in truth.items()}
-    return paths, {'subject': name, 'errors_pct': errors, 'identify_s': elapsed,
-                   'theta': None if result is None else result.theta,
-                   'stderr': None if result is None else result.stderr, 'truth': truth,
-                   'spastic': config.spasticity is not None, 'refused': refused}
+    truth.update(
+        {
+            'hip_stiffness_scale': config.passive.hip_scale,
+            'knee_stiffness_scale': config.passive.knee_scale,
+            'hip_damping_nm_s_per_rad': config.passive.hip_damping_nm_s_per_rad + viscous[0],
+            'knee_damping_nm_s_per_rad': config.passive.knee_damping_nm_s_per_rad + viscous[1],
+        }
+    )
+    errors = (
+        None
+        if result is None
+        else {k: 100.0 * (result.theta[k] / v - 1.0) for k, v in truth.items()}
+    )
+    return paths, {
+        'subject': name,
+        'errors_pct': errors,
+        'identify_s': elapsed,
+        'theta': None if result is None else result.theta,
+        'stderr': None if result is None else result.stderr,
+        'truth': truth,
+        'spastic': config.spasticity is not None,
+        'refused': refused,
+    }
 
 
-def run_subjects(names=None, *, cycles=4, seed=1, out_dir='.', jobs=2, periods=PERIODS_S,
-                 progress=True):
+def run_subjects(
+    names=None, *, cycles=4, seed=1, out_dir='.', jobs=2, periods=PERIODS_S, progress=True
+):
     """Prepare every subject and run every condition; return (rows, identification)."""
     from airgait_bringup.experiment import run_sweep_specs
     from airgait_common.config_files import config_dir
@@ -126,8 +144,9 @@ def run_subjects(names=None, *, cycles=4, seed=1, out_dir='.', jobs=2, periods=P
     names = list(names or subjects)
     unknown = [n for n in names if n not in subjects]
     if unknown:
-        raise ValueError(f'unknown subject {unknown[0]!r} (config/subjects.yaml has '
-                         f'{", ".join(subjects)})')
+        raise ValueError(
+            f'unknown subject {unknown[0]!r} (config/subjects.yaml has {", ".join(subjects)})'
+        )
     specs, ident, paths = [], [], {}
     for name in names:
         p, info = _prepare(name, subjects[name], cfg_dir, out_dir, seed)
@@ -136,19 +155,39 @@ def run_subjects(names=None, *, cycles=4, seed=1, out_dir='.', jobs=2, periods=P
         for cond, (controller, overrides, variant) in CONDITIONS.items():
             for period in periods:
                 plot = period == 2.0 and cond in ('couple', 'couple_mono')
-                specs.append({'controller': controller, 'period_s': float(period),
-                              'cycles': cycles, 'seed': seed, 'settle_cycles': 1,
-                              'config_dir': cfg_dir, 'out_dir': out_dir, 'plot': plot,
-                              'overrides': overrides, 'subject': subjects[name],
-                              'model_path': p[variant], 'label': f'{name}_{cond}_{period:g}s',
-                              'plant_label': f'subject {name}',
-                              'meta': {'subject': name, 'condition': cond, 'model': variant}})
+                specs.append(
+                    {
+                        'controller': controller,
+                        'period_s': float(period),
+                        'cycles': cycles,
+                        'seed': seed,
+                        'settle_cycles': 1,
+                        'config_dir': cfg_dir,
+                        'out_dir': out_dir,
+                        'plot': plot,
+                        'overrides': overrides,
+                        'subject': subjects[name],
+                        'model_path': p[variant],
+                        'label': f'{name}_{cond}_{period:g}s',
+                        'plant_label': f'subject {name}',
+                        'meta': {'subject': name, 'condition': cond, 'model': variant},
+                    }
+                )
         if name == TARGET_SUBJECT:
-            specs.append({'controller': 'couple', 'period_s': 2.0, 'cycles': cycles,
-                          'seed': seed, 'settle_cycles': 1, 'config_dir': cfg_dir,
-                          'out_dir': None, 'subject': subjects[name],
-                          'model_path': p['true'],
-                          'meta': {'subject': name, 'condition': 'couple', 'model': 'true'}})
+            specs.append(
+                {
+                    'controller': 'couple',
+                    'period_s': 2.0,
+                    'cycles': cycles,
+                    'seed': seed,
+                    'settle_cycles': 1,
+                    'config_dir': cfg_dir,
+                    'out_dir': None,
+                    'subject': subjects[name],
+                    'model_path': p['true'],
+                    'meta': {'subject': name, 'condition': 'couple', 'model': 'true'},
+                }
+            )
     rows = run_sweep_specs(specs, jobs=jobs, progress=progress)
     for spec, row in zip(specs, rows, strict=True):
         row.update(spec['meta'])
@@ -164,36 +203,66 @@ def check_targets(rows):
     if ident:
         for joint in ('hip', 'knee'):
             v = ident[f'{joint}_rmse_deg']
-            checks.append({'target': f'{TARGET_SUBJECT}, couple, 2 s: RMSE <= 2 deg',
-                           'joint': joint, 'value': v, 'limit': TARGET_RMSE_DEG,
-                           'met': bool(v <= TARGET_RMSE_DEG)})
+            checks.append(
+                {
+                    'target': f'{TARGET_SUBJECT}, couple, 2 s: RMSE <= 2 deg',
+                    'joint': joint,
+                    'value': v,
+                    'limit': TARGET_RMSE_DEG,
+                    'met': bool(v <= TARGET_RMSE_DEG),
+                }
+            )
             s = ident[f'{joint}_time_shift_ms']
-            checks.append({'target': f'{TARGET_SUBJECT}, couple, 2 s: |shift| <= 30 ms',
-                           'joint': joint, 'value': s, 'limit': TARGET_SHIFT_MS,
-                           'met': bool(s is not None and abs(s) <= TARGET_SHIFT_MS)})
+            checks.append(
+                {
+                    'target': f'{TARGET_SUBJECT}, couple, 2 s: |shift| <= 30 ms',
+                    'joint': joint,
+                    'value': s,
+                    'limit': TARGET_SHIFT_MS,
+                    'met': bool(s is not None and abs(s) <= TARGET_SHIFT_MS),
+                }
+            )
             if true:
                 d = abs(v - true[f'{joint}_rmse_deg'])
-                checks.append({'target': f'{TARGET_SUBJECT}, couple, 2 s: |RMSE identified - '
-                                         'RMSE true model| <= 0.3 deg', 'joint': joint,
-                               'value': d, 'limit': TARGET_TRUE_DIFF_DEG,
-                               'met': bool(d <= TARGET_TRUE_DIFF_DEG)})
+                checks.append(
+                    {
+                        'target': f'{TARGET_SUBJECT}, couple, 2 s: |RMSE identified - '
+                        'RMSE true model| <= 0.3 deg',
+                        'joint': joint,
+                        'value': d,
+                        'limit': TARGET_TRUE_DIFF_DEG,
+                        'met': bool(d <= TARGET_TRUE_DIFF_DEG),
+                    }
+                )
     return checks
 
 
 def format_identification(ident):
     """Identification errors against the simulated truth, one line per subject."""
-    keys = ('a1_kgm2', 'a3_kgm2', 'beta_kgm', 'gamma_kgm', 'hip_stiffness_scale',
-            'knee_stiffness_scale', 'hip_damping_nm_s_per_rad', 'knee_damping_nm_s_per_rad')
+    keys = (
+        'a1_kgm2',
+        'a3_kgm2',
+        'beta_kgm',
+        'gamma_kgm',
+        'hip_stiffness_scale',
+        'knee_stiffness_scale',
+        'hip_damping_nm_s_per_rad',
+        'knee_damping_nm_s_per_rad',
+    )
     short = ('a1', 'a3', 'beta', 'gamma', 's_hip', 's_knee', 'b_hip', 'b_knee')
     lines = [f'{"subject":<20} ' + ' '.join(f'{s:>7}' for s in short) + '   (error vs truth, %)']
     for info in ident:
         if info['errors_pct'] is None:
-            lines.append(f'{info["subject"]:<20} identification refused ({info["refused"]}); '
-                         'runs with the table model')
+            lines.append(
+                f'{info["subject"]:<20} identification refused ({info["refused"]}); '
+                'runs with the table model'
+            )
             continue
-        lines.append(f'{info["subject"]:<20} ' + ' '.join(
-            f'{info["errors_pct"][k]:+7.1f}' for k in keys)
-            + ('   spastic (reflex not in the model)' if info['spastic'] else ''))
+        lines.append(
+            f'{info["subject"]:<20} '
+            + ' '.join(f'{info["errors_pct"][k]:+7.1f}' for k in keys)
+            + ('   spastic (reflex not in the model)' if info['spastic'] else '')
+        )
     return '\n'.join(lines)
 
 
@@ -201,9 +270,11 @@ def format_rows(rows):
     """The condition table, grouped by subject."""
     out = []
     for subject in dict.fromkeys(r['subject'] for r in rows):
-        group = [dict(r, controller=r['condition'] + ('' if r['model'] != 'true'
-                                                      else ' (true)'))
-                 for r in rows if r['subject'] == subject]
+        group = [
+            dict(r, controller=r['condition'] + ('' if r['model'] != 'true' else ' (true)'))
+            for r in rows
+            if r['subject'] == subject
+        ]
         out.append(f'subject {subject}\n{format_table(group)}')
     return '\n\n'.join(out)
 
@@ -211,23 +282,35 @@ def format_rows(rows):
 def plot_summary(path, rows, periods):
     """RMSE (hip, knee) per subject and condition at each gait cycle, one panel each."""
     import matplotlib
+
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     import numpy as np
 
     subjects = list(dict.fromkeys(r['subject'] for r in rows))
     conds = list(CONDITIONS)
-    fig, axes = plt.subplots(2, len(periods), figsize=(4.2 * len(periods), 6.5), sharey='row',
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        2, len(periods), figsize=(4.2 * len(periods), 6.5), sharey='row', squeeze=False
+    )
     for j, period in enumerate(periods):
         for i, joint in enumerate(('hip', 'knee')):
             ax = axes[i][j]
             width = 0.8 / len(conds)
             for c, cond in enumerate(conds):
-                vals = [next((r[f'{joint}_rmse_deg'] for r in rows
-                              if r['subject'] == s and r['condition'] == cond
-                              and r['period_s'] == period and r['model'] != 'true'),
-                             np.nan) for s in subjects]
+                vals = [
+                    next(
+                        (
+                            r[f'{joint}_rmse_deg']
+                            for r in rows
+                            if r['subject'] == s
+                            and r['condition'] == cond
+                            and r['period_s'] == period
+                            and r['model'] != 'true'
+                        ),
+                        np.nan,
+                    )
+                    for s in subjects
+                ]
                 ax.bar(np.arange(len(subjects)) + c * width, vals, width, label=cond)
             ax.set_xticks(np.arange(len(subjects)) + 0.4 - width / 2)
             ax.set_xticklabels(subjects, rotation=30, ha='right', fontsize=7)
@@ -235,8 +318,9 @@ def plot_summary(path, rows, periods):
             ax.set_ylabel('RMSE (deg)')
             ax.set_yscale('log')
     axes[0][0].legend(fontsize=7)
-    fig.suptitle('Tracking with a subject in the orthosis (offline harness, identified '
-                 'models)', fontsize=10)
+    fig.suptitle(
+        'Tracking with a subject in the orthosis (offline harness, identified models)', fontsize=10
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -250,8 +334,15 @@ def main(args, out_dir):
 
     periods = tuple(args.periods or PERIODS_S)
     names = None if args.subjects in (True, []) else args.subjects
-    rows, ident = run_subjects(names, cycles=args.cycles, seed=args.seed, out_dir=out_dir,
-                               jobs=args.jobs, periods=periods, progress=not args.quiet)
+    rows, ident = run_subjects(
+        names,
+        cycles=args.cycles,
+        seed=args.seed,
+        out_dir=out_dir,
+        jobs=args.jobs,
+        periods=periods,
+        progress=not args.quiet,
+    )
     checks = check_targets(rows)
     fields = ('subject', 'condition', 'model') + ROW_FIELDS
     with open(os.path.join(out_dir, 'table.csv'), 'w', newline='', encoding='utf-8') as f:
@@ -259,20 +350,37 @@ def main(args, out_dir):
         writer.writeheader()
         for r in rows:
             writer.writerow({k: ('' if r.get(k) is None else r[k]) for k in fields})
-    text = (format_rows(rows) + '\n\nidentification (62 s walk at 2 s, regulators given):\n'
-            + format_identification(ident) + '\n\ntargets:\n' + format_checks(checks))
+    text = (
+        format_rows(rows)
+        + '\n\nidentification (62 s walk at 2 s, regulators given):\n'
+        + format_identification(ident)
+        + '\n\ntargets:\n'
+        + format_checks(checks)
+    )
     with open(os.path.join(out_dir, 'table.txt'), 'w', encoding='utf-8') as f:
         f.write(text + '\n')
     with open(os.path.join(out_dir, 'results.json'), 'w', encoding='utf-8') as f:
-        json.dump({'rows': rows, 'identification': ident, 'targets': checks,
-                   'settings': {'periods_s': list(periods), 'cycles': args.cycles,
-                                'seed': args.seed, 'speeds_m_s': SPEEDS_M_S,
-                                'plant': 'offline harness with a subject '
-                                         '(config/subjects.yaml)'}}, f, indent=2,
-                  default=float)
+        json.dump(
+            {
+                'rows': rows,
+                'identification': ident,
+                'targets': checks,
+                'settings': {
+                    'periods_s': list(periods),
+                    'cycles': args.cycles,
+                    'seed': args.seed,
+                    'speeds_m_s': SPEEDS_M_S,
+                    'plant': 'offline harness with a subject (config/subjects.yaml)',
+                },
+            },
+            f,
+            indent=2,
+            default=float,
+        )
     if not args.no_plots:
         plot_summary(os.path.join(out_dir, 'summary.png'), rows, periods)
     print(text)
-    print(f'wrote table.csv, table.txt, results.json{"" if args.no_plots else ", PNGs"} '
-          f'to {out_dir}')
+    print(
+        f'wrote table.csv, table.txt, results.json{"" if args.no_plots else ", PNGs"} to {out_dir}'
+    )
     return 0

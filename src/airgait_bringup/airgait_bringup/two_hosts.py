@@ -52,6 +52,7 @@ RECORDER_PRIORITY = 30
 
 # -- the figures (no ROS) -------------------------------------------------------------------
 
+
 def cut_figures(cut, arrivals, setpoints, states, samples, safety):
     """What one link cut did, from the two recordings.
 
@@ -95,14 +96,19 @@ def cut_figures(cut, arrivals, setpoints, states, samples, safety):
     after = [a for a in arrivals if a[0] > up]
     fresh = [a for a in after if a[1] >= down_wall]
     sample = next((t for t in samples if t > up), None)
-    out = {'cut_ms': 1e3 * (up - down),
-           'last_command_before_cut_ms': None if last_s is None else 1e3 * (down - last_s),
-           'hold_ms': None, 'safe_ms': None, 'ramp_fall_kpa': 0.0, 'ramp_rate_pa_per_s': 0.0,
-           'first_sample_after_ms': None if sample is None else 1e3 * (sample - up),
-           'first_command_after_ms': 1e3 * (fresh[0][0] - up) if fresh else None,
-           'late_commands': sum(1 for a in after if a[1] < down_wall),
-           'controller_commanding_after_ms': None,
-           'stale_states': sum(1 for t, ok, _ in states if down < t <= up and not ok)}
+    out = {
+        'cut_ms': 1e3 * (up - down),
+        'last_command_before_cut_ms': None if last_s is None else 1e3 * (down - last_s),
+        'hold_ms': None,
+        'safe_ms': None,
+        'ramp_fall_kpa': 0.0,
+        'ramp_rate_pa_per_s': 0.0,
+        'first_sample_after_ms': None if sample is None else 1e3 * (sample - up),
+        'first_command_after_ms': 1e3 * (fresh[0][0] - up) if fresh else None,
+        'late_commands': sum(1 for a in after if a[1] < down_wall),
+        'controller_commanding_after_ms': None,
+        'stale_states': sum(1 for t, ok, _ in states if down < t <= up and not ok),
+    }
     if last_s is not None:
         resumed = next((t for t, _ in after), math.inf)
         window = [(t, sp, lost) for t, sp, lost in setpoints if last_s <= t <= resumed]
@@ -115,8 +121,9 @@ def cut_figures(cut, arrivals, setpoints, states, samples, safety):
                 fall = max(h - v for h, v in zip(held, sp, strict=True))
                 out['ramp_fall_kpa'] = max(out['ramp_fall_kpa'], fall / 1e3)
                 if t - t_expired >= RATE_WINDOW_S and fall > 0.0:
-                    out['ramp_rate_pa_per_s'] = max(out['ramp_rate_pa_per_s'],
-                                                    fall / (t - t_expired))
+                    out['ramp_rate_pa_per_s'] = max(
+                        out['ramp_rate_pa_per_s'], fall / (t - t_expired)
+                    )
                 if out['safe_ms'] is None and all(v <= safety['safe_pa'] for v in sp):
                     out['safe_ms'] = 1e3 * (t - last_s)
     back = next((t for t, ok, _ in states if t > up and ok), None)
@@ -126,30 +133,38 @@ def cut_figures(cut, arrivals, setpoints, states, samples, safety):
 
 def format_figures(rows, loadavg):
     """The figures of every cut as a printable table."""
+
     def ms(v):
         return '     -' if v is None else f'{v:6.1f}'
-    lines = [f'link cuts between two hosts (network namespaces, veth, Fast DDS unicast peers; '
-             f'load average {loadavg:.2f})',
-             '  cut ms | last cmd before  hold    safe  ramp kPa MPa/s | after carrier up: '
-             'joint_states  commanding  cmd at plant | late cmds  e-stop | carrier ms']
+
+    lines = [
+        f'link cuts between two hosts (network namespaces, veth, Fast DDS unicast peers; '
+        f'load average {loadavg:.2f})',
+        '  cut ms | last cmd before  hold    safe  ramp kPa MPa/s | after carrier up: '
+        'joint_states  commanding  cmd at plant | late cmds  e-stop | carrier ms',
+    ]
     for r in rows:
-        lines.append(f'  {r["cut_ms"]:6.0f} | {ms(r["last_command_before_cut_ms"])} ms '
-                     f'{ms(r["hold_ms"])} {ms(r["safe_ms"])} {r["ramp_fall_kpa"]:8.0f} '
-                     f'{r["ramp_rate_pa_per_s"] / 1e6:5.2f} | '
-                     f'{ms(r["first_sample_after_ms"])} ms   '
-                     f'{ms(r["controller_commanding_after_ms"])} ms '
-                     f'{ms(r["first_command_after_ms"])} ms | '
-                     f'{r["late_commands"]:9d}  {r["estop"] or "none"} | '
-                     f'{r["carrier_ms"]:5.0f}')
+        lines.append(
+            f'  {r["cut_ms"]:6.0f} | {ms(r["last_command_before_cut_ms"])} ms '
+            f'{ms(r["hold_ms"])} {ms(r["safe_ms"])} {r["ramp_fall_kpa"]:8.0f} '
+            f'{r["ramp_rate_pa_per_s"] / 1e6:5.2f} | '
+            f'{ms(r["first_sample_after_ms"])} ms   '
+            f'{ms(r["controller_commanding_after_ms"])} ms '
+            f'{ms(r["first_command_after_ms"])} ms | '
+            f'{r["late_commands"]:9d}  {r["estop"] or "none"} | '
+            f'{r["carrier_ms"]:5.0f}'
+        )
     return '\n'.join(lines)
 
 
 # -- the two recorders (each runs on its host) -------------------------------------------
 
+
 def _plant_side(out_path, ros_args):
     """sim_plant with every command arrival and set-point recorded; JSON at exit."""
     from airgait_common.node_helpers import run_node
     from airgait_sim.nodes.sim_plant import SimPlantNode
+
     arrivals, setpoints, estops = [], [], []
 
     class RecordedPlant(SimPlantNode):
@@ -166,11 +181,17 @@ def _plant_side(out_path, ros_args):
 
         def record(sp):
             g = node.guard
-            setpoints.append((time.monotonic(), [float(v) for v in sp],
-                              bool(g.ramping or (g.vented and g.last_valid_s is not None))))
+            setpoints.append(
+                (
+                    time.monotonic(),
+                    [float(v) for v in sp],
+                    bool(g.ramping or (g.vented and g.last_valid_s is not None)),
+                )
+            )
             if node.guard.estop_reason is not None and not estops:
                 estops.append((time.monotonic(), node.guard.estop_reason))
             return apply(sp)
+
         node.plant.set_pressure_command = record
         return node
 
@@ -187,15 +208,18 @@ def _control_side(out_path):
 
     from airgait_common.node_helpers import SENSOR_QOS, STATE_QOS, run_node
     from airgait_msgs.msg import CoupleControllerState
+
     states, samples = [], []
 
     class StateLog(Node):
         def __init__(self):
             super().__init__('airgait_two_hosts_recorder')
-            self.create_subscription(CoupleControllerState, 'controller_state', self._on,
-                                     STATE_QOS)
-            self.create_subscription(JointState, 'joint_states',
-                                     lambda _: samples.append(time.monotonic()), SENSOR_QOS)
+            self.create_subscription(
+                CoupleControllerState, 'controller_state', self._on, STATE_QOS
+            )
+            self.create_subscription(
+                JointState, 'joint_states', lambda _: samples.append(time.monotonic()), SENSOR_QOS
+            )
 
         def _on(self, msg):
             states.append((time.monotonic(), bool(msg.commanding), msg.status))
@@ -206,6 +230,7 @@ def _control_side(out_path):
         # Scheduled as the controller it watches, so what it sees is the controller's
         # timing, not a normal-priority process's on a loaded machine.
         from airgait_common.realtime import RealtimeSettings, apply_realtime
+
         node = StateLog()
         done = apply_realtime(RealtimeSettings(RECORDER_PRIORITY))
         node.get_logger().info(f'scheduling: {done}')
@@ -218,6 +243,7 @@ def _control_side(out_path):
 
 
 # -- the two hosts ------------------------------------------------------------------------
+
 
 class NetworkError(RuntimeError):
     """The namespaces or the veth pair could not be set up (not root, no ``ip``)."""
@@ -257,18 +283,32 @@ class TwoHosts:
         _ip('netns', 'add', CONTROL_NS)
         _ip('netns', 'add', PLANT_NS)
         _ip('link', 'add', CONTROL_DEV, 'type', 'veth', 'peer', 'name', PLANT_DEV)
-        for ns, dev, addr in ((CONTROL_NS, CONTROL_DEV, CONTROL_IP),
-                              (PLANT_NS, PLANT_DEV, PLANT_IP)):
+        for ns, dev, addr in (
+            (CONTROL_NS, CONTROL_DEV, CONTROL_IP),
+            (PLANT_NS, PLANT_DEV, PLANT_IP),
+        ):
             _ip('link', 'set', dev, 'netns', ns)
             _ip('-n', ns, 'addr', 'add', f'{addr}/{PREFIX_LEN}', 'dev', dev)
             _ip('-n', ns, 'link', 'set', 'lo', 'up')
             _ip('-n', ns, 'link', 'set', dev, 'up')
         if self.static_neighbours:
             for ns, dev, peer_ns, peer_dev, peer_ip in (
-                    (CONTROL_NS, CONTROL_DEV, PLANT_NS, PLANT_DEV, PLANT_IP),
-                    (PLANT_NS, PLANT_DEV, CONTROL_NS, CONTROL_DEV, CONTROL_IP)):
-                _ip('-n', ns, 'neigh', 'replace', peer_ip, 'lladdr', _mac(peer_ns, peer_dev),
-                    'dev', dev, 'nud', 'permanent')
+                (CONTROL_NS, CONTROL_DEV, PLANT_NS, PLANT_DEV, PLANT_IP),
+                (PLANT_NS, PLANT_DEV, CONTROL_NS, CONTROL_DEV, CONTROL_IP),
+            ):
+                _ip(
+                    '-n',
+                    ns,
+                    'neigh',
+                    'replace',
+                    peer_ip,
+                    'lladdr',
+                    _mac(peer_ns, peer_dev),
+                    'dev',
+                    dev,
+                    'nud',
+                    'permanent',
+                )
         return self
 
     def __exit__(self, *exc):
@@ -296,9 +336,15 @@ class TwoHosts:
         """
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
-            states = [subprocess.run(['ip', '-n', ns, '-o', 'link', 'show', dev],
-                                     capture_output=True, text=True, timeout=5).stdout
-                      for ns, dev in ((CONTROL_NS, CONTROL_DEV), (PLANT_NS, PLANT_DEV))]
+            states = [
+                subprocess.run(
+                    ['ip', '-n', ns, '-o', 'link', 'show', dev],
+                    capture_output=True,
+                    text=True,
+                    timeout=5,
+                ).stdout
+                for ns, dev in ((CONTROL_NS, CONTROL_DEV), (PLANT_NS, PLANT_DEV))
+            ]
             if all(' state UP ' in line for line in states):
                 return time.monotonic()
             time.sleep(0.002)
@@ -311,8 +357,9 @@ class TwoHosts:
 
 
 def _mac(ns, dev):
-    out = subprocess.run(['ip', '-n', ns, '-o', 'link', 'show', dev], capture_output=True,
-                         text=True, timeout=10).stdout.split()
+    out = subprocess.run(
+        ['ip', '-n', ns, '-o', 'link', 'show', dev], capture_output=True, text=True, timeout=10
+    ).stdout.split()
     return out[out.index('link/ether') + 1]
 
 
@@ -322,8 +369,14 @@ class _Lines:
     def __init__(self, argv, env, log_path):
         self.lines = []
         self._log = open(log_path, 'w', encoding='utf-8')  # noqa: SIM115
-        self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                     text=True, env=env, start_new_session=True)
+        self.proc = subprocess.Popen(
+            argv,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            env=env,
+            start_new_session=True,
+        )
         threading.Thread(target=self._read, daemon=True).start()
 
     def _read(self):
@@ -358,45 +411,73 @@ def _wait(predicate, timeout_s, what, procs):
     raise NetworkError(f'timed out waiting for {what}')
 
 
-def run(out_dir, cuts_s=(0.2, 2.0), period_s=2.0, amplitude=0.5, static_neighbours=False,
-        log=print):
+def run(
+    out_dir, cuts_s=(0.2, 2.0), period_s=2.0, amplitude=0.5, static_neighbours=False, log=print
+):
     """Walk on two hosts, cut the link for each of ``cuts_s``; the figures of every cut."""
     from airgait_bringup.demo import graph_specs
     from airgait_bringup.graph import NodeGraph
     from airgait_common.config_files import config_dir, read_yaml
+
     config = config_dir()
     profile = os.path.join(config, PROFILE)
-    env = dict(os.environ, FASTDDS_DEFAULT_PROFILES_FILE=profile,
-               FASTRTPS_DEFAULT_PROFILES_FILE=profile, ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET')
+    env = dict(
+        os.environ,
+        FASTDDS_DEFAULT_PROFILES_FILE=profile,
+        FASTRTPS_DEFAULT_PROFILES_FILE=profile,
+        ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET',
+    )
     env.pop('ROS_STATIC_PEERS', None)
     safety_cfg = read_yaml(os.path.join(config, 'safety.yaml'))
-    safety = {'watchdog_timeout_s': safety_cfg['watchdog_timeout_s'],
-              'safe_pa': safety_cfg['pressure']['safe_pa'],
-              'max_pa': safety_cfg['pressure']['max_pa'],
-              'command_loss_ramp_pa_per_s': safety_cfg['command_loss_ramp_pa_per_s']}
+    safety = {
+        'watchdog_timeout_s': safety_cfg['watchdog_timeout_s'],
+        'safe_pa': safety_cfg['pressure']['safe_pa'],
+        'max_pa': safety_cfg['pressure']['max_pa'],
+        'command_loss_ramp_pa_per_s': safety_cfg['command_loss_ramp_pa_per_s'],
+    }
     os.makedirs(out_dir, exist_ok=True)
     plant_json = os.path.join(out_dir, 'orthosis_pc.json')
     control_json = os.path.join(out_dir, 'control_pc.json')
     py = [sys.executable, '-m', 'airgait_bringup.two_hosts']
     cuts, carrier_ms = [], []
     with TwoHosts(static_neighbours) as hosts:
-        graph = NodeGraph(graph_specs(config, {'gait_reference': {
-            'period_s': period_s, 'amplitude_scale': amplitude}})[:2],
-                          os.path.join(out_dir, 'logs'), env=env,
-                          prefix=hosts.prefix(CONTROL_NS))
+        graph = NodeGraph(
+            graph_specs(
+                config, {'gait_reference': {'period_s': period_s, 'amplitude_scale': amplitude}}
+            )[:2],
+            os.path.join(out_dir, 'logs'),
+            env=env,
+            prefix=hosts.prefix(CONTROL_NS),
+        )
         plant = recorder = None
         try:
-            plant = _Lines(hosts.prefix(PLANT_NS) + py + [
-                '--plant-side', plant_json, '--ros-args', '--params-file',
-                os.path.join(config, 'sim_plant.yaml')], env,
-                os.path.join(out_dir, 'orthosis_pc.log'))
-            recorder = _Lines(hosts.prefix(CONTROL_NS) + py + ['--control-side', control_json],
-                              env, os.path.join(out_dir, 'control_pc.log'))
+            plant = _Lines(
+                hosts.prefix(PLANT_NS)
+                + py
+                + [
+                    '--plant-side',
+                    plant_json,
+                    '--ros-args',
+                    '--params-file',
+                    os.path.join(config, 'sim_plant.yaml'),
+                ],
+                env,
+                os.path.join(out_dir, 'orthosis_pc.log'),
+            )
+            recorder = _Lines(
+                hosts.prefix(CONTROL_NS) + py + ['--control-side', control_json],
+                env,
+                os.path.join(out_dir, 'control_pc.log'),
+            )
             graph.start()
             procs = [plant.proc, recorder.proc, *graph.procs.values()]
             log('two hosts up; waiting for the controller to command across the link')
-            _wait(lambda: recorder.seen('COMMANDING') and plant.seen('COMMAND '), 90.0,
-                  'the first command across the link', procs)
+            _wait(
+                lambda: recorder.seen('COMMANDING') and plant.seen('COMMAND '),
+                90.0,
+                'the first command across the link',
+                procs,
+            )
             time.sleep(SETTLE_S)
             for seconds in cuts_s:
                 down_wall = time.time()
@@ -406,8 +487,10 @@ def run(out_dir, cuts_s=(0.2, 2.0), period_s=2.0, amplitude=0.5, static_neighbou
                 up = hosts.carrier()
                 cuts.append((down, up, down_wall))
                 carrier_ms.append(1e3 * (up - asked))
-                log(f'  link down for {1e3 * (up - down):.0f} ms (carrier '
-                    f'{carrier_ms[-1]:.0f} ms after `ip link set up`)')
+                log(
+                    f'  link down for {1e3 * (up - down):.0f} ms (carrier '
+                    f'{carrier_ms[-1]:.0f} ms after `ip link set up`)'
+                )
                 time.sleep(AFTER_CUT_S)
             dead = [p.args for p in procs if p.poll() is not None]
             if dead:
@@ -431,25 +514,38 @@ def run(out_dir, cuts_s=(0.2, 2.0), period_s=2.0, amplitude=0.5, static_neighbou
     rows = []
     for cut in cuts:
         row = cut_figures(cut, arrivals, setpoints, states, control_rec['samples'], safety)
-        row['estop'] = next((reason for t, reason in estops if t <= cut[1] + AFTER_CUT_S),
-                            None)
+        row['estop'] = next((reason for t, reason in estops if t <= cut[1] + AFTER_CUT_S), None)
         row['carrier_ms'] = carrier_ms[len(rows)]
         rows.append(row)
-    return {'cuts': rows, 'safety': safety, 'exit_codes': codes,
-            'estops': estops, 'setpoints': len(setpoints), 'arrivals': len(arrivals)}
+    return {
+        'cuts': rows,
+        'safety': safety,
+        'exit_codes': codes,
+        'estops': estops,
+        'setpoints': len(setpoints),
+        'arrivals': len(arrivals),
+    }
 
 
 def add_arguments(parser):
     """The options of `airgait two-hosts`."""
-    parser.add_argument('--cuts', default='0.2,2',
-                        help='link cuts, s, comma-separated (default 0.2,2)')
+    parser.add_argument(
+        '--cuts', default='0.2,2', help='link cuts, s, comma-separated (default 0.2,2)'
+    )
     parser.add_argument('--period', type=float, default=2.0, help='gait cycle, s')
-    parser.add_argument('--amplitude', type=float, default=0.5,
-                        help='gait amplitude scale (default 0.5: a cut unloads the muscles '
-                             'and the leg swings; at full amplitude it reaches the hip soft '
-                             'limit and latches the e-stop in some runs, which ends the walk)')
-    parser.add_argument('--static-neighbours', action='store_true',
-                        help='permanent ARP entries for the peer on both hosts')
+    parser.add_argument(
+        '--amplitude',
+        type=float,
+        default=0.5,
+        help='gait amplitude scale (default 0.5: a cut unloads the muscles '
+        'and the leg swings; at full amplitude it reaches the hip soft '
+        'limit and latches the e-stop in some runs, which ends the walk)',
+    )
+    parser.add_argument(
+        '--static-neighbours',
+        action='store_true',
+        help='permanent ARP entries for the peer on both hosts',
+    )
     parser.add_argument('--results', default='results', help='folder for the results')
     parser.add_argument('--plant-side', help=argparse.SUPPRESS)
     parser.add_argument('--control-side', help=argparse.SUPPRESS)
@@ -462,6 +558,7 @@ def main(args, ros_args=()):
     if args.control_side:
         return _control_side(args.control_side)
     from airgait_bringup.results import ToolError, results_folder
+
     problem = why_unavailable()
     if problem:
         raise ToolError(f'two hosts need network namespaces: {problem}')
@@ -482,6 +579,6 @@ if __name__ == '__main__':
     _parser = argparse.ArgumentParser(prog='airgait two-hosts')
     add_arguments(_parser)
     _argv = sys.argv[1:]
-    _ros = _argv[_argv.index('--ros-args') + 1:] if '--ros-args' in _argv else []
-    _own = _argv[:_argv.index('--ros-args')] if '--ros-args' in _argv else _argv
+    _ros = _argv[_argv.index('--ros-args') + 1 :] if '--ros-args' in _argv else []
+    _own = _argv[: _argv.index('--ros-args')] if '--ros-args' in _argv else _argv
     raise SystemExit(main(_parser.parse_args(_own), _ros))

@@ -106,13 +106,11 @@ class Calibration:
 
     def outputs(self, pressures_pa):
         """Six command signals (V) for six pressures (Pa)."""
-        return tuple(reg.output(p) for reg, p in zip(self.regulators, pressures_pa,
-                                                      strict=True))
+        return tuple(reg.output(p) for reg, p in zip(self.regulators, pressures_pa, strict=True))
 
     def pressures(self, outputs_v):
         """Six pressures (Pa) the regulators make for six command signals (V)."""
-        return tuple(reg.pressure(v) for reg, v in zip(self.regulators, outputs_v,
-                                                        strict=True))
+        return tuple(reg.pressure(v) for reg, v in zip(self.regulators, outputs_v, strict=True))
 
     @classmethod
     def load(cls, path):
@@ -126,8 +124,10 @@ class Calibration:
             raise ConfigError(f'{source or "calibration"}: expected a mapping')
         unknown = sorted(set(map(str, data)) - set(TOP_LEVEL_KEYS))
         if unknown:
-            raise ConfigError(f'{", ".join(unknown)}: unknown key(s) in the calibration '
-                              f'(expected {", ".join(TOP_LEVEL_KEYS)})')
+            raise ConfigError(
+                f'{", ".join(unknown)}: unknown key(s) in the calibration '
+                f'(expected {", ".join(TOP_LEVEL_KEYS)})'
+            )
         pots_cfg = get_mapping(data, 'potentiometers', '')
         pots = []
         for joint in JOINTS:
@@ -136,22 +136,27 @@ class Calibration:
             sign = cfg.get('sign')
             if isinstance(sign, bool) or sign not in (1, -1):
                 raise ConfigError(f'{where}.sign: expected 1 or -1, got {sign!r}')
-            pots.append(PotCalibration(
-                offset_v=get_number(cfg, 'offset_v', where, minimum=-20.0, maximum=20.0),
-                gain_rad_per_v=get_number(cfg, 'gain_rad_per_v', where, positive=True,
-                                          maximum=100.0),
-                sign=int(sign)))
+            pots.append(
+                PotCalibration(
+                    offset_v=get_number(cfg, 'offset_v', where, minimum=-20.0, maximum=20.0),
+                    gain_rad_per_v=get_number(
+                        cfg, 'gain_rad_per_v', where, positive=True, maximum=100.0
+                    ),
+                    sign=int(sign),
+                )
+            )
         adc = get_mapping(data, 'adc', '')
         low = get_number(adc, 'rail_low_v', 'adc', minimum=-20.0, maximum=20.0)
         high = get_number(adc, 'rail_high_v', 'adc', minimum=-20.0, maximum=20.0)
         if not low < high:
-            raise ConfigError(f'adc.rail_high_v: must be > adc.rail_low_v ({low:g}), '
-                              f'got {high:g}')
+            raise ConfigError(f'adc.rail_high_v: must be > adc.rail_low_v ({low:g}), got {high:g}')
         regs_cfg = get_mapping(data, 'regulators', '')
         unknown = sorted(set(regs_cfg) - set(MUSCLES))
         if unknown:
-            raise ConfigError(f'regulators: unknown muscle(s) {", ".join(map(str, unknown))} '
-                              f'(expected {", ".join(MUSCLES)})')
+            raise ConfigError(
+                f'regulators: unknown muscle(s) {", ".join(map(str, unknown))} '
+                f'(expected {", ".join(MUSCLES)})'
+            )
         regs = []
         for muscle in MUSCLES:
             where = f'regulators.{muscle}'
@@ -161,21 +166,24 @@ class Calibration:
             v_lo = get_number(cfg, 'output_min_v', where, minimum=-10.0, maximum=24.0)
             v_hi = get_number(cfg, 'output_max_v', where, minimum=-10.0, maximum=24.0)
             if not p_hi > p_lo:
-                raise ConfigError(f'{where}.pressure_max_pa: must be > pressure_min_pa '
-                                  f'({p_lo:g}), got {p_hi:g}')
+                raise ConfigError(
+                    f'{where}.pressure_max_pa: must be > pressure_min_pa ({p_lo:g}), got {p_hi:g}'
+                )
             # A regulator whose pressure falls with its signal would turn every clamp into
             # its opposite: refuse it rather than invert it silently.
             if not v_hi > v_lo:
-                raise ConfigError(f'{where}.output_max_v: must be > output_min_v '
-                                  f'({v_lo:g}), got {v_hi:g}')
+                raise ConfigError(
+                    f'{where}.output_max_v: must be > output_min_v ({v_lo:g}), got {v_hi:g}'
+                )
             regs.append(RegulatorCalibration(p_lo, p_hi, v_lo, v_hi))
         nominal = data.get('nominal', False)
         if not isinstance(nominal, bool):
             raise ConfigError(f'nominal: expected true or false, got {nominal!r}')
         return cls(tuple(pots), low, high, tuple(regs), source, nominal)
 
-    def check_against(self, *, max_pressure_pa, safe_pressure_pa, soft_limits_rad,
-                      max_output_v=None):
+    def check_against(
+        self, *, max_pressure_pa, safe_pressure_pa, soft_limits_rad, max_output_v=None
+    ):
         """Raise ConfigError if the bridge's limits do not fit this calibration.
 
         Parameters
@@ -193,41 +201,50 @@ class Calibration:
                 raise ConfigError(
                     f'{where}: regulators.{muscle}.pressure_max_pa is {reg.pressure_max_pa:g}'
                     f' Pa, below max_pressure_pa {max_pressure_pa:g} Pa: the clamp would '
-                    'allow pressures the regulator cannot be told to make')
+                    'allow pressures the regulator cannot be told to make'
+                )
             if safe_pressure_pa < reg.pressure_min_pa:
                 raise ConfigError(
                     f'{where}: regulators.{muscle}.pressure_min_pa is {reg.pressure_min_pa:g}'
-                    f' Pa, above safe_pressure_pa {safe_pressure_pa:g} Pa: it cannot vent')
+                    f' Pa, above safe_pressure_pa {safe_pressure_pa:g} Pa: it cannot vent'
+                )
             if max_output_v is not None and reg.output_max_v > max_output_v + 1e-9:
                 raise ConfigError(
                     f'{where}: regulators.{muscle}.output_max_v {reg.output_max_v:g} V is '
-                    f'above what the device can output ({max_output_v:g} V)')
+                    f'above what the device can output ({max_output_v:g} V)'
+                )
         # Each soft limit must be visible as a reading strictly inside the rails, or a
         # leg past the limit could read as an open wire (or the limit never trip).
         hip_min, hip_max, knee_min, knee_max = soft_limits_rad
-        for joint, pot, bounds in ((JOINTS[0], self.pots[0], (hip_min, hip_max)),
-                                   (JOINTS[1], self.pots[1], (knee_min, knee_max))):
+        for joint, pot, bounds in (
+            (JOINTS[0], self.pots[0], (hip_min, hip_max)),
+            (JOINTS[1], self.pots[1], (knee_min, knee_max)),
+        ):
             for q in bounds:
                 v = pot.volts(q)
                 if not self.rail_low_v < v < self.rail_high_v:
                     raise ConfigError(
                         f'{where}: the {joint} soft limit {math.degrees(q):.1f} deg reads '
                         f'{v:.3f} V, outside the ADC rails {self.rail_low_v:g}..'
-                        f'{self.rail_high_v:g} V: check potentiometers.{joint} or the limit')
+                        f'{self.rail_high_v:g} V: check potentiometers.{joint} or the limit'
+                    )
 
     def to_mapping(self, recorded=None):
         """The calibration as a plain mapping (what :meth:`from_mapping` reads back)."""
         data = {
             'potentiometers': {
-                joint: {'offset_v': float(pot.offset_v),
-                        'gain_rad_per_v': float(pot.gain_rad_per_v),
-                        'sign': int(pot.sign)}
-                for joint, pot in zip(JOINTS, self.pots, strict=True)},
-            'adc': {'rail_low_v': float(self.rail_low_v),
-                    'rail_high_v': float(self.rail_high_v)},
+                joint: {
+                    'offset_v': float(pot.offset_v),
+                    'gain_rad_per_v': float(pot.gain_rad_per_v),
+                    'sign': int(pot.sign),
+                }
+                for joint, pot in zip(JOINTS, self.pots, strict=True)
+            },
+            'adc': {'rail_low_v': float(self.rail_low_v), 'rail_high_v': float(self.rail_high_v)},
             'regulators': {
                 muscle: dataclasses.asdict(reg)
-                for muscle, reg in zip(MUSCLES, self.regulators, strict=True)},
+                for muscle, reg in zip(MUSCLES, self.regulators, strict=True)
+            },
         }
         if self.nominal:
             data['nominal'] = True
@@ -237,15 +254,18 @@ class Calibration:
 
     def dump(self, path, recorded=None):
         """Write the calibration YAML to ``path`` (with a header saying what it is)."""
-        header = ('# AIRGAIT orthosis calibration (see src/airgait_hw/README.md, '
-                  '"Calibration").\n'
-                  '# angle_rad = sign * gain_rad_per_v * (volts - offset_v); regulators '
-                  'linear between\n# (pressure_min_pa, output_min_v) and '
-                  '(pressure_max_pa, output_max_v).\n')
+        header = (
+            '# AIRGAIT orthosis calibration (see src/airgait_hw/README.md, '
+            '"Calibration").\n'
+            '# angle_rad = sign * gain_rad_per_v * (volts - offset_v); regulators '
+            'linear between\n# (pressure_min_pa, output_min_v) and '
+            '(pressure_max_pa, output_max_v).\n'
+        )
         with open(path, 'w', encoding='utf-8') as handle:
             handle.write(header)
-            yaml.safe_dump(self.to_mapping(recorded), handle, sort_keys=False,
-                           default_flow_style=False)
+            yaml.safe_dump(
+                self.to_mapping(recorded), handle, sort_keys=False, default_flow_style=False
+            )
 
 
 def pots_from_two_poses(pose_a_rad, volts_a, pose_b_rad, volts_b):
@@ -273,12 +293,16 @@ def pots_from_two_poses(pose_a_rad, volts_a, pose_b_rad, volts_b):
         dq = pose_b_rad[i] - pose_a_rad[i]
         dv = volts_b[i] - volts_a[i]
         if abs(dq) < MIN_POSE_SPAN_RAD:
-            raise ValueError(f'{joint}: poses A and B differ by {math.degrees(dq):.1f} deg; '
-                             f'need at least {math.degrees(MIN_POSE_SPAN_RAD):.0f} deg')
+            raise ValueError(
+                f'{joint}: poses A and B differ by {math.degrees(dq):.1f} deg; '
+                f'need at least {math.degrees(MIN_POSE_SPAN_RAD):.0f} deg'
+            )
         if abs(dv) < MIN_POSE_SPAN_V:
-            raise ValueError(f'{joint}: the reading changed by only {dv * 1e3:.1f} mV between '
-                             'the poses (same voltage): is the potentiometer wired to its '
-                             'channel and coupled to the joint?')
+            raise ValueError(
+                f'{joint}: the reading changed by only {dv * 1e3:.1f} mV between '
+                'the poses (same voltage): is the potentiometer wired to its '
+                'channel and coupled to the joint?'
+            )
         slope = dq / dv
         sign = 1 if slope > 0 else -1
         # offset: the voltage at the zero pose, from pose A.
@@ -293,8 +317,9 @@ def recorded_block(device_description, poses, readings, spreads):
         'by': 'airgait_hw.record_calibration',
         'at': datetime.datetime.now(datetime.UTC).isoformat(timespec='seconds'),
         'device': device_description,
-        'poses_deg': {name: [round(math.degrees(q), 3) for q in pose]
-                      for name, pose in poses.items()},
+        'poses_deg': {
+            name: [round(math.degrees(q), 3) for q in pose] for name, pose in poses.items()
+        },
         'mean_v': {name: [round(v, 5) for v in vs] for name, vs in readings.items()},
         'std_v': {name: [round(v, 5) for v in vs] for name, vs in spreads.items()},
     }

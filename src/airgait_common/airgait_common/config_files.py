@@ -37,9 +37,11 @@ class _UniqueKeyLoader(yaml.SafeLoader):
                     continue  # unhashable: the base class reports it
                 if first is not key_node.start_mark:
                     raise yaml.constructor.ConstructorError(
-                        'while constructing a mapping', node.start_mark,
-                        f'found duplicate key {key!r} (first given on line '
-                        f'{first.line + 1})', key_node.start_mark)
+                        'while constructing a mapping',
+                        node.start_mark,
+                        f'found duplicate key {key!r} (first given on line {first.line + 1})',
+                        key_node.start_mark,
+                    )
         return super().construct_mapping(node, deep)
 
 
@@ -62,8 +64,9 @@ def read_yaml(path: str) -> dict:
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f'{path}: cannot read the file ({exc})') from exc
     if not isinstance(data, dict):
-        raise ConfigError(f'{path}: expected a mapping at the top level, got '
-                          f'{type(data).__name__}')
+        raise ConfigError(
+            f'{path}: expected a mapping at the top level, got {type(data).__name__}'
+        )
     return data
 
 
@@ -78,6 +81,7 @@ def _source_tree_config():
 def _installed_config():
     try:
         from ament_index_python.packages import get_package_share_directory
+
         path = os.path.join(get_package_share_directory(SHARE_PACKAGE), 'config')
     except Exception:  # noqa: BLE001 - no ament index, or the package is not installed
         return None
@@ -100,8 +104,10 @@ def config_dir() -> str:
     for path in (_source_tree_config(), _installed_config()):
         if path:
             return path
-    raise ConfigError(f'no config folder found: set {ENV_VAR} or build the workspace '
-                      f'(the {SHARE_PACKAGE} share holds the installed config/)')
+    raise ConfigError(
+        f'no config folder found: set {ENV_VAR} or build the workspace '
+        f'(the {SHARE_PACKAGE} share holds the installed config/)'
+    )
 
 
 def resolve_config(path: str, default_name: str) -> str:

@@ -30,8 +30,14 @@ import math
 JOINTS = ('hip', 'knee')
 HIP, KNEE = 0, 1
 
-MUSCLES = ('hip_flexor', 'hip_extensor', 'knee_extensor', 'knee_flexor',
-           'rectus_femoris', 'hamstring')
+MUSCLES = (
+    'hip_flexor',
+    'hip_extensor',
+    'knee_extensor',
+    'knee_flexor',
+    'rectus_femoris',
+    'hamstring',
+)
 HIP_FLEXOR, HIP_EXTENSOR, KNEE_EXTENSOR, KNEE_FLEXOR, RECTUS_FEMORIS, HAMSTRING = range(6)
 N_MUSCLES = 6
 

@@ -32,8 +32,9 @@ def plain(value):
     return value
 
 
-def check_number(value, path, *, minimum=None, maximum=None, positive=False,
-                 error=ConfigError, unit=''):
+def check_number(
+    value, path, *, minimum=None, maximum=None, positive=False, error=ConfigError, unit=''
+):
     """Return ``value`` as a finite float in range, or raise ``error`` naming ``path``.
 
     The one number check of the model: configuration readers pass ``ConfigError``, run-time
@@ -79,8 +80,7 @@ def check_number(value, path, *, minimum=None, maximum=None, positive=False,
     return value
 
 
-def get_number(cfg, key, where, *, minimum=None, maximum=None, positive=False,
-               default=None):
+def get_number(cfg, key, where, *, minimum=None, maximum=None, positive=False, default=None):
     """Read a finite float ``cfg[key]`` and check its range (see :func:`check_number`).
 
     Parameters
@@ -109,8 +109,9 @@ def get_number(cfg, key, where, *, minimum=None, maximum=None, positive=False,
     """
     path = f'{where}.{key}' if where else key
     if not hasattr(cfg, 'get'):
-        raise ConfigError(f'{where or "configuration"}: expected a mapping, got '
-                          f'{type(cfg).__name__}')
+        raise ConfigError(
+            f'{where or "configuration"}: expected a mapping, got {type(cfg).__name__}'
+        )
     if key not in cfg:
         if default is None:
             raise ConfigError(f'{path}: missing (required)')
@@ -122,12 +123,12 @@ def get_mapping(cfg, key, where):
     """Return the sub-mapping ``cfg[key]`` or raise a ConfigError naming its path."""
     path = f'{where}.{key}' if where else key
     if not hasattr(cfg, 'get'):
-        raise ConfigError(f'{where or "configuration"}: expected a mapping, got '
-                          f'{type(cfg).__name__}')
+        raise ConfigError(
+            f'{where or "configuration"}: expected a mapping, got {type(cfg).__name__}'
+        )
     if key not in cfg:
         raise ConfigError(f'{path}: missing (required section)')
     value = cfg[key]
     if not hasattr(value, 'get'):
         raise ConfigError(f'{path}: expected a mapping, got {type(value).__name__}')
     return value
-

@@ -27,14 +27,20 @@ from rclpy.signals import SignalHandlerOptions
 # Potentiometer angles at up to 1 kHz: a late sample is worth less than the next one.
 SENSOR_QOS = qos_profile_sensor_data
 # Pressure commands, references and diagnostics state: every message counts.
-COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
+COMMAND_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 # Per-step diagnostics that get recorded: reliable with a second of history at 200 Hz, so
 # a recorder that stalls briefly still receives every step.
-STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
-                       reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE)
+STATE_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=200,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 
 _FLOAT = ParameterType.PARAMETER_DOUBLE
 # Values of a node's read-only ``executor`` parameter (see run_node).
@@ -59,8 +65,8 @@ class ParameterSet:
         self._doubles = set()
         self._validators = []
         self._listeners = []
-        self.requested = 0      # parameters in set requests (pre-set callback)
-        self.applied = 0        # parameters stored (post-set callback)
+        self.requested = 0  # parameters in set requests (pre-set callback)
+        self.applied = 0  # parameters stored (post-set callback)
         node.add_pre_set_parameters_callback(self._pre_set)
         node.add_on_set_parameters_callback(self._on_set)
         node.add_post_set_parameters_callback(self._post_set)
@@ -76,28 +82,35 @@ class ParameterSet:
         for p in spec.params:
             low, high = p.bounds if p.bounds is not None else (None, None)
             if p.type == 'double':
-                self.float(p.name, p.default, p.description, p.unit, low, high,
-                           read_only=p.read_only)
+                self.float(
+                    p.name, p.default, p.description, p.unit, low, high, read_only=p.read_only
+                )
             elif p.type == 'int':
                 self.int(p.name, p.default, p.description, low, high, read_only=p.read_only)
             elif p.type == 'bool':
                 self.bool(p.name, p.default, p.description, read_only=p.read_only)
             else:
-                self.string(p.name, p.default, p.description, choices=p.choices,
-                            read_only=p.read_only)
+                self.string(
+                    p.name, p.default, p.description, choices=p.choices, read_only=p.read_only
+                )
         if 'cpu_affinity' in spec:
             # A bad CPU list stops the start-up with the reason (ValueError).
             from airgait_common.realtime import settings_from
+
             settings_from(self.values)
         return {name: self.values[name] for name in spec.names}
 
     def float(self, name, default, description, unit, low, high, *, read_only=False):
         """Declare a double parameter within [low, high] and return its value."""
         desc = ParameterDescriptor(
-            name=name, type=_FLOAT, description=f'{description} [{unit}]',
+            name=name,
+            type=_FLOAT,
+            description=f'{description} [{unit}]',
             read_only=read_only,
-            floating_point_range=[FloatingPointRange(from_value=float(low),
-                                                     to_value=float(high), step=0.0)])
+            floating_point_range=[
+                FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)
+            ],
+        )
         self._doubles.add(name)
         self._take_integer_override(name)
         return self._declare(name, float(default), desc)
@@ -105,23 +118,34 @@ class ParameterSet:
     def int(self, name, default, description, low, high, *, read_only=False):
         """Declare an integer parameter within [low, high] and return its value."""
         desc = ParameterDescriptor(
-            name=name, type=ParameterType.PARAMETER_INTEGER, description=description,
+            name=name,
+            type=ParameterType.PARAMETER_INTEGER,
+            description=description,
             read_only=read_only,
-            integer_range=[IntegerRange(from_value=int(low), to_value=int(high), step=1)])
+            integer_range=[IntegerRange(from_value=int(low), to_value=int(high), step=1)],
+        )
         return self._declare(name, int(default), desc)
 
     def bool(self, name, default, description, *, read_only=False):
         """Declare a boolean parameter and return its value."""
-        desc = ParameterDescriptor(name=name, type=ParameterType.PARAMETER_BOOL,
-                                   description=description, read_only=read_only)
+        desc = ParameterDescriptor(
+            name=name,
+            type=ParameterType.PARAMETER_BOOL,
+            description=description,
+            read_only=read_only,
+        )
         return self._declare(name, bool(default), desc)
 
     def string(self, name, default, description, *, choices=None, read_only=False):
         """Declare a string parameter (optionally one of ``choices``) and return its value."""
         text = description if not choices else f'{description} (one of {", ".join(choices)})'
-        desc = ParameterDescriptor(name=name, type=ParameterType.PARAMETER_STRING,
-                                   description=text, read_only=read_only,
-                                   additional_constraints=text if choices else '')
+        desc = ParameterDescriptor(
+            name=name,
+            type=ParameterType.PARAMETER_STRING,
+            description=text,
+            read_only=read_only,
+            additional_constraints=text if choices else '',
+        )
         value = self._declare(name, str(default), desc)
         if choices is not None:
             self._validators.append(_choice_rule(name, tuple(choices)))
@@ -160,9 +184,12 @@ class ParameterSet:
         callbacks return, so the node has this one only (see :class:`ParameterChangeCount`).
         """
         self.requested += len(params)
-        return [Parameter(p.name, value=float(p.value))
-                if p.name in self._doubles and p.type_ == Parameter.Type.INTEGER else p
-                for p in params]
+        return [
+            Parameter(p.name, value=float(p.value))
+            if p.name in self._doubles and p.type_ == Parameter.Type.INTEGER
+            else p
+            for p in params
+        ]
 
     def _proposed(self, params):
         proposed = dict(self.values)
@@ -205,7 +232,7 @@ class ParameterChangeCount:
     def __init__(self, node):
         ps = getattr(node, 'params', None)
         if not isinstance(ps, ParameterSet):
-            ps = ParameterSet(node)   # its callbacks count (a second pre-set one would not do)
+            ps = ParameterSet(node)  # its callbacks count (a second pre-set one would not do)
         self._ps = ps
         self._base = (ps.requested, ps.applied)
 
@@ -230,6 +257,7 @@ def _choice_rule(name, choices):
         if values.get(name) not in choices:
             return f'{name}: expected one of {", ".join(choices)}, got {values.get(name)!r}'
         return None
+
     return rule
 
 
@@ -237,14 +265,16 @@ def make_executor(kind):
     """A new executor: ``'single_threaded'`` (rclpy's) or ``'events'`` (rclpy.experimental)."""
     if kind == 'events':
         from rclpy.experimental import EventsExecutor
+
         return EventsExecutor()
     if kind == 'single_threaded':
         return SingleThreadedExecutor()
     raise ValueError(f'executor: expected one of {", ".join(EXECUTORS)}, got {kind!r}')
 
 
-def run_node(factory, args=None, executor_factory=SingleThreadedExecutor, *, prepare=None,
-             spin=None):
+def run_node(
+    factory, args=None, executor_factory=SingleThreadedExecutor, *, prepare=None, spin=None
+):
     """Init rclpy, build the node, spin until SIGINT/SIGTERM, then tear down cleanly.
 
     A node that declares a (read-only) ``executor`` parameter is spun by the executor it
@@ -297,8 +327,11 @@ def run_node(factory, args=None, executor_factory=SingleThreadedExecutor, *, pre
             # thread): the full collection here holds the GIL for tens of ms; threads
             # made later inherit the scheduling.
             from airgait_common.realtime import apply_realtime, settings_from
-            values = {name: node.get_parameter(name).value
-                      for name in ('realtime_priority', 'cpu_affinity')}
+
+            values = {
+                name: node.get_parameter(name).value
+                for name in ('realtime_priority', 'cpu_affinity')
+            }
             node.get_logger().info(f'scheduling: {apply_realtime(settings_from(values))}')
         if prepare is not None:
             prepare(node)
@@ -329,10 +362,17 @@ def guarded_setup(node, setup, *args):
     :func:`run_node` prints as one line instead of a traceback.
     """
     from airgait_common.errors import ConfigError, InputError
+
     try:
         setup(*args)
-    except (InvalidParameterValueException, InvalidParameterTypeException, ConfigError,
-            InputError, FileNotFoundError, ValueError) as exc:
+    except (
+        InvalidParameterValueException,
+        InvalidParameterTypeException,
+        ConfigError,
+        InputError,
+        FileNotFoundError,
+        ValueError,
+    ) as exc:
         name = node.get_name()
         node.destroy_node()
         raise StartupError(name, str(exc)) from exc
@@ -349,6 +389,7 @@ class StartupError(RuntimeError):
 def publish_diagnostic(node, publisher, status):
     """Publish one DiagnosticStatus on ``/diagnostics``, stamped with the node's clock."""
     from diagnostic_msgs.msg import DiagnosticArray
+
     msg = DiagnosticArray()
     msg.header.stamp = node.get_clock().now().to_msg()
     msg.status = [status]

@@ -86,8 +86,7 @@ class ParamSpec:
                 low, high = self.bounds
                 if not low <= value <= high:
                     unit = f' {self.unit}' if self.unit not in ('', '1') else ''
-                    return (f'{self.name}: must be within [{low:g}, {high:g}]{unit}, '
-                            f'got {value!r}')
+                    return f'{self.name}: must be within [{low:g}, {high:g}]{unit}, got {value!r}'
             return None
         if self.type == 'bool':
             if not isinstance(value, bool):
@@ -158,8 +157,10 @@ class NodeSpec:
             if why:
                 problems.append(why)
             elif _same(value, self.default(name)):
-                problems.append(f'{name}: {value!r} is the default already; set in a '
-                                'parameter file only what differs from the spec')
+                problems.append(
+                    f'{name}: {value!r} is the default already; set in a '
+                    'parameter file only what differs from the spec'
+                )
         return problems
 
     def merged(self, overrides: Mapping[str, Any]) -> dict[str, Any]:
@@ -174,8 +175,10 @@ class NodeSpec:
 
     def markdown_table(self) -> str:
         """The parameter table of the README for this node."""
-        rows = ['| parameter | type | default | unit | range | run-time | description |',
-                '| --- | --- | --- | --- | --- | --- | --- |']
+        rows = [
+            '| parameter | type | default | unit | range | run-time | description |',
+            '| --- | --- | --- | --- | --- | --- | --- |',
+        ]
         for p in self.params:
             if p.bounds is not None:
                 span = f'{_fmt(p.bounds[0])} … {_fmt(p.bounds[1])}'
@@ -184,8 +187,10 @@ class NodeSpec:
             else:
                 span = ''
             default = f'`{_fmt(p.default)}`' if p.default != '' else "`''`"
-            rows.append(f'| `{p.name}` | {p.type} | {default} | {p.unit} | {span} | '
-                        f'{"" if p.read_only else "yes"} | {p.description} |')
+            rows.append(
+                f'| `{p.name}` | {p.type} | {default} | {p.unit} | {span} | '
+                f'{"" if p.read_only else "yes"} | {p.description} |'
+            )
         return '\n'.join(rows)
 
 
@@ -224,8 +229,13 @@ def _param(node: str, name: str, raw: Any, where: str) -> ParamSpec:
         # A ROS descriptor carries the range: a number without one is a spec mistake.
         raise ConfigError(f'{at}.bounds: a number needs [low, high]')
     if bounds is not None:
-        if kind not in ('double', 'int') or not isinstance(bounds, list) or len(bounds) != 2 \
-                or not all(_is_number(b) for b in bounds) or not bounds[0] <= bounds[1]:
+        if (
+            kind not in ('double', 'int')
+            or not isinstance(bounds, list)
+            or len(bounds) != 2
+            or not all(_is_number(b) for b in bounds)
+            or not bounds[0] <= bounds[1]
+        ):
             raise ConfigError(f'{at}.bounds: expected [low, high] on a number')
         convert = float if kind == 'double' else int
         bounds = (convert(bounds[0]), convert(bounds[1]))
@@ -237,10 +247,16 @@ def _param(node: str, name: str, raw: Any, where: str) -> ParamSpec:
     default = raw['default_value']
     if kind == 'double' and isinstance(default, int) and not isinstance(default, bool):
         default = float(default)
-    spec = ParamSpec(name=name, type=kind, default=default,
-                     description=str(raw['description']).strip(),
-                     unit=str(raw.get('unit', '')), bounds=bounds, choices=choices,
-                     read_only=bool(raw.get('read_only', False)))
+    spec = ParamSpec(
+        name=name,
+        type=kind,
+        default=default,
+        description=str(raw['description']).strip(),
+        unit=str(raw.get('unit', '')),
+        bounds=bounds,
+        choices=choices,
+        read_only=bool(raw.get('read_only', False)),
+    )
     why = spec.problem(default)
     if why:
         raise ConfigError(f'{at}.default_value: {why}')
@@ -261,9 +277,11 @@ def load_spec(path: str) -> NodeSpec:
     node, table = next(iter(doc.items()))
     if not isinstance(table, dict) or not table:
         raise ConfigError(f'{path}: {node}: expected a mapping of parameters')
-    return NodeSpec(node=str(node),
-                    params=tuple(_param(node, n, raw, path) for n, raw in table.items()),
-                    path=path)
+    return NodeSpec(
+        node=str(node),
+        params=tuple(_param(node, n, raw, path) for n, raw in table.items()),
+        path=path,
+    )
 
 
 def spec_path(package: str, node: str) -> str:
@@ -291,8 +309,13 @@ def node_spec(package: str, node: str) -> NodeSpec:
 
 
 #: The nodes with a parameter specification: node name -> package.
-NODES = {'couple_controller': 'airgait_control', 'gait_reference': 'airgait_control',
-         'sim_plant': 'airgait_sim', 'hw_bridge': 'airgait_hw', 'console': 'airgait_console'}
+NODES = {
+    'couple_controller': 'airgait_control',
+    'gait_reference': 'airgait_control',
+    'sim_plant': 'airgait_sim',
+    'hw_bridge': 'airgait_hw',
+    'console': 'airgait_console',
+}
 
 
 def spec_of(node: str) -> NodeSpec:
@@ -326,5 +349,6 @@ def node_parameters(config_dir: str, node: str) -> dict[str, Any]:
     The specification's defaults with the file's overrides applied, checked: what
     ``<node> --ros-args --params-file config_dir/<node>.yaml`` declares.
     """
-    return spec_of(node).merged(parameter_file_overrides(
-        os.path.join(config_dir, f'{node}.yaml'), node))
+    return spec_of(node).merged(
+        parameter_file_overrides(os.path.join(config_dir, f'{node}.yaml'), node)
+    )

@@ -74,8 +74,10 @@ def apply_realtime(settings):
             done.append(f'SCHED_FIFO priority {settings.priority}')
         except (OSError, AttributeError) as exc:
             reason = getattr(exc, 'strerror', None) or str(exc)
-            done.append(f'SCHED_FIFO {settings.priority} refused by the OS ({reason}): normal '
-                        'scheduling (grant CAP_SYS_NICE or an rtprio limit)')
+            done.append(
+                f'SCHED_FIFO {settings.priority} refused by the OS ({reason}): normal '
+                'scheduling (grant CAP_SYS_NICE or an rtprio limit)'
+            )
     else:
         done.append('normal scheduling (realtime_priority 0)')
     return ', '.join(done)
@@ -108,5 +110,5 @@ def fifo_while(priority):
             policy, param = before.get(tid, (os.SCHED_OTHER, os.sched_param(0)))
             try:
                 os.sched_setscheduler(tid, policy, param)
-            except OSError:   # a thread that ended meanwhile
+            except OSError:  # a thread that ended meanwhile
                 pass

@@ -90,26 +90,38 @@ class CommandGuard:
         True when the last :meth:`update` was on the command-loss ramp, not yet at safe.
     """
 
-    def __init__(self, max_pressure_pa, safe_pressure_pa=0.0, watchdog_timeout_s=0.05,
-                 max_slew_pa_per_s=None, min_pressure_pa=0.0, max_step_dt_s=None,
-                 loss_ramp_pa_per_s=0.0):
+    def __init__(
+        self,
+        max_pressure_pa,
+        safe_pressure_pa=0.0,
+        watchdog_timeout_s=0.05,
+        max_slew_pa_per_s=None,
+        min_pressure_pa=0.0,
+        max_step_dt_s=None,
+        loss_ramp_pa_per_s=0.0,
+    ):
         if _is_number(max_pressure_pa):
             max_pressure_pa = (float(max_pressure_pa),) * N_CHANNELS
         self.max_pa = tuple(float(v) for v in max_pressure_pa)
         if len(self.max_pa) != N_CHANNELS:
-            raise ValueError(f'max_pressure_pa: expected {N_CHANNELS} values, '
-                             f'got {len(self.max_pa)}')
+            raise ValueError(
+                f'max_pressure_pa: expected {N_CHANNELS} values, got {len(self.max_pa)}'
+            )
         self.min_pa = float(min_pressure_pa)
         if not (math.isfinite(self.min_pa) and self.min_pa >= 0.0):
             raise ValueError(f'min_pressure_pa: must be finite and >= 0, got {min_pressure_pa!r}')
         for v in self.max_pa:
             if not (math.isfinite(v) and v > self.min_pa):
-                raise ValueError(f'max_pressure_pa: each value must be finite and > '
-                                 f'min_pressure_pa ({self.min_pa}), got {v!r}')
+                raise ValueError(
+                    f'max_pressure_pa: each value must be finite and > '
+                    f'min_pressure_pa ({self.min_pa}), got {v!r}'
+                )
         self.safe_pa = float(safe_pressure_pa)
         if not (math.isfinite(self.safe_pa) and self.min_pa <= self.safe_pa <= min(self.max_pa)):
-            raise ValueError(f'safe_pressure_pa: must lie within [{self.min_pa}, '
-                             f'{min(self.max_pa)}] Pa, got {safe_pressure_pa!r}')
+            raise ValueError(
+                f'safe_pressure_pa: must lie within [{self.min_pa}, '
+                f'{min(self.max_pa)}] Pa, got {safe_pressure_pa!r}'
+            )
         if not (math.isfinite(watchdog_timeout_s) and watchdog_timeout_s > 0.0):
             raise ValueError(f'watchdog_timeout_s: must be > 0, got {watchdog_timeout_s!r}')
         self.timeout_s = float(watchdog_timeout_s)
@@ -124,7 +136,7 @@ class CommandGuard:
         if not (math.isfinite(ramp) and ramp >= 0.0):
             raise ValueError(f'loss_ramp_pa_per_s: must be >= 0, got {loss_ramp_pa_per_s!r}')
         self.loss_ramp = ramp
-        self._loss = None           # (set-points at the watchdog's expiry, its time)
+        self._loss = None  # (set-points at the watchdog's expiry, its time)
         self.ramping = False
         self.setpoints = self.vent_setpoints
         self._target = self.setpoints
@@ -210,8 +222,10 @@ class CommandGuard:
         else:
             dt = min(max(now_s - self._last_out_s, 0.0), self.max_step_dt_s)
             step = self.slew * dt
-            out = tuple(min(max(t, s - step), s + step)
-                        for t, s in zip(target, self.setpoints, strict=True))
+            out = tuple(
+                min(max(t, s - step), s + step)
+                for t, s in zip(target, self.setpoints, strict=True)
+            )
         self.vented = vent
         self.slew_limited = out != target
         self.ramping = ramping
@@ -272,8 +286,10 @@ def at_adc_rail(volts, rail_low_v, rail_high_v):
         if not math.isfinite(v):
             return f'{name} potentiometer reading is not finite'
         if v <= rail_low_v or v >= rail_high_v:
-            return (f'{name} potentiometer at the ADC rail ({v:.3f} V, valid '
-                    f'{rail_low_v:g}..{rail_high_v:g} V): open wire or short')
+            return (
+                f'{name} potentiometer at the ADC rail ({v:.3f} V, valid '
+                f'{rail_low_v:g}..{rail_high_v:g} V): open wire or short'
+            )
     return None
 
 
@@ -294,13 +310,17 @@ class SensorInterlock:
         if len(limits) != 4 or not all(map(math.isfinite, limits)):
             raise ValueError(f'soft limits: expected 4 finite angles (rad), got {limits!r}')
         if not (limits[0] < limits[1] and limits[2] < limits[3]):
-            raise ValueError(f'soft limits: each minimum must be below its maximum, got '
-                             f'hip {limits[0]:g}..{limits[1]:g}, knee {limits[2]:g}..'
-                             f'{limits[3]:g} rad')
+            raise ValueError(
+                f'soft limits: each minimum must be below its maximum, got '
+                f'hip {limits[0]:g}..{limits[1]:g}, knee {limits[2]:g}..'
+                f'{limits[3]:g} rad'
+            )
         low, high = float(rail_low_v), float(rail_high_v)
         if not (math.isfinite(low) and math.isfinite(high) and 0.0 <= low < high):
-            raise ValueError(f'ADC rails: need 0 <= rail_low_v < rail_high_v, got '
-                             f'{rail_low_v!r}, {rail_high_v!r}')
+            raise ValueError(
+                f'ADC rails: need 0 <= rail_low_v < rail_high_v, got '
+                f'{rail_low_v!r}, {rail_high_v!r}'
+            )
         self.soft_limits_rad = limits
         self.rail_low_v = low
         self.rail_high_v = high

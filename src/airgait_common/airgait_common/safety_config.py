@@ -13,15 +13,24 @@ from .errors import ConfigError, get_mapping, get_number
 from .safety import CommandGuard, SafetyLayer, SensorInterlock
 
 SAFETY_FILE = 'safety.yaml'
-TOP_LEVEL_KEYS = ('pressure', 'watchdog_timeout_s', 'command_loss_ramp_pa_per_s',
-                  'update_rate_hz', 'soft_limits_rad', 'hazard')
+TOP_LEVEL_KEYS = (
+    'pressure',
+    'watchdog_timeout_s',
+    'command_loss_ramp_pa_per_s',
+    'update_rate_hz',
+    'soft_limits_rad',
+    'hazard',
+)
 PRESSURE_KEYS = ('min_pa', 'max_pa', 'safe_pa', 'max_slew_pa_per_s')
 LIMIT_KEYS = ('hip_min', 'hip_max', 'knee_min', 'knee_max')
 HAZARD_KEYS = ('reaction_time_s', 'max_fault_torque_nm')
 # The rules' own argument names -> their keys in the file, for error messages.
-_FILE_KEYS = {'min_pressure_pa': 'pressure.min_pa', 'max_pressure_pa': 'pressure.max_pa',
-              'safe_pressure_pa': 'pressure.safe_pa',
-              'max_slew_pa_per_s': 'pressure.max_slew_pa_per_s'}
+_FILE_KEYS = {
+    'min_pressure_pa': 'pressure.min_pa',
+    'max_pressure_pa': 'pressure.max_pa',
+    'safe_pressure_pa': 'pressure.safe_pa',
+    'max_slew_pa_per_s': 'pressure.max_slew_pa_per_s',
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -66,8 +75,10 @@ class SafetyConfig:
         self.guard()
         SensorInterlock(self.soft_limits_rad, 0.0, 1.0)
         if not (math.isfinite(self.update_rate_hz) and 10.0 <= self.update_rate_hz <= 1e4):
-            raise ConfigError(f'{self._where}update_rate_hz: must lie in [10, 10000] Hz, '
-                              f'got {self.update_rate_hz!r}')
+            raise ConfigError(
+                f'{self._where}update_rate_hz: must lie in [10, 10000] Hz, '
+                f'got {self.update_rate_hz!r}'
+            )
 
     @property
     def _where(self):
@@ -89,10 +100,15 @@ class SafetyConfig:
             on instead of jumping.
         """
         rate = self.update_rate_hz if update_rate_hz is None else float(update_rate_hz)
-        return CommandGuard(self.max_pressure_pa, self.safe_pressure_pa,
-                            self.watchdog_timeout_s, self.max_slew_pa_per_s,
-                            min_pressure_pa=self.min_pressure_pa, max_step_dt_s=2.0 / rate,
-                            loss_ramp_pa_per_s=self.command_loss_ramp_pa_per_s)
+        return CommandGuard(
+            self.max_pressure_pa,
+            self.safe_pressure_pa,
+            self.watchdog_timeout_s,
+            self.max_slew_pa_per_s,
+            min_pressure_pa=self.min_pressure_pa,
+            max_step_dt_s=2.0 / rate,
+            loss_ramp_pa_per_s=self.command_loss_ramp_pa_per_s,
+        )
 
     def interlock(self, rail_low_v: float, rail_high_v: float) -> SensorInterlock:
         """The sensor interlock with these soft limits and a calibration's ADC rails (V)."""
@@ -120,26 +136,34 @@ class SafetyConfig:
             hazard = _section(data, 'hazard', HAZARD_KEYS)
             cfg = cls(
                 min_pressure_pa=get_number(pressure, 'min_pa', 'pressure', minimum=0.0),
-                max_pressure_pa=get_number(pressure, 'max_pa', 'pressure', minimum=1.0e4,
-                                           maximum=1.0e6),
-                safe_pressure_pa=get_number(pressure, 'safe_pa', 'pressure', minimum=0.0,
-                                            maximum=1.0e5),
-                max_slew_pa_per_s=get_number(pressure, 'max_slew_pa_per_s', 'pressure',
-                                             minimum=0.0, maximum=1.0e8),
-                watchdog_timeout_s=get_number(data, 'watchdog_timeout_s', '',
-                                              minimum=0.005, maximum=1.0),
-                command_loss_ramp_pa_per_s=get_number(data, 'command_loss_ramp_pa_per_s', '',
-                                                      minimum=0.0, maximum=1.0e8),
-                update_rate_hz=get_number(data, 'update_rate_hz', '', minimum=10.0,
-                                          maximum=1.0e4),
-                soft_limits_rad=tuple(get_number(limits, k, 'soft_limits_rad',
-                                                 minimum=-math.pi, maximum=math.pi)
-                                      for k in LIMIT_KEYS),
-                reaction_time_s=get_number(hazard, 'reaction_time_s', 'hazard',
-                                           minimum=0.01, maximum=1.0),
-                max_fault_torque_nm=get_number(hazard, 'max_fault_torque_nm', 'hazard',
-                                               minimum=1.0, maximum=500.0),
-                source=source)
+                max_pressure_pa=get_number(
+                    pressure, 'max_pa', 'pressure', minimum=1.0e4, maximum=1.0e6
+                ),
+                safe_pressure_pa=get_number(
+                    pressure, 'safe_pa', 'pressure', minimum=0.0, maximum=1.0e5
+                ),
+                max_slew_pa_per_s=get_number(
+                    pressure, 'max_slew_pa_per_s', 'pressure', minimum=0.0, maximum=1.0e8
+                ),
+                watchdog_timeout_s=get_number(
+                    data, 'watchdog_timeout_s', '', minimum=0.005, maximum=1.0
+                ),
+                command_loss_ramp_pa_per_s=get_number(
+                    data, 'command_loss_ramp_pa_per_s', '', minimum=0.0, maximum=1.0e8
+                ),
+                update_rate_hz=get_number(data, 'update_rate_hz', '', minimum=10.0, maximum=1.0e4),
+                soft_limits_rad=tuple(
+                    get_number(limits, k, 'soft_limits_rad', minimum=-math.pi, maximum=math.pi)
+                    for k in LIMIT_KEYS
+                ),
+                reaction_time_s=get_number(
+                    hazard, 'reaction_time_s', 'hazard', minimum=0.01, maximum=1.0
+                ),
+                max_fault_torque_nm=get_number(
+                    hazard, 'max_fault_torque_nm', 'hazard', minimum=1.0, maximum=500.0
+                ),
+                source=source,
+            )
         except ConfigError as exc:
             raise ConfigError(f'{where}{exc}') from None
         except ValueError as exc:  # a rule's own check (e.g. safe pressure above max)
@@ -170,8 +194,9 @@ def load_safety_config(path: str = '') -> SafetyConfig:
     return SafetyConfig.from_mapping(read_yaml(path), source=path)
 
 
-def simulated_safety_layer(config: SafetyConfig, calibration,
-                           update_rate_hz: float | None = None) -> SafetyLayer:
+def simulated_safety_layer(
+    config: SafetyConfig, calibration, update_rate_hz: float | None = None
+) -> SafetyLayer:
     """The safety layer of a simulated loop: the bridge's rules, the calibration's rails.
 
     Parameters
@@ -188,6 +213,8 @@ def simulated_safety_layer(config: SafetyConfig, calibration,
     def pot_volts(angles):
         return tuple(pot.volts(q) for pot, q in zip(pots, angles, strict=True))
 
-    return SafetyLayer(config.guard(update_rate_hz),
-                       config.interlock(calibration.rail_low_v, calibration.rail_high_v),
-                       pot_volts)
+    return SafetyLayer(
+        config.guard(update_rate_hz),
+        config.interlock(calibration.rail_low_v, calibration.rail_high_v),
+        pot_volts,
+    )

@@ -50,8 +50,10 @@ def check_bind(host: str, token: str) -> None:
     if is_loopback(host):
         return
     if len(token or '') < MIN_TOKEN_LENGTH:
-        raise ConfigError(f'host: {host!r} is reachable from other machines; set token to '
-                          f'a secret of at least {MIN_TOKEN_LENGTH} characters')
+        raise ConfigError(
+            f'host: {host!r} is reachable from other machines; set token to '
+            f'a secret of at least {MIN_TOKEN_LENGTH} characters'
+        )
 
 
 def token_ok(given, expected: str) -> bool:
@@ -124,8 +126,9 @@ class RateLimiter:
         """Take one token if there is one; count a refusal otherwise."""
         with self._lock:
             now = self._clock()
-            self._tokens = min(self.burst,
-                               self._tokens + max(now - self._last, 0.0) * self.rate_per_s)
+            self._tokens = min(
+                self.burst, self._tokens + max(now - self._last, 0.0) * self.rate_per_s
+            )
             self._last = now
             if self._tokens >= 1.0:
                 self._tokens -= 1.0

@@ -89,9 +89,9 @@ class RegulatorEstimate:
             t_end = min(t_s, nxt)
             if t_end > self._t:
                 a = -math.expm1(-(t_end - self._t) / self.tau_s)
-                self.pressures_pa = [p + a * (u - p)
-                                     for p, u in zip(self.pressures_pa, self._applied,
-                                                     strict=True)]
+                self.pressures_pa = [
+                    p + a * (u - p) for p, u in zip(self.pressures_pa, self._applied, strict=True)
+                ]
                 self._t = t_end
             if self._pending and self._t >= nxt:
                 self._applied = self._pending.popleft()[1]
@@ -115,9 +115,14 @@ class LiveState:
         Wall time, s (default ``time.time``).
     """
 
-    def __init__(self, history_s: float = 12.0, metrics_cycles: float = 3.0,
-                 regulator: RegulatorEstimate | None = None, bridge_name: str = '',
-                 clock=time.time):
+    def __init__(
+        self,
+        history_s: float = 12.0,
+        metrics_cycles: float = 3.0,
+        regulator: RegulatorEstimate | None = None,
+        bridge_name: str = '',
+        clock=time.time,
+    ):
         if not (math.isfinite(history_s) and history_s > 0.0):
             raise InputError(f'history_s: must be > 0, got {history_s!r}')
         if not (math.isfinite(metrics_cycles) and metrics_cycles > 0.0):
@@ -129,8 +134,8 @@ class LiveState:
         self._clock = clock
         self._lock = threading.Lock()
         self._samples = collections.deque()
-        self._seq = 0          # samples received so far
-        self._sent_seq = 0     # samples already handed to a frame
+        self._seq = 0  # samples received so far
+        self._sent_seq = 0  # samples already handed to a frame
         self._controller = None
         self._controller_t = None
         self._pressures = None
@@ -145,8 +150,9 @@ class LiveState:
 
     # -- inputs (ROS callbacks) ------------------------------------------------------------
 
-    def on_controller_state(self, t_s, reference_rad, measured_rad, pressures_pa,
-                            commanding, mode, status, clamped=()):
+    def on_controller_state(
+        self, t_s, reference_rad, measured_rad, pressures_pa, commanding, mode, status, clamped=()
+    ):
         """One controller_state step; a non-finite angle or time is counted and skipped."""
         values = (t_s, *reference_rad, *measured_rad)
         if len(values) != 5 or not all(math.isfinite(v) for v in values):
@@ -162,11 +168,13 @@ class LiveState:
             self._seq += 1
             while self._samples and self._samples[0].t_s < sample.t_s - self.history_s:
                 self._samples.popleft()
-            self._controller = {'mode': str(mode), 'commanding': bool(commanding),
-                                'status': str(status)}
+            self._controller = {
+                'mode': str(mode),
+                'commanding': bool(commanding),
+                'status': str(status),
+            }
             self._controller_t = self._clock()
-            latched = (self._bridge is not None
-                       and self._bridge['values'].get('estop') == 'latched')
+            latched = self._bridge is not None and self._bridge['values'].get('estop') == 'latched'
             if commanding:
                 self._pressures = [float(p) for p in pressures_pa]
                 self._clamped = [bool(c) for c in clamped]
@@ -188,8 +196,12 @@ class LiveState:
         if self.bridge_name and self.bridge_name not in name:
             return
         with self._lock:
-            self._bridge = {'name': str(name), 'level': int(level), 'message': str(message),
-                            'values': {str(k): str(v) for k, v in dict(values).items()}}
+            self._bridge = {
+                'name': str(name),
+                'level': int(level),
+                'message': str(message),
+                'values': {str(k): str(v) for k, v in dict(values).items()},
+            }
             self._bridge_t = self._clock()
 
     def set_controls(self, controls: dict) -> None:
@@ -225,11 +237,17 @@ class LiveState:
                 except InputError as exc:
                     result = {'status': f'not computed: {exc}'}
                 else:
-                    result = {'status': 'ok', 'window_s': window, 'period_s': period,
-                              'cycles': self.metrics_cycles}
+                    result = {
+                        'status': 'ok',
+                        'window_s': window,
+                        'period_s': period,
+                        'cycles': self.metrics_cycles,
+                    }
                     for joint in JOINTS:
-                        result[joint] = {'rmse_deg': m[joint]['rmse_deg'],
-                                         'time_shift_ms': m[joint]['time_shift_ms']}
+                        result[joint] = {
+                            'rmse_deg': m[joint]['rmse_deg'],
+                            'time_shift_ms': m[joint]['time_shift_ms'],
+                        }
         with self._lock:
             self._metrics = result
         return result
@@ -246,8 +264,10 @@ class LiveState:
                 self._sent_seq = self._seq
             controller = None if self._controller is None else dict(self._controller)
             if controller is not None and now - self._controller_t > CONTROLLER_STALE_S:
-                controller.update(commanding=False, status=(
-                    f'no controller_state for {now - self._controller_t:.1f} s'))
+                controller.update(
+                    commanding=False,
+                    status=(f'no controller_state for {now - self._controller_t:.1f} s'),
+                )
             if self.regulator is not None and self._samples:
                 self.regulator.advance(self._samples[-1].t_s)
             bridge = None if self._bridge is None else dict(self._bridge)
@@ -258,14 +278,25 @@ class LiveState:
                 'server_time_s': now,
                 'full': full,
                 'history_s': self.history_s,
-                'samples': [[s.t_s, s.ref_hip_rad, s.ref_knee_rad, s.meas_hip_rad,
-                             s.meas_knee_rad, int(s.commanding)] for s in samples],
+                'samples': [
+                    [
+                        s.t_s,
+                        s.ref_hip_rad,
+                        s.ref_knee_rad,
+                        s.meas_hip_rad,
+                        s.meas_knee_rad,
+                        int(s.commanding),
+                    ]
+                    for s in samples
+                ],
                 'latest_sample_s': self._samples[-1].t_s if self._samples else None,
                 'controller': controller,
                 'pressure_command_pa': self._pressures,
-                'pressure_estimate_pa': (None if self.regulator is None or
-                                         self._pressures is None
-                                         else list(self.regulator.pressures_pa)),
+                'pressure_estimate_pa': (
+                    None
+                    if self.regulator is None or self._pressures is None
+                    else list(self.regulator.pressures_pa)
+                ),
                 'clamped': self._clamped,
                 'reference': self._reference,
                 'bridge': bridge,

@@ -43,8 +43,7 @@ STREAM_SNDBUF = 8192
 
 SECURITY_HEADERS = {
     # Nothing from another origin: no CDN, no inline script, no framing of the e-stop.
-    'Content-Security-Policy': "default-src 'self'; img-src 'self' data:; "
-                               "frame-ancestors 'none'",
+    'Content-Security-Policy': "default-src 'self'; img-src 'self' data:; frame-ancestors 'none'",
     'X-Frame-Options': 'DENY',
     'X-Content-Type-Options': 'nosniff',
     'Referrer-Policy': 'no-referrer',
@@ -101,8 +100,17 @@ class ConsoleServer:
         Rate limit of the control requests (not the e-stop).
     """
 
-    def __init__(self, host, port, backend, web_dir, token='', broadcaster=None,
-                 control_rate_per_s=5.0, control_burst=10):
+    def __init__(
+        self,
+        host,
+        port,
+        backend,
+        web_dir,
+        token='',
+        broadcaster=None,
+        control_rate_per_s=5.0,
+        control_burst=10,
+    ):
         self.backend = backend
         self.host = host
         self.web_dir = os.path.realpath(web_dir)
@@ -122,9 +130,12 @@ class ConsoleServer:
 
     def start(self):
         """Serve in a background thread."""
-        self._thread = threading.Thread(target=self.httpd.serve_forever,
-                                        kwargs={'poll_interval': 0.2},
-                                        name='console-http', daemon=True)
+        self._thread = threading.Thread(
+            target=self.httpd.serve_forever,
+            kwargs={'poll_interval': 0.2},
+            name='console-http',
+            daemon=True,
+        )
         self._thread.start()
         return self
 
@@ -181,7 +192,7 @@ class _Handler(BaseHTTPRequestHandler):
         if path in ('/', '/index.html'):
             return self._static('index.html')
         if path.startswith('/static/'):
-            return self._static(path[len('/static/'):])
+            return self._static(path[len('/static/') :])
         if not path.startswith('/api/'):
             return self._error(HTTPStatus.NOT_FOUND, 'no such page')
         if not host_ok(self.headers.get('Host'), self.console.host):
@@ -220,9 +231,11 @@ class _Handler(BaseHTTPRequestHandler):
         console = self.console
         queue = console.broadcaster.subscribe()
         if queue is None:
-            return self._error(HTTPStatus.SERVICE_UNAVAILABLE,
-                               f'{console.broadcaster.max_clients} live streams are open '
-                               'already; close a console page')
+            return self._error(
+                HTTPStatus.SERVICE_UNAVAILABLE,
+                f'{console.broadcaster.max_clients} live streams are open '
+                'already; close a console page',
+            )
         try:
             self.connection.settimeout(STREAM_WRITE_TIMEOUT_S)
             self.connection.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, STREAM_SNDBUF)
@@ -237,8 +250,7 @@ class _Handler(BaseHTTPRequestHandler):
             self.wfile.flush()
             while not console._stopping.is_set():
                 frame = queue.get(KEEPALIVE_S)
-                chunk = b': keep-alive\n\n' if frame is None else (
-                    f'data: {frame}\n\n'.encode())
+                chunk = b': keep-alive\n\n' if frame is None else (f'data: {frame}\n\n'.encode())
                 self.wfile.write(chunk)
                 self.wfile.flush()
         except (TimeoutError, BrokenPipeError, ConnectionResetError, OSError):
@@ -265,12 +277,14 @@ class _Handler(BaseHTTPRequestHandler):
             # First, before anything else that could fail or wait; never rate limited.
             return self._send(*backend.estop())
         if not self.console.limiter.allow():
-            return self._error(HTTPStatus.TOO_MANY_REQUESTS,
-                               'too many requests: wait a moment and try again')
+            return self._error(
+                HTTPStatus.TOO_MANY_REQUESTS, 'too many requests: wait a moment and try again'
+            )
         if path == '/api/reset':
             if body.get('confirm') != 'reset':
-                return self._error(HTTPStatus.BAD_REQUEST,
-                                   'reset needs the confirmation {"confirm": "reset"}')
+                return self._error(
+                    HTTPStatus.BAD_REQUEST, 'reset needs the confirmation {"confirm": "reset"}'
+                )
             return self._send(*backend.reset_estop())
         if path == '/api/walk':
             walking = body.get('walking')

@@ -31,8 +31,10 @@ def check_name(name) -> str:
         raise InputError('trial name: expected text')
     name = name.strip().replace(' ', '_')
     if not NAME_PATTERN.match(name):
-        raise InputError('trial name: 1-64 letters, digits, ".", "_" or "-", starting with '
-                         f'a letter or digit (got {name!r})')
+        raise InputError(
+            'trial name: 1-64 letters, digits, ".", "_" or "-", starting with '
+            f'a letter or digit (got {name!r})'
+        )
     return name
 
 
@@ -85,7 +87,8 @@ def list_trials(root: str) -> list:
         if meta is not None:
             meta['id'] = entry
             meta['has_figure'] = os.path.isfile(
-                os.path.join(root, entry, 'report', 'excursion.png'))
+                os.path.join(root, entry, 'report', 'excursion.png')
+            )
             out.append(meta)
     return out
 
@@ -127,12 +130,20 @@ def make_report(folder: str) -> dict:
     metrics.update(info)
     metrics['results'] = out_dir
     mode = info.get('mode') or 'recorded'
-    write_results(out_dir, data, metrics,
-                  f'{mode} control, {os.path.basename(folder)}, {period:g} s gait cycle')
-    figures = {key: metrics[key] for key in ('period_s', 'cycles_evaluated',
-                                             'peak_pressure_pa', 'control_steps')}
+    write_results(
+        out_dir,
+        data,
+        metrics,
+        f'{mode} control, {os.path.basename(folder)}, {period:g} s gait cycle',
+    )
+    figures = {
+        key: metrics[key]
+        for key in ('period_s', 'cycles_evaluated', 'peak_pressure_pa', 'control_steps')
+    }
     figures['mode'] = info.get('mode')
     for joint in ('hip', 'knee'):
-        figures[joint] = {key: metrics[joint][key] for key in
-                          ('rmse_deg', 'time_shift_ms', 'peak_excursion_error_pct')}
+        figures[joint] = {
+            key: metrics[joint][key]
+            for key in ('rmse_deg', 'time_shift_ms', 'peak_excursion_error_pct')
+        }
     return figures

@@ -23,10 +23,26 @@ from airgait_control.model.inputs import Measured, Reference
 from airgait_control.model.metrics import tracking_metrics
 from airgait_control.model.params import load_model
 
-TRACE_COLUMNS = ('t_s', 'ref_hip_rad', 'ref_knee_rad', 'meas_hip_rad', 'meas_knee_rad',
-                 'true_hip_rad', 'true_knee_rad', 'tau_hip_nm', 'tau_knee_nm',
-                 'p0_pa', 'p1_pa', 'p2_pa', 'p3_pa', 'p4_pa', 'p5_pa', 'n_clamped',
-                 'n_contraction_clipped', 'n_slew_limited')
+TRACE_COLUMNS = (
+    't_s',
+    'ref_hip_rad',
+    'ref_knee_rad',
+    'meas_hip_rad',
+    'meas_knee_rad',
+    'true_hip_rad',
+    'true_knee_rad',
+    'tau_hip_nm',
+    'tau_knee_nm',
+    'p0_pa',
+    'p1_pa',
+    'p2_pa',
+    'p3_pa',
+    'p4_pa',
+    'p5_pa',
+    'n_clamped',
+    'n_contraction_clipped',
+    'n_slew_limited',
+)
 
 
 @dataclasses.dataclass
@@ -61,25 +77,39 @@ class Trace:
         t = self.t
         keep = t >= t[0] + self.ramp_s + settle_cycles * self.period_s
         cols = (5, 6) if use_true else (3, 4)
-        m = tracking_metrics(t[keep], self.data[keep][:, 1:3], self.data[keep][:, cols],
-                             period_s=self.period_s)
+        m = tracking_metrics(
+            t[keep], self.data[keep][:, 1:3], self.data[keep][:, cols], period_s=self.period_s
+        )
         p = self.data[keep][:, 9:15]
-        m.update({'period_s': self.period_s,
-                  'peak_pressure_pa': float(p.max()),
-                  'rms_pressure_pa': float(math.sqrt(float(np.mean(p ** 2)))),
-                  'clamped_step_share': float(np.mean(self.data[keep][:, 15] > 0)),
-                  'clipped_step_share': float(np.mean(self.data[keep][:, 16] > 0)),
-                  # Steps at which the controller held a command back at the slew limit.
-                  'slew_limited_share': float(np.mean(self.data[keep][:, 17] > 0)),
-                  'control_steps': int(keep.sum())})
+        m.update(
+            {
+                'period_s': self.period_s,
+                'peak_pressure_pa': float(p.max()),
+                'rms_pressure_pa': float(math.sqrt(float(np.mean(p**2)))),
+                'clamped_step_share': float(np.mean(self.data[keep][:, 15] > 0)),
+                'clipped_step_share': float(np.mean(self.data[keep][:, 16] > 0)),
+                # Steps at which the controller held a command back at the slew limit.
+                'slew_limited_share': float(np.mean(self.data[keep][:, 17] > 0)),
+                'control_steps': int(keep.sum()),
+            }
+        )
         for key in ('watchdog_trips', 'estop', 'stalls', 'control_steps_skipped'):
             if key in self.loop:
                 m[key] = self.loop[key]
         return m
 
 
-def build(config_dir, *, seed=None, law_overrides=None, mismatch=True, q0=(0.0, 0.0),
-          sim_overrides=None, subject=None, model_path=None):
+def build(
+    config_dir,
+    *,
+    seed=None,
+    law_overrides=None,
+    mismatch=True,
+    q0=(0.0, 0.0),
+    sim_overrides=None,
+    subject=None,
+    model_path=None,
+):
     """The shipped controller and plant, as the live graph would run them.
 
     Parameters
@@ -119,6 +149,7 @@ def build(config_dir, *, seed=None, law_overrides=None, mismatch=True, q0=(0.0, 
     from airgait_control.model.factory import build_controller
     from airgait_control.model.settings import SAFETY_FIELDS
     from airgait_sim.plant.leg import LegPlant
+
     model = load_model(model_path or os.path.join(config_dir, 'airgait_model.yaml'))
     params = node_parameters(config_dir, 'couple_controller')
     over = dict(law_overrides or {})
@@ -126,9 +157,13 @@ def build(config_dir, *, seed=None, law_overrides=None, mismatch=True, q0=(0.0, 
     params.update(over)
     mode = params['mode']
     # As couple_controller does: the pressure range and slew limit are the bridge's.
-    ctl = build_controller(params, model=model, modes=(mode,) if mode != 'couple' else (),
-                           safety=load_safety_config(os.path.join(config_dir, 'safety.yaml')),
-                           limits=limits)
+    ctl = build_controller(
+        params,
+        model=model,
+        modes=(mode,) if mode != 'couple' else (),
+        safety=load_safety_config(os.path.join(config_dir, 'safety.yaml')),
+        limits=limits,
+    )
     law = ctl.law(mode)
     params = {**ctl.params, **ctl.limits}
     sim_cfg = read_yaml(os.path.join(config_dir, 'sim_plant_model.yaml'))
@@ -140,20 +175,28 @@ def build(config_dir, *, seed=None, law_overrides=None, mismatch=True, q0=(0.0, 
     if over:
         sim_cfg = dict(sim_cfg, mismatch=dict(sim_cfg.get('mismatch', {}), **over))
     if hysteresis is not None:
-        sim_cfg = dict(sim_cfg, muscles={
-            name: dict(m, hysteresis_fraction=float(hysteresis))
-            for name, m in sim_cfg['muscles'].items()})
+        sim_cfg = dict(
+            sim_cfg,
+            muscles={
+                name: dict(m, hysteresis_fraction=float(hysteresis))
+                for name, m in sim_cfg['muscles'].items()
+            },
+        )
     if damping is not None:
         stops = dict(sim_cfg['end_stops'])
         for joint in ('hip', 'knee'):
-            stops[joint] = dict(stops[joint], damping_nm_s_per_rad=float(damping) *
-                                stops[joint]['damping_nm_s_per_rad'])
+            stops[joint] = dict(
+                stops[joint],
+                damping_nm_s_per_rad=float(damping) * stops[joint]['damping_nm_s_per_rad'],
+            )
         sim_cfg = dict(sim_cfg, end_stops=stops)
     plant_cfg = model.raw
     if subject is not None:
         from airgait_sim.subject.model import plant_model
-        plant_cfg = plant_model(load_model(os.path.join(config_dir, 'airgait_model.yaml')).raw,
-                                subject)
+
+        plant_cfg = plant_model(
+            load_model(os.path.join(config_dir, 'airgait_model.yaml')).raw, subject
+        )
     plant = LegPlant.from_config(plant_cfg, sim_cfg, seed=seed, subject=subject)
     plant.reset(q0=q0)
     return law, plant, params
@@ -163,15 +206,28 @@ def shipped_safety_layer(config_dir=None, update_rate_hz=None):
     """The bridge's safety layer from ``config_dir``'s safety.yaml and hw_calibration.yaml."""
     from airgait_common.calibration import Calibration
     from airgait_common.safety_config import load_safety_config, simulated_safety_layer
+
     folder = config_dir or shipped_config_dir()
     safety = load_safety_config(os.path.join(folder, 'safety.yaml'))
     calibration = Calibration.load(os.path.join(folder, 'hw_calibration.yaml'))
     return simulated_safety_layer(safety, calibration, update_rate_hz)
 
 
-def run_closed_loop(law, plant, duration_s, *, period_s=2.0, ramp_time_s=None,
-                    control_rate_hz=200.0, velocity_cutoff_hz=20.0, gait=None,
-                    on_step=None, safety='shipped', timing='shipped', timing_seed=None):
+def run_closed_loop(
+    law,
+    plant,
+    duration_s,
+    *,
+    period_s=2.0,
+    ramp_time_s=None,
+    control_rate_hz=200.0,
+    velocity_cutoff_hz=20.0,
+    gait=None,
+    on_step=None,
+    safety='shipped',
+    timing='shipped',
+    timing_seed=None,
+):
     """Walk the plant under the control law for ``duration_s`` and return the :class:`Trace`.
 
     The loop is the live graph's: the controller's commands pass the bridge's safety layer
@@ -213,11 +269,11 @@ def run_closed_loop(law, plant, duration_s, *, period_s=2.0, ramp_time_s=None,
         Seed of the timing draws (default: 0).
     """
     from airgait_sim.timing import TimingProfile, load_timing_profile
+
     ctrl_dt = 1.0 / control_rate_hz
     n_sub = int(round(ctrl_dt / plant.dt))
     if n_sub < 1 or abs(n_sub * plant.dt - ctrl_dt) > 1e-9:
-        raise ValueError(f'plant dt {plant.dt} s does not divide the control period '
-                         f'{ctrl_dt} s')
+        raise ValueError(f'plant dt {plant.dt} s does not divide the control period {ctrl_dt} s')
     if isinstance(safety, str):
         if safety != 'shipped':
             raise ValueError(f"safety: 'shipped', None or a SafetyLayer, got {safety!r}")
@@ -231,8 +287,7 @@ def run_closed_loop(law, plant, duration_s, *, period_s=2.0, ramp_time_s=None,
     stalls = draws.stalls(duration_s)
     ramp = period_s if ramp_time_s is None else ramp_time_s
     if gait is None:
-        gait = GaitGenerator(period_s=period_s, ramp_time_s=ramp,
-                             start_pose=tuple(plant.state.q))
+        gait = GaitGenerator(period_s=period_s, ramp_time_s=ramp, start_pose=tuple(plant.state.q))
     estimator = VelocityEstimator(velocity_cutoff_hz)
     law.reset()
     n_steps = int(round(duration_s / ctrl_dt))
@@ -281,23 +336,45 @@ def run_closed_loop(law, plant, duration_s, *, period_s=2.0, ramp_time_s=None,
                 last_stamp = stamp
                 if set_phase is not None:
                     set_phase(r.phase, r.period_s)
-                out = command(ctrl_dt, Reference(r.hip, r.knee, r.hip_vel, r.knee_vel,
-                                                 r.hip_acc, r.knee_acc),
-                              Measured(q_meas[0], q_meas[1], qd[0], qd[1]))
+                out = command(
+                    ctrl_dt,
+                    Reference(r.hip, r.knee, r.hip_vel, r.knee_vel, r.hip_acc, r.knee_acc),
+                    Measured(q_meas[0], q_meas[1], qd[0], qd[1]),
+                )
             st = plant.state
             if out is None:
                 # A stalled loop, or a law that declined to command: nothing is sent.
                 counts['control_steps_skipped'] += 1
-                rows[k, :9] = (t0 + t_nominal, r.hip, r.knee, q_meas[0], q_meas[1],
-                               st.q[0], st.q[1], 0.0, 0.0)
+                rows[k, :9] = (
+                    t0 + t_nominal,
+                    r.hip,
+                    r.knee,
+                    q_meas[0],
+                    q_meas[1],
+                    st.q[0],
+                    st.q[1],
+                    0.0,
+                    0.0,
+                )
                 if last_out is not None:
                     rows[k, 9:15] = last_out
                 rows[k, 15:18] = 0
             else:
-                rows[k] = (t0 + t_nominal, r.hip, r.knee, q_meas[0], q_meas[1], st.q[0],
-                           st.q[1], out.tau_hip, out.tau_knee, *out.pressures,
-                           sum(out.clamped), sum(out.contraction_clipped),
-                           sum(getattr(out, 'slew_limited', ())))
+                rows[k] = (
+                    t0 + t_nominal,
+                    r.hip,
+                    r.knee,
+                    q_meas[0],
+                    q_meas[1],
+                    st.q[0],
+                    st.q[1],
+                    out.tau_hip,
+                    out.tau_knee,
+                    *out.pressures,
+                    sum(out.clamped),
+                    sum(out.contraction_clipped),
+                    sum(getattr(out, 'slew_limited', ())),
+                )
                 last_out = out.pressures
                 arrival = tick + max(1, int(math.ceil((draws.delay_s() - 1e-12) / dt)))
                 if in_flight and arrival < in_flight[-1][0]:
@@ -313,11 +390,15 @@ def run_closed_loop(law, plant, duration_s, *, period_s=2.0, ramp_time_s=None,
             q = measured()
             safety.check_reading((float(q[0]), float(q[1])))
         plant_step()
-    loop = {'safety': 'none' if safety is None else 'bridge rules (safety.yaml)',
-            'timing': timing.source or 'given profile', 'stalls': len(stalls),
-            'watchdog_trips': 0 if safety is None else safety.guard.watchdog_trips,
-            'estop': None if safety is None else safety.guard.estop_reason,
-            'ticks': n_ticks, **counts}
+    loop = {
+        'safety': 'none' if safety is None else 'bridge rules (safety.yaml)',
+        'timing': timing.source or 'given profile',
+        'stalls': len(stalls),
+        'watchdog_trips': 0 if safety is None else safety.guard.watchdog_trips,
+        'estop': None if safety is None else safety.guard.estop_reason,
+        'ticks': n_ticks,
+        **counts,
+    }
     return Trace(rows, period_s, ramp, control_rate_hz, loop=loop)
 
 
@@ -327,4 +408,3 @@ def safety_offer(safety, plant, pressures, now):
         plant.set_pressure_command(pressures)
     else:
         safety.offer(pressures, now)
-

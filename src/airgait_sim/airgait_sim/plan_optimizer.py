@@ -43,9 +43,13 @@ SMOOTHNESS = 1.0
 #: shipped plan, against its 0.49 / 0.34 deg.
 PLAN_SLEW_PA_PER_S = 0.0
 #: couple_controller parameters for the start of the search: the law without feedback.
-START_LAW = {'kp_hip_nm_per_rad': 0.0, 'kp_knee_nm_per_rad': 0.0,
-             'kd_hip_nms_per_rad': 0.0, 'kd_knee_nms_per_rad': 0.0,
-             'max_slew_pa_per_s': PLAN_SLEW_PA_PER_S}
+START_LAW = {
+    'kp_hip_nm_per_rad': 0.0,
+    'kp_knee_nm_per_rad': 0.0,
+    'kd_hip_nms_per_rad': 0.0,
+    'kd_knee_nms_per_rad': 0.0,
+    'max_slew_pa_per_s': PLAN_SLEW_PA_PER_S,
+}
 #: LQR weights (SI): joint angles (per rad²), rates (per (rad/s)²), pressures (per Pa²),
 #: commands (per Pa²).  1 deg of error costs as much as about 55 kPa of correction.  The
 #: command weight is 10x what the harness alone would pick (1e-10: 0.81 / 1.52 deg at 1 s
@@ -177,8 +181,7 @@ def periodic_lqr(a, b, q, r, max_sweeps=60, tol=1e-9):
     return gains, max_sweeps
 
 
-def make_plan(config_dir, period_s, *, max_evaluations=40, jobs=1, seed=1, start=None,
-              log=None):
+def make_plan(config_dir, period_s, *, max_evaluations=40, jobs=1, seed=1, start=None, log=None):
     """Make the :class:`FeedforwardPlan` of one gait period from the shipped config.
 
     Parameters
@@ -212,12 +215,20 @@ def make_plan(config_dir, period_s, *, max_evaluations=40, jobs=1, seed=1, start
     model = load_model(os.path.join(config_dir, 'airgait_model.yaml'))
     knot_s = period_s / KNOTS_PER_CYCLE
     log(f'schedule search on the model (no mismatch), {6 * KNOTS_PER_CYCLE} variables')
-    bound = optimal_schedule(config_dir, period_s, seed=seed, mismatch=False, knot_s=knot_s,
-                             max_evaluations=max_evaluations, jobs=jobs,
-                             law_overrides=START_LAW, smoothness=SMOOTHNESS,
-                             max_slew_pa_per_s=PLAN_SLEW_PA_PER_S,
-                             start=None if start is None else (start.commands_pa, start.phase0),
-                             log=log)
+    bound = optimal_schedule(
+        config_dir,
+        period_s,
+        seed=seed,
+        mismatch=False,
+        knot_s=knot_s,
+        max_evaluations=max_evaluations,
+        jobs=jobs,
+        law_overrides=START_LAW,
+        smoothness=SMOOTHNESS,
+        max_slew_pa_per_s=PLAN_SLEW_PA_PER_S,
+        start=None if start is None else (start.commands_pa, start.phase0),
+        log=log,
+    )
     problem = bound.problem
     every = problem.n_sub
     commands = problem.expand(bound.knots_pa)
@@ -225,23 +236,42 @@ def make_plan(config_dir, period_s, *, max_evaluations=40, jobs=1, seed=1, start
     log('linearizing the model along the planned orbit')
     a, b = linearize(problem.plant, states, commands, every)
     nx = states.shape[1]
-    q = np.diag(np.r_[[ANGLE_WEIGHT] * 2, [RATE_WEIGHT] * 2, [PRESSURE_WEIGHT] * 6,
-                      [0.0] * (nx - 10)])
+    q = np.diag(
+        np.r_[[ANGLE_WEIGHT] * 2, [RATE_WEIGHT] * 2, [PRESSURE_WEIGHT] * 6, [0.0] * (nx - 10)]
+    )
     r = COMMAND_WEIGHT * np.eye(6)
     gains, sweeps = periodic_lqr(a, b, q, r)
     log(f'periodic LQR settled after {sweeps} sweeps')
     regs = problem.plant.regulators
-    info = {'made_by': 'airgait plan', 'model': 'sim_plant_model.yaml with the body of '
-            'airgait_model.yaml (mismatch off), no sensor noise',
-            'model_tracking': {j: bound.metrics[j] for j in ('hip', 'knee')},
-            'open_loop_on_mismatched_leg': {j: bound.other_plant_metrics[j]
-                                            for j in ('hip', 'knee')},
-            'evaluations': bound.evaluations, 'knot_s': knot_s, 'smoothness': SMOOTHNESS,
-            'weights': {'angle': ANGLE_WEIGHT, 'rate': RATE_WEIGHT,
-                        'pressure': PRESSURE_WEIGHT, 'command': COMMAND_WEIGHT},
-            'lqr_sweeps': sweeps, 'state_layout': list(STATE_LAYOUT)}
+    info = {
+        'made_by': 'airgait plan',
+        'model': 'sim_plant_model.yaml with the body of '
+        'airgait_model.yaml (mismatch off), no sensor noise',
+        'model_tracking': {j: bound.metrics[j] for j in ('hip', 'knee')},
+        'open_loop_on_mismatched_leg': {j: bound.other_plant_metrics[j] for j in ('hip', 'knee')},
+        'evaluations': bound.evaluations,
+        'knot_s': knot_s,
+        'smoothness': SMOOTHNESS,
+        'weights': {
+            'angle': ANGLE_WEIGHT,
+            'rate': RATE_WEIGHT,
+            'pressure': PRESSURE_WEIGHT,
+            'command': COMMAND_WEIGHT,
+        },
+        'lqr_sweeps': sweeps,
+        'state_layout': list(STATE_LAYOUT),
+    }
     # u = U + K (X - x): the Riccati K acts on the deviation x - X with u = -K dx.
-    return FeedforwardPlan(period_s, problem.control_dt_s, commands, states, gains,
-                           problem.reference,
-                           regs.tau_s, regs.dead_time_s, model_fingerprint(model.raw), info,
-                           phase0=problem.phase0)
+    return FeedforwardPlan(
+        period_s,
+        problem.control_dt_s,
+        commands,
+        states,
+        gains,
+        problem.reference,
+        regs.tau_s,
+        regs.dead_time_s,
+        model_fingerprint(model.raw),
+        info,
+        phase0=problem.phase0,
+    )

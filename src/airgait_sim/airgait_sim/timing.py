@@ -31,8 +31,10 @@ def _table(values, name, where, *, minimum=0.0):
     except (TypeError, ValueError):
         raise ConfigError(f'{where}{name}: expected {len(LEVELS)} numbers (s)') from None
     if len(table) != len(LEVELS):
-        raise ConfigError(f'{where}{name}: expected {len(LEVELS)} quantiles at levels '
-                          f'{list(LEVELS)}, got {len(table)}')
+        raise ConfigError(
+            f'{where}{name}: expected {len(LEVELS)} quantiles at levels '
+            f'{list(LEVELS)}, got {len(table)}'
+        )
     if not all(math.isfinite(v) and v >= minimum for v in table):
         raise ConfigError(f'{where}{name}: every quantile must be finite and >= {minimum:g}')
     if any(b < a for a, b in zip(table, table[1:], strict=False)):
@@ -69,8 +71,9 @@ class TimingProfile:
         # A loaded machine can stall several times a second; past 100/s it is no control
         # loop at all.
         if not (math.isfinite(self.stall_rate_per_s) and 0.0 <= self.stall_rate_per_s <= 100.0):
-            raise ConfigError(f'stall_rate_per_s: must lie in [0, 100], got '
-                              f'{self.stall_rate_per_s!r}')
+            raise ConfigError(
+                f'stall_rate_per_s: must lie in [0, 100], got {self.stall_rate_per_s!r}'
+            )
 
     @classmethod
     def ideal(cls) -> 'TimingProfile':
@@ -95,41 +98,55 @@ class TimingProfile:
         rate = data['stall_rate_per_s']
         if isinstance(rate, bool) or not isinstance(rate, (int, float)):
             raise ConfigError(f'{where}stall_rate_per_s: expected a number')
-        return cls(_table(data['delay_s'], 'delay_s', where),
-                   _table(data['jitter_s'], 'jitter_s', where), float(rate),
-                   _table(data['stall_s'], 'stall_s', where), source=source)
+        return cls(
+            _table(data['delay_s'], 'delay_s', where),
+            _table(data['jitter_s'], 'jitter_s', where),
+            float(rate),
+            _table(data['stall_s'], 'stall_s', where),
+            source=source,
+        )
 
     def to_mapping(self, measured: dict | None = None) -> dict:
         """The profile as a plain mapping (what :meth:`from_mapping` reads)."""
-        doc = {'levels': list(LEVELS), 'delay_s': list(self.delay_s),
-               'jitter_s': list(self.jitter_s), 'stall_rate_per_s': self.stall_rate_per_s,
-               'stall_s': list(self.stall_s)}
+        doc = {
+            'levels': list(LEVELS),
+            'delay_s': list(self.delay_s),
+            'jitter_s': list(self.jitter_s),
+            'stall_rate_per_s': self.stall_rate_per_s,
+            'stall_s': list(self.stall_s),
+        }
         if measured:
             doc['measured'] = dict(measured)
         return doc
 
     @classmethod
-    def from_samples(cls, delays_s, jitters_s, stall_durations_s, duration_s,
-                     source: str = '') -> 'TimingProfile':
+    def from_samples(
+        cls, delays_s, jitters_s, stall_durations_s, duration_s, source: str = ''
+    ) -> 'TimingProfile':
         """A profile from raw measurements over ``duration_s`` seconds of live loop."""
+
         def quantiles(values):
             values = np.asarray(values, dtype=float)
             values = values[np.isfinite(values)]
             if values.size == 0:
                 return (0.0,) * len(LEVELS)
             return tuple(float(max(v, 0.0)) for v in np.quantile(values, LEVELS))
+
         stalls = np.asarray(stall_durations_s, dtype=float)
         rate = float(stalls.size / duration_s) if duration_s > 0 else 0.0
-        return cls(quantiles(delays_s), quantiles(jitters_s), rate, quantiles(stalls),
-                   source=source)
+        return cls(
+            quantiles(delays_s), quantiles(jitters_s), rate, quantiles(stalls), source=source
+        )
 
     def summary(self) -> str:
         """One line: delay median/p99, jitter p99, stall rate and durations."""
         median, p99 = LEVELS.index(0.5), LEVELS.index(0.99)
-        return (f'delay median {self.delay_s[median] * 1e3:.2f} ms, p99 '
-                f'{self.delay_s[p99] * 1e3:.2f} ms; jitter p99 {self.jitter_s[p99] * 1e3:.2f} '
-                f'ms; stalls {self.stall_rate_per_s * 60:.1f}/min, median '
-                f'{self.stall_s[median] * 1e3:.0f} ms, max {self.stall_s[-1] * 1e3:.0f} ms')
+        return (
+            f'delay median {self.delay_s[median] * 1e3:.2f} ms, p99 '
+            f'{self.delay_s[p99] * 1e3:.2f} ms; jitter p99 {self.jitter_s[p99] * 1e3:.2f} '
+            f'ms; stalls {self.stall_rate_per_s * 60:.1f}/min, median '
+            f'{self.stall_s[median] * 1e3:.0f} ms, max {self.stall_s[-1] * 1e3:.0f} ms'
+        )
 
     def sampler(self, seed: int | None) -> 'TimingSampler':
         """Draws of this profile from a seeded generator."""

@@ -97,12 +97,16 @@ class PeriodicScheduleProblem:
         self.period_s = n * self.control_dt_s
         self.n_knots = int(round(self.period_s / self.knot_s))
         if self.n_knots < 2 or abs(self.n_knots * self.knot_s - self.period_s) > 1e-9:
-            raise ConfigError(f'knot_s: {self.knot_s!r} s must divide the period '
-                              f'{self.period_s:g} s into at least 2 knots')
+            raise ConfigError(
+                f'knot_s: {self.knot_s!r} s must divide the period '
+                f'{self.period_s:g} s into at least 2 knots'
+            )
         self.n_sub = int(round(self.control_dt_s / self.plant.dt))
         if self.n_sub < 1 or abs(self.n_sub * self.plant.dt - self.control_dt_s) > 1e-9:
-            raise ConfigError(f'control_dt_s: {self.control_dt_s!r} s is not a whole number '
-                              f'of plant steps ({self.plant.dt} s)')
+            raise ConfigError(
+                f'control_dt_s: {self.control_dt_s!r} s is not a whole number '
+                f'of plant steps ({self.plant.dt} s)'
+            )
         if self.cycles < 1:
             raise ConfigError(f'cycles: must be >= 1, got {self.cycles!r}')
         regs = self.plant.regulators
@@ -123,15 +127,17 @@ class PeriodicScheduleProblem:
         """Schedule at the control steps (n, 6), Pa, from knot pressures (n_knots, 6), Pa."""
         k = np.asarray(knots_pa, dtype=float).reshape(self.n_knots, 6)
         closed = np.vstack([k, k[:1]])
-        return np.column_stack([np.interp(self._t_ctrl, self._t_knot, closed[:, i])
-                                for i in range(6)])
+        return np.column_stack(
+            [np.interp(self._t_ctrl, self._t_knot, closed[:, i]) for i in range(6)]
+        )
 
     def knots_from_commands(self, commands_pa):
         """Knot pressures (n_knots, 6) sampled from commands at the control steps (n, 6)."""
         c = np.asarray(commands_pa, dtype=float)
         t = self._t_knot[:-1]
-        k = np.column_stack([np.interp(t, self._t_ctrl, c[:, i], period=self.period_s)
-                             for i in range(6)])
+        k = np.column_stack(
+            [np.interp(t, self._t_ctrl, c[:, i], period=self.period_s) for i in range(6)]
+        )
         return np.clip(k, self.p_min_pa, self.p_max_pa)
 
     def simulate(self, knots_pa, cycles=None, measured=False):
@@ -205,15 +211,20 @@ class ScheduleBound:
 
     def to_dict(self):
         """JSON-ready summary (the schedule as a list of rows, Pa)."""
-        return {'period_s': self.period_s, 'knot_s': self.knot_s,
-                'optimal_schedule': self.metrics, 'controller_commands_open_loop':
-                self.start_metrics, 'couple_controller_closed_loop': self.controller_metrics,
-                'same_schedule_with_mismatch_toggled': self.other_plant_metrics,
-                'mismatch': self.mismatch,
-                'true_rmse_deg_last_cycle': list(self.true_rmse_deg),
-                'at_bounds_share': self.at_bounds_share, 'evaluations': self.evaluations,
-                'optimizer_message': self.optimizer_message,
-                'knots_pa': self.knots_pa.tolist()}
+        return {
+            'period_s': self.period_s,
+            'knot_s': self.knot_s,
+            'optimal_schedule': self.metrics,
+            'controller_commands_open_loop': self.start_metrics,
+            'couple_controller_closed_loop': self.controller_metrics,
+            'same_schedule_with_mismatch_toggled': self.other_plant_metrics,
+            'mismatch': self.mismatch,
+            'true_rmse_deg_last_cycle': list(self.true_rmse_deg),
+            'at_bounds_share': self.at_bounds_share,
+            'evaluations': self.evaluations,
+            'optimizer_message': self.optimizer_message,
+            'knots_pa': self.knots_pa.tolist(),
+        }
 
 
 _WORKER_PROBLEM = None
@@ -262,17 +273,18 @@ def score(problem, knots_pa, eval_cycles=2):
     total = problem.cycles + eval_cycles
     # One replay gives both: the sensor noise does not feed back into an open-loop run.
     true, meas = problem.replay(knots_pa, cycles=total)
-    true, meas = true[-n:], meas[-eval_cycles * n:]
+    true, meas = true[-n:], meas[-eval_cycles * n :]
     ref = np.tile(problem.reference, (eval_cycles, 1))
     t = np.arange(eval_cycles * n) * problem.control_dt_s
     m = tracking_metrics(t, ref, meas, period_s=problem.period_s)
     err = np.degrees(true - problem.reference)
-    true_rmse = tuple(float(v) for v in np.sqrt(np.mean(err ** 2, axis=0)))
+    true_rmse = tuple(float(v) for v in np.sqrt(np.mean(err**2, axis=0)))
     return m, meas, true_rmse
 
 
-def controller_metrics(config_dir, period_s, *, seed=1, mismatch=True, law_overrides=None,
-                       sim_overrides=None):
+def controller_metrics(
+    config_dir, period_s, *, seed=1, mismatch=True, law_overrides=None, sim_overrides=None
+):
     """The shipped couple controller's metrics on the loop of ``airgait experiment``.
 
     The bridge's rules and the live timing, a ramp of one cycle, one settling cycle and
@@ -280,10 +292,17 @@ def controller_metrics(config_dir, period_s, *, seed=1, mismatch=True, law_overr
     settings of :func:`airgait_sim.harness.build` (e.g. ``hysteresis_fraction``).
     """
     from airgait_sim.harness import build, run_closed_loop
-    law, plant, params = build(config_dir, seed=seed, law_overrides=law_overrides,
-                               mismatch=mismatch, sim_overrides=sim_overrides)
-    trace = run_closed_loop(law, plant, 6 * period_s, period_s=period_s,
-                            control_rate_hz=params['rate_hz'])
+
+    law, plant, params = build(
+        config_dir,
+        seed=seed,
+        law_overrides=law_overrides,
+        mismatch=mismatch,
+        sim_overrides=sim_overrides,
+    )
+    trace = run_closed_loop(
+        law, plant, 6 * period_s, period_s=period_s, control_rate_hz=params['rate_hz']
+    )
     return trace.metrics(settle_cycles=1)
 
 
@@ -304,9 +323,19 @@ def slew_feasible(knots_pa, max_change_pa, sweeps=50):
     return k
 
 
-def cycle_problem(config_dir, period_s, *, seed=1, mismatch=True, knot_s=0.02, cycles=3,
-                  law_overrides=None, smoothness=0.0, max_slew_pa_per_s=None,
-                  sim_overrides=None):
+def cycle_problem(
+    config_dir,
+    period_s,
+    *,
+    seed=1,
+    mismatch=True,
+    knot_s=0.02,
+    cycles=3,
+    law_overrides=None,
+    smoothness=0.0,
+    max_slew_pa_per_s=None,
+    sim_overrides=None,
+):
     """The couple controller's run and the schedule problem of one of its cycles.
 
     Walks the shipped couple controller on the harness for the run of ``airgait
@@ -329,8 +358,13 @@ def cycle_problem(config_dir, period_s, *, seed=1, mismatch=True, knot_s=0.02, c
 
     if not (math.isfinite(period_s) and period_s > 0.0):
         raise ConfigError(f'period_s: must be > 0, got {period_s!r}')
-    law, plant, params = build(config_dir, seed=seed, law_overrides=law_overrides,
-                               mismatch=mismatch, sim_overrides=sim_overrides)
+    law, plant, params = build(
+        config_dir,
+        seed=seed,
+        law_overrides=law_overrides,
+        mismatch=mismatch,
+        sim_overrides=sim_overrides,
+    )
     dt_c = 1.0 / float(params['rate_hz'])
     start_k = int(round(3 * period_s / dt_c))  # ramp (one cycle) + two cycles
     snap = {}
@@ -341,22 +375,53 @@ def cycle_problem(config_dir, period_s, *, seed=1, mismatch=True, knot_s=0.02, c
             # The step's reference is sampled after advancing the gait by one step.
             snap['phase0'] = (gait.phase + dt_c / period_s) % 1.0
 
-    trace = run_closed_loop(law, plant, 6 * period_s, period_s=period_s,
-                            control_rate_hz=params['rate_hz'], on_step=on_step,
-                            safety=None, timing=None)
-    rows = trace.data[start_k:start_k + int(round(period_s / dt_c))]
+    trace = run_closed_loop(
+        law,
+        plant,
+        6 * period_s,
+        period_s=period_s,
+        control_rate_hz=params['rate_hz'],
+        on_step=on_step,
+        safety=None,
+        timing=None,
+    )
+    rows = trace.data[start_k : start_k + int(round(period_s / dt_c))]
     if max_slew_pa_per_s is None:
         from airgait_common.safety_config import load_safety_config
+
         max_slew_pa_per_s = load_safety_config(
-            os.path.join(config_dir, 'safety.yaml')).max_slew_pa_per_s
-    problem = PeriodicScheduleProblem(snap['plant'], rows[:, 1:3], dt_c, knot_s, cycles,
-                                      snap['phase0'], smoothness, max_slew_pa_per_s)
+            os.path.join(config_dir, 'safety.yaml')
+        ).max_slew_pa_per_s
+    problem = PeriodicScheduleProblem(
+        snap['plant'],
+        rows[:, 1:3],
+        dt_c,
+        knot_s,
+        cycles,
+        snap['phase0'],
+        smoothness,
+        max_slew_pa_per_s,
+    )
     return problem, rows[:, 9:15], trace.metrics(settle_cycles=1)
 
 
-def optimal_schedule(config_dir, period_s, *, seed=1, mismatch=True, knot_s=0.02, cycles=3,
-                     max_evaluations=40, jobs=1, law_overrides=None, smoothness=0.0,
-                     max_slew_pa_per_s=None, start=None, log=None, sim_overrides=None):
+def optimal_schedule(
+    config_dir,
+    period_s,
+    *,
+    seed=1,
+    mismatch=True,
+    knot_s=0.02,
+    cycles=3,
+    max_evaluations=40,
+    jobs=1,
+    law_overrides=None,
+    smoothness=0.0,
+    max_slew_pa_per_s=None,
+    start=None,
+    log=None,
+    sim_overrides=None,
+):
     """Search the periodic open-loop pressure schedule that tracks the gait best.
 
     Parameters
@@ -404,9 +469,17 @@ def optimal_schedule(config_dir, period_s, *, seed=1, mismatch=True, knot_s=0.02
         raise ConfigError('max_evaluations and jobs must be >= 1')
     log = log or (lambda text: None)
     problem, commands, _ = cycle_problem(
-        config_dir, period_s, seed=seed, mismatch=mismatch, knot_s=knot_s, cycles=cycles,
-        law_overrides=law_overrides, smoothness=smoothness,
-        max_slew_pa_per_s=max_slew_pa_per_s, sim_overrides=sim_overrides)
+        config_dir,
+        period_s,
+        seed=seed,
+        mismatch=mismatch,
+        knot_s=knot_s,
+        cycles=cycles,
+        law_overrides=law_overrides,
+        smoothness=smoothness,
+        max_slew_pa_per_s=max_slew_pa_per_s,
+        sim_overrides=sim_overrides,
+    )
     origin = "the controller's commands"
     if start is not None:
         earlier, phase0 = start
@@ -418,14 +491,17 @@ def optimal_schedule(config_dir, period_s, *, seed=1, mismatch=True, knot_s=0.02
         knots = slew_feasible(knots, problem.max_slew_pa_per_s * problem.knot_s)
     x0 = knots.ravel() / _SCALE_PA
     start, _, _ = score(problem, x0 * _SCALE_PA)
-    log(f'start ({origin}, open loop): hip '
+    log(
+        f'start ({origin}, open loop): hip '
         f'{start["hip"]["rmse_deg"]:.2f} deg, knee {start["knee"]["rmse_deg"]:.2f} deg; '
-        f'{x0.size} variables')
+        f'{x0.size} variables'
+    )
 
     pool = None
     if jobs > 1:
         pool = concurrent.futures.ProcessPoolExecutor(
-            max_workers=jobs, initializer=_init_worker, initargs=(problem,))
+            max_workers=jobs, initializer=_init_worker, initargs=(problem,)
+        )
     evaluations = [0]
     cache = {}
 
@@ -438,14 +514,18 @@ def optimal_schedule(config_dir, period_s, *, seed=1, mismatch=True, knot_s=0.02
         return f
 
     def jac(x):
-        f0 = cache['f'] if 'x' in cache and np.array_equal(cache['x'], x) \
-            else problem.residuals(x)
+        f0 = cache['f'] if 'x' in cache and np.array_equal(cache['x'], x) else problem.residuals(x)
         return _fd_jacobian(problem, x, f0, pool)
 
     try:
-        res = least_squares(fun, x0, jac=jac, bounds=(problem.p_min_pa / _SCALE_PA,
-                                                      problem.p_max_pa / _SCALE_PA),
-                            method='trf', max_nfev=max_evaluations)
+        res = least_squares(
+            fun,
+            x0,
+            jac=jac,
+            bounds=(problem.p_min_pa / _SCALE_PA, problem.p_max_pa / _SCALE_PA),
+            method='trf',
+            max_nfev=max_evaluations,
+        )
     finally:
         if pool is not None:
             pool.shutdown()
@@ -453,20 +533,47 @@ def optimal_schedule(config_dir, period_s, *, seed=1, mismatch=True, knot_s=0.02
     metrics, meas, true_rmse = score(problem, knots)
     # What the perfect knowledge is worth: the same schedule on the leg with the mismatch
     # toggled (started the same way, from its own couple-controlled cycle).
-    other, _, _ = cycle_problem(config_dir, period_s, seed=seed, mismatch=not mismatch,
-                                knot_s=knot_s, cycles=cycles, law_overrides=law_overrides,
-                                max_slew_pa_per_s=problem.max_slew_pa_per_s,
-                                sim_overrides=sim_overrides)
+    other, _, _ = cycle_problem(
+        config_dir,
+        period_s,
+        seed=seed,
+        mismatch=not mismatch,
+        knot_s=knot_s,
+        cycles=cycles,
+        law_overrides=law_overrides,
+        max_slew_pa_per_s=problem.max_slew_pa_per_s,
+        sim_overrides=sim_overrides,
+    )
     other_metrics, _, _ = score(other, knots)
     span = problem.p_max_pa - problem.p_min_pa
-    at_bounds = float(np.mean((knots <= problem.p_min_pa + 1e-3 * span)
-                              | (knots >= problem.p_max_pa - 1e-3 * span)))
-    controller = controller_metrics(config_dir, period_s, seed=seed, mismatch=mismatch,
-                                    law_overrides=law_overrides, sim_overrides=sim_overrides)
-    return ScheduleBound(period_s=problem.period_s, knot_s=knot_s, knots_pa=knots,
-                         metrics=metrics, start_metrics=start, controller_metrics=controller,
-                         true_rmse_deg=true_rmse, at_bounds_share=at_bounds,
-                         other_plant_metrics=other_metrics, mismatch=mismatch,
-                         evaluations=int(res.nfev), optimizer_message=str(res.message),
-                         reference=problem.reference, replay_measured=meas,
-                         control_dt_s=problem.control_dt_s, problem=problem)
+    at_bounds = float(
+        np.mean(
+            (knots <= problem.p_min_pa + 1e-3 * span) | (knots >= problem.p_max_pa - 1e-3 * span)
+        )
+    )
+    controller = controller_metrics(
+        config_dir,
+        period_s,
+        seed=seed,
+        mismatch=mismatch,
+        law_overrides=law_overrides,
+        sim_overrides=sim_overrides,
+    )
+    return ScheduleBound(
+        period_s=problem.period_s,
+        knot_s=knot_s,
+        knots_pa=knots,
+        metrics=metrics,
+        start_metrics=start,
+        controller_metrics=controller,
+        true_rmse_deg=true_rmse,
+        at_bounds_share=at_bounds,
+        other_plant_metrics=other_metrics,
+        mismatch=mismatch,
+        evaluations=int(res.nfev),
+        optimizer_message=str(res.message),
+        reference=problem.reference,
+        replay_measured=meas,
+        control_dt_s=problem.control_dt_s,
+        problem=problem,
+    )

@@ -39,8 +39,9 @@ NODE_NAME = 'console'
 
 # Best effort and shallow: a console that falls behind loses samples, never slows a
 # publisher in the loop.
-WATCH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
-                       reliability=ReliabilityPolicy.BEST_EFFORT)
+WATCH_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.BEST_EFFORT
+)
 
 #: The run-time parameters the page's controls set, per node role, and their types.
 CONTROLS = {
@@ -55,6 +56,7 @@ def web_dir():
     """Folder of the page: the installed share, else the source tree."""
     try:
         from ament_index_python.packages import get_package_share_directory
+
         path = os.path.join(get_package_share_directory('airgait_console'), 'web')
         if os.path.isfile(os.path.join(path, 'index.html')):
             return path
@@ -123,46 +125,63 @@ class ConsoleNode(Node):
         max_clients, queue_frames = v['max_clients'], v['client_queue_frames']
         control_rate = v['control_rate_per_s']
         self.plant = plant
-        self.live = LiveState(history_s=history, metrics_cycles=cycles,
-                              bridge_name=f'/{plant.rsplit("/", 1)[-1]}:')
+        self.live = LiveState(
+            history_s=history, metrics_cycles=cycles, bridge_name=f'/{plant.rsplit("/", 1)[-1]}:'
+        )
         self._regulator_model = None
-        self.create_subscription(CoupleControllerState, 'controller_state',
-                                 self._on_state, WATCH_QOS)
-        self.create_subscription(GaitReference, 'gait_reference', self._on_reference,
-                                 WATCH_QOS)
+        self.create_subscription(
+            CoupleControllerState, 'controller_state', self._on_state, WATCH_QOS
+        )
+        self.create_subscription(GaitReference, 'gait_reference', self._on_reference, WATCH_QOS)
         self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
         self._estop = self.create_client(Trigger, f'{plant}/estop')
         self._reset = self.create_client(Trigger, f'{plant}/reset_estop')
-        self._set = {role: self.create_client(SetParameters, f'{name}/set_parameters')
-                     for role, name in self.nodes.items()}
-        self._get = {role: self.create_client(GetParameters, f'{name}/get_parameters')
-                     for role, name in self.nodes.items()}
-        self._describe = {role: self.create_client(DescribeParameters,
-                                                   f'{name}/describe_parameters')
-                          for role, name in self.nodes.items()}
+        self._set = {
+            role: self.create_client(SetParameters, f'{name}/set_parameters')
+            for role, name in self.nodes.items()
+        }
+        self._get = {
+            role: self.create_client(GetParameters, f'{name}/get_parameters')
+            for role, name in self.nodes.items()
+        }
+        self._describe = {
+            role: self.create_client(DescribeParameters, f'{name}/describe_parameters')
+            for role, name in self.nodes.items()
+        }
         self._controls = {role: {} for role in self.nodes}
         self._ranges = {role: {} for role in self.nodes}
         self.create_timer(0.5, self._poll_parameters)
         self.create_timer(0.05, self._run_jobs)
         self.broadcaster = Broadcaster(max_clients, queue_frames)
-        self.server = ConsoleServer(host, port, self, web_dir(), token, self.broadcaster,
-                                    control_rate_per_s=control_rate)
+        self.server = ConsoleServer(
+            host, port, self, web_dir(), token, self.broadcaster, control_rate_per_s=control_rate
+        )
         self.server.start()
-        self._stream_thread = threading.Thread(target=self._stream, args=(rate,),
-                                               name='console-stream', daemon=True)
+        self._stream_thread = threading.Thread(
+            target=self._stream, args=(rate,), name='console-stream', daemon=True
+        )
         self._stream_thread.start()
         shown = 'localhost' if host in ('127.0.0.1', '::1', 'localhost') else host
-        self.get_logger().info(f'console on http://{shown}:{self.server.port}/'
-                               + ('?token=...' if token else '')
-                               + f' (plant {plant}, trials in {self.trials_dir})')
+        self.get_logger().info(
+            f'console on http://{shown}:{self.server.port}/'
+            + ('?token=...' if token else '')
+            + f' (plant {plant}, trials in {self.trials_dir})'
+        )
 
     # -- graph -> LiveState ----------------------------------------------------------------
 
     def _on_state(self, msg):
         t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-        self.live.on_controller_state(t, msg.reference_position_rad, msg.measured_position_rad,
-                                      msg.pressure_pa, msg.commanding, msg.mode, msg.status,
-                                      msg.clamped)
+        self.live.on_controller_state(
+            t,
+            msg.reference_position_rad,
+            msg.measured_position_rad,
+            msg.pressure_pa,
+            msg.commanding,
+            msg.mode,
+            msg.status,
+            msg.clamped,
+        )
 
     def _on_reference(self, msg):
         self.live.on_reference(msg.period_s, msg.phase)
@@ -172,8 +191,9 @@ class ConsoleNode(Node):
             level = status.level
             if isinstance(level, bytes):
                 level = int.from_bytes(level, 'little')
-            self.live.on_diagnostics(status.name, level, status.message,
-                                     {kv.key: kv.value for kv in status.values})
+            self.live.on_diagnostics(
+                status.name, level, status.message, {kv.key: kv.value for kv in status.values}
+            )
 
     def _poll_parameters(self):
         """Read the controls' current values (and once, their ranges) without waiting."""
@@ -185,21 +205,26 @@ class ConsoleNode(Node):
             future.add_done_callback(lambda f, r=role, n=names: self._got_parameters(r, n, f))
             describe = self._describe[role]
             if not self._ranges[role] and describe.service_is_ready():
-                future = describe.call_async(DescribeParameters.Request(
-                    names=list(CONTROLS[role])))
+                future = describe.call_async(
+                    DescribeParameters.Request(names=list(CONTROLS[role]))
+                )
                 future.add_done_callback(lambda f, r=role: self._got_ranges(r, f))
 
     def _got_parameters(self, role, names, future):
         result = future.result()
         if result is None or len(result.values) != len(names):
             return
-        values = {n: _from_parameter_value(v) for n, v in zip(names, result.values,
-                                                               strict=True)}
+        values = {n: _from_parameter_value(v) for n, v in zip(names, result.values, strict=True)}
         self._controls[role] = values
         if role == 'controller':
             tau, dead = values.get('regulator_tau_s'), values.get('regulator_dead_time_s')
-            if (isinstance(tau, float) and isinstance(dead, float)
-                    and (tau, dead) != self._regulator_model and tau > 0.0 and dead >= 0.0):
+            if (
+                isinstance(tau, float)
+                and isinstance(dead, float)
+                and (tau, dead) != self._regulator_model
+                and tau > 0.0
+                and dead >= 0.0
+            ):
                 self._regulator_model = (tau, dead)
                 self.live.regulator = RegulatorEstimate(tau, dead)
         self._publish_controls()
@@ -221,8 +246,11 @@ class ConsoleNode(Node):
     def _publish_controls(self):
         controls = {}
         for role, name in self.nodes.items():
-            controls[role] = {'node': name, 'values': dict(self._controls[role]),
-                              'ranges': dict(self._ranges[role])}
+            controls[role] = {
+                'node': name,
+                'values': dict(self._controls[role]),
+                'ranges': dict(self._ranges[role]),
+            }
         self.live.set_controls(controls)
 
     # -- streaming thread ------------------------------------------------------------------
@@ -237,8 +265,10 @@ class ConsoleNode(Node):
                 self.live.update_metrics()
                 next_metrics = now + 0.5
             frame = self.live.frame()
-            frame['stream'] = {'clients': self.broadcaster.clients,
-                               'dropped_frames': self.broadcaster.dropped()}
+            frame['stream'] = {
+                'clients': self.broadcaster.clients,
+                'dropped_frames': self.broadcaster.dropped(),
+            }
             self.broadcaster.publish(dumps(frame))
             next_t += period
             delay = next_t - time.monotonic()
@@ -251,14 +281,17 @@ class ConsoleNode(Node):
     def snapshot(self):
         """Everything the page shows, with the whole kept history (a page that connects)."""
         frame = self.live.frame(full=True)
-        frame['stream'] = {'clients': self.broadcaster.clients,
-                           'dropped_frames': self.broadcaster.dropped()}
+        frame['stream'] = {
+            'clients': self.broadcaster.clients,
+            'dropped_frames': self.broadcaster.dropped(),
+        }
         return json.loads(dumps(frame))
 
     def _call(self, client, request, what):
         """Call a service and wait (this thread only) up to service_timeout_s."""
         if not client.service_is_ready() and not client.wait_for_service(
-                timeout_sec=self.timeout_s):
+            timeout_sec=self.timeout_s
+        ):
             return None, f'{what}: no service {client.srv_name} (is the node running?)'
         done = threading.Event()
         future = client.call_async(request)
@@ -277,32 +310,41 @@ class ConsoleNode(Node):
         if problem:
             self.get_logger().error(f'E-STOP NOT CONFIRMED: {problem}')
             return 503, {'ok': False, 'message': f'E-STOP NOT CONFIRMED: {problem}'}
-        self.get_logger().error(f'emergency stop from the console: {result.message} '
-                                f'({took_ms:.1f} ms)')
+        self.get_logger().error(
+            f'emergency stop from the console: {result.message} ({took_ms:.1f} ms)'
+        )
         # Not waited on: the vent is what matters, the reference only stops for the reset.
         self._send_parameter('gait', 'walking', False)
         return (200 if result.success else 500), {
-            'ok': bool(result.success), 'message': result.message, 'took_ms': took_ms,
-            'received_unix_s': received_unix_s}
+            'ok': bool(result.success),
+            'message': result.message,
+            'took_ms': took_ms,
+            'received_unix_s': received_unix_s,
+        }
 
     def reset_estop(self):
         """Clear the e-stop through the boundary's own checks, only with the walk stopped."""
         # Asked now, not the last poll: the reference must stand when the muscles refill.
-        result, problem = self._call(self._get['gait'],
-                                     GetParameters.Request(names=['walking']), 'reset')
+        result, problem = self._call(
+            self._get['gait'], GetParameters.Request(names=['walking']), 'reset'
+        )
         if problem:
             return 503, {'ok': False, 'message': problem}
-        walking = (_from_parameter_value(result.values[0]) if len(result.values) == 1
-                   else None)
+        walking = _from_parameter_value(result.values[0]) if len(result.values) == 1 else None
         if walking is not False:
-            return 409, {'ok': False, 'message': 'stop walking first: the reset is only '
-                         'offered while gait_reference stands (walking false)'}
+            return 409, {
+                'ok': False,
+                'message': 'stop walking first: the reset is only '
+                'offered while gait_reference stands (walking false)',
+            }
         result, problem = self._call(self._reset, Trigger.Request(), 'reset')
         if problem:
             return 503, {'ok': False, 'message': problem}
         self.get_logger().warning(f'e-stop reset from the console: {result.message}')
-        return (200 if result.success else 409), {'ok': bool(result.success),
-                                                  'message': result.message}
+        return (200 if result.success else 409), {
+            'ok': bool(result.success),
+            'message': result.message,
+        }
 
     def set_walking(self, walking):
         """Start or stop walking through gait_reference's ramp."""
@@ -313,8 +355,10 @@ class ConsoleNode(Node):
         kinds = CONTROLS.get(node)
         if kinds is None or name not in kinds:
             allowed = ', '.join(f'{r}.{n}' for r, names in CONTROLS.items() for n in names)
-            return 400, {'ok': False, 'message': f'not a console control: {node}.{name} '
-                         f'(the controls are {allowed})'}
+            return 400, {
+                'ok': False,
+                'message': f'not a console control: {node}.{name} (the controls are {allowed})',
+            }
         try:
             pvalue = _to_parameter_value(kinds[name], value)
         except InputError as exc:
@@ -326,8 +370,10 @@ class ConsoleNode(Node):
         outcome = result.results[0] if result.results else None
         if outcome is None or not outcome.successful:
             reason = outcome.reason if outcome is not None else 'no result'
-            return 409, {'ok': False, 'message': f'{self.nodes[node]} refused {name} = '
-                         f'{value!r}: {reason}'}
+            return 409, {
+                'ok': False,
+                'message': f'{self.nodes[node]} refused {name} = {value!r}: {reason}',
+            }
         self._controls[node] = {**self._controls[node], name: value}
         self._publish_controls()
         self.get_logger().info(f'{self.nodes[node]}: {name} = {value!r}')
@@ -336,8 +382,11 @@ class ConsoleNode(Node):
     def _send_parameter(self, node, name, value):
         client = self._set[node]
         if client.service_is_ready():
-            request = SetParameters.Request(parameters=[Parameter(
-                name=name, value=_to_parameter_value(CONTROLS[node][name], value))])
+            request = SetParameters.Request(
+                parameters=[
+                    Parameter(name=name, value=_to_parameter_value(CONTROLS[node][name], value))
+                ]
+            )
             client.call_async(request)
 
     def start_recording(self, name, notes):
@@ -355,11 +404,16 @@ class ConsoleNode(Node):
                 folder = trials.new_folder(self.trials_dir, name)
             except OSError as exc:
                 return 500, {'ok': False, 'message': f'cannot create the trial folder: {exc}'}
-            meta = {'name': name, 'notes': notes, 'state': 'recording',
-                    'started_unix_s': time.time(), 'folder': folder,
-                    'report_command': f'airgait report {os.path.join(folder, "bag")} '
-                                      f'--ramp {trials.REPORT_RAMP_S:g} '
-                                      f'--settle-cycles {trials.REPORT_SETTLE_CYCLES:g}'}
+            meta = {
+                'name': name,
+                'notes': notes,
+                'state': 'recording',
+                'started_unix_s': time.time(),
+                'folder': folder,
+                'report_command': f'airgait report {os.path.join(folder, "bag")} '
+                f'--ramp {trials.REPORT_RAMP_S:g} '
+                f'--settle-cycles {trials.REPORT_SETTLE_CYCLES:g}',
+            }
             trials.write_meta(folder, meta)
             ok, problem = self._in_executor(lambda: self._open_bag(folder))
             if not ok:
@@ -379,14 +433,17 @@ class ConsoleNode(Node):
                 return 409, {'ok': False, 'message': 'not recording'}
             ok, counts = self._in_executor(self._close_bag)
             self._trial = None
-        meta.update(state='reporting', stopped_unix_s=time.time(),
-                    messages=counts if ok else {})
+        meta.update(state='reporting', stopped_unix_s=time.time(), messages=counts if ok else {})
         trials.write_meta(meta['folder'], meta)
         self.live.set_recording(None)
-        threading.Thread(target=self._report, args=(meta,), name='console-report',
-                         daemon=True).start()
-        return 200, {'ok': True, 'message': f'stopped {meta["name"]}: '
-                     f'{sum(meta["messages"].values())} messages; making its report'}
+        threading.Thread(
+            target=self._report, args=(meta,), name='console-report', daemon=True
+        ).start()
+        return 200, {
+            'ok': True,
+            'message': f'stopped {meta["name"]}: '
+            f'{sum(meta["messages"].values())} messages; making its report',
+        }
 
     def _report(self, meta):
         figures = trials.make_report(meta['folder'])
@@ -418,6 +475,7 @@ class ConsoleNode(Node):
             except Exception as exc:  # noqa: BLE001 - reported to the page, not raised
                 box['result'] = (False, f'{type(exc).__name__}: {exc}')
             done.set()
+
         self._jobs.put(run)
         if not done.wait(max(self.timeout_s, 5.0)):
             return False, 'the console node did not run the request (is it spinning?)'
@@ -434,9 +492,12 @@ class ConsoleNode(Node):
     def _open_bag(self, folder):
         from airgait_bringup.bag import BagRecorder
 
-        recorder = BagRecorder(os.path.join(folder, 'bag'), context=self.context,
-                               node_name=f'{self.get_name()}_bag_recorder',
-                               namespace=self.get_namespace())
+        recorder = BagRecorder(
+            os.path.join(folder, 'bag'),
+            context=self.context,
+            node_name=f'{self.get_name()}_bag_recorder',
+            namespace=self.get_namespace(),
+        )
         self.executor.add_node(recorder)
         self._recorder = recorder
 

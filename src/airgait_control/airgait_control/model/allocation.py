@@ -54,8 +54,7 @@ class Allocation(NamedTuple):
     singular: bool
 
 
-def allocate(tau_hip, tau_knee, arm_hip, arm_knee, base_force, share=0.5,
-             use_biarticular=True):
+def allocate(tau_hip, tau_knee, arm_hip, arm_knee, base_force, share=0.5, use_biarticular=True):
     """Split joint torques into six muscle forces (scalar hot path).
 
     Parameters
@@ -172,8 +171,12 @@ def allocate_batch(tau, arm_hip, arm_knee, base_force, share=0.5, use_biarticula
     if use_biarticular and share > 0.0:
         for idx, sign_h in ((RECTUS_FEMORIS, 1.0), (HAMSTRING, -1.0)):
             rh, rk = ah[:, idx], ak[:, idx]
-            ok = ((sign_h * rem_h > 0.0) & (sign_h * rem_k < 0.0)
-                  & (sign_h * rh > MIN_ARM_M) & (sign_h * rk < -MIN_ARM_M))
+            ok = (
+                (sign_h * rem_h > 0.0)
+                & (sign_h * rem_k < 0.0)
+                & (sign_h * rh > MIN_ARM_M)
+                & (sign_h * rk < -MIN_ARM_M)
+            )
             with np.errstate(divide='ignore', invalid='ignore'):
                 extra = share * np.minimum(rem_h / rh, rem_k / rk)
             extra = np.where(ok, extra, 0.0)
@@ -181,8 +184,10 @@ def allocate_batch(tau, arm_hip, arm_knee, base_force, share=0.5, use_biarticula
             rem_h = rem_h - rh * extra
             rem_k = rem_k - rk * extra
     singular = np.zeros(n, dtype=bool)
-    for rem, pos_idx, neg_idx, arms in ((rem_h, HIP_FLEXOR, HIP_EXTENSOR, ah),
-                                        (rem_k, KNEE_FLEXOR, KNEE_EXTENSOR, ak)):
+    for rem, pos_idx, neg_idx, arms in (
+        (rem_h, HIP_FLEXOR, HIP_EXTENSOR, ah),
+        (rem_k, KNEE_FLEXOR, KNEE_EXTENSOR, ak),
+    ):
         for idx, sign in ((pos_idx, 1.0), (neg_idx, -1.0)):
             need = sign * rem > 0.0
             arm = arms[:, idx]
@@ -196,5 +201,7 @@ def allocate_batch(tau, arm_hip, arm_knee, base_force, share=0.5, use_biarticula
 
 def joint_torques(forces, arm_hip, arm_knee):
     """Joint torques ``(tau_hip, tau_knee)``, N·m, of six forces (N) through the arms (m)."""
-    return (math.fsum(f * a for f, a in zip(forces, arm_hip, strict=True)),
-            math.fsum(f * a for f, a in zip(forces, arm_knee, strict=True)))
+    return (
+        math.fsum(f * a for f, a in zip(forces, arm_hip, strict=True)),
+        math.fsum(f * a for f, a in zip(forces, arm_knee, strict=True)),
+    )

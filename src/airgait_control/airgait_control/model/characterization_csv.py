@@ -115,65 +115,81 @@ def load_characterization_csv(path, *, min_rows=10, rows_for=''):
             columns = _header_columns(header, where, lineno)
             continue
         if len(cells) != len(header):
-            raise CharacterizationError(f'{where}: line {lineno}: expected {len(header)} '
-                                        f'cells ({",".join(header)}), got {len(cells)}')
+            raise CharacterizationError(
+                f'{where}: line {lineno}: expected {len(header)} '
+                f'cells ({",".join(header)}), got {len(cells)}'
+            )
         row = []
         for name, index, scale in columns:
             cell = cells[index]
             if not cell:
-                raise CharacterizationError(f'{where}: line {lineno}, column {name!r}: empty '
-                                            'cell')
+                raise CharacterizationError(f'{where}: line {lineno}, column {name!r}: empty cell')
             try:
                 value = float(cell)
             except ValueError:
-                raise CharacterizationError(f'{where}: line {lineno}, column {name!r}: '
-                                            f'{cell!r} is not a number') from None
+                raise CharacterizationError(
+                    f'{where}: line {lineno}, column {name!r}: {cell!r} is not a number'
+                ) from None
             if not math.isfinite(value):
-                raise CharacterizationError(f'{where}: line {lineno}, column {name!r}: '
-                                            f'non-finite value {cell!r}')
+                raise CharacterizationError(
+                    f'{where}: line {lineno}, column {name!r}: non-finite value {cell!r}'
+                )
             row.append(value * scale)
         if row[0] < 0.0:
             raise CharacterizationError(
                 f'{where}: line {lineno}, column {columns[0][0]!r}: pressure '
                 f'{cells[columns[0][1]]} is below 0; the file must hold gauge pressures '
-                '(0 = vented), so subtract the atmospheric pressure from absolute readings')
+                '(0 = vented), so subtract the atmospheric pressure from absolute readings'
+            )
         if abs(row[1]) > 1.0:
             raise CharacterizationError(
                 f'{where}: line {lineno}, column {columns[1][0]!r}: contraction {row[1]!r} is '
-                'not a fraction in [-1, 1]; name the column contraction_pct for percent')
+                'not a fraction in [-1, 1]; name the column contraction_pct for percent'
+            )
         samples.append(row)
     if header is None:
-        raise CharacterizationError(f'{where}: no header line; expected a header such as '
-                                    'pressure_kpa,contraction_pct,force_n')
+        raise CharacterizationError(
+            f'{where}: no header line; expected a header such as '
+            'pressure_kpa,contraction_pct,force_n'
+        )
     if len(samples) < min_rows:
         purpose = f' for {rows_for}' if rows_for else ''
-        raise CharacterizationError(f'{where}: need at least {min_rows} data rows{purpose}, '
-                                    f'got {len(samples)}')
+        raise CharacterizationError(
+            f'{where}: need at least {min_rows} data rows{purpose}, got {len(samples)}'
+        )
     data = np.array(samples, dtype=float)
-    return Characterization(pressure_pa=data[:, 0], contraction=data[:, 1],
-                            force_n=data[:, 2], source=where)
+    return Characterization(
+        pressure_pa=data[:, 0], contraction=data[:, 1], force_n=data[:, 2], source=where
+    )
 
 
 def _header_columns(header, where, lineno):
     """Return ``[(name, index, scale)]`` for pressure, contraction, force."""
     dup = sorted({h for h in header if header.count(h) > 1})
     if dup:
-        raise CharacterizationError(f'{where}: line {lineno}: duplicate column(s) '
-                                    f'{", ".join(dup)}')
+        raise CharacterizationError(
+            f'{where}: line {lineno}: duplicate column(s) {", ".join(dup)}'
+        )
     columns = []
-    for quantity, accepted in (('pressure', PRESSURE_COLUMNS),
-                               ('contraction', CONTRACTION_COLUMNS),
-                               ('force', FORCE_COLUMNS)):
+    for quantity, accepted in (
+        ('pressure', PRESSURE_COLUMNS),
+        ('contraction', CONTRACTION_COLUMNS),
+        ('force', FORCE_COLUMNS),
+    ):
         present = [h for h in header if h in accepted]
         if len(present) != 1:
-            problem = ('no ' + quantity + ' column' if not present else
-                       'more than one ' + quantity + ' column (' + ', '.join(present) + ')')
+            problem = (
+                'no ' + quantity + ' column'
+                if not present
+                else 'more than one ' + quantity + ' column (' + ', '.join(present) + ')'
+            )
             hint = ''
             if len(header) == 1 and any(sep in header[0] for sep in ';\t'):
                 hint = '; the file must be comma-separated'
             raise CharacterizationError(
                 f'{where}: line {lineno}: {problem}; expected exactly one of '
-                f'{", ".join(accepted)}; found columns: {", ".join(header)}{hint}')
+                f'{", ".join(accepted)}; found columns: {", ".join(header)}{hint}'
+            )
         columns.append((present[0], header.index(present[0]), accepted[present[0]]))
     return columns
 

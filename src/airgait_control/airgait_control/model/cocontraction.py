@@ -72,9 +72,14 @@ from .slew import SlewLimiter
 _HIP_SIGN = (1.0, -1.0, 0.0, 0.0, 0.5, -0.5)
 _KNEE_SIGN = (0.0, 0.0, -1.0, 1.0, -0.5, 0.5)
 
-_GAIN_FIELDS = ('cocontraction_kp_hip_pa_per_rad', 'cocontraction_kp_knee_pa_per_rad',
-                'cocontraction_ki_hip_pa_per_rad_s', 'cocontraction_ki_knee_pa_per_rad_s',
-                'cocontraction_kd_hip_pa_s_per_rad', 'cocontraction_kd_knee_pa_s_per_rad')
+_GAIN_FIELDS = (
+    'cocontraction_kp_hip_pa_per_rad',
+    'cocontraction_kp_knee_pa_per_rad',
+    'cocontraction_ki_hip_pa_per_rad_s',
+    'cocontraction_ki_knee_pa_per_rad_s',
+    'cocontraction_kd_hip_pa_s_per_rad',
+    'cocontraction_kd_knee_pa_s_per_rad',
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -125,7 +130,6 @@ class CoContractionSettings(SettingsMixin):
         check_settings(self)
 
 
-
 class CoContractionLaw:
     """Reference joint angles (and measured state) to six pressures, without a body model.
 
@@ -149,8 +153,9 @@ class CoContractionLaw:
     def set_settings(self, settings):
         """Swap in new (already validated) settings between two steps."""
         if not isinstance(settings, CoContractionSettings):
-            raise ConfigError('settings: expected CoContractionSettings, got '
-                              f'{type(settings).__name__}')
+            raise ConfigError(
+                f'settings: expected CoContractionSettings, got {type(settings).__name__}'
+            )
         check_fit_range(settings, self.fit)
         self.settings = settings
         if getattr(self, 'slew', None) is None:
@@ -190,12 +195,16 @@ class CoContractionLaw:
         """
         s = self.settings
         lim = s.cocontraction_max_correction_pa
-        dh = s.cocontraction_kp_hip_pa_per_rad * e_hip \
-            + s.cocontraction_ki_hip_pa_per_rad_s * i_hip \
+        dh = (
+            s.cocontraction_kp_hip_pa_per_rad * e_hip
+            + s.cocontraction_ki_hip_pa_per_rad_s * i_hip
             + s.cocontraction_kd_hip_pa_s_per_rad * ed_hip
-        dk = s.cocontraction_kp_knee_pa_per_rad * e_knee \
-            + s.cocontraction_ki_knee_pa_per_rad_s * i_knee \
+        )
+        dk = (
+            s.cocontraction_kp_knee_pa_per_rad * e_knee
+            + s.cocontraction_ki_knee_pa_per_rad_s * i_knee
             + s.cocontraction_kd_knee_pa_s_per_rad * ed_knee
+        )
         sat_h = abs(dh) > lim
         sat_k = abs(dk) > lim
         if sat_h:
@@ -204,8 +213,12 @@ class CoContractionLaw:
             dk = math.copysign(lim, dk)
         return dh, dk, sat_h, sat_k
 
-    def step(self, reference: Reference, measured: Measured,
-             integral_rad_s: tuple[float, float] = (0.0, 0.0)) -> ControlOutput:
+    def step(
+        self,
+        reference: Reference,
+        measured: Measured,
+        integral_rad_s: tuple[float, float] = (0.0, 0.0),
+    ) -> ControlOutput:
         """Compute one control step (scalar hot path; the integral is an input).
 
         Parameters
@@ -237,9 +250,14 @@ class CoContractionLaw:
         if not all(map(math.isfinite, values)):
             raise InputError(f'non-finite controller input: {values}')
         s = self.settings
-        dh, dk, _, _ = self.corrections(q_hip_ref - q_hip, q_knee_ref - q_knee,
-                                        qd_hip_ref - qd_hip, qd_knee_ref - qd_knee,
-                                        i_hip, i_knee)
+        dh, dk, _, _ = self.corrections(
+            q_hip_ref - q_hip,
+            q_knee_ref - q_knee,
+            qd_hip_ref - qd_hip,
+            qd_knee_ref - qd_knee,
+            i_hip,
+            i_knee,
+        )
         _, kk, arm_h, arm_k = self.geometry.evaluate(q_hip_ref, q_knee_ref)
         invert = self.fit.pressure
         force = self.fit.force
@@ -270,9 +288,18 @@ class CoContractionLaw:
             # Mono-articular mode: the bi-articular pair is vented, not "clamped".
             pressures[RECTUS_FEMORIS] = pressures[HAMSTRING] = p_lo
         c1, c2 = paper_couples(tau_h, tau_k)
-        return ControlOutput(tuple(pressures), tuple(forces), tuple(kk), tuple(clamped),
-                             c1, c2, tau_h, tau_k, False,
-                             contraction_clipped=tuple(clipped))
+        return ControlOutput(
+            tuple(pressures),
+            tuple(forces),
+            tuple(kk),
+            tuple(clamped),
+            c1,
+            c2,
+            tau_h,
+            tau_k,
+            False,
+            contraction_clipped=tuple(clipped),
+        )
 
     def command(self, dt: float, reference: Reference, measured: Measured) -> ControlOutput:
         """One control step that also integrates the joint error (stateful).
@@ -292,12 +319,15 @@ class CoContractionLaw:
             raise InputError(f'dt: must be > 0, got {dt!r}')
         out = self.step(reference, measured, (self._integral[0], self._integral[1]))
         s = self.settings
-        e = (reference.q_hip_rad - measured.q_hip_rad,
-             reference.q_knee_rad - measured.q_knee_rad)
-        ed = (reference.qd_hip_rad_s - measured.qd_hip_rad_s,
-              reference.qd_knee_rad_s - measured.qd_knee_rad_s)
-        gains = ((s.cocontraction_ki_hip_pa_per_rad_s, 0),
-                 (s.cocontraction_ki_knee_pa_per_rad_s, 1))
+        e = (reference.q_hip_rad - measured.q_hip_rad, reference.q_knee_rad - measured.q_knee_rad)
+        ed = (
+            reference.qd_hip_rad_s - measured.qd_hip_rad_s,
+            reference.qd_knee_rad_s - measured.qd_knee_rad_s,
+        )
+        gains = (
+            (s.cocontraction_ki_hip_pa_per_rad_s, 0),
+            (s.cocontraction_ki_knee_pa_per_rad_s, 1),
+        )
         _, _, sat_h, sat_k = self.corrections(e[0], e[1], ed[0], ed[1], *self._integral)
         for (ki, j), sat in zip(gains, (sat_h, sat_k), strict=True):
             # Anti-windup: integrate only while the correction is not saturated, or when
@@ -342,18 +372,19 @@ class CoContractionLaw:
         if meas.shape[1] == 2:
             meas = np.hstack([meas, np.zeros_like(meas)])
         kp = np.array([s.cocontraction_kp_hip_pa_per_rad, s.cocontraction_kp_knee_pa_per_rad])
-        ki = np.array([s.cocontraction_ki_hip_pa_per_rad_s,
-                       s.cocontraction_ki_knee_pa_per_rad_s])
-        kd = np.array([s.cocontraction_kd_hip_pa_s_per_rad,
-                       s.cocontraction_kd_knee_pa_s_per_rad])
+        ki = np.array([s.cocontraction_ki_hip_pa_per_rad_s, s.cocontraction_ki_knee_pa_per_rad_s])
+        kd = np.array([s.cocontraction_kd_hip_pa_s_per_rad, s.cocontraction_kd_knee_pa_s_per_rad])
         dp = kp * (ref[:, 0:2] - meas[:, 0:2]) + ki * integ + kd * (ref[:, 2:4] - meas[:, 2:4])
         lim = s.cocontraction_max_correction_pa
         dp = np.clip(dp, -lim, lim)
         _, kk, arm_h, arm_k = self.geometry.evaluate_batch(ref[:, 0], ref[:, 1])
         p0, flag = self.fit.pressure_batch(np.full((n, N_MUSCLES), s.cocontraction_force_n), kk)
         p = p0 + dp[:, 0:1] * np.array(_HIP_SIGN) + dp[:, 1:2] * np.array(_KNEE_SIGN)
-        clamped = (((flag & PRESSURE_STATUS_MASK) != 0) | (p > s.max_pressure_pa)
-                   | (p < s.min_pressure_pa))
+        clamped = (
+            ((flag & PRESSURE_STATUS_MASK) != 0)
+            | (p > s.max_pressure_pa)
+            | (p < s.min_pressure_pa)
+        )
         clipped = (flag & CONTRACTION_CLIPPED) != 0
         p = np.clip(p, s.min_pressure_pa, s.max_pressure_pa)
         forces = self.fit.force_batch(p, kk)
@@ -364,6 +395,13 @@ class CoContractionLaw:
             clipped[:, idle] = False
             forces[:, idle] = 0.0
         tau = np.column_stack([np.sum(arm_h * forces, axis=1), np.sum(arm_k * forces, axis=1)])
-        return {'pressures': p, 'forces': forces, 'contractions': kk, 'clamped': clamped,
-                'contraction_clipped': clipped, 'c1': tau[:, 0].copy(), 'c2': -tau[:, 1],
-                'tau': tau}
+        return {
+            'pressures': p,
+            'forces': forces,
+            'contractions': kk,
+            'clamped': clamped,
+            'contraction_clipped': clipped,
+            'c1': tau[:, 0].copy(),
+            'c2': -tau[:, 1],
+            'tau': tau,
+        }

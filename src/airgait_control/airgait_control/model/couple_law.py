@@ -211,10 +211,12 @@ class CoupleControlLaw:
         if not all(map(math.isfinite, values)):
             raise InputError(f'non-finite controller input: {values}')
         # Feedback on the error now (before the preview: the measurement is of now).
-        fb_h = s.kp_hip_nm_per_rad * (q_hip_ref - q_hip) \
-            + s.kd_hip_nms_per_rad * (qd_hip_ref - qd_hip)
-        fb_k = s.kp_knee_nm_per_rad * (q_knee_ref - q_knee) \
-            + s.kd_knee_nms_per_rad * (qd_knee_ref - qd_knee)
+        fb_h = s.kp_hip_nm_per_rad * (q_hip_ref - q_hip) + s.kd_hip_nms_per_rad * (
+            qd_hip_ref - qd_hip
+        )
+        fb_k = s.kp_knee_nm_per_rad * (q_knee_ref - q_knee) + s.kd_knee_nms_per_rad * (
+            qd_knee_ref - qd_knee
+        )
         d = s.regulator_dead_time_s
         if d > 0.0:
             # Preview: what the reference will be once this command reaches the muscle.
@@ -224,7 +226,8 @@ class CoupleControlLaw:
             qd_hip_ref += d * qdd_hip_ref
             qd_knee_ref += d * qdd_knee_ref
         tau_h, tau_k = self.dynamics.inverse_dynamics(
-            q_hip_ref, q_knee_ref, qd_hip_ref, qd_knee_ref, qdd_hip_ref, qdd_knee_ref)
+            q_hip_ref, q_knee_ref, qd_hip_ref, qd_knee_ref, qdd_hip_ref, qdd_knee_ref
+        )
         c1, c2 = paper_couples(tau_h, tau_k)
         lim = s.max_feedback_nm
         tau_h += lim if fb_h > lim else -lim if fb_h < -lim else fb_h
@@ -233,8 +236,9 @@ class CoupleControlLaw:
             _, kk, arm_h, arm_k = self.geometry.evaluate(q_hip, q_knee)
         else:
             _, kk, arm_h, arm_k = self.geometry.evaluate(q_hip_ref, q_knee_ref)
-        alloc = allocate(tau_h, tau_k, arm_h, arm_k, s.base_force_n,
-                         s.biarticular_share, s.use_biarticular)
+        alloc = allocate(
+            tau_h, tau_k, arm_h, arm_k, s.base_force_n, s.biarticular_share, s.use_biarticular
+        )
         forces = alloc.forces
         invert = self.fit.pressure
         p_lo, p_hi = s.min_pressure_pa, s.max_pressure_pa
@@ -256,9 +260,18 @@ class CoupleControlLaw:
             pressures[RECTUS_FEMORIS] = pressures[HAMSTRING] = p_lo
             clamped[RECTUS_FEMORIS] = clamped[HAMSTRING] = False
             clipped[RECTUS_FEMORIS] = clipped[HAMSTRING] = False
-        return ControlOutput(tuple(pressures), forces, tuple(kk), tuple(clamped),
-                             c1, c2, tau_h, tau_k, alloc.singular,
-                             contraction_clipped=tuple(clipped))
+        return ControlOutput(
+            tuple(pressures),
+            forces,
+            tuple(kk),
+            tuple(clamped),
+            c1,
+            c2,
+            tau_h,
+            tau_k,
+            alloc.singular,
+            contraction_clipped=tuple(clipped),
+        )
 
     def command(self, dt: float, reference: Reference, measured: Measured) -> 'ControlOutput':
         """One control step with regulator-lag compensation (stateful).
@@ -337,8 +350,9 @@ class CoupleControlLaw:
         if ref.ndim != 2 or ref.shape[1] != 6:
             raise InputError(f'reference: expected shape (N, 6), got {ref.shape}')
         if meas.ndim != 2 or meas.shape[1] not in (2, 4) or meas.shape[0] != ref.shape[0]:
-            raise InputError(f'measured: expected shape ({ref.shape[0]}, 2 or 4), '
-                             f'got {meas.shape}')
+            raise InputError(
+                f'measured: expected shape ({ref.shape[0]}, 2 or 4), got {meas.shape}'
+            )
         if not (np.isfinite(ref).all() and np.isfinite(meas).all()):
             raise InputError('non-finite controller input in batch')
         if meas.shape[1] == 2:
@@ -350,12 +364,11 @@ class CoupleControlLaw:
         # over 1e5 states (make bench).
         out = None
         for i in range(0, n, BATCH_CHUNK):
-            part = self._step_chunk(ref[i:i + BATCH_CHUNK], meas[i:i + BATCH_CHUNK])
-            if out is None:     # the outputs, allocated once from the first chunk's
-                out = {key: np.empty((n, *v.shape[1:]), dtype=v.dtype)
-                       for key, v in part.items()}
+            part = self._step_chunk(ref[i : i + BATCH_CHUNK], meas[i : i + BATCH_CHUNK])
+            if out is None:  # the outputs, allocated once from the first chunk's
+                out = {key: np.empty((n, *v.shape[1:]), dtype=v.dtype) for key, v in part.items()}
             for key, v in part.items():
-                out[key][i:i + len(v)] = v
+                out[key][i : i + len(v)] = v
         return out
 
     def _step_chunk(self, ref, meas):
@@ -397,8 +410,9 @@ class CoupleControlLaw:
             ``singular`` (N,).
         """
         s = self.settings
-        forces, singular = allocate_batch(tau, arm_hip, arm_knee, s.base_force_n,
-                                          s.biarticular_share, s.use_biarticular)
+        forces, singular = allocate_batch(
+            tau, arm_hip, arm_knee, s.base_force_n, s.biarticular_share, s.use_biarticular
+        )
         p, flag = self.fit.pressure_batch(forces, contractions)
         clamped = (flag & PRESSURE_STATUS_MASK) != 0
         clamped |= p > s.max_pressure_pa
@@ -409,5 +423,10 @@ class CoupleControlLaw:
             p[:, [RECTUS_FEMORIS, HAMSTRING]] = s.min_pressure_pa
             clamped[:, [RECTUS_FEMORIS, HAMSTRING]] = False
             clipped[:, [RECTUS_FEMORIS, HAMSTRING]] = False
-        return {'pressures': p, 'forces': forces, 'clamped': clamped,
-                'contraction_clipped': clipped, 'singular': singular}
+        return {
+            'pressures': p,
+            'forces': forces,
+            'clamped': clamped,
+            'contraction_clipped': clipped,
+            'singular': singular,
+        }

@@ -37,8 +37,9 @@ def _reject_unknown(cfg, allowed, where):
     """Raise a ConfigError for keys of ``cfg`` not in ``allowed`` (typos would be ignored)."""
     unknown = sorted(str(k) for k in cfg if k not in allowed)
     if unknown:
-        raise ConfigError(f'{where}.{unknown[0]}: unknown key (expected one of '
-                          f'{", ".join(sorted(allowed))})')
+        raise ConfigError(
+            f'{where}.{unknown[0]}: unknown key (expected one of {", ".join(sorted(allowed))})'
+        )
 
 
 @dataclass(frozen=True)
@@ -77,8 +78,12 @@ class Segment:
         ConfigError
             Naming the offending key.
         """
-        values = (('length_m', self.length_m), ('mass_kg', self.mass_kg),
-                  ('com_m', self.com_m), ('inertia_com_kgm2', self.inertia_com_kgm2))
+        values = (
+            ('length_m', self.length_m),
+            ('mass_kg', self.mass_kg),
+            ('com_m', self.com_m),
+            ('inertia_com_kgm2', self.inertia_com_kgm2),
+        )
         for key, value in values:
             if not math.isfinite(value):
                 raise ConfigError(f'{where}.{key}: must be finite, got {value!r}')
@@ -87,23 +92,29 @@ class Segment:
         if self.mass_kg < 0.0 or (self.mass_kg == 0.0 and not allow_massless):
             raise ConfigError(f'{where}.mass_kg: must be > 0, got {self.mass_kg!r}')
         if not 0.0 <= self.com_m <= self.length_m:
-            raise ConfigError(f'{where}.com_m: must lie on the link, within [0, '
-                              f'{self.length_m:g}] m from the proximal joint, got '
-                              f'{self.com_m!r}')
-        if self.inertia_com_kgm2 < 0.0 or (self.inertia_com_kgm2 == 0.0
-                                           and self.mass_kg > 0.0):
-            raise ConfigError(f'{where}.inertia_com_kgm2: must be > 0, got '
-                              f'{self.inertia_com_kgm2!r}')
+            raise ConfigError(
+                f'{where}.com_m: must lie on the link, within [0, '
+                f'{self.length_m:g}] m from the proximal joint, got '
+                f'{self.com_m!r}'
+            )
+        if self.inertia_com_kgm2 < 0.0 or (self.inertia_com_kgm2 == 0.0 and self.mass_kg > 0.0):
+            raise ConfigError(
+                f'{where}.inertia_com_kgm2: must be > 0, got {self.inertia_com_kgm2!r}'
+            )
         if self.mass_kg == 0.0 and self.inertia_com_kgm2 > 0.0:
-            raise ConfigError(f'{where}.inertia_com_kgm2: a massless link has no inertia, '
-                              f'got {self.inertia_com_kgm2!r}')
+            raise ConfigError(
+                f'{where}.inertia_com_kgm2: a massless link has no inertia, '
+                f'got {self.inertia_com_kgm2!r}'
+            )
         # A radius of gyration longer than the link itself means a unit slip (g·cm², ...):
         # limb segments have k/l ~ 0.3 (Winter), rods 0.29.
-        bound = self.mass_kg * self.length_m ** 2
+        bound = self.mass_kg * self.length_m**2
         if self.inertia_com_kgm2 > bound:
-            raise ConfigError(f'{where}.inertia_com_kgm2: {self.inertia_com_kgm2:g} kg·m² '
-                              f'exceeds mass·length² = {bound:g} kg·m² (radius of gyration '
-                              f'longer than the link; check the unit)')
+            raise ConfigError(
+                f'{where}.inertia_com_kgm2: {self.inertia_com_kgm2:g} kg·m² '
+                f'exceeds mass·length² = {bound:g} kg·m² (radius of gyration '
+                f'longer than the link; check the unit)'
+            )
 
     @classmethod
     def from_dict(cls, cfg, where, *, length_m=None, allow_massless=False):
@@ -138,16 +149,20 @@ class Segment:
             length_m = get_number(cfg, 'length_m', where, positive=True)
         else:
             if 'length_m' in cfg:
-                raise ConfigError(f'{where}.length_m: not allowed here; the link length '
-                                  f'is that of the human segment ({length_m:g} m)')
+                raise ConfigError(
+                    f'{where}.length_m: not allowed here; the link length '
+                    f'is that of the human segment ({length_m:g} m)'
+                )
             _reject_unknown(cfg, _ORTHOSIS_KEYS, where)
         lower = 0.0 if allow_massless else None
-        seg = cls(length_m=float(length_m),
-                  mass_kg=get_number(cfg, 'mass_kg', where, minimum=lower,
-                                     positive=not allow_massless),
-                  com_m=get_number(cfg, 'com_m', where, minimum=0.0),
-                  inertia_com_kgm2=get_number(cfg, 'inertia_com_kgm2', where, minimum=lower,
-                                              positive=not allow_massless))
+        seg = cls(
+            length_m=float(length_m),
+            mass_kg=get_number(cfg, 'mass_kg', where, minimum=lower, positive=not allow_massless),
+            com_m=get_number(cfg, 'com_m', where, minimum=0.0),
+            inertia_com_kgm2=get_number(
+                cfg, 'inertia_com_kgm2', where, minimum=lower, positive=not allow_massless
+            ),
+        )
         seg.validate(where, allow_massless=allow_massless)
         return seg
 
@@ -168,12 +183,18 @@ class Segment:
         Segment
         """
         if not math.isclose(self.length_m, other.length_m, rel_tol=1e-12, abs_tol=0.0):
-            raise ConfigError(f'cannot combine links of different lengths '
-                              f'({self.length_m:g} m and {other.length_m:g} m)')
+            raise ConfigError(
+                f'cannot combine links of different lengths '
+                f'({self.length_m:g} m and {other.length_m:g} m)'
+            )
         mass = self.mass_kg + other.mass_kg
         com = (self.mass_kg * self.com_m + other.mass_kg * other.com_m) / mass
-        inertia = (self.inertia_com_kgm2 + self.mass_kg * (self.com_m - com) ** 2
-                   + other.inertia_com_kgm2 + other.mass_kg * (other.com_m - com) ** 2)
+        inertia = (
+            self.inertia_com_kgm2
+            + self.mass_kg * (self.com_m - com) ** 2
+            + other.inertia_com_kgm2
+            + other.mass_kg * (other.com_m - com) ** 2
+        )
         return Segment(self.length_m, mass, com, inertia)
 
     def scaled(self, mass_factor=1.0, inertia_factor=1.0):
@@ -191,8 +212,12 @@ class Segment:
         for name, factor in (('mass_factor', mass_factor), ('inertia_factor', inertia_factor)):
             if not (math.isfinite(factor) and factor > 0.0):
                 raise InputError(f'{name}: must be a finite number > 0, got {factor!r}')
-        return Segment(self.length_m, self.mass_kg * mass_factor, self.com_m,
-                       self.inertia_com_kgm2 * inertia_factor)
+        return Segment(
+            self.length_m,
+            self.mass_kg * mass_factor,
+            self.com_m,
+            self.inertia_com_kgm2 * inertia_factor,
+        )
 
 
 @dataclass(frozen=True)
@@ -217,8 +242,9 @@ class LegParams:
         self.shank.validate(f'{where}.shank')
         g = self.gravity_mps2
         if not (math.isfinite(g) and 0.0 <= g <= _MAX_GRAVITY_MPS2):
-            raise ConfigError(f'{where}.gravity_mps2: must be within [0, '
-                              f'{_MAX_GRAVITY_MPS2:g}] m/s², got {g!r}')
+            raise ConfigError(
+                f'{where}.gravity_mps2: must be within [0, {_MAX_GRAVITY_MPS2:g}] m/s², got {g!r}'
+            )
 
     @classmethod
     def from_dict(cls, cfg, where=''):
@@ -249,14 +275,16 @@ class LegParams:
         orth = get_mapping(cfg, 'orthosis', where)
         _reject_unknown(leg, {'gravity_mps2', 'thigh', 'shank'}, f'{pre}leg')
         _reject_unknown(orth, {'thigh', 'shank'}, f'{pre}orthosis')
-        g = get_number(leg, 'gravity_mps2', f'{pre}leg', minimum=0.0,
-                       maximum=_MAX_GRAVITY_MPS2)
+        g = get_number(leg, 'gravity_mps2', f'{pre}leg', minimum=0.0, maximum=_MAX_GRAVITY_MPS2)
         links = []
         for name in ('thigh', 'shank'):
             human = Segment.from_dict(get_mapping(leg, name, f'{pre}leg'), f'{pre}leg.{name}')
-            device = Segment.from_dict(get_mapping(orth, name, f'{pre}orthosis'),
-                                       f'{pre}orthosis.{name}', length_m=human.length_m,
-                                       allow_massless=True)
+            device = Segment.from_dict(
+                get_mapping(orth, name, f'{pre}orthosis'),
+                f'{pre}orthosis.{name}',
+                length_m=human.length_m,
+                allow_massless=True,
+            )
             links.append(human.combined(device))
         params = cls(links[0], links[1], g)
         params.validate(f'{pre}leg')
@@ -274,8 +302,11 @@ class LegParams:
         -------
         LegParams
         """
-        return LegParams(self.thigh.scaled(mass_factor, inertia_factor),
-                         self.shank.scaled(mass_factor, inertia_factor), self.gravity_mps2)
+        return LegParams(
+            self.thigh.scaled(mass_factor, inertia_factor),
+            self.shank.scaled(mass_factor, inertia_factor),
+            self.gravity_mps2,
+        )
 
 
 def _states(x, name):
@@ -385,12 +416,17 @@ class LegDynamics:
             grav2 = self._g2 * math.cos(th1 + th2)
             g1 = self._g1 * math.cos(th1)
         except (ValueError, TypeError):  # math raises on ±inf
-            raise InputError(f'couples: non-finite or non-numeric angle {th1!r}, '
-                             f'{th2!r}') from None
+            raise InputError(
+                f'couples: non-finite or non-numeric angle {th1!r}, {th2!r}'
+            ) from None
         m12 = self._a3 + a2 * c2
-        c_1 = ((self._a1 + 2.0 * a2 * c2) * th1dd + m12 * th2dd
-               - a2 * s2 * (2.0 * th1d + th2d) * th2d
-               + g1 + grav2)
+        c_1 = (
+            (self._a1 + 2.0 * a2 * c2) * th1dd
+            + m12 * th2dd
+            - a2 * s2 * (2.0 * th1d + th2d) * th2d
+            + g1
+            + grav2
+        )
         c_2 = m12 * th1dd + self._a3 * th2dd + a2 * s2 * th1d * th1d + grav2
         if not (math.isfinite(c_1) and math.isfinite(c_2)):
             raise InputError('couples: non-finite input')
@@ -425,11 +461,17 @@ class LegDynamics:
             grav2 = self._g2 * math.sin(q_hip - q_knee)
             g1 = self._g1 * math.sin(q_hip)
         except (ValueError, TypeError):  # math raises on ±inf
-            raise InputError(f'inverse_dynamics: non-finite or non-numeric angle '
-                             f'{q_hip!r}, {q_knee!r}') from None
+            raise InputError(
+                f'inverse_dynamics: non-finite or non-numeric angle {q_hip!r}, {q_knee!r}'
+            ) from None
         m12 = -(self._a3 + a2 * ck)
-        tau_h = ((self._a1 + 2.0 * a2 * ck) * qdd_hip + m12 * qdd_knee
-                 + a2 * sk * (qd_knee - 2.0 * qd_hip) * qd_knee + g1 + grav2)
+        tau_h = (
+            (self._a1 + 2.0 * a2 * ck) * qdd_hip
+            + m12 * qdd_knee
+            + a2 * sk * (qd_knee - 2.0 * qd_hip) * qd_knee
+            + g1
+            + grav2
+        )
         tau_k = m12 * qdd_hip + self._a3 * qdd_knee + a2 * sk * qd_hip * qd_hip - grav2
         if not (math.isfinite(tau_h) and math.isfinite(tau_k)):
             raise InputError('inverse_dynamics: non-finite input')
@@ -514,8 +556,7 @@ class LegDynamics:
             grav2 = self._g2 * math.sin(q_hip - q_knee)
             g1 = self._g1 * math.sin(q_hip)
         except (ValueError, TypeError):  # math raises on ±inf
-            raise InputError(f'forward_dynamics: non-finite or non-numeric angle {q!r}') \
-                from None
+            raise InputError(f'forward_dynamics: non-finite or non-numeric angle {q!r}') from None
         m11 = self._a1 + 2.0 * a2 * ck
         m12 = -(self._a3 + a2 * ck)
         m22 = self._a3
@@ -532,8 +573,9 @@ class LegDynamics:
     def kinetic_energy(self, q_hip, q_knee, qd_hip, qd_knee):
         """Kinetic energy ``½ qdᵀ M(q) qd``, J."""
         m11, m12, m22 = self.mass_matrix(q_hip, q_knee)
-        return 0.5 * (m11 * qd_hip * qd_hip + 2.0 * m12 * qd_hip * qd_knee
-                      + m22 * qd_knee * qd_knee)
+        return 0.5 * (
+            m11 * qd_hip * qd_hip + 2.0 * m12 * qd_hip * qd_knee + m22 * qd_knee * qd_knee
+        )
 
     def potential_energy(self, q_hip, q_knee):
         """Gravitational potential energy, J, zero with both COMs at hip height.
@@ -628,15 +670,20 @@ class LegDynamics:
             raise InputError(f'tau: expected shape {(m.shape[0], 2)}, got {tau.shape}')
         r = tau - self.bias_batch(q, qd)
         det = m[:, 0] * m[:, 2] - m[:, 1] ** 2
-        return np.column_stack(((m[:, 2] * r[:, 0] - m[:, 1] * r[:, 1]) / det,
-                                (m[:, 0] * r[:, 1] - m[:, 1] * r[:, 0]) / det))
+        return np.column_stack(
+            (
+                (m[:, 2] * r[:, 0] - m[:, 1] * r[:, 1]) / det,
+                (m[:, 0] * r[:, 1] - m[:, 1] * r[:, 0]) / det,
+            )
+        )
 
     def kinetic_energy_batch(self, q, qd):
         """Kinetic energies of N states, shape (N,), J."""
         m = self.mass_matrix_batch(q)
         qd = _states(qd, 'qd')
-        return 0.5 * (m[:, 0] * qd[:, 0] ** 2 + 2.0 * m[:, 1] * qd[:, 0] * qd[:, 1]
-                      + m[:, 2] * qd[:, 1] ** 2)
+        return 0.5 * (
+            m[:, 0] * qd[:, 0] ** 2 + 2.0 * m[:, 1] * qd[:, 0] * qd[:, 1] + m[:, 2] * qd[:, 1] ** 2
+        )
 
     def potential_energy_batch(self, q):
         """Potential energies of N poses, shape (N,), J (see :meth:`potential_energy`)."""

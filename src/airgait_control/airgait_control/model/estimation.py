@@ -39,7 +39,9 @@ class VelocityEstimator:
         if not (dt > 0.0 and math.isfinite(dt)):
             return self.rates
         alpha = dt / (dt + self._tau)
-        self.rates = tuple(v + alpha * ((a - b) / dt - v)
-                           for v, a, b in zip(self.rates, angles, self._last, strict=True))
+        self.rates = tuple(
+            v + alpha * ((a - b) / dt - v)
+            for v, a, b in zip(self.rates, angles, self._last, strict=True)
+        )
         self._last = tuple(angles)
         return self.rates

@@ -58,9 +58,11 @@ def settings_from(params: Mapping[str, Any], limits: Mapping[str, float]) -> Set
         Naming the first bad value.
     """
     values = {**params, **limits}
-    return Settings(LawSettings.from_mapping(values),
-                    CoContractionSettings.from_mapping(values),
-                    MpcSettings.from_mapping(params))
+    return Settings(
+        LawSettings.from_mapping(values),
+        CoContractionSettings.from_mapping(values),
+        MpcSettings.from_mapping(params),
+    )
 
 
 @dataclasses.dataclass
@@ -106,8 +108,12 @@ class Controller:
         ConfigError
             For an unknown mode or one the controller was built without.
         """
-        laws = {'couple': self.couple, 'cocontraction': self.cocontraction,
-                'plan': self.planned, 'mpc': self.mpc}
+        laws = {
+            'couple': self.couple,
+            'cocontraction': self.cocontraction,
+            'plan': self.planned,
+            'mpc': self.mpc,
+        }
         if mode not in laws:
             raise ConfigError(f'mode: expected one of {", ".join(MODES)}, got {mode!r}')
         law = laws[mode]
@@ -127,10 +133,14 @@ class Controller:
         self.params = dict(params)
 
 
-def build_controller(params: Mapping[str, Any], *, model: ModelConfig | None = None,
-                     safety: SafetyConfig | None = None,
-                     modes: Iterable[str] | None = None,
-                     limits: Mapping[str, float] | None = None) -> Controller:
+def build_controller(
+    params: Mapping[str, Any],
+    *,
+    model: ModelConfig | None = None,
+    safety: SafetyConfig | None = None,
+    modes: Iterable[str] | None = None,
+    limits: Mapping[str, float] | None = None,
+) -> Controller:
     """The shipped controller for ``params`` (couple_controller parameters).
 
     Parameters
@@ -181,8 +191,11 @@ def build_controller(params: Mapping[str, Any], *, model: ModelConfig | None = N
     settings = settings_from(params, limits)
     dt = 1.0 / params['rate_hz']
     couple = CoupleControlLaw(model.dynamics, model.geometry, model.fit, settings.couple)
-    cocontraction = (CoContractionLaw(model.geometry, model.fit, settings.cocontraction)
-                     if 'cocontraction' in modes else None)
+    cocontraction = (
+        CoContractionLaw(model.geometry, model.fit, settings.cocontraction)
+        if 'cocontraction' in modes
+        else None
+    )
     plan_dir = params['plan_dir'] or os.path.join(os.path.dirname(model.path or '.'), 'plans')
     planned = None
     rejected: list[tuple[Any, str]] = []
@@ -193,9 +206,23 @@ def build_controller(params: Mapping[str, Any], *, model: ModelConfig | None = N
         # Started in mode plan, a plan that does not fit stops the start-up with the
         # reason; in another mode it is left out, so a switch to mode plan cannot play it.
         sink = None if params['mode'] == 'plan' else rejected
-        planned = PlannedCoupleLaw(couple, load_plans(plan_dir, sink),
-                                   model_fingerprint(model.raw), dt,
-                                   params['plan_max_correction_pa'], sink, fallback=mpc)
-    return Controller(params=params, limits=dict(limits), model=model, couple=couple,
-                      cocontraction=cocontraction, planned=planned, mpc=mpc,
-                      plan_dir=plan_dir, rejected=rejected)
+        planned = PlannedCoupleLaw(
+            couple,
+            load_plans(plan_dir, sink),
+            model_fingerprint(model.raw),
+            dt,
+            params['plan_max_correction_pa'],
+            sink,
+            fallback=mpc,
+        )
+    return Controller(
+        params=params,
+        limits=dict(limits),
+        model=model,
+        couple=couple,
+        cocontraction=cocontraction,
+        planned=planned,
+        mpc=mpc,
+        plan_dir=plan_dir,
+        rejected=rejected,
+    )

@@ -27,8 +27,17 @@ __all__ = [
 PAPER_TABLE1_PAIRS = ((1, 1), (2, 1), (2, 2), (2, 3), (2, 4), (1, 2), (1, 3), (1, 4))
 
 
-def fit_surface(pressure_pa, contraction, force_n, deg_x, deg_y, *, pressure_range_pa=None,
-                contraction_range=None, source=''):
+def fit_surface(
+    pressure_pa,
+    contraction,
+    force_n,
+    deg_x,
+    deg_y,
+    *,
+    pressure_range_pa=None,
+    contraction_range=None,
+    source='',
+):
     """Least-squares fit of a ``poly{deg_x}{deg_y}`` force surface (paper eq. 1).
 
     The design-matrix columns use ``x / max|x|`` and ``y / max|y|`` (raw pascals would give a
@@ -68,40 +77,53 @@ def fit_surface(pressure_pa, contraction, force_n, deg_x, deg_y, *, pressure_ran
     if x.size < need:
         raise InputError(f'need at least {need} points for {name}, got {x.size}')
     if np.max(np.abs(y)) > 1.0:
-        raise InputError(f'contraction must be a fraction (0.2 = 20 %), got max '
-                         f'{float(np.max(np.abs(y)))!r}; convert percent to a fraction')
+        raise InputError(
+            f'contraction must be a fraction (0.2 = 20 %), got max '
+            f'{float(np.max(np.abs(y)))!r}; convert percent to a fraction'
+        )
     if np.min(x) < 0.0:
         i = int(np.argmin(x))
-        raise InputError(f'pressure_pa: {float(x[i])!r} Pa at index {i} is below 0; pressures '
-                         'are gauge pressures (0 = vented), subtract the atmospheric pressure '
-                         'from absolute readings')
+        raise InputError(
+            f'pressure_pa: {float(x[i])!r} Pa at index {i} is below 0; pressures '
+            'are gauge pressures (0 = vented), subtract the atmospheric pressure '
+            'from absolute readings'
+        )
     # A degenerate default domain means the data cannot support a surface at all.
     if pressure_range_pa is None:
         pressure_range_pa = (float(x.min()), float(x.max()))
         if not x.min() < x.max():
-            raise InputError(f'all pressure samples are equal ({float(x[0])!r} Pa); cannot '
-                             f'fit {name}')
+            raise InputError(
+                f'all pressure samples are equal ({float(x[0])!r} Pa); cannot fit {name}'
+            )
     if contraction_range is None:
         contraction_range = (float(y.min()), float(y.max()))
         if not y.min() < y.max():
-            raise InputError(f'all contraction samples are equal ({float(y[0])!r}); cannot '
-                             f'fit {name}')
-    p_rng = check_range(pressure_range_pa, 'pressure_range_pa', InputError,
-                         contraction=False)
-    k_rng = check_range(contraction_range, 'contraction_range', InputError,
-                         contraction=True)
+            raise InputError(
+                f'all contraction samples are equal ({float(y[0])!r}); cannot fit {name}'
+            )
+    p_rng = check_range(pressure_range_pa, 'pressure_range_pa', InputError, contraction=False)
+    k_rng = check_range(contraction_range, 'contraction_range', InputError, contraction=True)
     sx = float(np.max(np.abs(x))) or 1.0
     sy = float(np.max(np.abs(y))) or 1.0
     xs, ys = x / sx, y / sy
-    design = np.column_stack([xs ** a * ys ** b for a, b in exps])
+    design = np.column_stack([xs**a * ys**b for a, b in exps])
     sol, _, rank, _ = np.linalg.lstsq(design, f, rcond=None)
     if rank < len(exps):
-        raise InputError(f'the data do not determine the {len(exps)} coefficients of {name} '
-                         f'(rank {rank}); need at least {deg_x + 1} distinct pressures and '
-                         f'{deg_y + 1} distinct contractions')
-    coeffs = tuple(float(c / (sx ** a * sy ** b)) for c, (a, b) in zip(sol, exps, strict=True))
-    fit = PamFit(deg_x=deg_x, deg_y=deg_y, coefficients=coeffs, pressure_range_pa=p_rng,
-                 contraction_range=k_rng, rmse_n=0.0, source=source)
+        raise InputError(
+            f'the data do not determine the {len(exps)} coefficients of {name} '
+            f'(rank {rank}); need at least {deg_x + 1} distinct pressures and '
+            f'{deg_y + 1} distinct contractions'
+        )
+    coeffs = tuple(float(c / (sx**a * sy**b)) for c, (a, b) in zip(sol, exps, strict=True))
+    fit = PamFit(
+        deg_x=deg_x,
+        deg_y=deg_y,
+        coefficients=coeffs,
+        pressure_range_pa=p_rng,
+        contraction_range=k_rng,
+        rmse_n=0.0,
+        source=source,
+    )
     # RMSE of the SI polynomial actually stored, not of the scaled least-squares solution.
     rmse = float(np.sqrt(np.mean((fit.force_batch(x, y) - f) ** 2)))
     return dataclasses.replace(fit, rmse_n=rmse)
@@ -145,10 +167,11 @@ def format_sensitivity_table(rows):
     header = ('Degree of x', 'Degree of y', 'Terms', 'RMSE (N)')
     body = [(str(r.deg_x), str(r.deg_y), str(r.n_terms), f'{r.rmse_n:.4g}') for r in rows]
     widths = [max(len(line[i]) for line in [header, *body]) for i in range(len(header))]
-    lines = ['  '.join(h.rjust(w) for h, w in zip(header, widths, strict=True)),
-             '  '.join('-' * w for w in widths)]
-    lines += ['  '.join(c.rjust(w) for c, w in zip(line, widths, strict=True))
-              for line in body]
+    lines = [
+        '  '.join(h.rjust(w) for h, w in zip(header, widths, strict=True)),
+        '  '.join('-' * w for w in widths),
+    ]
+    lines += ['  '.join(c.rjust(w) for c, w in zip(line, widths, strict=True)) for line in body]
     return '\n'.join(lines)
 
 

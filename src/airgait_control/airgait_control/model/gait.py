@@ -159,8 +159,10 @@ class _Transition:
             duration *= 0.5
 
     def _min_value(self):
-        return min(self.state(self._t0 + self._dur * i / _FLOOR_SAMPLES)[0]
-                   for i in range(_FLOOR_SAMPLES + 1))
+        return min(
+            self.state(self._t0 + self._dur * i / _FLOOR_SAMPLES)[0]
+            for i in range(_FLOOR_SAMPLES + 1)
+        )
 
     def settle(self, t):
         """Drop a finished quintic so later calls take the constant fast path."""
@@ -199,8 +201,9 @@ class _Transition:
     def _antideriv(self, t):
         c0, c1, c2, c3, c4, c5 = self._c
         u = (t - self._t0) / self._dur
-        poly = c0 + u * (c1 / 2.0 + u * (c2 / 3.0 + u * (c3 / 4.0 + u * (c4 / 5.0
-                                                                          + u * c5 / 6.0))))
+        poly = c0 + u * (
+            c1 / 2.0 + u * (c2 / 3.0 + u * (c3 / 4.0 + u * (c4 / 5.0 + u * c5 / 6.0)))
+        )
         return self._dur * u * poly
 
 
@@ -241,9 +244,18 @@ class GaitGenerator:
     the clock by ``dt`` and returns the new sample.  Only ``math`` is used per step.
     """
 
-    def __init__(self, period_s=2.0, amplitude_scale=1.0, start_pose=(0.0, 0.0),
-                 ramp_time_s=None, smoothing_time_s=1.0, start_phase=0.0, hip=DEFAULT_HIP,
-                 knee=DEFAULT_KNEE, running=True):
+    def __init__(
+        self,
+        period_s=2.0,
+        amplitude_scale=1.0,
+        start_pose=(0.0, 0.0),
+        ramp_time_s=None,
+        smoothing_time_s=1.0,
+        start_phase=0.0,
+        hip=DEFAULT_HIP,
+        knee=DEFAULT_KNEE,
+        running=True,
+    ):
         period_s = _check_cfg(period_s, 'period_s', PERIOD_MIN_S, PERIOD_MAX_S)
         amp = _check_cfg(amplitude_scale, 'amplitude_scale', AMPLITUDE_MIN, AMPLITUDE_MAX)
         if ramp_time_s is None:
@@ -255,8 +267,10 @@ class GaitGenerator:
             raise ConfigError(f'start_phase: must be < 1 (cycles), got {phase0!r}')
         if isinstance(start_pose, (str, bytes)) or len(start_pose) != 2:
             raise ConfigError(f'start_pose: expected (hip, knee) in rad, got {start_pose!r}')
-        self._q0 = tuple(_check_cfg(x, f'start_pose[{j}]', -START_POSE_MAX_RAD,
-                                    START_POSE_MAX_RAD) for j, x in enumerate(start_pose))
+        self._q0 = tuple(
+            _check_cfg(x, f'start_pose[{j}]', -START_POSE_MAX_RAD, START_POSE_MAX_RAD)
+            for j, x in enumerate(start_pose)
+        )
         for name, curve in (('hip', hip), ('knee', knee)):
             if not isinstance(curve, FourierCurve):
                 raise ConfigError(f'{name}: expected a FourierCurve, got {type(curve).__name__}')
@@ -286,26 +300,40 @@ class GaitGenerator:
         """
         if not isinstance(cfg, Mapping):
             raise ConfigError(f'{where}: expected a mapping, got {type(cfg).__name__}')
-        period = get_number(cfg, 'period_s', where, minimum=PERIOD_MIN_S,
-                            maximum=PERIOD_MAX_S, default=2.0)
+        period = get_number(
+            cfg, 'period_s', where, minimum=PERIOD_MIN_S, maximum=PERIOD_MAX_S, default=2.0
+        )
         kwargs = {
             'period_s': period,
-            'amplitude_scale': get_number(cfg, 'amplitude_scale', where,
-                                          minimum=AMPLITUDE_MIN, maximum=AMPLITUDE_MAX,
-                                          default=1.0),
-            'ramp_time_s': get_number(cfg, 'ramp_time_s', where, positive=True,
-                                      default=period),
-            'smoothing_time_s': get_number(cfg, 'smoothing_time_s', where, positive=True,
-                                           default=1.0),
+            'amplitude_scale': get_number(
+                cfg,
+                'amplitude_scale',
+                where,
+                minimum=AMPLITUDE_MIN,
+                maximum=AMPLITUDE_MAX,
+                default=1.0,
+            ),
+            'ramp_time_s': get_number(cfg, 'ramp_time_s', where, positive=True, default=period),
+            'smoothing_time_s': get_number(
+                cfg, 'smoothing_time_s', where, positive=True, default=1.0
+            ),
             'start_phase': get_number(cfg, 'start_phase', where, minimum=0.0, default=0.0),
             'start_pose': tuple(
-                get_number(cfg, key, where, minimum=-START_POSE_MAX_RAD,
-                           maximum=START_POSE_MAX_RAD, default=0.0)
-                for key in ('start_hip_rad', 'start_knee_rad')),
+                get_number(
+                    cfg,
+                    key,
+                    where,
+                    minimum=-START_POSE_MAX_RAD,
+                    maximum=START_POSE_MAX_RAD,
+                    default=0.0,
+                )
+                for key in ('start_hip_rad', 'start_knee_rad')
+            ),
         }
         if kwargs['start_phase'] >= 1.0:
-            raise ConfigError(f'{where}.start_phase: must be < 1 (cycles), got '
-                              f'{kwargs["start_phase"]!r}')
+            raise ConfigError(
+                f'{where}.start_phase: must be < 1 (cycles), got {kwargs["start_phase"]!r}'
+            )
         for name in ('hip', 'knee'):
             if name in cfg:
                 kwargs[name] = FourierCurve.from_dict(cfg[name], f'{where}.{name}')
@@ -450,8 +478,7 @@ class GaitGenerator:
         except TypeError:
             ok = False
         if not ok:
-            raise InputError(f'dt: expected a finite time step in (0, {DT_MAX_S}] s, '
-                             f'got {dt!r}')
+            raise InputError(f'dt: expected a finite time step in (0, {DT_MAX_S}] s, got {dt!r}')
         t0 = self._t
         t1 = t0 + dt
         # Exact integral of the rate over the step keeps ṡ the true derivative of s.
@@ -496,5 +523,6 @@ def _check_cfg(x, name, minimum=None, maximum=None, positive=False):
 
 
 def _check_input(x, name, minimum=None, maximum=None, positive=False):
-    return check_number(x, name, minimum=minimum, maximum=maximum, positive=positive,
-                        error=InputError)
+    return check_number(
+        x, name, minimum=minimum, maximum=maximum, positive=positive, error=InputError
+    )

@@ -78,8 +78,9 @@ class FourierCurve:
         a = _coeff_list(a_deg, f'{where}.a_deg')
         b = _coeff_list(b_deg, f'{where}.b_deg')
         if len(a) != len(b):
-            raise ConfigError(f'{where}: a_deg and b_deg must have the same length, got '
-                              f'{len(a)} and {len(b)}')
+            raise ConfigError(
+                f'{where}: a_deg and b_deg must have the same length, got {len(a)} and {len(b)}'
+            )
         self.a0_deg = a0
         self.a_deg = tuple(a)
         self.b_deg = tuple(b)
@@ -194,8 +195,10 @@ class FourierCurve:
         return v, d1, d2
 
     def __repr__(self):
-        return (f'FourierCurve(a0_deg={self.a0_deg!r}, a_deg={list(self.a_deg)!r}, '
-                f'b_deg={list(self.b_deg)!r})')
+        return (
+            f'FourierCurve(a0_deg={self.a0_deg!r}, a_deg={list(self.a_deg)!r}, '
+            f'b_deg={list(self.b_deg)!r})'
+        )
 
 
 def _coeff(x, path):
@@ -214,12 +217,14 @@ DEFAULT_HIP = FourierCurve(
     7.41,
     (9.59, -6.18, 0.29, -0.57, 0.00, -0.22),
     (-10.94, 0.20, 1.44, -0.29, 0.35, -0.23),
-    where='gait.hip')
+    where='gait.hip',
+)
 DEFAULT_KNEE = FourierCurve(
     23.34,
     (-1.98, -14.13, -0.62, -0.90, -0.60, 0.04),
     (-18.90, 6.96, 4.52, 0.64, 0.74, 0.24),
-    where='gait.knee')
+    where='gait.knee',
+)
 
 
 class GaitBatch(NamedTuple):

@@ -56,7 +56,7 @@ class ReferenceCarrier:
     def __init__(self, hip=DEFAULT_HIP, knee=DEFAULT_KNEE):
         self._curves = (hip, knee)
         self.last = None
-        self.amplitude = None       # fitted A of the last sample, None if it did not fit
+        self.amplitude = None  # fitted A of the last sample, None if it did not fit
 
     @property
     def on_curve(self):
@@ -67,8 +67,7 @@ class ReferenceCarrier:
         """Take a new sample (:class:`ReferencePoint`); fit its amplitude."""
         self.last = ref
         self.amplitude = None
-        if not (math.isfinite(ref.phase) and math.isfinite(ref.period_s)
-                and ref.period_s > 0.0):
+        if not (math.isfinite(ref.phase) and math.isfinite(ref.period_s) and ref.period_s > 0.0):
             return
         th = [c.evaluate(ref.phase) for c in self._curves]
         den = th[0][0] ** 2 + th[1][0] ** 2
@@ -77,8 +76,10 @@ class ReferenceCarrier:
         amp = (ref.q[0] * th[0][0] + ref.q[1] * th[1][0]) / den
         rate = 1.0 / ref.period_s
         for j in (0, 1):
-            if abs(ref.q[j] - amp * th[j][0]) > FIT_TOL_RAD or \
-                    abs(ref.qd[j] - amp * th[j][1] * rate) > FIT_TOL_RAD_S:
+            if (
+                abs(ref.q[j] - amp * th[j][0]) > FIT_TOL_RAD
+                or abs(ref.qd[j] - amp * th[j][1] * rate) > FIT_TOL_RAD_S
+            ):
                 return
         self.amplitude = amp
 
@@ -90,8 +91,7 @@ class ReferenceCarrier:
         """The reference ``h_s`` seconds after the last sample (:class:`ReferencePoint`)."""
         ref = self.last
         if self.amplitude is None:
-            q = tuple(ref.q[j] + ref.qd[j] * h_s + 0.5 * ref.qdd[j] * h_s * h_s
-                      for j in (0, 1))
+            q = tuple(ref.q[j] + ref.qd[j] * h_s + 0.5 * ref.qdd[j] * h_s * h_s for j in (0, 1))
             qd = tuple(ref.qd[j] + ref.qdd[j] * h_s for j in (0, 1))
             phase = (ref.phase + h_s / ref.period_s) % 1.0
             return ReferencePoint(phase, ref.period_s, q, qd, ref.qdd)

@@ -124,11 +124,13 @@ class JointRange:
             lo, hi = getattr(self, f'{joint}_min_rad'), getattr(self, f'{joint}_max_rad')
             for key, value in ((f'{joint}_min_rad', lo), (f'{joint}_max_rad', hi)):
                 if not (math.isfinite(value) and -math.pi < value < math.pi):
-                    raise ConfigError(f'joint_limits.{key}: must be finite and within '
-                                      f'(-π, π) rad, got {value!r}')
+                    raise ConfigError(
+                        f'joint_limits.{key}: must be finite and within (-π, π) rad, got {value!r}'
+                    )
             if not lo < hi:
-                raise ConfigError(f'joint_limits.{joint}_max_rad: must be > '
-                                  f'{joint}_min_rad ({lo!r}), got {hi!r}')
+                raise ConfigError(
+                    f'joint_limits.{joint}_max_rad: must be > {joint}_min_rad ({lo!r}), got {hi!r}'
+                )
 
     @classmethod
     def from_dict(cls, cfg, where=''):
@@ -153,10 +155,11 @@ class JointRange:
         sec = get_mapping(cfg, 'joint_limits', where)
         unknown = sorted(str(k) for k in sec if k not in DEFAULT_JOINT_LIMITS)
         if unknown:
-            raise ConfigError(f'{path}.{unknown[0]}: unknown key (expected one of '
-                              f'{", ".join(DEFAULT_JOINT_LIMITS)})')
-        values = {k: get_number(sec, k, path, default=v) for k, v in
-                  DEFAULT_JOINT_LIMITS.items()}
+            raise ConfigError(
+                f'{path}.{unknown[0]}: unknown key (expected one of '
+                f'{", ".join(DEFAULT_JOINT_LIMITS)})'
+            )
+        values = {k: get_number(sec, k, path, default=v) for k, v in DEFAULT_JOINT_LIMITS.items()}
         return cls(**values)
 
     @property
@@ -171,8 +174,10 @@ class JointRange:
 
     def contains(self, q_hip, q_knee, tol=0.0):
         """Whether the pose lies in the range (widened by ``tol`` rad)."""
-        return (self.hip_min_rad - tol <= q_hip <= self.hip_max_rad + tol
-                and self.knee_min_rad - tol <= q_knee <= self.knee_max_rad + tol)
+        return (
+            self.hip_min_rad - tol <= q_hip <= self.hip_max_rad + tol
+            and self.knee_min_rad - tol <= q_knee <= self.knee_max_rad + tol
+        )
 
     def grid(self, n=_CHECK_POINTS):
         """Return an ``n`` x ``n`` grid over the range (ends included).
@@ -182,8 +187,7 @@ class JointRange:
         tuple of numpy.ndarray
             ``(q_hip, q_knee)``, each of shape (n*n,), rad.
         """
-        qh, qk = np.meshgrid(np.linspace(*self.hip, n), np.linspace(*self.knee, n),
-                             indexing='ij')
+        qh, qk = np.meshgrid(np.linspace(*self.hip, n), np.linspace(*self.knee, n), indexing='ij')
         return qh.ravel(), qk.ravel()
 
 
@@ -225,42 +229,53 @@ class MuscleGeometry:
     def __post_init__(self):
         where = f'muscles.{self.name}'
         if self.name not in _ROLES:
-            raise ConfigError(f'muscles.{self.name}: unknown muscle (expected one of '
-                              f'{", ".join(MUSCLES)})')
+            raise ConfigError(
+                f'muscles.{self.name}: unknown muscle (expected one of {", ".join(MUSCLES)})'
+            )
         for key in ('proximal_m', 'distal_m', 'rest_length_m'):
             value = getattr(self, key)
             if not (math.isfinite(value) and value > 0.0):
                 raise ConfigError(f'{where}.{key}: must be finite and > 0, got {value!r}')
         if not (math.isfinite(self.theta0_rad) and 0.0 < self.theta0_rad < math.pi):
-            raise ConfigError(f'{where}.theta0_rad: must be within (0, π) rad, got '
-                              f'{self.theta0_rad!r}')
+            raise ConfigError(
+                f'{where}.theta0_rad: must be within (0, π) rad, got {self.theta0_rad!r}'
+            )
         if self.biarticular:
-            if self.gamma_rad is None or not (math.isfinite(self.gamma_rad)
-                                              and -math.pi <= self.gamma_rad <= math.pi):
-                raise ConfigError(f'{where}.gamma_rad: must be within [-π, π] rad, got '
-                                  f'{self.gamma_rad!r}')
+            if self.gamma_rad is None or not (
+                math.isfinite(self.gamma_rad) and -math.pi <= self.gamma_rad <= math.pi
+            ):
+                raise ConfigError(
+                    f'{where}.gamma_rad: must be within [-π, π] rad, got {self.gamma_rad!r}'
+                )
             l1 = self.thigh_length_m
             if l1 is None or not (math.isfinite(l1) and l1 > 0.0):
-                raise ConfigError(f'{where}: needs the thigh length leg.thigh.length_m > 0, '
-                                  f'got {l1!r}')
+                raise ConfigError(
+                    f'{where}: needs the thigh length leg.thigh.length_m > 0, got {l1!r}'
+                )
             # The triangles close for every pose (not only on the joint range), so the
             # hot path can never divide by zero: AC >= |l1 - AD| > 0 and
             # AB >= |AC - CB| > 0 when CB lies outside [|l1 - AD|, l1 + AD].
             if self.distal_m == l1:
-                raise ConfigError(f'{where}.distal_m: must differ from the thigh length '
-                                  f'{l1:g} m (AC would vanish)')
+                raise ConfigError(
+                    f'{where}.distal_m: must differ from the thigh length '
+                    f'{l1:g} m (AC would vanish)'
+                )
             if abs(l1 - self.distal_m) <= self.proximal_m <= l1 + self.distal_m:
-                raise ConfigError(f'{where}.proximal_m: {self.proximal_m:g} m lets the '
-                                  f'muscle length AB reach 0; it must lie outside '
-                                  f'[|l1 - AD|, l1 + AD] = [{abs(l1 - self.distal_m):g}, '
-                                  f'{l1 + self.distal_m:g}] m')
+                raise ConfigError(
+                    f'{where}.proximal_m: {self.proximal_m:g} m lets the '
+                    f'muscle length AB reach 0; it must lie outside '
+                    f'[|l1 - AD|, l1 + AD] = [{abs(l1 - self.distal_m):g}, '
+                    f'{l1 + self.distal_m:g}] m'
+                )
         else:
             if self.gamma_rad is not None:
                 raise ConfigError(f'{where}.gamma_rad: only for bi-articular muscles')
             # AB >= |AC - BC| for every angle: equal arms would let the muscle vanish.
             if self.proximal_m == self.distal_m:
-                raise ConfigError(f'{where}.distal_m: must differ from proximal_m '
-                                  f'({self.proximal_m:g} m) or the length AB reaches 0')
+                raise ConfigError(
+                    f'{where}.distal_m: must differ from proximal_m '
+                    f'({self.proximal_m:g} m) or the length AB reaches 0'
+                )
 
     @classmethod
     def from_dict(cls, name, cfg, where, *, thigh_length_m, shank_length_m=None):
@@ -292,21 +307,23 @@ class MuscleGeometry:
         if not hasattr(cfg, 'get'):
             raise ConfigError(f'{where}: expected a mapping, got {type(cfg).__name__}')
         if name not in _ROLES:
-            raise ConfigError(f'{where}: unknown muscle (expected one of '
-                              f'{", ".join(MUSCLES)})')
+            raise ConfigError(f'{where}: unknown muscle (expected one of {", ".join(MUSCLES)})')
         bi, joint, _, _ = _ROLES[name]
         allowed = _BI_KEYS if bi else _MONO_KEYS
         unknown = sorted(str(k) for k in cfg if k not in allowed)
         if unknown:
-            raise ConfigError(f'{where}.{unknown[0]}: unknown key (expected one of '
-                              f'{", ".join(sorted(allowed))})')
-        vals = {k: get_number(cfg, k, where, positive=True)
-                for k in ('proximal_m', 'distal_m', 'rest_length_m')}
-        vals['theta0_rad'] = get_number(cfg, 'theta0_rad', where, minimum=0.0,
-                                        maximum=math.pi)
+            raise ConfigError(
+                f'{where}.{unknown[0]}: unknown key (expected one of {", ".join(sorted(allowed))})'
+            )
+        vals = {
+            k: get_number(cfg, k, where, positive=True)
+            for k in ('proximal_m', 'distal_m', 'rest_length_m')
+        }
+        vals['theta0_rad'] = get_number(cfg, 'theta0_rad', where, minimum=0.0, maximum=math.pi)
         if bi:
-            vals['gamma_rad'] = get_number(cfg, 'gamma_rad', where, minimum=-math.pi,
-                                           maximum=math.pi)
+            vals['gamma_rad'] = get_number(
+                cfg, 'gamma_rad', where, minimum=-math.pi, maximum=math.pi
+            )
         # Which attachment sits on the thigh / shank, to check it is on that segment.
         if bi:
             on_thigh, on_shank = None, 'distal_m'
@@ -315,11 +332,15 @@ class MuscleGeometry:
         else:
             on_thigh, on_shank = 'proximal_m', 'distal_m'
         if on_thigh and vals[on_thigh] > thigh_length_m:
-            raise ConfigError(f'{where}.{on_thigh}: {vals[on_thigh]:g} m is beyond the '
-                              f'thigh (leg.thigh.length_m = {thigh_length_m:g} m)')
+            raise ConfigError(
+                f'{where}.{on_thigh}: {vals[on_thigh]:g} m is beyond the '
+                f'thigh (leg.thigh.length_m = {thigh_length_m:g} m)'
+            )
         if on_shank and shank_length_m is not None and vals[on_shank] > shank_length_m:
-            raise ConfigError(f'{where}.{on_shank}: {vals[on_shank]:g} m is beyond the '
-                              f'shank (leg.shank.length_m = {shank_length_m:g} m)')
+            raise ConfigError(
+                f'{where}.{on_shank}: {vals[on_shank]:g} m is beyond the '
+                f'shank (leg.shank.length_m = {shank_length_m:g} m)'
+            )
         return cls(name=name, thigh_length_m=float(thigh_length_m) if bi else None, **vals)
 
     @property
@@ -390,8 +411,9 @@ class MuscleGeometry:
             arm_h, arm_k = full(s_h * dl_da1), full(s_k * dl_da2)
         return length, (self.rest_length_m - length) / self.rest_length_m, arm_h, arm_k
 
-    def check_range(self, joint_range, max_contraction=DEFAULT_MAX_CONTRACTION, *,
-                    on_error='raise'):
+    def check_range(
+        self, joint_range, max_contraction=DEFAULT_MAX_CONTRACTION, *, on_error='raise'
+    ):
         """Check contraction bounds and moment-arm signs over the joint range.
 
         Evaluated on a grid over ``joint_range`` (ends included).  Problems: the muscle
@@ -431,10 +453,12 @@ class MuscleGeometry:
             qk = np.linspace(*joint_range.knee, _CHECK_POINTS * 4)
             qh = np.zeros_like(qk)
         length, k, arm_h, arm_k = self.evaluate_batch(qh, qk)
-        summary = {'length_m': (float(length.min()), float(length.max())),
-                   'contraction': (float(k.min()), float(k.max())),
-                   'arm_hip_m': (float(arm_h.min()), float(arm_h.max())),
-                   'arm_knee_m': (float(arm_k.min()), float(arm_k.max()))}
+        summary = {
+            'length_m': (float(length.min()), float(length.max())),
+            'contraction': (float(k.min()), float(k.max())),
+            'arm_hip_m': (float(arm_h.min()), float(arm_h.max())),
+            'arm_knee_m': (float(arm_k.min()), float(arm_k.max())),
+        }
         problems = []
         i = int(np.argmin(k))
         if k[i] < -_K_TOL:
@@ -442,7 +466,8 @@ class MuscleGeometry:
                 f'{where}.rest_length_m: {self.rest_length_m:g} m is shorter than the '
                 f'muscle at q_hip = {qh[i]:.3f}, q_knee = {qk[i]:.3f} rad '
                 f'({length[i]:.4f} m), so the contraction goes negative ({k[i]:.3f}); '
-                f'use rest_length_m >= {length.max():.4f} m')
+                f'use rest_length_m >= {length.max():.4f} m'
+            )
         i = int(np.argmax(k))
         if k[i] > max_contraction + _K_TOL:
             problems.append(
@@ -450,7 +475,8 @@ class MuscleGeometry:
                 f'q_knee = {qk[i]:.3f} rad, above max_contraction {max_contraction:g}; '
                 f'a rest_length_m near the longest length ({length.max():.4f} m) keeps '
                 f'it lowest, else shorten the levers (proximal_m/distal_m) or narrow '
-                f'joint_limits')
+                f'joint_limits'
+            )
         s_h, s_k = self.signs
         for joint, s, arm in (('hip', s_h, arm_h), ('knee', s_k, arm_k)):
             if s and not np.all(s * arm > 0.0):
@@ -461,7 +487,8 @@ class MuscleGeometry:
                     f'({arm[i]:.4f} m at q_hip = {qh[i]:.3f}, q_knee = {qk[i]:.3f} rad), '
                     f'the muscle stops being a {joint} {role}; move theta0_rad'
                     f'{"/gamma_rad" if self.biarticular else ""} so the line of pull stays '
-                    f'on the {role} side over the joint range')
+                    f'on the {role} side over the joint range'
+                )
         if problems and on_error == 'raise':
             raise ConfigError('; '.join(problems))
         if problems and on_error == 'warn':
@@ -485,21 +512,29 @@ class LegGeometry:
         What :meth:`MuscleGeometry.check_range` does about a problem.
     """
 
-    def __init__(self, muscles, joint_range=None, *,
-                 max_contraction=DEFAULT_MAX_CONTRACTION, on_range_error='raise'):
+    def __init__(
+        self,
+        muscles,
+        joint_range=None,
+        *,
+        max_contraction=DEFAULT_MAX_CONTRACTION,
+        on_range_error='raise',
+    ):
         muscles = tuple(muscles)
         names = tuple(m.name for m in muscles)
         if names != MUSCLES:
-            raise ConfigError(f'muscles: expected {", ".join(MUSCLES)} in this order, got '
-                              f'{", ".join(names)}')
+            raise ConfigError(
+                f'muscles: expected {", ".join(MUSCLES)} in this order, got {", ".join(names)}'
+            )
         if not (math.isfinite(max_contraction) and 0.0 < max_contraction < 1.0):
-            raise ConfigError(f'max_contraction: must be within (0, 1), got '
-                              f'{max_contraction!r}')
+            raise ConfigError(f'max_contraction: must be within (0, 1), got {max_contraction!r}')
         self._muscles = muscles
         self._joint_range = joint_range if joint_range is not None else JointRange()
         self.max_contraction = float(max_contraction)
-        self._ranges = {m.name: m.check_range(self._joint_range, self.max_contraction,
-                                              on_error=on_range_error) for m in muscles}
+        self._ranges = {
+            m.name: m.check_range(self._joint_range, self.max_contraction, on_error=on_range_error)
+            for m in muscles
+        }
         self._consts = tuple(self._fold(m) for m in muscles)
 
     @staticmethod
@@ -512,21 +547,50 @@ class LegGeometry:
             s = s_h if m.joint == HIP else s_k
             ac, bc = m.proximal_m, m.distal_m
             # cos α = c0 cos q + s s0 sin q,  sin α = s0 cos q - s c0 sin q
-            return (False, m.joint == HIP, c0, s * s0, s0, -s * c0,
-                    ac * ac + bc * bc, 2.0 * ac * bc, s * ac * bc, inv_lm)
+            return (
+                False,
+                m.joint == HIP,
+                c0,
+                s * s0,
+                s0,
+                -s * c0,
+                ac * ac + bc * bc,
+                2.0 * ac * bc,
+                s * ac * bc,
+                inv_lm,
+            )
         l1, ad, cb = m.thigh_length_m, m.distal_m, m.proximal_m
         cg, sg = math.cos(m.gamma_rad), math.sin(m.gamma_rad)
         # α2 = π - γ - s_k q_knee:  cos α2 = -cg cos q + s_k sg sin q,
         #                           sin α2 = sg cos q + s_k cg sin q
         # α1 = θ0 - s_h q_hip:      cos α1 = c0 cos q + s_h s0 sin q,
         #                           sin α1 = s0 cos q - s_h c0 sin q
-        return (True, l1, ad, cb, -cg, s_k * sg, sg, s_k * cg, c0, s_h * s0, s0, -s_h * c0,
-                l1 * l1 + ad * ad, 2.0 * l1 * ad, cb * cb, 2.0 * cb, float(s_h), float(s_k),
-                inv_lm)
+        return (
+            True,
+            l1,
+            ad,
+            cb,
+            -cg,
+            s_k * sg,
+            sg,
+            s_k * cg,
+            c0,
+            s_h * s0,
+            s0,
+            -s_h * c0,
+            l1 * l1 + ad * ad,
+            2.0 * l1 * ad,
+            cb * cb,
+            2.0 * cb,
+            float(s_h),
+            float(s_k),
+            inv_lm,
+        )
 
     @classmethod
-    def from_dict(cls, cfg, where='', *, max_contraction=DEFAULT_MAX_CONTRACTION,
-                  on_range_error='raise'):
+    def from_dict(
+        cls, cfg, where='', *, max_contraction=DEFAULT_MAX_CONTRACTION, on_range_error='raise'
+    ):
         """Build from the ``muscles:``, ``joint_limits:`` and ``leg:`` sections.
 
         Parameters
@@ -559,13 +623,25 @@ class LegGeometry:
         sec = get_mapping(cfg, 'muscles', where)
         unknown = sorted(str(k) for k in sec if k not in _ROLES)
         if unknown:
-            raise ConfigError(f'{pre}muscles.{unknown[0]}: unknown muscle (expected '
-                              f'{", ".join(MUSCLES)})')
-        muscles = [MuscleGeometry.from_dict(name, get_mapping(sec, name, f'{pre}muscles'),
-                                            f'{pre}muscles.{name}', thigh_length_m=l1,
-                                            shank_length_m=l2) for name in MUSCLES]
-        return cls(muscles, JointRange.from_dict(cfg, where),
-                   max_contraction=max_contraction, on_range_error=on_range_error)
+            raise ConfigError(
+                f'{pre}muscles.{unknown[0]}: unknown muscle (expected {", ".join(MUSCLES)})'
+            )
+        muscles = [
+            MuscleGeometry.from_dict(
+                name,
+                get_mapping(sec, name, f'{pre}muscles'),
+                f'{pre}muscles.{name}',
+                thigh_length_m=l1,
+                shank_length_m=l2,
+            )
+            for name in MUSCLES
+        ]
+        return cls(
+            muscles,
+            JointRange.from_dict(cfg, where),
+            max_contraction=max_contraction,
+            on_range_error=on_range_error,
+        )
 
     @property
     def muscles(self):
@@ -612,8 +688,9 @@ class LegGeometry:
             ch, sh = math.cos(q_hip), math.sin(q_hip)
             ck, sk = math.cos(q_knee), math.sin(q_knee)
         except (ValueError, TypeError):  # math raises on ±inf
-            raise InputError(f'geometry: non-finite or non-numeric angle {q_hip!r}, '
-                             f'{q_knee!r}') from None
+            raise InputError(
+                f'geometry: non-finite or non-numeric angle {q_hip!r}, {q_knee!r}'
+            ) from None
         if ch != ch or ck != ck:  # NaN
             raise InputError(f'geometry: non-finite angle {q_hip!r}, {q_knee!r}')
         lengths, ks, arms_h, arms_k = [], [], [], []
@@ -632,8 +709,27 @@ class LegGeometry:
                     arms_h.append(0.0)
                     arms_k.append(arm)
                 continue
-            (_, l1, ad, cb, c2c, c2s, s2c, s2s, c1c, c1s, s1c, s1s,
-             a2, b2, cb2, two_cb, s_h, s_k, inv_lm) = c
+            (
+                _,
+                l1,
+                ad,
+                cb,
+                c2c,
+                c2s,
+                s2c,
+                s2s,
+                c1c,
+                c1s,
+                s1c,
+                s1s,
+                a2,
+                b2,
+                cb2,
+                two_cb,
+                s_h,
+                s_k,
+                inv_lm,
+            ) = c
             cos2 = c2c * ck + c2s * sk
             sin2 = s2c * ck + s2s * sk
             ac = math.sqrt(a2 - b2 * cos2)
@@ -691,8 +787,10 @@ class LegGeometry:
         qh = np.asarray(q_hip, dtype=float)
         qk = np.asarray(q_knee, dtype=float)
         if qh.ndim != 1 or qh.shape != qk.shape:
-            raise InputError(f'geometry: expected two 1-D arrays of equal length, got '
-                             f'shapes {qh.shape} and {qk.shape}')
+            raise InputError(
+                f'geometry: expected two 1-D arrays of equal length, got '
+                f'shapes {qh.shape} and {qk.shape}'
+            )
         if not (np.all(np.isfinite(qh)) and np.all(np.isfinite(qk))):
             raise InputError('geometry: non-finite angles')
         out = np.empty((4, qh.size, len(self._muscles)))

@@ -53,11 +53,24 @@ from airgait_common.errors import InputError
 from .passive import riener_edrich_moments_batch
 from .subject import ankle_point_batch
 
-PARAMETERS = ('a1_kgm2', 'a3_kgm2', 'beta_kgm', 'gamma_kgm', 'hip_stiffness_scale',
-              'knee_stiffness_scale', 'hip_damping_nm_s_per_rad', 'knee_damping_nm_s_per_rad',
-              'hip_coulomb_nm', 'knee_coulomb_nm')
-CONTACT_PARAMETERS = ('contact_stiffness_n_per_m', 'contact_damping_n_s_per_m',
-                      'friction_x_stiffness_n_per_m', 'friction_x_damping_n_s_per_m')
+PARAMETERS = (
+    'a1_kgm2',
+    'a3_kgm2',
+    'beta_kgm',
+    'gamma_kgm',
+    'hip_stiffness_scale',
+    'knee_stiffness_scale',
+    'hip_damping_nm_s_per_rad',
+    'knee_damping_nm_s_per_rad',
+    'hip_coulomb_nm',
+    'knee_coulomb_nm',
+)
+CONTACT_PARAMETERS = (
+    'contact_stiffness_n_per_m',
+    'contact_damping_n_s_per_m',
+    'friction_x_stiffness_n_per_m',
+    'friction_x_damping_n_s_per_m',
+)
 BASE_INERTIAL = PARAMETERS[:4]
 #: Velocity scale of the smoothed Coulomb regressor, rad/s (the plant's friction law).
 COULOMB_VELOCITY_RAD_S = 0.02
@@ -104,37 +117,49 @@ class Identification:
         a1, a3, beta, gamma = (self.theta[k] for k in BASE_INERTIAL)
         l1 = thigh_length_m
         if not (a1 > 0 and a3 > 0 and beta > 0 and gamma > 0):
-            raise IdentificationError(f'identified base parameters are not physical '
-                                      f'(a1 {a1:.4g}, a3 {a3:.4g}, beta {beta:.4g}, '
-                                      f'gamma {gamma:.4g}); the recording does not excite '
-                                      'the leg enough')
+            raise IdentificationError(
+                f'identified base parameters are not physical '
+                f'(a1 {a1:.4g}, a3 {a3:.4g}, beta {beta:.4g}, '
+                f'gamma {gamma:.4g}); the recording does not excite '
+                'the leg enough'
+            )
         d2 = min(shank_com_m, 0.9 * a3 / beta)  # I22 = a3 - beta d2 > 0
         m2 = beta / d2
         i2 = a3 - beta * d2
         m1d1 = gamma - m2 * l1
         if m1d1 <= 0.0:
-            raise IdentificationError('identified gamma is smaller than the shank moment '
-                                      'm2 l1: not a physical leg')
+            raise IdentificationError(
+                'identified gamma is smaller than the shank moment m2 l1: not a physical leg'
+            )
         rest = a1 - a3 - m2 * l1 * l1  # I11 + m1 d1²
         d1 = min(thigh_com_m, 0.9 * rest / m1d1)
         if d1 <= 0.0:
-            raise IdentificationError('identified a1 leaves no thigh inertia: not a '
-                                      'physical leg')
+            raise IdentificationError('identified a1 leaves no thigh inertia: not a physical leg')
         m1 = m1d1 / d1
         i1 = rest - m1d1 * d1
-        return {'thigh': {'length_m': l1, 'mass_kg': m1, 'com_m': d1, 'inertia_com_kgm2': i1},
-                'shank': {'mass_kg': m2, 'com_m': d2, 'inertia_com_kgm2': i2}}
+        return {
+            'thigh': {'length_m': l1, 'mass_kg': m1, 'com_m': d1, 'inertia_com_kgm2': i1},
+            'shank': {'mass_kg': m2, 'com_m': d2, 'inertia_com_kgm2': i2},
+        }
 
 
 def base_parameters(params):
     """True base parameters ``(a1, a3, beta, gamma)`` of a :class:`~.dynamics.LegParams`."""
     th, sh = params.thigh, params.shank
     l1 = th.length_m
-    a1 = (th.inertia_com_kgm2 + sh.inertia_com_kgm2 + th.mass_kg * th.com_m ** 2
-          + sh.mass_kg * (l1 ** 2 + sh.com_m ** 2))
-    a3 = sh.inertia_com_kgm2 + sh.mass_kg * sh.com_m ** 2
-    return {'a1_kgm2': a1, 'a3_kgm2': a3, 'beta_kgm': sh.mass_kg * sh.com_m,
-            'gamma_kgm': th.mass_kg * th.com_m + sh.mass_kg * l1}
+    a1 = (
+        th.inertia_com_kgm2
+        + sh.inertia_com_kgm2
+        + th.mass_kg * th.com_m**2
+        + sh.mass_kg * (l1**2 + sh.com_m**2)
+    )
+    a3 = sh.inertia_com_kgm2 + sh.mass_kg * sh.com_m**2
+    return {
+        'a1_kgm2': a1,
+        'a3_kgm2': a3,
+        'beta_kgm': sh.mass_kg * sh.com_m,
+        'gamma_kgm': th.mass_kg * th.com_m + sh.mass_kg * l1,
+    }
 
 
 def lag_pressures(t_s, commands_pa, tau_s, dead_time_s, dt_s):
@@ -146,7 +171,7 @@ def lag_pressures(t_s, commands_pa, tau_s, dead_time_s, dt_s):
 
     def shifted(n):
         v = np.empty_like(commands_pa)
-        v[n:] = commands_pa[:len(commands_pa) - n] if n else commands_pa
+        v[n:] = commands_pa[: len(commands_pa) - n] if n else commands_pa
         v[:n] = commands_pa[0]
         return v
 
@@ -155,10 +180,10 @@ def lag_pressures(t_s, commands_pa, tau_s, dead_time_s, dt_s):
         u = (1.0 - frac) * u + frac * shifted(n_delay + 1)
     alpha = 1.0 - math.exp(-dt_s / tau_s) if tau_s > 0.0 else 1.0
     from scipy.signal import lfilter
+
     # p[n] = p[n-1] + alpha (u[n-1] - p[n-1]) ⇒ p = lfilter([0, alpha], [1, alpha - 1], u).
     zi = (1.0 - alpha) * u[0]
-    p, _ = lfilter([0.0, alpha], [1.0, alpha - 1.0], u, axis=0,
-                   zi=np.full((1, u.shape[1]), zi))
+    p, _ = lfilter([0.0, alpha], [1.0, alpha - 1.0], u, axis=0, zi=np.full((1, u.shape[1]), zi))
     return p
 
 
@@ -198,8 +223,9 @@ def _contact_columns(q, qd, thigh_m, shank_m, hip_height_m, belt_speed_m_s, slip
     press = np.where(inside, np.maximum(-vy, 0.0), 0.0)
     slip = np.tanh((vx - belt_speed_m_s) / slip_m_s)
     cols = np.zeros((2 * n, 4))
-    for c, (fx, fy) in enumerate(((0.0, pen), (0.0, press), (-pen * slip, 0.0),
-                                  (-press * slip, 0.0))):
+    for c, (fx, fy) in enumerate(
+        ((0.0, pen), (0.0, press), (-pen * slip, 0.0), (-press * slip, 0.0))
+    ):
         fx = np.broadcast_to(fx, (n,))
         fy = np.broadcast_to(fy, (n,))
         cols[:n, c] = -(jac[:, 0, 0] * fx + jac[:, 1, 0] * fy)
@@ -215,21 +241,41 @@ def _wls(y, b, n):
         theta, *_ = np.linalg.lstsq(y * sw[:, None], b * sw, rcond=None)
         r = b - y @ theta
         var = (float(np.mean(r[:n] ** 2)), float(np.mean(r[n:] ** 2)))
-        w = np.concatenate((np.full(n, 1.0 / max(var[0], 1e-12)),
-                            np.full(n, 1.0 / max(var[1], 1e-12))))
+        w = np.concatenate(
+            (np.full(n, 1.0 / max(var[0], 1e-12)), np.full(n, 1.0 / max(var[1], 1e-12)))
+        )
     sw = np.sqrt(w)
     a = y * sw[:, None]
     chi2 = float(np.sum((r * sw) ** 2))
     dof = max(2 * n - y.shape[1], 1)
     cov = np.linalg.pinv(a.T @ a) * chi2 / dof
-    return theta, np.sqrt(np.maximum(np.diag(cov), 0.0)), (math.sqrt(var[0]),
-                                                           math.sqrt(var[1])), chi2
+    return (
+        theta,
+        np.sqrt(np.maximum(np.diag(cov), 0.0)),
+        (math.sqrt(var[0]), math.sqrt(var[1])),
+        chi2,
+    )
 
 
-def identify(t_s, q_rad, commands_pa, geometry, fit, *, thigh_length_m, shank_length_m,
-             gravity_mps2=9.81, max_pressure_pa=6.0e5, hip_height_m=None,
-             belt_speed_m_s=0.0, slip_velocity_m_s=0.25, cutoff_hz=8.0, rate_hz=200.0,
-             tau_grid_s=TAU_GRID_S, dead_grid_s=DEAD_GRID_S):
+def identify(
+    t_s,
+    q_rad,
+    commands_pa,
+    geometry,
+    fit,
+    *,
+    thigh_length_m,
+    shank_length_m,
+    gravity_mps2=9.81,
+    max_pressure_pa=6.0e5,
+    hip_height_m=None,
+    belt_speed_m_s=0.0,
+    slip_velocity_m_s=0.25,
+    cutoff_hz=8.0,
+    rate_hz=200.0,
+    tau_grid_s=TAU_GRID_S,
+    dead_grid_s=DEAD_GRID_S,
+):
     """Identify the leg from angles and commands (see the module docstring).
 
     Parameters
@@ -266,19 +312,25 @@ def identify(t_s, q_rad, commands_pa, geometry, fit, *, thigh_length_m, shank_le
     q = np.asarray(q_rad, dtype=float)
     u = np.asarray(commands_pa, dtype=float)
     if t.ndim != 1 or q.shape != (t.size, 2) or u.shape != (t.size, N_MUSCLES):
-        raise IdentificationError(f'identify: expected t (N,), q (N, 2), commands (N, 6); got '
-                                  f'{t.shape}, {q.shape}, {u.shape}')
+        raise IdentificationError(
+            f'identify: expected t (N,), q (N, 2), commands (N, 6); got '
+            f'{t.shape}, {q.shape}, {u.shape}'
+        )
     if not (np.isfinite(t).all() and np.isfinite(q).all() and np.isfinite(u).all()):
         raise IdentificationError('the recording has non-finite angles or pressures')
     if t.size < 2 or t[-1] - t[0] < MIN_DURATION_S:
         dur = t[-1] - t[0] if t.size > 1 else 0.0
-        raise IdentificationError(f'the recording is too short: {dur:.1f} s of joint_states '
-                                  f'with pressure_command, need at least {MIN_DURATION_S:g} s')
+        raise IdentificationError(
+            f'the recording is too short: {dur:.1f} s of joint_states '
+            f'with pressure_command, need at least {MIN_DURATION_S:g} s'
+        )
     saturated = float(np.mean(np.any(u >= 0.99 * max_pressure_pa, axis=1)))
     if saturated > MAX_SATURATED_SHARE:
-        raise IdentificationError(f'the recording is saturated: {100 * saturated:.0f} % of the '
-                                  f'samples command a muscle at the {max_pressure_pa / 1e3:g} '
-                                  f'kPa limit (at most {100 * MAX_SATURATED_SHARE:g} %)')
+        raise IdentificationError(
+            f'the recording is saturated: {100 * saturated:.0f} % of the '
+            f'samples command a muscle at the {max_pressure_pa / 1e3:g} '
+            f'kPa limit (at most {100 * MAX_SATURATED_SHARE:g} %)'
+        )
     # Uniform grid at rate_hz; commands held (the regulators hold the last command).
     dt = 1.0 / rate_hz
     grid = np.arange(t[0], t[-1], dt)
@@ -296,8 +348,10 @@ def identify(t_s, q_rad, commands_pa, geometry, fit, *, thigh_length_m, shank_le
     keep[edge:-edge] = True
     n = int(keep.sum())
     if n < 10 * len(PARAMETERS):
-        raise IdentificationError(f'only {n} samples left after leaving out the ends and the '
-                                  'stance phase: nothing to identify')
+        raise IdentificationError(
+            f'only {n} samples left after leaving out the ends and the '
+            'stance phase: nothing to identify'
+        )
     y = _regressor(qf[keep], qd[keep], qdd[keep], thigh_length_m, gravity_mps2)
     names = PARAMETERS
     # The regulator model is chosen on the swing samples only: in stance the belt-force
@@ -310,17 +364,20 @@ def identify(t_s, q_rad, commands_pa, geometry, fit, *, thigh_length_m, shank_le
         stance = np.convolve(stance, np.ones(2 * reach + 1), mode='same') > 0.0
         swing = ~stance[keep]
         if swing.sum() < 10 * len(PARAMETERS):
-            raise IdentificationError('too little swing in the recording to identify the '
-                                      'regulators')
+            raise IdentificationError(
+                'too little swing in the recording to identify the regulators'
+            )
     n_sw = int(swing.sum())
     y_sw = y[np.concatenate((swing, swing))]
     if hip_height_m is not None:
-        cols = _contact_columns(qf, qd, thigh_length_m, shank_length_m, hip_height_m,
-                                belt_speed_m_s, slip_velocity_m_s)
+        cols = _contact_columns(
+            qf, qd, thigh_length_m, shank_length_m, hip_height_m, belt_speed_m_s, slip_velocity_m_s
+        )
         # The same filter as the torques: the belt force enters through the filtered side.
         n_all = qf.shape[0]
-        cols = np.vstack((sosfiltfilt(sos, cols[:n_all], axis=0),
-                          sosfiltfilt(sos, cols[n_all:], axis=0)))
+        cols = np.vstack(
+            (sosfiltfilt(sos, cols[:n_all], axis=0), sosfiltfilt(sos, cols[n_all:], axis=0))
+        )
         mask = np.concatenate((keep, keep))
         y = np.hstack((y, cols[mask]))
         names = PARAMETERS + CONTACT_PARAMETERS
@@ -329,11 +386,13 @@ def identify(t_s, q_rad, commands_pa, geometry, fit, *, thigh_length_m, shank_le
     for tau in tau_grid_s:
         for dead in dead_grid_s:
             p = lag_pressures(grid, ug, float(tau), float(dead), dt)
-            forces = np.where((p > 0.0) & (kk >= 0.0), fit.force_batch(np.maximum(p, 0.0), kk),
-                              0.0)
+            forces = np.where(
+                (p > 0.0) & (kk >= 0.0), fit.force_batch(np.maximum(p, 0.0), kk), 0.0
+            )
             forces = np.maximum(forces, 0.0)
-            tau_m = np.column_stack((np.sum(arm_h * forces, axis=1),
-                                     np.sum(arm_k * forces, axis=1)))
+            tau_m = np.column_stack(
+                (np.sum(arm_h * forces, axis=1), np.sum(arm_k * forces, axis=1))
+            )
             tau_m = sosfiltfilt(sos, tau_m, axis=0)
             b = np.concatenate((tau_m[keep, 0], tau_m[keep, 1]))
             b_sw = b[np.concatenate((swing, swing))]
@@ -345,8 +404,13 @@ def identify(t_s, q_rad, commands_pa, geometry, fit, *, thigh_length_m, shank_le
                 best = (score, float(tau), float(dead), b)
     _, tau, dead, b = best
     theta, se, rms, _ = _wls(y, b, n)
-    return Identification(theta=dict(zip(names, map(float, theta), strict=True)),
-                          stderr=dict(zip(names, map(float, se), strict=True)),
-                          regulator_tau_s=tau, regulator_dead_time_s=dead,
-                          residual_rms_nm=rms, samples_used=n,
-                          duration_s=float(t[-1] - t[0]), grid=results)
+    return Identification(
+        theta=dict(zip(names, map(float, theta), strict=True)),
+        stderr=dict(zip(names, map(float, se), strict=True)),
+        regulator_tau_s=tau,
+        regulator_dead_time_s=dead,
+        residual_rms_nm=rms,
+        samples_used=n,
+        duration_s=float(t[-1] - t[0]),
+        grid=results,
+    )

@@ -47,15 +47,22 @@ def _stamp_problem(stamp_s: float, last_stamp_s: float | None, now_s: float) -> 
     if not math.isfinite(stamp_s):
         return 'stamp is not finite'
     if last_stamp_s is not None and stamp_s < last_stamp_s:
-        return (f'stamp {1e3 * (last_stamp_s - stamp_s):.1f} ms older than the last '
-                'accepted sample (out of order)')
+        return (
+            f'stamp {1e3 * (last_stamp_s - stamp_s):.1f} ms older than the last '
+            'accepted sample (out of order)'
+        )
     if stamp_s > now_s + MAX_STAMP_AHEAD_S:
         return f'stamp {stamp_s - now_s:.3f} s in the future'
     return None
 
 
-def check_joint_sample(names: Sequence[str], positions: Sequence[float], stamp_s: float,
-                       last_stamp_s: float | None, now_s: float):
+def check_joint_sample(
+    names: Sequence[str],
+    positions: Sequence[float],
+    stamp_s: float,
+    last_stamp_s: float | None,
+    now_s: float,
+):
     """The hip and knee angles (rad) of a joint_states sample, or why it is refused.
 
     Parameters
@@ -91,9 +98,13 @@ def check_joint_sample(names: Sequence[str], positions: Sequence[float], stamp_s
     return _stamp_problem(stamp_s, last_stamp_s, now_s) or tuple(angles)
 
 
-
-def check_reference_sample(point: ReferencePoint, stamp_s: float, last_stamp_s: float | None,
-                           now_s: float, soft_limits_rad: Sequence[float]) -> str | None:
+def check_reference_sample(
+    point: ReferencePoint,
+    stamp_s: float,
+    last_stamp_s: float | None,
+    now_s: float,
+    soft_limits_rad: Sequence[float],
+) -> str | None:
     """``None`` if a gait_reference sample may be used, else why it is refused.
 
     ``soft_limits_rad`` is ``(hip_min, hip_max, knee_min, knee_max)`` (rad, the safety
@@ -110,13 +121,17 @@ def check_reference_sample(point: ReferencePoint, stamp_s: float, last_stamp_s: 
     for j, joint in enumerate(JOINTS):
         q_min, q_max = soft_limits_rad[2 * j], soft_limits_rad[2 * j + 1]
         if not q_min <= point.q[j] <= q_max:
-            return (f'{joint} reference {point.q[j]:.4g} rad beyond the soft limits '
-                    f'[{q_min:g}, {q_max:g}] rad')
+            return (
+                f'{joint} reference {point.q[j]:.4g} rad beyond the soft limits '
+                f'[{q_min:g}, {q_max:g}] rad'
+            )
         if abs(point.qd[j]) > MAX_RATE_RAD_S:
             return f'{joint} reference rate {point.qd[j]:.4g} rad/s beyond {MAX_RATE_RAD_S:g}'
         if abs(point.qdd[j]) > MAX_ACCELERATION_RAD_S2:
-            return (f'{joint} reference acceleration {point.qdd[j]:.4g} rad/s^2 beyond '
-                    f'{MAX_ACCELERATION_RAD_S2:g}')
+            return (
+                f'{joint} reference acceleration {point.qdd[j]:.4g} rad/s^2 beyond '
+                f'{MAX_ACCELERATION_RAD_S2:g}'
+            )
     return _stamp_problem(stamp_s, last_stamp_s, now_s)
 
 

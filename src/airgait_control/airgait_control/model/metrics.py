@@ -178,15 +178,16 @@ def tracking_metrics(t, reference, measured, settle_s=0.0, max_lag_s=None, perio
     n_used = int(np.count_nonzero(keep))
     n_discarded = int(t.shape[0] - n_used)
     if n_used < MIN_SAMPLES:
-        raise InputError(f'settle_s={settle_s} s leaves {n_used} samples, need at least '
-                         f'{MIN_SAMPLES}')
+        raise InputError(
+            f'settle_s={settle_s} s leaves {n_used} samples, need at least {MIN_SAMPLES}'
+        )
     t, ref, meas = t[keep], ref[keep], meas[keep]
     out = {'settle_s': settle_s, 'samples_used': n_used, 'samples_discarded': n_discarded}
     for j, name in enumerate(JOINTS):
         r, m = ref[:, j], meas[:, j]
         err = m - r
         joint = {
-            'rmse_deg': math.degrees(float(np.sqrt(np.mean(err ** 2)))),
+            'rmse_deg': math.degrees(float(np.sqrt(np.mean(err**2)))),
             'max_abs_error_deg': math.degrees(float(np.max(np.abs(err)))),
             'samples_used': n_used,
             'samples_discarded': n_discarded,
@@ -217,8 +218,7 @@ def _time_shift(t, reference, measured, max_lag_s, period_s):
     if ref.ndim != 1:
         raise InputError(f'time_shift: expected 1-D signals, got shape {ref.shape}')
     if ref.shape[0] != t.shape[0]:
-        raise InputError(f'time_shift: signals have {ref.shape[0]} samples but t has '
-                         f'{t.shape[0]}')
+        raise InputError(f'time_shift: signals have {ref.shape[0]} samples but t has {t.shape[0]}')
     if max_lag_s is None:
         if period_s is None:
             max_lag_s = DEFAULT_MAX_LAG_S
@@ -244,10 +244,12 @@ def _time_shift(t, reference, measured, max_lag_s, period_s):
 
     lag_max = min(int(math.floor(max_lag_s / dt)), (n - 1) // 4)
     if lag_max < 1:
-        raise InputError(f'time_shift: max_lag_s={max_lag_s} s is shorter than one sample '
-                         f'interval ({dt} s) or the record is too short')
+        raise InputError(
+            f'time_shift: max_lag_s={max_lag_s} s is shorter than one sample '
+            f'interval ({dt} s) or the record is too short'
+        )
     n_win = n - 2 * lag_max
-    r_win = ref[lag_max:lag_max + n_win]
+    r_win = ref[lag_max : lag_max + n_win]
     r_win = r_win - r_win.mean()
     r_energy = float(np.dot(r_win, r_win))
     # Sliding sums of the measured window for every lag -L … L.
@@ -289,8 +291,7 @@ def _pair(reference, measured, min_samples):
     if ref.ndim not in (1, 2):
         raise InputError(f'reference: expected shape (N,) or (N, M), got {ref.shape}')
     if ref.shape != meas.shape:
-        raise InputError(f'reference and measured differ in shape: {ref.shape} vs '
-                         f'{meas.shape}')
+        raise InputError(f'reference and measured differ in shape: {ref.shape} vs {meas.shape}')
     if ref.shape[0] < min_samples:
         raise InputError(f'need at least {min_samples} samples, got {ref.shape[0]}')
     return ref, meas

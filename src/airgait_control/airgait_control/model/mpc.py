@@ -173,8 +173,10 @@ def knot_steps(n_input, n_knots):
         Increasing, first 0, last ``n_input - 1``, at most ``n_knots`` of them.
     """
     if n_input < 2:
-        raise ConfigError(f'MPC horizon leaves {n_input} command steps past the dead '
-                          'time; lengthen mpc_horizon_s')
+        raise ConfigError(
+            f'MPC horizon leaves {n_input} command steps past the dead '
+            'time; lengthen mpc_horizon_s'
+        )
     x = np.linspace(0.0, 1.0, min(n_knots, n_input)) ** 1.5 * (n_input - 1)
     steps = np.unique(np.round(x).astype(int))
     return steps
@@ -279,47 +281,60 @@ class PredictiveCoupleLaw:
                     g[j, l_ - d] = w
         self._f_p0 = decay[:n]
         self._f_pend = f_pend
-        self._h = g @ t                     # (n, nk): knot weights of each p_j
+        self._h = g @ t  # (n, nk): knot weights of each p_j
         nz = nk * N_MUSCLES
         self._nz = nz
         # Constant cost: effort ρ |T z - u_law|², smoothness σ |u_m - u_{m-1}|².
-        rho = s.mpc_weight_effort_per_pa2 * _P_SCALE ** 2
-        sig = s.mpc_weight_move_per_pa2 * _P_SCALE ** 2
-        diff = np.eye(n_in) - np.eye(n_in, k=-1)     # u_m - u_{m-1}, row 0: u_0 (- u_prev)
+        rho = s.mpc_weight_effort_per_pa2 * _P_SCALE**2
+        sig = s.mpc_weight_move_per_pa2 * _P_SCALE**2
+        diff = np.eye(n_in) - np.eye(n_in, k=-1)  # u_m - u_{m-1}, row 0: u_0 (- u_prev)
         dt_ = diff @ t
         p_const = rho * (t.T @ t) + sig * (dt_.T @ dt_)
         self._p_const = np.kron(p_const, np.eye(N_MUSCLES))
         self._rho, self._sig = rho, sig
-        self._t6 = np.kron(t, np.eye(N_MUSCLES))     # (6 n_in, nz)
-        self._dt0 = dt_[0]                           # row of u_0 (for the u_prev term)
+        self._t6 = np.kron(t, np.eye(N_MUSCLES))  # (6 n_in, nz)
+        self._dt0 = dt_[0]  # row of u_0 (for the u_prev term)
         # Constraints: rows 0..nz-1 the knots (range, slew from u_prev on knot 0), then
         # the differences of consecutive knots (slew).
         rows = [sp.identity(nz, format='csc')]
         if nk > 1:
-            dk = sp.kron(sp.eye(nk - 1, nk, k=1) - sp.eye(nk - 1, nk),
-                         sp.identity(N_MUSCLES))
+            dk = sp.kron(sp.eye(nk - 1, nk, k=1) - sp.eye(nk - 1, nk), sp.identity(N_MUSCLES))
             rows.append(dk)
         a = sp.vstack(rows, format='csc')
         self._gap = np.diff(steps).astype(float)
         # Full upper triangle as the (constant) sparsity pattern of P.
         iu = np.triu_indices(nz)
-        order = np.lexsort((iu[0], iu[1]))          # CSC: column-major
+        order = np.lexsort((iu[0], iu[1]))  # CSC: column-major
         self._pi, self._pj = iu[0][order], iu[1][order]
-        p_pattern = sp.csc_matrix((np.ones(len(self._pi)), (self._pi, self._pj)),
-                                  shape=(nz, nz))
+        p_pattern = sp.csc_matrix((np.ones(len(self._pi)), (self._pi, self._pj)), shape=(nz, nz))
         self._solver = self._osqp.OSQP()
         lo = np.full(a.shape[0], -1.0)
         hi = np.full(a.shape[0], 1.0)
-        self._solver.setup(P=p_pattern + sp.identity(nz, format='csc') * nz, q=np.zeros(nz),
-                           A=a, l=lo, u=hi, verbose=False, warm_starting=True,
-                           polishing=False, max_iter=s.mpc_max_iterations, eps_abs=1e-4,
-                           eps_rel=1e-4, adaptive_rho=True, check_termination=5,
-                           time_limit=s.mpc_budget_s if s.mpc_budget_s > 0.0 else 1.0e10)
+        self._solver.setup(
+            P=p_pattern + sp.identity(nz, format='csc') * nz,
+            q=np.zeros(nz),
+            A=a,
+            l=lo,
+            u=hi,
+            verbose=False,
+            warm_starting=True,
+            polishing=False,
+            max_iter=s.mpc_max_iterations,
+            eps_abs=1e-4,
+            eps_rel=1e-4,
+            adaptive_rho=True,
+            check_termination=5,
+            time_limit=s.mpc_budget_s if s.mpc_budget_s > 0.0 else 1.0e10,
+        )
         self._m = a.shape[0]
 
         self._z = None
-        self._regulator_key = (law.regulator_tau_s, law.regulator_dead_time_s,
-                               law.min_pressure_pa, law.max_pressure_pa)
+        self._regulator_key = (
+            law.regulator_tau_s,
+            law.regulator_dead_time_s,
+            law.min_pressure_pa,
+            law.max_pressure_pa,
+        )
         # The regulator model's state is kept across rebuilds only if its shape holds.
         if len(self._pending) != d:
             self.reset_regulators(self._sent)
@@ -338,11 +353,11 @@ class PredictiveCoupleLaw:
 
     def reset_regulators(self, pressures_pa=0.0):
         """Assume the regulators hold ``pressures_pa`` (Pa, one or six), settled."""
-        p = [float(v) for v in np.broadcast_to(np.asarray(pressures_pa, dtype=float),
-                                               (N_MUSCLES,))]
+        p = [
+            float(v) for v in np.broadcast_to(np.asarray(pressures_pa, dtype=float), (N_MUSCLES,))
+        ]
         if len(p) != N_MUSCLES or not all(map(math.isfinite, p)):
-            raise InputError(f'reset_regulators: need 6 finite pressures, got '
-                             f'{pressures_pa!r}')
+            raise InputError(f'reset_regulators: need 6 finite pressures, got {pressures_pa!r}')
         law = self.couple.settings
         d = int(round(law.regulator_dead_time_s / self.dt))
         self._p = np.array(p)
@@ -435,8 +450,12 @@ class PredictiveCoupleLaw:
         out = self.couple.command(dt, reference, measured)
         self.elapse(dt)
         law = self.couple.settings
-        key = (law.regulator_tau_s, law.regulator_dead_time_s, law.min_pressure_pa,
-               law.max_pressure_pa)
+        key = (
+            law.regulator_tau_s,
+            law.regulator_dead_time_s,
+            law.min_pressure_pa,
+            law.max_pressure_pa,
+        )
         fallback = ''
         status = ''
         iters = 0
@@ -467,16 +486,16 @@ class PredictiveCoupleLaw:
             cmd = u_mpc if u_mpc is not None else np.asarray(out.pressures, dtype=float)
         passed = self._limit(cmd)
         step = self._slew_step()
-        clamped = tuple(bool(v <= law.min_pressure_pa or v >= law.max_pressure_pa)
-                        for v in passed)
-        at_slew = tuple(bool(abs(v - s) >= step * (1.0 - 1e-9))
-                        for v, s in zip(passed, self._sent, strict=True))
+        clamped = tuple(bool(v <= law.min_pressure_pa or v >= law.max_pressure_pa) for v in passed)
+        at_slew = tuple(
+            bool(abs(v - s) >= step * (1.0 - 1e-9))
+            for v, s in zip(passed, self._sent, strict=True)
+        )
         pressures = tuple(float(v) for v in (cmd if fallback else passed))
         self.observe(pressures)
         self.couple.slew.record(pressures)
         self.solves += 0 if fallback else 1
-        self.last = MpcStepInfo(not fallback, fallback, status, iters, solve_s, step_s,
-                                pred_err)
+        self.last = MpcStepInfo(not fallback, fallback, status, iters, solve_s, step_s, pred_err)
         if fallback:
             return out._replace(pressures=pressures)
         return out._replace(pressures=pressures, clamped=clamped, slew_limited=at_slew)
@@ -494,17 +513,19 @@ class PredictiveCoupleLaw:
         if not np.isfinite(x0).all():
             raise InputError('non-finite measured state')
         times = np.arange(n + 1) * dt
-        rq, rqd, rqdd = self.preview.preview(self._phase, self._period, q_ref0, qd_ref0,
-                                             qdd_ref0, times)
+        rq, rqd, rqdd = self.preview.preview(
+            self._phase, self._period, q_ref0, qd_ref0, qdd_ref0, times
+        )
         # Nominal pressures along the reference (the couple law's model, at the instant).
         self._sync_nominal(law)
         # One geometry evaluation for the nominal pressures and the linearization.
         geo = self._geometry_at(rq, n)
         tau_ref = self.couple.dynamics.inverse_dynamics_batch(rq, rqd, rqdd)
-        nom = self._nominal.allocate_batch(tau_ref, geo[0][:n + 1], geo[1][:n + 1],
-                                           geo[2][:n + 1])
-        p_nom = nom['pressures']                    # (n+1, 6)
-        kk_ref = geo[0][:n + 1]
+        nom = self._nominal.allocate_batch(
+            tau_ref, geo[0][: n + 1], geo[1][: n + 1], geo[2][: n + 1]
+        )
+        p_nom = nom['pressures']  # (n+1, 6)
+        kk_ref = geo[0][: n + 1]
         # The couple law's command along the reference: the inverse of the lag, d ahead.
         a = self._alpha
         u_law = np.empty((n_in, N_MUSCLES))
@@ -515,7 +536,7 @@ class PredictiveCoupleLaw:
         acc, jq, jqd, jp = self._linearize(rq[:n], rqd[:n], p_nom[:n], geo)
         # Pressures the regulators will hold without new commands (state + dead time).
         pend = np.array(self._pending).reshape(d, N_MUSCLES) if d else np.zeros((0, 6))
-        p_free = self._f_p0[:, None] * self._p[None, :] + self._f_pend @ pend   # (n, 6)
+        p_free = self._f_p0[:, None] * self._p[None, :] + self._f_pend @ pend  # (n, 6)
         # Condense x_{j+1} = A_j x_j + B_j p_j + e_j into x_j = S_j z + s_j, z in _P_SCALE.
         # (Semi-implicit Euler: q̇' = q̇ + dt q̈, q' = q + dt q̇'.)
         dt2 = dt * dt
@@ -525,18 +546,23 @@ class PredictiveCoupleLaw:
         a_all[:, 0:2, 2:4] = dt * eye2 + dt2 * jqd
         a_all[:, 2:4, 0:2] = dt * jq
         a_all[:, 2:4, 2:4] = eye2 + dt * jqd
-        b_all = np.concatenate((dt2 * jp, dt * jp), axis=1)              # (n, 4, 6)
+        b_all = np.concatenate((dt2 * jp, dt * jp), axis=1)  # (n, 4, 6)
         self._learn_disturbance(x0)
-        c = self.disturbance + acc - np.einsum('kij,kj->ki', jq, rq[:n]) \
-            - np.einsum('kij,kj->ki', jqd, rqd[:n]) - np.einsum('kij,kj->ki', jp, p_nom[:n])
-        f_all = np.concatenate((dt2 * c, dt * c), axis=1) \
-            + np.einsum('kij,kj->ki', b_all, p_free)
+        c = (
+            self.disturbance
+            + acc
+            - np.einsum('kij,kj->ki', jq, rq[:n])
+            - np.einsum('kij,kj->ki', jqd, rqd[:n])
+            - np.einsum('kij,kj->ki', jp, p_nom[:n])
+        )
+        f_all = np.concatenate((dt2 * c, dt * c), axis=1) + np.einsum('kij,kj->ki', b_all, p_free)
         # The next state does not depend on this step's command (dead time): kept to
         # learn the disturbance from at the next step.
         self._x_pred = a_all[0] @ x0 + f_all[0]
         bhf = np.empty((n, 4, nz + 1))
-        bhf[:, :, :nz] = (b_all[:, :, None, :] *
-                          (self._h * _P_SCALE)[:, None, :, None]).reshape(n, 4, nz)
+        bhf[:, :, :nz] = (b_all[:, :, None, :] * (self._h * _P_SCALE)[:, None, :, None]).reshape(
+            n, 4, nz
+        )
         bhf[:, :, nz] = f_all
         s_all = np.empty((n, 4, nz + 1))
         cur = np.zeros((4, nz + 1))
@@ -551,16 +577,24 @@ class PredictiveCoupleLaw:
         r_all[:, 0:2] -= rq[1:]
         r_all[:, 2:4] -= rqd[1:]
         s2 = s_all.reshape(4 * n, nz)
-        wrep = np.tile([s.mpc_weight_angle_per_rad2, s.mpc_weight_angle_per_rad2,
-                        s.mpc_weight_rate_per_rad2_s2, s.mpc_weight_rate_per_rad2_s2], n)
+        wrep = np.tile(
+            [
+                s.mpc_weight_angle_per_rad2,
+                s.mpc_weight_angle_per_rad2,
+                s.mpc_weight_rate_per_rad2_s2,
+                s.mpc_weight_rate_per_rad2_s2,
+            ],
+            n,
+        )
         ws = s2 * wrep[:, None]
         hess = s2.T @ ws
         grad = ws.T @ r_all.reshape(-1)
         # Effort and smoothness (constant Hessian part, linear terms of this step).
         hess += self._p_const
         grad -= self._rho * (self._t6.T @ (u_law.reshape(-1) / _P_SCALE))
-        grad -= self._sig * np.kron(self._dt0, np.ones(N_MUSCLES)) * \
-            np.tile(self._sent / _P_SCALE, nk)
+        grad -= (
+            self._sig * np.kron(self._dt0, np.ones(N_MUSCLES)) * np.tile(self._sent / _P_SCALE, nk)
+        )
         # Bounds: range (with the force floor), slew from the last command sent.
         lo_p, hi_p = law.min_pressure_pa, law.max_pressure_pa
         slew = self._slew_step()
@@ -569,8 +603,7 @@ class PredictiveCoupleLaw:
         hi = np.full((nk, N_MUSCLES), hi_p)
         if s.mpc_min_force_n > 0.0:
             kk = kk_ref[np.minimum(steps + d + 1, n)]
-            floor, _ = self.couple.fit.pressure_batch(
-                np.full(kk.shape, s.mpc_min_force_n), kk)
+            floor, _ = self.couple.fit.pressure_batch(np.full(kk.shape, s.mpc_min_force_n), kk)
             # Never a floor the slew limit cannot reach: the problem stays feasible.
             reach = self._sent[None, :] + slew * (steps[:, None] + 1)
             lo = np.maximum(lo, np.minimum(np.minimum(floor, reach), hi_p))
@@ -598,11 +631,19 @@ class PredictiveCoupleLaw:
         # as the iterations allowed (real-time iteration), and the command is clamped and
         # slew limited after the solver whatever it holds.
         st = self._osqp.SolverStatus
-        if info.status_val not in (st.OSQP_SOLVED, st.OSQP_SOLVED_INACCURATE,
-                                   st.OSQP_MAX_ITER_REACHED):
+        if info.status_val not in (
+            st.OSQP_SOLVED,
+            st.OSQP_SOLVED_INACCURATE,
+            st.OSQP_MAX_ITER_REACHED,
+        ):
             self._z = None
-            reason = 'timeout' if info.status_val == st.OSQP_TIME_LIMIT_REACHED else \
-                'infeasible' if 'infeasible' in status else 'unsolved'
+            reason = (
+                'timeout'
+                if info.status_val == st.OSQP_TIME_LIMIT_REACHED
+                else 'infeasible'
+                if 'infeasible' in status
+                else 'unsolved'
+            )
             raise _Fallback(reason, status)
         z = res.x
         if z is None or not np.isfinite(z).all():
@@ -627,11 +668,16 @@ class PredictiveCoupleLaw:
 
     def _sync_nominal(self, law):
         """The nominal law: the couple law's allocation without preview, lead or feedback."""
-        want = law.replace(base_force_n=self.mpc_settings.mpc_base_force_n,
-                           regulator_tau_s=0.0, regulator_dead_time_s=0.0,
-                           kp_hip_nm_per_rad=0.0, kp_knee_nm_per_rad=0.0,
-                           kd_hip_nms_per_rad=0.0, kd_knee_nms_per_rad=0.0,
-                           contraction_source='reference')
+        want = law.replace(
+            base_force_n=self.mpc_settings.mpc_base_force_n,
+            regulator_tau_s=0.0,
+            regulator_dead_time_s=0.0,
+            kp_hip_nm_per_rad=0.0,
+            kp_knee_nm_per_rad=0.0,
+            kd_hip_nms_per_rad=0.0,
+            kd_knee_nms_per_rad=0.0,
+            contraction_source='reference',
+        )
         if self._nominal.settings != want:
             self._nominal.set_settings(want)
 
@@ -654,7 +700,7 @@ class PredictiveCoupleLaw:
         """
         n = q.shape[0]
         kk_all, arm_h_all, arm_k_all, poses = geo
-        sel = np.r_[0:n, n + 1:3 * n + 1]           # nominal, hip moved, knee moved
+        sel = np.r_[0:n, n + 1 : 3 * n + 1]  # nominal, hip moved, knee moved
         kk, arm_h, arm_k, qq = kk_all[sel], arm_h_all[sel], arm_k_all[sel], poses[sel]
         dyn = self.couple.dynamics
         fit = self.couple.fit
@@ -664,19 +710,21 @@ class PredictiveCoupleLaw:
         m = dyn.mass_matrix_batch(qq)
         # The rate enters through the bias only: its Jacobian by differences of it.  One
         # batch for the 3n poses and the two rate-moved copies of the nominal states.
-        bias = dyn.bias_batch(np.concatenate((qq, q, q)),
-                              np.concatenate((qd, qd, qd, qd + (_EPS_QD, 0.0),
-                                              qd + (0.0, _EPS_QD))))
-        r = tau - bias[:3 * n]
-        dh_h = (bias[3 * n:4 * n] - bias[:n]) / _EPS_QD
-        dh_k = (bias[4 * n:] - bias[:n]) / _EPS_QD
+        bias = dyn.bias_batch(
+            np.concatenate((qq, q, q)),
+            np.concatenate((qd, qd, qd, qd + (_EPS_QD, 0.0), qd + (0.0, _EPS_QD))),
+        )
+        r = tau - bias[: 3 * n]
+        dh_h = (bias[3 * n : 4 * n] - bias[:n]) / _EPS_QD
+        dh_k = (bias[4 * n :] - bias[:n]) / _EPS_QD
         det = m[:, 0] * m[:, 2] - m[:, 1] ** 2
         inv = np.stack((m[:, 2] / det, -m[:, 1] / det, m[:, 0] / det), axis=1)
 
         def solve(v, rows=slice(None)):
             i = inv[rows]
-            return np.column_stack((i[:, 0] * v[:, 0] + i[:, 1] * v[:, 1],
-                                    i[:, 1] * v[:, 0] + i[:, 2] * v[:, 1]))
+            return np.column_stack(
+                (i[:, 0] * v[:, 0] + i[:, 1] * v[:, 1], i[:, 1] * v[:, 0] + i[:, 2] * v[:, 1])
+            )
 
         acc = solve(r).reshape(3, n, 2)
         jq = np.stack(((acc[1] - acc[0]) / _EPS_Q, (acc[2] - acc[0]) / _EPS_Q), axis=2)

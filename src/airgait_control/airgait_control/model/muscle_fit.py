@@ -90,6 +90,7 @@ _INF = math.inf
 # Term sets (MATLAB poly-ij convention)
 # --------------------------------------------------------------------------------------
 
+
 def check_degree(value, path, error=InputError):
     """Return ``value`` as an int in ``[0, MAX_DEGREE]`` or raise ``error`` naming ``path``."""
     if isinstance(value, bool):
@@ -132,10 +133,12 @@ def term_exponents(deg_x, deg_y):
     deg_x = check_degree(deg_x, 'deg_x')
     deg_y = check_degree(deg_y, 'deg_y')
     top = max(deg_x, deg_y)
-    return tuple((a, total - a)
-                 for total in range(top + 1)
-                 for a in range(min(total, deg_x), -1, -1)
-                 if total - a <= deg_y)
+    return tuple(
+        (a, total - a)
+        for total in range(top + 1)
+        for a in range(min(total, deg_x), -1, -1)
+        if total - a <= deg_y
+    )
 
 
 def n_terms(deg_x, deg_y):
@@ -168,6 +171,7 @@ def poly_name(deg_x, deg_y):
 # Validation helpers
 # --------------------------------------------------------------------------------------
 
+
 def as_samples(pressure_pa, contraction, force_n=None):
     """Return the samples as equal-length 1-D finite float arrays or raise InputError."""
     named = [('pressure_pa', pressure_pa), ('contraction', contraction)]
@@ -195,8 +199,10 @@ def _float_array(values, name):
     except (TypeError, ValueError) as exc:
         raise InputError(f'{name}: expected numbers ({exc})') from None
     if arr.dtype.kind not in 'iuf':
-        raise InputError(f'{name}: expected numbers, got {arr.dtype.kind!r}-kind values '
-                         f'such as {plain(arr.ravel()[0]) if arr.size else None!r}')
+        raise InputError(
+            f'{name}: expected numbers, got {arr.dtype.kind!r}-kind values '
+            f'such as {plain(arr.ravel()[0]) if arr.size else None!r}'
+        )
     return arr.astype(float)
 
 
@@ -211,15 +217,20 @@ def check_range(value, path, error, *, contraction):
     if not lo < hi:
         raise error(f'{path}: min must be < max, got [{lo!r}, {hi!r}]')
     if contraction and not (-1.0 <= lo and hi <= 1.0):
-        raise error(f'{path}: contraction is a fraction (0.2 = 20 %), got [{lo!r}, {hi!r}]; '
-                    'convert percent to a fraction')
+        raise error(
+            f'{path}: contraction is a fraction (0.2 = 20 %), got [{lo!r}, {hi!r}]; '
+            'convert percent to a fraction'
+        )
     if not contraction and lo < 0.0:
-        raise error(f'{path}: min = {lo!r} Pa is below 0; pressures are gauge pressures '
-                    '(0 = vented to the atmosphere), subtract the atmospheric pressure from '
-                    'absolute readings')
+        raise error(
+            f'{path}: min = {lo!r} Pa is below 0; pressures are gauge pressures '
+            '(0 = vented to the atmosphere), subtract the atmospheric pressure from '
+            'absolute readings'
+        )
     if not contraction and hi < _MIN_PLAUSIBLE_P_MAX_PA:
-        raise error(f'{path}: max = {hi!r} Pa is implausibly low; pressures must be in Pa '
-                    '(1 bar = 1e5 Pa)')
+        raise error(
+            f'{path}: max = {hi!r} Pa is implausibly low; pressures must be in Pa (1 bar = 1e5 Pa)'
+        )
     return lo, hi
 
 
@@ -254,6 +265,7 @@ def _horner(coeffs_desc, t):
 # --------------------------------------------------------------------------------------
 # The fitted surface
 # --------------------------------------------------------------------------------------
+
 
 @dataclasses.dataclass(frozen=True)
 class PamFit:
@@ -301,18 +313,31 @@ class PamFit:
         deg_x = check_degree(self.deg_x, 'PamFit.deg_x', ConfigError)
         deg_y = check_degree(self.deg_y, 'PamFit.deg_y', ConfigError)
         exps = term_exponents(deg_x, deg_y)
-        coeffs = _check_coefficients(self.coefficients, len(exps), poly_name(deg_x, deg_y),
-                                     'PamFit.coefficients', ConfigError)
-        p_rng = check_range(self.pressure_range_pa, 'PamFit.pressure_range_pa',
-                             ConfigError, contraction=False)
-        k_rng = check_range(self.contraction_range, 'PamFit.contraction_range',
-                             ConfigError, contraction=True)
+        coeffs = _check_coefficients(
+            self.coefficients,
+            len(exps),
+            poly_name(deg_x, deg_y),
+            'PamFit.coefficients',
+            ConfigError,
+        )
+        p_rng = check_range(
+            self.pressure_range_pa, 'PamFit.pressure_range_pa', ConfigError, contraction=False
+        )
+        k_rng = check_range(
+            self.contraction_range, 'PamFit.contraction_range', ConfigError, contraction=True
+        )
         rmse = check_number(self.rmse_n, 'PamFit.rmse_n', minimum=0.0)
         if not isinstance(self.source, str):
             raise ConfigError(f'PamFit.source: expected text, got {self.source!r}')
-        for name, value in (('deg_x', deg_x), ('deg_y', deg_y), ('exponents', exps),
-                            ('coefficients', coeffs), ('pressure_range_pa', p_rng),
-                            ('contraction_range', k_rng), ('rmse_n', rmse)):
+        for name, value in (
+            ('deg_x', deg_x),
+            ('deg_y', deg_y),
+            ('exponents', exps),
+            ('coefficients', coeffs),
+            ('pressure_range_pa', p_rng),
+            ('contraction_range', k_rng),
+            ('rmse_n', rmse),
+        ):
             object.__setattr__(self, name, value)
         self._precompute()
 
@@ -346,8 +371,22 @@ class PamFit:
                 # top <= 3 the degree of A is <= top - 2 <= 1 and that of B <= 2.
                 pad = (0.0,) * (3 - top)
                 a_c, b_c, c_c = pad + a_row, pad + b_row, pad + c_row
-                fast = (p_min, p_max, k_min, k_max, a_c[2], a_c[3], b_c[1], b_c[2], b_c[3],
-                        c_c[0], c_c[1], c_c[2], c_c[3], lin)
+                fast = (
+                    p_min,
+                    p_max,
+                    k_min,
+                    k_max,
+                    a_c[2],
+                    a_c[3],
+                    b_c[1],
+                    b_c[2],
+                    b_c[3],
+                    c_c[0],
+                    c_c[1],
+                    c_c[2],
+                    c_c[3],
+                    lin,
+                )
         object.__setattr__(self, '_quad', quad)
         object.__setattr__(self, '_fast', fast)
 
@@ -374,13 +413,13 @@ class PamFit:
             If ``p`` or ``k`` is not finite.
         """
         if not _finite_pair(p, k, 'force', 'p', 'k'):
-            raise InputError(f'force: p and k must be finite, got p={plain(p)!r}, '
-                             f'k={plain(k)!r}')
+            raise InputError(f'force: p and k must be finite, got p={plain(p)!r}, k={plain(k)!r}')
         fast = self._fast
         if fast is not None:
             a1, a0, b2, b1, b0, c3, c2, c1, c0 = fast[4:13]
-            return ((a1 * k + a0) * p + ((b2 * k + b1) * k + b0)) * p \
-                + (((c3 * k + c2) * k + c1) * k + c0)
+            return ((a1 * k + a0) * p + ((b2 * k + b1) * k + b0)) * p + (
+                ((c3 * k + c2) * k + c1) * k + c0
+            )
         acc = 0.0
         for row in self._rows_desc:
             acc = acc * p + _horner(row, k)
@@ -388,8 +427,9 @@ class PamFit:
 
     def force_batch(self, p, k):
         """Numpy twin of :meth:`force` over broadcastable arrays ``p`` (Pa), ``k``; N."""
-        p, k = np.broadcast_arrays(_float_array(p, 'force_batch: p'),
-                                   _float_array(k, 'force_batch: k'))
+        p, k = np.broadcast_arrays(
+            _float_array(p, 'force_batch: p'), _float_array(k, 'force_batch: k')
+        )
         if not (np.all(np.isfinite(p)) and np.all(np.isfinite(k))):
             raise InputError('force_batch: p and k must be finite')
         acc = np.zeros(p.shape)
@@ -406,8 +446,9 @@ class PamFit:
             If ``p`` or ``k`` is not finite.
         """
         if not _finite_pair(p, k, 'dforce_dpressure', 'p', 'k'):
-            raise InputError(f'dforce_dpressure: p and k must be finite, got p={plain(p)!r}, '
-                             f'k={plain(k)!r}')
+            raise InputError(
+                f'dforce_dpressure: p and k must be finite, got p={plain(p)!r}, k={plain(k)!r}'
+            )
         acc = 0.0
         for row in self._drows_desc:
             acc = acc * p + _horner(row, k)
@@ -415,8 +456,10 @@ class PamFit:
 
     def dforce_dpressure_batch(self, p, k):
         """Numpy twin of :meth:`dforce_dpressure`; N/Pa."""
-        p, k = np.broadcast_arrays(_float_array(p, 'dforce_dpressure_batch: p'),
-                                   _float_array(k, 'dforce_dpressure_batch: k'))
+        p, k = np.broadcast_arrays(
+            _float_array(p, 'dforce_dpressure_batch: p'),
+            _float_array(k, 'dforce_dpressure_batch: k'),
+        )
         if not (np.all(np.isfinite(p)) and np.all(np.isfinite(k))):
             raise InputError('dforce_dpressure_batch: p and k must be finite')
         acc = np.zeros(p.shape)
@@ -512,8 +555,10 @@ class PamFit:
         """:meth:`pressure` for fits with a degree > 3 in y (Horner loops instead)."""
         quad = self._quad
         if quad is None:
-            raise ConfigError(f'pressure: {self.fit_name} has degree {self.deg_x} in '
-                              'pressure; the closed-form inverse needs deg_x <= 2')
+            raise ConfigError(
+                f'pressure: {self.fit_name} has degree {self.deg_x} in '
+                'pressure; the closed-form inverse needs deg_x <= 2'
+            )
         p_min, p_max, k_min, k_max, a_row, b_row, c_row, lin = quad
         if not _finite_pair(force_n, k, 'pressure', 'force_n', 'k'):
             return p_min, PRESSURE_NON_FINITE
@@ -550,11 +595,14 @@ class PamFit:
         """
         quad = self._quad
         if quad is None:
-            raise ConfigError(f'pressure_batch: {self.fit_name} has degree {self.deg_x} in '
-                              'pressure; the closed-form inverse needs deg_x <= 2')
+            raise ConfigError(
+                f'pressure_batch: {self.fit_name} has degree {self.deg_x} in '
+                'pressure; the closed-form inverse needs deg_x <= 2'
+            )
         p_min, p_max, k_min, k_max, a_row, b_row, c_row, lin = quad
-        f, k = np.broadcast_arrays(_float_array(force_n, 'pressure_batch: force_n'),
-                                   _float_array(k, 'pressure_batch: k'))
+        f, k = np.broadcast_arrays(
+            _float_array(force_n, 'pressure_batch: force_n'), _float_array(k, 'pressure_batch: k')
+        )
         bad = ~(np.isfinite(f) & np.isfinite(k))
         any_bad = bool(bad.any())
         if any_bad:
@@ -621,12 +669,16 @@ class PamFit:
             (then two pressures give the same force and the inversion is ambiguous).
         """
         if self.deg_x > 2:
-            raise ConfigError(f'{where}.degree_pressure: {self.fit_name} has degree '
-                              f'{self.deg_x} in pressure; the closed-form inverse (eqs. 17-20) '
-                              'needs <= 2')
+            raise ConfigError(
+                f'{where}.degree_pressure: {self.fit_name} has degree '
+                f'{self.deg_x} in pressure; the closed-form inverse (eqs. 17-20) '
+                'needs <= 2'
+            )
         if self.deg_x == 0:
-            raise ConfigError(f'{where}.degree_pressure: {self.fit_name} does not depend on '
-                              'pressure; it cannot be inverted')
+            raise ConfigError(
+                f'{where}.degree_pressure: {self.fit_name} does not depend on '
+                'pressure; it cannot be inverted'
+            )
         k_min, k_max = self.contraction_range
         for p in self.pressure_range_pa:
             # df/dp at fixed p as a polynomial in k (highest power first).
@@ -644,7 +696,8 @@ class PamFit:
                     f'{where}.coefficients: the {self.fit_name} fit is not monotone in '
                     f'pressure: df/dp = {values[i]:.4g} N/Pa <= 0 at p = {p:.6g} Pa, '
                     f'k = {ks[i]:.4g}, so the inversion p(f, k) is ambiguous; narrow '
-                    'pressure_range_pa/contraction_range or refit')
+                    'pressure_range_pa/contraction_range or refit'
+                )
 
     # ---- YAML -------------------------------------------------------------------------
 
@@ -683,40 +736,67 @@ class PamFit:
         """
         if not hasattr(d, 'get'):
             raise ConfigError(f'{where}: expected a mapping, got {type(d).__name__}')
-        for key in ('degree_pressure', 'degree_contraction', 'coefficients',
-                    'pressure_range_pa', 'contraction_range', 'rmse_n'):
+        for key in (
+            'degree_pressure',
+            'degree_contraction',
+            'coefficients',
+            'pressure_range_pa',
+            'contraction_range',
+            'rmse_n',
+        ):
             if key not in d:
                 raise ConfigError(f'{where}.{key}: missing (required)')
-        known = {'degree_pressure', 'degree_contraction', 'terms', 'coefficients',
-                 'pressure_range_pa', 'contraction_range', 'rmse_n', 'source'}
+        known = {
+            'degree_pressure',
+            'degree_contraction',
+            'terms',
+            'coefficients',
+            'pressure_range_pa',
+            'contraction_range',
+            'rmse_n',
+            'source',
+        }
         unknown = sorted(str(key) for key in d if key not in known)
         if unknown:
-            raise ConfigError(f'{where}: unknown key(s) {", ".join(unknown)}; expected '
-                              f'{", ".join(sorted(known))}')
+            raise ConfigError(
+                f'{where}: unknown key(s) {", ".join(unknown)}; expected '
+                f'{", ".join(sorted(known))}'
+            )
         deg_x = check_degree(d['degree_pressure'], f'{where}.degree_pressure', ConfigError)
-        deg_y = check_degree(d['degree_contraction'], f'{where}.degree_contraction',
-                              ConfigError)
+        deg_y = check_degree(d['degree_contraction'], f'{where}.degree_contraction', ConfigError)
         name = poly_name(deg_x, deg_y)
-        coeffs = _check_coefficients(d['coefficients'], n_terms(deg_x, deg_y), name,
-                                     f'{where}.coefficients', ConfigError)
+        coeffs = _check_coefficients(
+            d['coefficients'], n_terms(deg_x, deg_y), name, f'{where}.coefficients', ConfigError
+        )
         if 'terms' in d:
             expected = list(term_names(deg_x, deg_y))
             terms = d['terms']
             if not isinstance(terms, (list, tuple)) or [str(t) for t in terms] != expected:
-                raise ConfigError(f'{where}.terms: {name} terms are {expected}, got {terms!r}'
-                                  ' (coefficients copied from a fit of other degrees?)')
-        p_rng = check_range(d['pressure_range_pa'], f'{where}.pressure_range_pa',
-                             ConfigError, contraction=False)
-        k_rng = check_range(d['contraction_range'], f'{where}.contraction_range',
-                             ConfigError, contraction=True)
+                raise ConfigError(
+                    f'{where}.terms: {name} terms are {expected}, got {terms!r}'
+                    ' (coefficients copied from a fit of other degrees?)'
+                )
+        p_rng = check_range(
+            d['pressure_range_pa'], f'{where}.pressure_range_pa', ConfigError, contraction=False
+        )
+        k_rng = check_range(
+            d['contraction_range'], f'{where}.contraction_range', ConfigError, contraction=True
+        )
         rmse = check_number(d['rmse_n'], f'{where}.rmse_n', minimum=0.0, unit='N')
         source = d.get('source', '')
         if source is None:
             source = ''
         if not isinstance(source, str):
             raise ConfigError(f'{where}.source: expected text, got {source!r}')
-        fit = cls(deg_x=deg_x, deg_y=deg_y, coefficients=coeffs, pressure_range_pa=p_rng,
-                  contraction_range=k_rng, rmse_n=float(rmse), source=source)
+        fit = cls(
+            deg_x=deg_x,
+            deg_y=deg_y,
+            coefficients=coeffs,
+            pressure_range_pa=p_rng,
+            contraction_range=k_rng,
+            rmse_n=float(rmse),
+            source=source,
+        )
         if require_invertible:
             fit.check_invertible(where)
         return fit

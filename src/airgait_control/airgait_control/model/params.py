@@ -64,8 +64,11 @@ def model_from_dict(cfg, base_dir='.', path=''):
     try:
         leg = LegParams.from_dict(cfg)
         geometry = LegGeometry.from_dict(cfg)
-        dynamics = subject_dynamics_from_dict(leg, cfg['subject']) if 'subject' in cfg \
+        dynamics = (
+            subject_dynamics_from_dict(leg, cfg['subject'])
+            if 'subject' in cfg
             else LegDynamics(leg)
+        )
         if 'pam_fit' not in cfg:
             raise ConfigError('pam_fit: missing (inline coefficients or {file: NAME})')
         fit_cfg = cfg['pam_fit']
@@ -89,8 +92,7 @@ def model_from_dict(cfg, base_dir='.', path=''):
         raise ConfigError(f'{where}{exc}') from exc
     raw = dict(cfg)
     raw['pam_fit'] = fit.to_dict()
-    return ModelConfig(leg=leg, dynamics=dynamics, geometry=geometry, fit=fit,
-                       raw=raw, path=path)
+    return ModelConfig(leg=leg, dynamics=dynamics, geometry=geometry, fit=fit, raw=raw, path=path)
 
 
 def load_model(path):

@@ -35,11 +35,17 @@ from airgait_common.errors import ConfigError, InputError, get_number
 _DEG = 180.0 / math.pi
 
 #: Published coefficients (Riener & Edrich 1999), angles in degrees, moments in N·m.
-HIP_COEFFICIENTS = {'a': (1.4655, -0.0034, -0.0750), 'b': (1.3403, -0.0226, 0.0305),
-                    'offset_nm': 8.072}
-KNEE_COEFFICIENTS = {'a': (1.800, -0.0460, -0.0352, 0.0217),
-                     'b': (-3.971, -0.0004, 0.0495, -0.0128), 'offset_nm': -4.820,
-                     'stop': (2.220, -0.150)}
+HIP_COEFFICIENTS = {
+    'a': (1.4655, -0.0034, -0.0750),
+    'b': (1.3403, -0.0226, 0.0305),
+    'offset_nm': 8.072,
+}
+KNEE_COEFFICIENTS = {
+    'a': (1.800, -0.0460, -0.0352, 0.0217),
+    'b': (-3.971, -0.0004, 0.0495, -0.0128),
+    'offset_nm': -4.820,
+    'stop': (2.220, -0.150),
+}
 
 #: Joint range over which Riener & Edrich measured (deg): hip -20..+90 (knee 0..90);
 #: outside it the exponentials are extrapolated.
@@ -60,11 +66,17 @@ def riener_edrich_moments(q_hip, q_knee, ankle_deg=0.0):
     k = q_knee * _DEG
     a = ankle_deg
     try:
-        m_h = (math.exp(1.4655 - 0.0034 * k - 0.0750 * h)
-               - math.exp(1.3403 - 0.0226 * k + 0.0305 * h) + 8.072)
-        m_k = (math.exp(1.800 - 0.0460 * a - 0.0352 * k + 0.0217 * h)
-               - math.exp(-3.971 - 0.0004 * a + 0.0495 * k - 0.0128 * h) - 4.820
-               + math.exp(2.220 - 0.150 * k))
+        m_h = (
+            math.exp(1.4655 - 0.0034 * k - 0.0750 * h)
+            - math.exp(1.3403 - 0.0226 * k + 0.0305 * h)
+            + 8.072
+        )
+        m_k = (
+            math.exp(1.800 - 0.0460 * a - 0.0352 * k + 0.0217 * h)
+            - math.exp(-3.971 - 0.0004 * a + 0.0495 * k - 0.0128 * h)
+            - 4.820
+            + math.exp(2.220 - 0.150 * k)
+        )
     except (OverflowError, TypeError, ValueError):
         raise InputError(f'riener_edrich_moments: bad angle {q_hip!r}, {q_knee!r}') from None
     return m_h, m_k
@@ -78,11 +90,15 @@ def riener_edrich_moments_batch(q, ankle_deg=0.0):
     h = q[:, 0] * _DEG
     k = q[:, 1] * _DEG
     a = ankle_deg
-    m_h = np.exp(1.4655 - 0.0034 * k - 0.0750 * h) - np.exp(1.3403 - 0.0226 * k + 0.0305 * h) \
-        + 8.072
-    m_k = (np.exp(1.800 - 0.0460 * a - 0.0352 * k + 0.0217 * h)
-           - np.exp(-3.971 - 0.0004 * a + 0.0495 * k - 0.0128 * h) - 4.820
-           + np.exp(2.220 - 0.150 * k))
+    m_h = (
+        np.exp(1.4655 - 0.0034 * k - 0.0750 * h) - np.exp(1.3403 - 0.0226 * k + 0.0305 * h) + 8.072
+    )
+    m_k = (
+        np.exp(1.800 - 0.0460 * a - 0.0352 * k + 0.0217 * h)
+        - np.exp(-3.971 - 0.0004 * a + 0.0495 * k - 0.0128 * h)
+        - 4.820
+        + np.exp(2.220 - 0.150 * k)
+    )
     return np.column_stack((m_h, m_k))
 
 
@@ -111,42 +127,58 @@ class PassiveJoints:
         """Read the section; every key optional (defaults above), none unknown."""
         if not hasattr(cfg, 'get'):
             raise ConfigError(f'{where}: expected a mapping, got {type(cfg).__name__}')
-        allowed = {'model', 'hip_scale', 'knee_scale', 'hip_damping_nm_s_per_rad',
-                   'knee_damping_nm_s_per_rad', 'ankle_deg'}
+        allowed = {
+            'model',
+            'hip_scale',
+            'knee_scale',
+            'hip_damping_nm_s_per_rad',
+            'knee_damping_nm_s_per_rad',
+            'ankle_deg',
+        }
         unknown = sorted(str(k) for k in cfg if k not in allowed)
         if unknown:
-            raise ConfigError(f'{where}.{unknown[0]}: unknown key (expected one of '
-                              f'{", ".join(sorted(allowed))})')
+            raise ConfigError(
+                f'{where}.{unknown[0]}: unknown key (expected one of {", ".join(sorted(allowed))})'
+            )
         model = cfg.get('model', 'riener_edrich_1999')
         if model != 'riener_edrich_1999':
-            raise ConfigError(f'{where}.model: only riener_edrich_1999 is implemented, got '
-                              f'{model!r}')
-        return cls(hip_scale=get_number(cfg, 'hip_scale', where, minimum=0.0, maximum=20.0,
-                                        default=1.0),
-                   knee_scale=get_number(cfg, 'knee_scale', where, minimum=0.0, maximum=20.0,
-                                         default=1.0),
-                   hip_damping_nm_s_per_rad=get_number(cfg, 'hip_damping_nm_s_per_rad', where,
-                                                       minimum=0.0, maximum=100.0,
-                                                       default=0.0),
-                   knee_damping_nm_s_per_rad=get_number(cfg, 'knee_damping_nm_s_per_rad',
-                                                        where, minimum=0.0, maximum=100.0,
-                                                        default=0.0),
-                   ankle_deg=get_number(cfg, 'ankle_deg', where, minimum=-40.0, maximum=40.0,
-                                        default=0.0))
+            raise ConfigError(
+                f'{where}.model: only riener_edrich_1999 is implemented, got {model!r}'
+            )
+        return cls(
+            hip_scale=get_number(cfg, 'hip_scale', where, minimum=0.0, maximum=20.0, default=1.0),
+            knee_scale=get_number(
+                cfg, 'knee_scale', where, minimum=0.0, maximum=20.0, default=1.0
+            ),
+            hip_damping_nm_s_per_rad=get_number(
+                cfg, 'hip_damping_nm_s_per_rad', where, minimum=0.0, maximum=100.0, default=0.0
+            ),
+            knee_damping_nm_s_per_rad=get_number(
+                cfg, 'knee_damping_nm_s_per_rad', where, minimum=0.0, maximum=100.0, default=0.0
+            ),
+            ankle_deg=get_number(
+                cfg, 'ankle_deg', where, minimum=-40.0, maximum=40.0, default=0.0
+            ),
+        )
 
     def to_dict(self):
         """The YAML section (inverse of :meth:`from_dict`)."""
-        return {'model': 'riener_edrich_1999', 'hip_scale': float(self.hip_scale),
-                'knee_scale': float(self.knee_scale),
-                'hip_damping_nm_s_per_rad': float(self.hip_damping_nm_s_per_rad),
-                'knee_damping_nm_s_per_rad': float(self.knee_damping_nm_s_per_rad),
-                'ankle_deg': float(self.ankle_deg)}
+        return {
+            'model': 'riener_edrich_1999',
+            'hip_scale': float(self.hip_scale),
+            'knee_scale': float(self.knee_scale),
+            'hip_damping_nm_s_per_rad': float(self.hip_damping_nm_s_per_rad),
+            'knee_damping_nm_s_per_rad': float(self.knee_damping_nm_s_per_rad),
+            'ankle_deg': float(self.ankle_deg),
+        }
 
     def torques(self, q_hip, q_knee, qd_hip, qd_knee):
         """Passive joint torques on the leg ``(tau_hip, tau_knee)``, N·m, flexion positive."""
         m_h, m_k = riener_edrich_moments(q_hip, q_knee, self.ankle_deg)
-        return (self.hip_scale * m_h - self.hip_damping_nm_s_per_rad * qd_hip,
-                self.knee_scale * m_k - self.knee_damping_nm_s_per_rad * qd_knee)
+        return (
+            self.hip_scale * m_h - self.hip_damping_nm_s_per_rad * qd_hip,
+            self.knee_scale * m_k - self.knee_damping_nm_s_per_rad * qd_knee,
+        )
 
     def torques_batch(self, q, qd):
         """Batch twin of :meth:`torques`: (N, 2) rad, (N, 2) rad/s -> (N, 2) N·m."""

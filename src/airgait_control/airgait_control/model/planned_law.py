@@ -38,8 +38,14 @@ from .couple_law import ControlOutput
 from .inputs import Measured, Reference
 
 #: Components of the plan's state vector, in order (SI: rad, rad/s, Pa).
-STATE_LAYOUT = ('q_hip', 'q_knee', 'qd_hip', 'qd_knee', 'p_0..p_5',
-                'commands in the dead time, oldest first (6 each)')
+STATE_LAYOUT = (
+    'q_hip',
+    'q_knee',
+    'qd_hip',
+    'qd_knee',
+    'p_0..p_5',
+    'commands in the dead time, oldest first (6 each)',
+)
 #: File format version written by :meth:`FeedforwardPlan.save`.
 FORMAT_VERSION = 1
 
@@ -85,23 +91,41 @@ class FeedforwardPlan:
         Naming the first inconsistent or non-finite field.
     """
 
-    def __init__(self, period_s, control_dt_s, commands_pa, states, gains, reference_rad,
-                 regulator_tau_s, regulator_dead_time_s, fingerprint, info=None, phase0=0.0):
-        for name, value in (('period_s', period_s), ('control_dt_s', control_dt_s),
-                            ('regulator_tau_s', regulator_tau_s)):
+    def __init__(
+        self,
+        period_s,
+        control_dt_s,
+        commands_pa,
+        states,
+        gains,
+        reference_rad,
+        regulator_tau_s,
+        regulator_dead_time_s,
+        fingerprint,
+        info=None,
+        phase0=0.0,
+    ):
+        for name, value in (
+            ('period_s', period_s),
+            ('control_dt_s', control_dt_s),
+            ('regulator_tau_s', regulator_tau_s),
+        ):
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ConfigError(f'plan {name}: must be a number > 0, got {value!r}')
         if not (math.isfinite(regulator_dead_time_s) and regulator_dead_time_s >= 0.0):
-            raise ConfigError(f'plan regulator_dead_time_s: must be >= 0, got '
-                              f'{regulator_dead_time_s!r}')
+            raise ConfigError(
+                f'plan regulator_dead_time_s: must be >= 0, got {regulator_dead_time_s!r}'
+            )
         self.period_s = float(period_s)
         self.control_dt_s = float(control_dt_s)
         self.regulator_tau_s = float(regulator_tau_s)
         self.regulator_dead_time_s = float(regulator_dead_time_s)
         n = int(round(self.period_s / self.control_dt_s))
         if n < 2 or abs(n * self.control_dt_s - self.period_s) > 1e-9 * self.period_s:
-            raise ConfigError(f'plan: period_s {period_s!r} is not a whole number of '
-                              f'control steps {control_dt_s!r}')
+            raise ConfigError(
+                f'plan: period_s {period_s!r} is not a whole number of '
+                f'control steps {control_dt_s!r}'
+            )
         d = int(round(self.regulator_dead_time_s / self.control_dt_s))
         if abs(d * self.control_dt_s - self.regulator_dead_time_s) > 1e-9:
             raise ConfigError('plan: regulator_dead_time_s must be whole control steps')
@@ -112,8 +136,9 @@ class FeedforwardPlan:
         self.gains = self._array('gains', gains, (n, N_MUSCLES, nx))
         self.reference_rad = self._array('reference_rad', reference_rad, (n, 2))
         if not isinstance(fingerprint, str) or len(fingerprint) != 64:
-            raise ConfigError(f'plan fingerprint: expected a SHA-256 hex string, got '
-                              f'{fingerprint!r}')
+            raise ConfigError(
+                f'plan fingerprint: expected a SHA-256 hex string, got {fingerprint!r}'
+            )
         self.fingerprint = fingerprint
         self.info = dict(info or {})
         if not (math.isfinite(phase0) and 0.0 <= phase0 < 1.0):
@@ -137,16 +162,26 @@ class FeedforwardPlan:
     def save(self, path):
         """Write the plan to ``path`` (compressed ``.npz``; directories are created)."""
         os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-        meta = {'format_version': FORMAT_VERSION, 'period_s': self.period_s,
-                'control_dt_s': self.control_dt_s, 'regulator_tau_s': self.regulator_tau_s,
-                'regulator_dead_time_s': self.regulator_dead_time_s,
-                'fingerprint': self.fingerprint, 'phase0': self.phase0,
-                'state_layout': list(STATE_LAYOUT),
-                'info': self.info}
+        meta = {
+            'format_version': FORMAT_VERSION,
+            'period_s': self.period_s,
+            'control_dt_s': self.control_dt_s,
+            'regulator_tau_s': self.regulator_tau_s,
+            'regulator_dead_time_s': self.regulator_dead_time_s,
+            'fingerprint': self.fingerprint,
+            'phase0': self.phase0,
+            'state_layout': list(STATE_LAYOUT),
+            'info': self.info,
+        }
         with open(path, 'wb') as f:
-            np.savez_compressed(f, commands_pa=self.commands_pa, states=self.states,
-                                gains=self.gains, reference_rad=self.reference_rad,
-                                meta=np.array(json.dumps(meta)))
+            np.savez_compressed(
+                f,
+                commands_pa=self.commands_pa,
+                states=self.states,
+                gains=self.gains,
+                reference_rad=self.reference_rad,
+                meta=np.array(json.dumps(meta)),
+            )
 
     @classmethod
     def load(cls, path):
@@ -154,21 +189,29 @@ class FeedforwardPlan:
         try:
             with np.load(path, allow_pickle=False) as doc:
                 meta = json.loads(str(doc['meta']))
-                arrays = {k: doc[k] for k in ('commands_pa', 'states', 'gains',
-                                              'reference_rad')}
+                arrays = {k: doc[k] for k in ('commands_pa', 'states', 'gains', 'reference_rad')}
         except FileNotFoundError:
             raise ConfigError(f'{path}: no such plan file') from None
         except (OSError, KeyError, ValueError) as exc:
             raise ConfigError(f'{path}: not a plan file ({exc})') from None
         if meta.get('format_version') != FORMAT_VERSION:
-            raise ConfigError(f'{path}: plan format {meta.get("format_version")!r}, '
-                              f'expected {FORMAT_VERSION}')
+            raise ConfigError(
+                f'{path}: plan format {meta.get("format_version")!r}, expected {FORMAT_VERSION}'
+            )
         try:
-            return cls(meta['period_s'], meta['control_dt_s'], arrays['commands_pa'],
-                       arrays['states'], arrays['gains'], arrays['reference_rad'],
-                       meta['regulator_tau_s'],
-                       meta['regulator_dead_time_s'], meta['fingerprint'], meta.get('info'),
-                       meta['phase0'])
+            return cls(
+                meta['period_s'],
+                meta['control_dt_s'],
+                arrays['commands_pa'],
+                arrays['states'],
+                arrays['gains'],
+                arrays['reference_rad'],
+                meta['regulator_tau_s'],
+                meta['regulator_dead_time_s'],
+                meta['fingerprint'],
+                meta.get('info'),
+                meta['phase0'],
+            )
         except KeyError as exc:
             raise ConfigError(f'{path}: plan metadata lacks {exc}') from None
         except ConfigError as exc:
@@ -221,15 +264,26 @@ class PlanTracker:
         (either joint) at which the plan is used, rad.
     """
 
-    def __init__(self, plan, min_pressure_pa=0.0, max_pressure_pa=6.0e5,
-                 max_correction_pa=2.0e5, period_tolerance=0.01,
-                 reference_tolerance_rad=0.02):
+    def __init__(
+        self,
+        plan,
+        min_pressure_pa=0.0,
+        max_pressure_pa=6.0e5,
+        max_correction_pa=2.0e5,
+        period_tolerance=0.01,
+        reference_tolerance_rad=0.02,
+    ):
         if not isinstance(plan, FeedforwardPlan):
             raise ConfigError('PlanTracker: plan must be a FeedforwardPlan')
-        if not (min_pressure_pa < max_pressure_pa and max_correction_pa > 0.0
-                and 0.0 < period_tolerance < 0.5):
-            raise ConfigError('PlanTracker: need min < max pressure, max_correction_pa > 0 '
-                              'and 0 < period_tolerance < 0.5')
+        if not (
+            min_pressure_pa < max_pressure_pa
+            and max_correction_pa > 0.0
+            and 0.0 < period_tolerance < 0.5
+        ):
+            raise ConfigError(
+                'PlanTracker: need min < max pressure, max_correction_pa > 0 '
+                'and 0 < period_tolerance < 0.5'
+            )
         self.plan = plan
         self.p_lo, self.p_hi = float(min_pressure_pa), float(max_pressure_pa)
         self.max_correction_pa = float(max_correction_pa)
@@ -242,8 +296,9 @@ class PlanTracker:
 
     def reset(self, pressures_pa=0.0):
         """Assume the regulators hold ``pressures_pa`` (Pa, one or six) and are settled."""
-        p = [float(v) for v in np.broadcast_to(np.asarray(pressures_pa, dtype=float),
-                                               (N_MUSCLES,))]
+        p = [
+            float(v) for v in np.broadcast_to(np.asarray(pressures_pa, dtype=float), (N_MUSCLES,))
+        ]
         if len(p) != N_MUSCLES or not all(map(math.isfinite, p)):
             raise InputError(f'PlanTracker.reset: need 6 finite pressures, got {pressures_pa!r}')
         self._p = p
@@ -262,8 +317,11 @@ class PlanTracker:
         be the plan's at that phase, within ``tolerance_rad`` (rad; default
         ``reference_tolerance_rad``).
         """
-        if not (math.isfinite(period_s) and period_s > 0.0 and
-                abs(period_s - self.plan.period_s) <= self.period_tolerance * self.plan.period_s):
+        if not (
+            math.isfinite(period_s)
+            and period_s > 0.0
+            and abs(period_s - self.plan.period_s) <= self.period_tolerance * self.plan.period_s
+        ):
             return False
         if phase is None:
             return True
@@ -275,8 +333,9 @@ class PlanTracker:
 
     def state(self, q, qd):
         """The estimated state vector x̂ from measured angles ``q`` and rates ``qd``."""
-        return np.array([q[0], q[1], qd[0], qd[1], *self._p,
-                         *(v for cmd in self._pending for v in cmd)])
+        return np.array(
+            [q[0], q[1], qd[0], qd[1], *self._p, *(v for cmd in self._pending for v in cmd)]
+        )
 
     def command(self, phase, q, qd):
         """Commands (Pa, six) at gait ``phase`` (cycles) for the measured state.
@@ -327,8 +386,7 @@ class PlanTracker:
         """
         cmd = [float(v) for v in commands_pa]
         if len(cmd) != N_MUSCLES or not all(map(math.isfinite, cmd)):
-            raise InputError(f'PlanTracker.observe: need 6 finite commands, got '
-                             f'{commands_pa!r}')
+            raise InputError(f'PlanTracker.observe: need 6 finite commands, got {commands_pa!r}')
         if self._pending:
             acting = self._pending.pop(0)
             self._pending.append(cmd)
@@ -375,34 +433,54 @@ class PlannedCoupleLaw:
         starts from its orbit.
     """
 
-    def __init__(self, couple, plans, fingerprint, control_dt_s, max_correction_pa=2.0e5,
-                 rejected=None, fallback=None):
+    def __init__(
+        self,
+        couple,
+        plans,
+        fingerprint,
+        control_dt_s,
+        max_correction_pa=2.0e5,
+        rejected=None,
+        fallback=None,
+    ):
         s = couple.settings
         self.couple = couple
-        if fallback is not None and fallback is not couple and \
-                getattr(fallback, 'couple', None) is not couple:
+        if (
+            fallback is not None
+            and fallback is not couple
+            and getattr(fallback, 'couple', None) is not couple
+        ):
             raise ConfigError('PlannedCoupleLaw: the fallback must run on the same couple law')
         self.fallback = couple if fallback is None else fallback
         self.trackers = []
         for plan in plans:
             why = None
             if plan.fingerprint != fingerprint:
-                why = 'it was made for another model (airgait_model.yaml or the PAM fit ' \
-                      'changed): run `airgait plan` again'
+                why = (
+                    'it was made for another model (airgait_model.yaml or the PAM fit '
+                    'changed): run `airgait plan` again'
+                )
             elif abs(plan.control_dt_s - control_dt_s) > 1e-9:
-                why = f'its control step is {plan.control_dt_s} s, the controller runs at ' \
-                      f'{control_dt_s} s'
-            elif (abs(plan.regulator_tau_s - s.regulator_tau_s) > 1e-9 or
-                  abs(plan.regulator_dead_time_s - s.regulator_dead_time_s) > 1e-9):
-                why = 'its regulator model (tau, dead time) differs from regulator_tau_s / ' \
-                      'regulator_dead_time_s'
+                why = (
+                    f'its control step is {plan.control_dt_s} s, the controller runs at '
+                    f'{control_dt_s} s'
+                )
+            elif (
+                abs(plan.regulator_tau_s - s.regulator_tau_s) > 1e-9
+                or abs(plan.regulator_dead_time_s - s.regulator_dead_time_s) > 1e-9
+            ):
+                why = (
+                    'its regulator model (tau, dead time) differs from regulator_tau_s / '
+                    'regulator_dead_time_s'
+                )
             if why:
                 if rejected is None:
                     raise ConfigError(f'plan for {plan.period_s:g} s: {why}')
                 rejected.append((plan.period_s, why))
                 continue
-            self.trackers.append(PlanTracker(plan, s.min_pressure_pa, s.max_pressure_pa,
-                                             max_correction_pa))
+            self.trackers.append(
+                PlanTracker(plan, s.min_pressure_pa, s.max_pressure_pa, max_correction_pa)
+            )
         self._phase = None
         self._period = None
         self.active_period_s = None
@@ -454,16 +532,22 @@ class PlannedCoupleLaw:
         # The plans assume the regulator model they were checked against at start and all
         # six muscles; if either is changed at run time they no longer apply.
         same_regulators = (s.regulator_tau_s, s.regulator_dead_time_s) == self._regulator
-        if not (same_regulators and s.use_biarticular and self._phase is not None
-                and math.isfinite(self._phase)):
+        if not (
+            same_regulators
+            and s.use_biarticular
+            and self._phase is not None
+            and math.isfinite(self._phase)
+        ):
             return None
         for t in self.trackers:
             # Engaged: let go only past twice the engaging tolerance.
             if t.plan.period_s == self.active_period_s and t.matches(
-                    self._period, self._phase, q_ref, 2.0 * t.reference_tolerance_rad):
+                self._period, self._phase, q_ref, 2.0 * t.reference_tolerance_rad
+            ):
                 return t
-        return next((t for t in self.trackers
-                     if t.matches(self._period, self._phase, q_ref)), None)
+        return next(
+            (t for t in self.trackers if t.matches(self._period, self._phase, q_ref)), None
+        )
 
     def command(self, dt: float, reference: Reference, measured: Measured) -> ControlOutput:
         """One step: a matching plan's pressures, else the fallback's command."""
@@ -480,9 +564,12 @@ class PlannedCoupleLaw:
         # The plan's pressures do not go through the fit's inversion: no contraction
         # was clipped to make them.
         slew = self.couple.slew
-        out = out._replace(pressures=slew.replace(pressures), clamped=clamped,
-                           slew_limited=slew.last_limited,
-                           contraction_clipped=(False,) * N_MUSCLES)
+        out = out._replace(
+            pressures=slew.replace(pressures),
+            clamped=clamped,
+            slew_limited=slew.last_limited,
+            contraction_clipped=(False,) * N_MUSCLES,
+        )
         self.active_period_s = tracker.plan.period_s
         self.observe(out.pressures)
         if self.fallback is not self.couple:

@@ -86,7 +86,7 @@ class ReferencePreview:
         s = phase + h / period_s
         now = [curve.evaluate(phase) for curve in self._curves]
         # Least-squares gain g of the sample against the curve, in angle units.
-        a = np.array([[th, d1 / _TWO_PI, d2 / _TWO_PI ** 2] for th, d1, d2 in now])
+        a = np.array([[th, d1 / _TWO_PI, d2 / _TWO_PI**2] for th, d1, d2 in now])
         b = np.column_stack((q0, qd0 * c_t, qdd0 * c_t * c_t))
         aa = float(np.sum(a * a))
         g = float(np.sum(a * b)) / aa if aa > 0.0 else 0.0

@@ -13,13 +13,16 @@ import numpy as np
 
 def safety_limits(safety) -> dict:
     """Controller settings fields from a :class:`airgait_common.safety_config.SafetyConfig`."""
-    return {'min_pressure_pa': safety.min_pressure_pa,
-            'max_pressure_pa': safety.max_pressure_pa,
-            'max_slew_pa_per_s': safety.max_slew_pa_per_s}
+    return {
+        'min_pressure_pa': safety.min_pressure_pa,
+        'max_pressure_pa': safety.max_pressure_pa,
+        'max_slew_pa_per_s': safety.max_slew_pa_per_s,
+    }
 
 
-def worst_case_torque_per_pa(geometry, fit, *, n_poses: int = 61,
-                             n_pressures: int = 31, max_pressure_pa: float = 6.0e5):
+def worst_case_torque_per_pa(
+    geometry, fit, *, n_poses: int = 61, n_pressures: int = 31, max_pressure_pa: float = 6.0e5
+):
     """Largest joint torque sensitivity to one muscle's pressure, N·m/Pa, and where.
 
     ``|dF/dp(p, k(q))| * |r(q)|`` maximized over a grid of poses in the geometry's joint
@@ -32,6 +35,7 @@ def worst_case_torque_per_pa(geometry, fit, *, n_poses: int = 61,
         'pressure_pa'}`` of the worst case.
     """
     from airgait_common.conventions import JOINTS, MUSCLES
+
     (hip_lo, hip_hi), (knee_lo, knee_hi) = geometry.joint_range.hip, geometry.joint_range.knee
     hip = np.linspace(hip_lo, hip_hi, n_poses)
     knee = np.linspace(knee_lo, knee_hi, n_poses)
@@ -46,21 +50,31 @@ def worst_case_torque_per_pa(geometry, fit, *, n_poses: int = 61,
             if sens.flat[i] > best:
                 pose, muscle = divmod(i, sens.shape[1])
                 best = float(sens.flat[i])
-                where = {'muscle': MUSCLES[muscle], 'joint': JOINTS[j],
-                         'q_hip_rad': float(qh[pose]), 'q_knee_rad': float(qk[pose]),
-                         'pressure_pa': float(p)}
+                where = {
+                    'muscle': MUSCLES[muscle],
+                    'joint': JOINTS[j],
+                    'q_hip_rad': float(qh[pose]),
+                    'q_knee_rad': float(qk[pose]),
+                    'pressure_pa': float(p),
+                }
     return best, where
 
 
-def worst_case_torque_rate(geometry, fit, max_slew_pa_per_s: float,
-                           max_pressure_pa: float = 6.0e5) -> float:
+def worst_case_torque_rate(
+    geometry, fit, max_slew_pa_per_s: float, max_pressure_pa: float = 6.0e5
+) -> float:
     """Fastest joint torque change (N·m/s) one set-point moving at the slew limit causes."""
     sens, _ = worst_case_torque_per_pa(geometry, fit, max_pressure_pa=max_pressure_pa)
     return sens * max_slew_pa_per_s
 
 
-def max_slew_for_hazard(geometry, fit, max_fault_torque_nm: float, reaction_time_s: float,
-                        max_pressure_pa: float = 6.0e5) -> float:
+def max_slew_for_hazard(
+    geometry,
+    fit,
+    max_fault_torque_nm: float,
+    reaction_time_s: float,
+    max_pressure_pa: float = 6.0e5,
+) -> float:
     """Highest slew limit (Pa/s) that keeps the single-channel hazard within its bound.
 
     One set-point ramping at the limit adds at most ``max_fault_torque_nm`` (N·m) to a

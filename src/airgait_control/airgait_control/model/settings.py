@@ -54,8 +54,10 @@ def check_settings(settings: Any) -> None:
     for name in SAFETY_FIELDS:
         check_number(getattr(settings, name), name, minimum=0.0)
     if settings.max_pressure_pa <= settings.min_pressure_pa:
-        raise ConfigError(f'max_pressure_pa ({settings.max_pressure_pa}) must exceed '
-                          f'min_pressure_pa ({settings.min_pressure_pa})')
+        raise ConfigError(
+            f'max_pressure_pa ({settings.max_pressure_pa}) must exceed '
+            f'min_pressure_pa ({settings.min_pressure_pa})'
+        )
 
 
 def check_fit_range(settings: Any, fit: Any) -> None:
@@ -71,7 +73,8 @@ def check_fit_range(settings: Any, fit: Any) -> None:
         raise ConfigError(
             f'pressure range [{settings.min_pressure_pa}, {settings.max_pressure_pa}] Pa '
             f"leaves the PAM fit's valid range [{fit_lo}, {fit_hi}] Pa: the inversion "
-            'would extrapolate')
+            'would extrapolate'
+        )
 
 
 class SettingsMixin:

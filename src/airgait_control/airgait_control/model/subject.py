@@ -136,26 +136,39 @@ class StanceLoad:
     @classmethod
     def from_dict(cls, cfg, thigh_m, shank_m, where='subject.stance'):
         """Read the section; the link lengths come from the leg segments."""
-        allowed = {'hip_height_m', 'unsupported_load_n', 'contact_stiffness_n_per_m',
-                   'feed_forward', 'friction_feed_forward', 'friction_coefficient',
-                   'slip_velocity_m_s', 'stride_length_m'}
+        allowed = {
+            'hip_height_m',
+            'unsupported_load_n',
+            'contact_stiffness_n_per_m',
+            'feed_forward',
+            'friction_feed_forward',
+            'friction_coefficient',
+            'slip_velocity_m_s',
+            'stride_length_m',
+        }
         unknown = sorted(str(k) for k in cfg if k not in allowed)
         if unknown:
-            raise ConfigError(f'{where}.{unknown[0]}: unknown key (expected one of '
-                              f'{", ".join(sorted(allowed))})')
+            raise ConfigError(
+                f'{where}.{unknown[0]}: unknown key (expected one of {", ".join(sorted(allowed))})'
+            )
         height = get_number(cfg, 'hip_height_m', where, positive=True)
         if height > thigh_m + shank_m:
-            raise ConfigError(f'{where}.hip_height_m: {height:g} m is more than the leg '
-                              f'({thigh_m + shank_m:g} m): the foot never reaches the belt')
-        return cls(height, get_number(cfg, 'unsupported_load_n', where, minimum=0.0,
-                                      maximum=3000.0),
-                   get_number(cfg, 'contact_stiffness_n_per_m', where, positive=True),
-                   thigh_m, shank_m,
-                   get_number(cfg, 'friction_coefficient', where, minimum=0.0, maximum=2.0,
-                              default=0.0) if cfg.get('friction_feed_forward') is True else 0.0,
-                   get_number(cfg, 'slip_velocity_m_s', where, positive=True, default=0.25),
-                   get_number(cfg, 'stride_length_m', where, minimum=0.0, maximum=3.0,
-                              default=0.0))
+            raise ConfigError(
+                f'{where}.hip_height_m: {height:g} m is more than the leg '
+                f'({thigh_m + shank_m:g} m): the foot never reaches the belt'
+            )
+        return cls(
+            height,
+            get_number(cfg, 'unsupported_load_n', where, minimum=0.0, maximum=3000.0),
+            get_number(cfg, 'contact_stiffness_n_per_m', where, positive=True),
+            thigh_m,
+            shank_m,
+            get_number(cfg, 'friction_coefficient', where, minimum=0.0, maximum=2.0, default=0.0)
+            if cfg.get('friction_feed_forward') is True
+            else 0.0,
+            get_number(cfg, 'slip_velocity_m_s', where, positive=True, default=0.25),
+            get_number(cfg, 'stride_length_m', where, minimum=0.0, maximum=3.0, default=0.0),
+        )
 
     def normal_force(self, q_hip, q_knee):
         """Expected belt normal force at a pose, N (0 in swing)."""
@@ -177,8 +190,11 @@ class StanceLoad:
         ft = 0.0
         if self.friction_coefficient > 0.0:
             vx = jac[0][0] * qd_hip + jac[0][1] * qd_knee
-            ft = -self.friction_coefficient * n * math.tanh((vx - belt_speed_m_s)
-                                                            / self.slip_velocity_m_s)
+            ft = (
+                -self.friction_coefficient
+                * n
+                * math.tanh((vx - belt_speed_m_s) / self.slip_velocity_m_s)
+            )
         return jac[0][0] * ft + jac[1][0] * n, jac[0][1] * ft + jac[1][1] * n
 
     def torques_batch(self, q, qd=None, belt_speed_m_s=0.0):
@@ -189,8 +205,11 @@ class StanceLoad:
         tau = jac[:, 1, :] * n[:, None]
         if self.friction_coefficient > 0.0 and qd is not None:
             vx = np.einsum('nj,nj->n', jac[:, 0, :], np.asarray(qd, dtype=float))
-            ft = -self.friction_coefficient * n * np.tanh((vx - belt_speed_m_s)
-                                                          / self.slip_velocity_m_s)
+            ft = (
+                -self.friction_coefficient
+                * n
+                * np.tanh((vx - belt_speed_m_s) / self.slip_velocity_m_s)
+            )
             tau += jac[:, 0, :] * ft[:, None]
         return tau
 
@@ -231,8 +250,7 @@ class SubjectDynamics(LegDynamics):
 
     def inverse_dynamics(self, q_hip, q_knee, qd_hip, qd_knee, qdd_hip, qdd_knee):
         """Muscle torques for a motion against the subject: ``M q̈ + h - tau_ext``, N·m."""
-        tau_h, tau_k = super().inverse_dynamics(q_hip, q_knee, qd_hip, qd_knee, qdd_hip,
-                                                qdd_knee)
+        tau_h, tau_k = super().inverse_dynamics(q_hip, q_knee, qd_hip, qd_knee, qdd_hip, qdd_knee)
         eh, ek = self.external_torques(q_hip, q_knee, qd_hip, qd_knee)
         return tau_h - eh, tau_k - ek
 
@@ -258,10 +276,12 @@ def subject_dynamics_from_dict(params, cfg, where='subject'):
     allowed = {'body', 'passive', 'stance', 'source'}
     unknown = sorted(str(k) for k in cfg if k not in allowed)
     if unknown:
-        raise ConfigError(f'{where}.{unknown[0]}: unknown key (expected one of '
-                          f'{", ".join(sorted(allowed))})')
-    passive = PassiveJoints.from_dict(cfg['passive'], f'{where}.passive') \
-        if 'passive' in cfg else None
+        raise ConfigError(
+            f'{where}.{unknown[0]}: unknown key (expected one of {", ".join(sorted(allowed))})'
+        )
+    passive = (
+        PassiveJoints.from_dict(cfg['passive'], f'{where}.passive') if 'passive' in cfg else None
+    )
     stance = None
     if 'stance' in cfg:
         st = cfg['stance']
@@ -270,8 +290,9 @@ def subject_dynamics_from_dict(params, cfg, where='subject'):
         if st.get('feed_forward', True) not in (True, False):
             raise ConfigError(f'{where}.stance.feed_forward: expected true or false')
         if st.get('feed_forward', True):
-            stance = StanceLoad.from_dict(st, params.thigh.length_m, params.shank.length_m,
-                                          f'{where}.stance')
+            stance = StanceLoad.from_dict(
+                st, params.thigh.length_m, params.shank.length_m, f'{where}.stance'
+            )
     return SubjectDynamics(params, passive, stance)
 
 

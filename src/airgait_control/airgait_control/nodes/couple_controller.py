@@ -55,9 +55,9 @@ class JointSample(NamedTuple):
     """The last joint_states sample: angles (rad), its stamp and when it arrived."""
 
     q: tuple[float, float]
-    stamp: object            # builtin_interfaces/Time of the sample
-    stamp_s: float           # the same, s
-    receipt_ns: int          # steady clock at arrival, ns
+    stamp: object  # builtin_interfaces/Time of the sample
+    stamp_s: float  # the same, s
+    receipt_ns: int  # steady clock at arrival, ns
 
 
 class CoupleControllerNode(Node):
@@ -98,35 +98,35 @@ class CoupleControllerNode(Node):
 
         self._estimator = VelocityEstimator(vel_cut)
         self._carrier = ReferenceCarrier()
-        self._bridging = ''       # what the last step bridged ('' = nothing)
-        self.bridged_gaps = 0     # input gaps bridged since start
-        self._joint = None        # the last JointSample
-        self._ref_receipt_ns = None   # when the last gait_reference arrived (steady clock)
+        self._bridging = ''  # what the last step bridged ('' = nothing)
+        self.bridged_gaps = 0  # input gaps bridged since start
+        self._joint = None  # the last JointSample
+        self._ref_receipt_ns = None  # when the last gait_reference arrived (steady clock)
         self._step = 0
         self._last_status = None
         self._last_cmd_ns = None
         self._last_tick_ns = None
-        self._due_ns = None       # trigger joint_states: when the next step is due
+        self._due_ns = None  # trigger joint_states: when the next step is due
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_subscription(JointState, 'joint_states', self._on_joint_states,
-                                 SENSOR_QOS)
-        self.create_subscription(GaitReference, 'gait_reference', self._on_reference,
-                                 COMMAND_QOS)
+        self.create_subscription(JointState, 'joint_states', self._on_joint_states, SENSOR_QOS)
+        self.create_subscription(GaitReference, 'gait_reference', self._on_reference, COMMAND_QOS)
         self._cmd_pub = self.create_publisher(MusclePressures, 'pressure_command', COMMAND_QOS)
-        self._state_pub = self.create_publisher(CoupleControllerState, 'controller_state',
-                                                STATE_QOS)
+        self._state_pub = self.create_publisher(
+            CoupleControllerState, 'controller_state', STATE_QOS
+        )
         self._period = 1.0 / rate
         self._on_sample = trigger == 'joint_states'
         if self._on_sample:
-            self._timer = self.create_timer(_WATCHDOG_PERIOD_S, self._watchdog,
-                                            clock=self._steady)
+            self._timer = self.create_timer(_WATCHDOG_PERIOD_S, self._watchdog, clock=self._steady)
         else:
             self._timer = self.create_timer(self._period, self._tick, clock=self._steady)
         periods = ', '.join(f'{p:g} s' for p in self.planned_law.plan_periods_s) or 'none'
-        self.get_logger().info(f'{self._mode} control at {rate:g} Hz ({trigger}), R = '
-                               f'{ps.values["base_force_n"]:g} N, bi-articular '
-                               f'{"on" if ps.values["use_biarticular"] else "off"}; plans: '
-                               f'{periods} ({ctl.plan_dir})')
+        self.get_logger().info(
+            f'{self._mode} control at {rate:g} Hz ({trigger}), R = '
+            f'{ps.values["base_force_n"]:g} N, bi-articular '
+            f'{"on" if ps.values["use_biarticular"] else "off"}; plans: '
+            f'{periods} ({ctl.plan_dir})'
+        )
 
     @property
     def active_law(self):
@@ -158,9 +158,13 @@ class CoupleControllerNode(Node):
 
     def _on_joint_states(self, msg):
         stamp_s = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-        q = check_joint_sample(msg.name, msg.position, stamp_s,
-                               None if self._joint is None else self._joint.stamp_s,
-                               self.get_clock().now().nanoseconds * 1e-9)
+        q = check_joint_sample(
+            msg.name,
+            msg.position,
+            stamp_s,
+            None if self._joint is None else self._joint.stamp_s,
+            self.get_clock().now().nanoseconds * 1e-9,
+        )
         if isinstance(q, str):
             return self._refuse('joint_states', q)
         gap_s = 0.0 if self._joint is None else stamp_s - self._joint.stamp_s
@@ -184,19 +188,28 @@ class CoupleControllerNode(Node):
     def _watchdog(self):
         """With trigger joint_states: step (to idle and say why) when samples stop coming."""
         now_ns = self._steady.now().nanoseconds
-        if self._last_tick_ns is None or \
-                now_ns - self._last_tick_ns > self.params.values['input_timeout_s'] * 1e9:
+        if (
+            self._last_tick_ns is None
+            or now_ns - self._last_tick_ns > self.params.values['input_timeout_s'] * 1e9
+        ):
             self._tick()
 
     def _on_reference(self, msg):
         point = ReferencePoint(
-            msg.phase, msg.period_s, (msg.hip_position_rad, msg.knee_position_rad),
+            msg.phase,
+            msg.period_s,
+            (msg.hip_position_rad, msg.knee_position_rad),
             (msg.hip_velocity_rad_s, msg.knee_velocity_rad_s),
-            (msg.hip_acceleration_rad_s2, msg.knee_acceleration_rad_s2))
+            (msg.hip_acceleration_rad_s2, msg.knee_acceleration_rad_s2),
+        )
         stamp_s = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-        problem = check_reference_sample(point, stamp_s, self._ref_stamp_s,
-                                         self.get_clock().now().nanoseconds * 1e-9,
-                                         self._soft_limits_rad)
+        problem = check_reference_sample(
+            point,
+            stamp_s,
+            self._ref_stamp_s,
+            self.get_clock().now().nanoseconds * 1e-9,
+            self._soft_limits_rad,
+        )
         if problem:
             return self._refuse('gait_reference', problem)
         self._ref_stamp_s = stamp_s
@@ -250,8 +263,10 @@ class CoupleControllerNode(Node):
         r, (q_hip, q_knee), (qd_hip, qd_knee), bridged = inputs
         if bridged and not self._bridging:
             self.bridged_gaps += 1
-            self.get_logger().info(f'bridging a gap: {bridged} ({self.bridged_gaps} so far)',
-                                   throttle_duration_sec=1.0)
+            self.get_logger().info(
+                f'bridging a gap: {bridged} ({self.bridged_gaps} so far)',
+                throttle_duration_sec=1.0,
+            )
         self._bridging = bridged
         law = self.active_law
         if self._last_cmd_ns is None:
@@ -266,8 +281,9 @@ class CoupleControllerNode(Node):
             # couple_plan --period 1`); the live path's delays differ from the harness's.
             law.set_phase(r.phase, r.period_s)
         try:
-            out = law.command(dt, Reference(*r.q, *r.qd, *r.qdd),
-                              Measured(q_hip, q_knee, qd_hip, qd_knee))
+            out = law.command(
+                dt, Reference(*r.q, *r.qd, *r.qdd), Measured(q_hip, q_knee, qd_hip, qd_knee)
+            )
         except InputError as exc:
             return self._idle(f'bad input: {exc}')
         self._last_cmd_ns = now_ns
@@ -279,17 +295,24 @@ class CoupleControllerNode(Node):
             self.planned_law.observe(out.pressures)
         if law is self.cocontraction_law or law is self.law:
             self.mpc_law.observe(out.pressures)
-        elif self.mpc_law.last.fallback and (
-                law is self.mpc_law or law.active_period_s is None):
-            self._report(f'mpc: couple law this step ({self.mpc_law.last.fallback}: '
-                         f'{self.mpc_law.last.status})')
+        elif self.mpc_law.last.fallback and (law is self.mpc_law or law.active_period_s is None):
+            self._report(
+                f'mpc: couple law this step ({self.mpc_law.last.fallback}: '
+                f'{self.mpc_law.last.status})'
+            )
         cmd = MusclePressures()
         cmd.header.stamp = self._joint.stamp
         cmd.pressure_pa = list(out.pressures)
         self._cmd_pub.publish(cmd)
         # controller_state carries what was measured (the last sample), not the prediction.
-        self._publish_state(True, f'ok ({bridged})' if bridged else 'ok', r,
-                            self._joint.q, self._estimator.rates, out)
+        self._publish_state(
+            True,
+            f'ok ({bridged})' if bridged else 'ok',
+            r,
+            self._joint.q,
+            self._estimator.rates,
+            out,
+        )
         if self._last_status != 'ok':
             self.get_logger().info('commanding')
             self._last_status = 'ok'
@@ -299,8 +322,10 @@ class CoupleControllerNode(Node):
         if active != self._plan_active:
             self._plan_active = active
             if active is None:
-                self.get_logger().info(f'mode plan: no plan fits the reference (period '
-                                       f'{period_s:g} s): predictive law')
+                self.get_logger().info(
+                    f'mode plan: no plan fits the reference (period '
+                    f'{period_s:g} s): predictive law'
+                )
             else:
                 self.get_logger().info(f'mode plan: playing the {active:g} s plan')
 
@@ -348,7 +373,8 @@ class CoupleControllerNode(Node):
             msg.contraction_clipped = list(out.contraction_clipped)
             msg.slew_limited = list(out.slew_limited)
         mpc_ran = self._mode == 'mpc' or (
-            self._mode == 'plan' and self.planned_law.active_period_s is None)
+            self._mode == 'plan' and self.planned_law.active_period_s is None
+        )
         if mpc_ran:
             info = self.mpc_law.last
             msg.mpc_solved = commanding and info.solved

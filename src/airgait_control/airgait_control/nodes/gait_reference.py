@@ -42,8 +42,9 @@ class GaitReferenceNode(Node):
         v = ps.declare_spec(spec_of(NODE_NAME))
         rate, period, amplitude = v['rate_hz'], v['period_s'], v['amplitude_scale']
         ramp, walking = v['ramp_time_s'], v['walking']
-        self.generator = GaitGenerator(period_s=period, amplitude_scale=amplitude,
-                                       ramp_time_s=ramp, running=walking)
+        self.generator = GaitGenerator(
+            period_s=period, amplitude_scale=amplitude, ramp_time_s=ramp, running=walking
+        )
         self._walking = walking
         ps.add_rule(self._check_runtime)
         ps.on_change(self._apply)
@@ -70,10 +71,12 @@ class GaitReferenceNode(Node):
                 self.generator.start()
             else:
                 self.generator.stop()
-        self.get_logger().info(f'period {values["period_s"]:g} s, amplitude '
-                               f'{values["amplitude_scale"]:g}, '
-                               f'{"walking" if self._walking else "standing"} '
-                               '(blending smoothly)')
+        self.get_logger().info(
+            f'period {values["period_s"]:g} s, amplitude '
+            f'{values["amplitude_scale"]:g}, '
+            f'{"walking" if self._walking else "standing"} '
+            '(blending smoothly)'
+        )
 
     def _tick(self):
         now_ns = self._steady.now().nanoseconds
@@ -103,12 +106,16 @@ class GaitReferenceNode(Node):
         status = DiagnosticStatus()
         status.name = f'{self.get_fully_qualified_name()}: gait reference'
         status.hardware_id = 'gait_reference'
-        status.level, status.message = DiagnosticStatus.OK, (
-            'walking' if self._walking else 'standing')
-        values = {'period_s': f'{v["period_s"]:g}',
-                  'amplitude_scale': f'{v["amplitude_scale"]:g}',
-                  'walking': str(self._walking).lower(),
-                  'parameter_changes_rejected': self.parameter_changes.refused}
+        status.level, status.message = (
+            DiagnosticStatus.OK,
+            ('walking' if self._walking else 'standing'),
+        )
+        values = {
+            'period_s': f'{v["period_s"]:g}',
+            'amplitude_scale': f'{v["amplitude_scale"]:g}',
+            'walking': str(self._walking).lower(),
+            'parameter_changes_rejected': self.parameter_changes.refused,
+        }
         status.values = [KeyValue(key=k, value=str(x)) for k, x in values.items()]
         publish_diagnostic(self, self._diag_pub, status)
 

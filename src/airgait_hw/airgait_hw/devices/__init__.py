@@ -16,9 +16,11 @@ def make_device(name, **options):
         return FakeDevice(**options)
     if name == 'serial':
         from .serial_daq import SerialDaq
+
         return SerialDaq(**options)
     if name == 'nidaqmx':
         from .nidaq import NidaqmxDevice
+
         return NidaqmxDevice(**options)
     raise ValueError(f'device: unknown back-end {name!r} (available: {", ".join(BACKENDS)})')
 

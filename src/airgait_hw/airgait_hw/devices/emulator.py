@@ -53,8 +53,17 @@ class DaqEmulator:
         every vent of its own watchdog (``'watchdog'``).
     """
 
-    def __init__(self, hip_v=2.5, knee_v=2.5, *, out_max_mv=10000, adc_max_mv=5000,
-                 watchdog_ms=100, noise_v=0.0, seed=0):
+    def __init__(
+        self,
+        hip_v=2.5,
+        knee_v=2.5,
+        *,
+        out_max_mv=10000,
+        adc_max_mv=5000,
+        watchdog_ms=100,
+        noise_v=0.0,
+        seed=0,
+    ):
         self.volts = (float(hip_v), float(knee_v))
         self.out_max_mv = int(out_max_mv)
         self.adc_max_mv = int(adc_max_mv)
@@ -166,8 +175,8 @@ class DaqEmulator:
                     self._buf.clear()
                     self.counts['rx_corrupt'] += 1
                 return
-            line = bytes(self._buf[:end + 1])
-            del self._buf[:end + 1]
+            line = bytes(self._buf[: end + 1])
+            del self._buf[: end + 1]
             self._handle(line)
 
     def _next_fault(self, kinds):
@@ -189,8 +198,18 @@ class DaqEmulator:
             self.counts['rx_corrupt'] += 1
             return
         if kind == 'H':
-            self._reply('I', seq, (protocol.PROTOCOL_VERSION, 2, 6, self.out_max_mv,
-                                   self.adc_max_mv, self.watchdog_ms))
+            self._reply(
+                'I',
+                seq,
+                (
+                    protocol.PROTOCOL_VERSION,
+                    2,
+                    6,
+                    self.out_max_mv,
+                    self.adc_max_mv,
+                    self.watchdog_ms,
+                ),
+            )
         elif kind == 'R':
             readings = []
             for v in self.volts:
@@ -273,8 +292,11 @@ def main(argv=None):
     parser.add_argument('--knee-v', type=float, default=2.5, help='knee potentiometer, V')
     parser.add_argument('--watchdog-ms', type=int, default=100, help='device watchdog, ms')
     parser.add_argument('--noise-v', type=float, default=0.0, help='reading noise (std), V')
-    parser.add_argument('--log', default='', help='append every output change to this file '
-                        'as "<monotonic s> <source> <6 x mV>"')
+    parser.add_argument(
+        '--log',
+        default='',
+        help='append every output change to this file as "<monotonic s> <source> <6 x mV>"',
+    )
     args = parser.parse_args(argv)
     # Firmware answers at once: let the answering thread take the GIL within 0.5 ms.
     sys.setswitchinterval(0.0005)
@@ -285,8 +307,9 @@ def main(argv=None):
     signal.signal(signal.SIGUSR1, lambda *_: unplug.set())
     log = open(args.log, 'a', encoding='ascii') if args.log else None
     try:
-        with DaqEmulator(args.hip_v, args.knee_v, watchdog_ms=args.watchdog_ms,
-                         noise_v=args.noise_v) as emu:
+        with DaqEmulator(
+            args.hip_v, args.knee_v, watchdog_ms=args.watchdog_ms, noise_v=args.noise_v
+        ) as emu:
             print(f'PORT {emu.port}', flush=True)
             written = 0
             last = None
@@ -298,8 +321,9 @@ def main(argv=None):
                     new = emu.log[written:]
                 written += len(new)
                 if log is not None and new:
-                    log.writelines(f'{t:.6f} {src} {" ".join(map(str, out))}\n'
-                                   for t, src, out in new)
+                    log.writelines(
+                        f'{t:.6f} {src} {" ".join(map(str, out))}\n' for t, src, out in new
+                    )
                     log.flush()
                 if log is None and emu.outputs_mv != last:
                     last = emu.outputs_mv

@@ -54,9 +54,12 @@ WRITE_FAILED_BECAUSE_WATCHDOG_EXPIRED = -200678
 CHASSIS_WATCHDOG_TIMER_EXPIRED = -201478
 CANT_RESET_EXPIRED_WATCHDOG = -200644
 CANT_RESERVE_WATCHDOG_WHILE_OTHER_TASKS_RESERVED = -201477
-EXPIRED_CODES = (WRITE_FAILED_BECAUSE_WATCHDOG_EXPIRED, CHASSIS_WATCHDOG_TIMER_EXPIRED,
-                 CANT_RESET_EXPIRED_WATCHDOG)
-TIMEOUT_CODES = (-200284, -200474, -200560)   # samples not yet available, timed out, not done
+EXPIRED_CODES = (
+    WRITE_FAILED_BECAUSE_WATCHDOG_EXPIRED,
+    CHASSIS_WATCHDOG_TIMER_EXPIRED,
+    CANT_RESET_EXPIRED_WATCHDOG,
+)
+TIMEOUT_CODES = (-200284, -200474, -200560)  # samples not yet available, timed out, not done
 # Hardware-timed single point: a read or write that missed its sample clock (a host late by
 # a period).  Like a lost serial exchange: a lost sample or an unconfirmed write, and
 # MAX_LATE_IN_ROW of them in a row a DeviceError.
@@ -105,23 +108,37 @@ class NidaqmxDevice(Device):
         Interval of the watchdog timer resets, s (default ``watchdog_s / 5``).
     """
 
-    def __init__(self, ai_channels='cDAQ1Mod1/ai0,cDAQ1Mod1/ai1',
-                 ao_channels=('cDAQ1Mod2/ao0,cDAQ1Mod2/ao1,cDAQ1Mod2/ao2,cDAQ1Mod2/ao3,'
-                              'cDAQ1Mod3/ao0,cDAQ1Mod3/ao1'),
-                 ai_terminal='rse', ai_range_v=(0.0, 5.0), ao_range_v=(0.0, 10.0),
-                 watchdog_s=0.1, require_watchdog=True, rate_hz=500.0, io_timeout_s=0.01,
-                 kick_s=None):
+    def __init__(
+        self,
+        ai_channels='cDAQ1Mod1/ai0,cDAQ1Mod1/ai1',
+        ao_channels=(
+            'cDAQ1Mod2/ao0,cDAQ1Mod2/ao1,cDAQ1Mod2/ao2,cDAQ1Mod2/ao3,cDAQ1Mod3/ao0,cDAQ1Mod3/ao1'
+        ),
+        ai_terminal='rse',
+        ai_range_v=(0.0, 5.0),
+        ao_range_v=(0.0, 10.0),
+        watchdog_s=0.1,
+        require_watchdog=True,
+        rate_hz=500.0,
+        io_timeout_s=0.01,
+        kick_s=None,
+    ):
         self.ai_channels = _split(ai_channels)
         self.ao_channels = _split(ao_channels)
         if len(self.ai_channels) != 2:
-            raise ValueError(f'nidaqmx_ai_channels: expected 2 channels (hip, knee), got '
-                             f'{len(self.ai_channels)}: {",".join(self.ai_channels)!r}')
+            raise ValueError(
+                f'nidaqmx_ai_channels: expected 2 channels (hip, knee), got '
+                f'{len(self.ai_channels)}: {",".join(self.ai_channels)!r}'
+            )
         if len(self.ao_channels) != 6:
-            raise ValueError(f'nidaqmx_ao_channels: expected 6 channels, got '
-                             f'{len(self.ao_channels)}: {",".join(self.ao_channels)!r}')
+            raise ValueError(
+                f'nidaqmx_ao_channels: expected 6 channels, got '
+                f'{len(self.ao_channels)}: {",".join(self.ao_channels)!r}'
+            )
         if ai_terminal not in TERMINALS:
-            raise ValueError(f'nidaqmx_ai_terminal: expected one of {", ".join(TERMINALS)}, '
-                             f'got {ai_terminal!r}')
+            raise ValueError(
+                f'nidaqmx_ai_terminal: expected one of {", ".join(TERMINALS)}, got {ai_terminal!r}'
+            )
         self.ai_terminal = ai_terminal
         self.ai_range_v = tuple(float(v) for v in ai_range_v)
         self.ao_range_v = tuple(float(v) for v in ao_range_v)
@@ -134,26 +151,33 @@ class NidaqmxDevice(Device):
         if not 0.0 < self.watchdog_s <= 0.25:
             raise ValueError(f'nidaqmx_watchdog_s: expected 0 < s <= 0.25, got {watchdog_s!r}')
         if not 0.0 < self.kick_s <= self.watchdog_s / 2.0:
-            raise ValueError(f'watchdog kick interval {self.kick_s!r} s: expected 0 < s <= '
-                             'half the watchdog timeout')
+            raise ValueError(
+                f'watchdog kick interval {self.kick_s!r} s: expected 0 < s <= '
+                'half the watchdog timeout'
+            )
         if not 0.0 < self.io_timeout_s <= 0.1:
             raise ValueError(f'nidaqmx io timeout: expected 0 < s <= 0.1, got {io_timeout_s!r}')
         if not self.rate_hz > 0.0:
             raise ValueError(f'nidaqmx rate: expected > 0 Hz, got {rate_hz!r}')
-        self.description = (f'nidaqmx AI {",".join(self.ai_channels)} / AO '
-                            f'{",".join(self.ao_channels)}')
+        self.description = (
+            f'nidaqmx AI {",".join(self.ai_channels)} / AO {",".join(self.ao_channels)}'
+        )
         self.hardware_watchdog = False
         self.timing = {'ai': None, 'ao': None}
         self.armed = False
         self._nidaqmx = None
-        self._dogs = []            # (host device name, WatchdogTask, its AO channels)
+        self._dogs = []  # (host device name, WatchdogTask, its AO channels)
         self._ai = self._ao = None
         self._reader = self._writer = None
         self._ai_buf = self._ao_buf = None
         self._last_kick = 0.0
         self._expired_pending = False
-        self._counts = {'watchdog_expirations': 0, 'watchdog_kicks': 0, 'device_resets': 0,
-                        'late_samples': 0}
+        self._counts = {
+            'watchdog_expirations': 0,
+            'watchdog_kicks': 0,
+            'device_resets': 0,
+            'late_samples': 0,
+        }
         self._late_in_row = 0
         self.last_recovery = ''
 
@@ -171,26 +195,33 @@ class NidaqmxDevice(Device):
             import nidaqmx.system.watchdog
             import nidaqmx.types
         except ImportError as exc:
-            raise DeviceError('device nidaqmx: the nidaqmx Python package is not installed '
-                              '(pip install nidaqmx; the NI-DAQmx driver is needed too)') from exc
+            raise DeviceError(
+                'device nidaqmx: the nidaqmx Python package is not installed '
+                '(pip install nidaqmx; the NI-DAQmx driver is needed too)'
+            ) from exc
         import numpy
+
         self._nidaqmx = nidaqmx
         self._numpy = numpy
         self.close()
         try:
             present = sorted(d.name for d in nidaqmx.system.System.local().devices)
         except nidaqmx.errors.DaqNotFoundError as exc:
-            raise DeviceError('device nidaqmx: the NI-DAQmx driver is not installed on this '
-                              'machine (install NI-DAQmx from NI, then check the device in '
-                              'NI MAX)') from exc
+            raise DeviceError(
+                'device nidaqmx: the NI-DAQmx driver is not installed on this '
+                'machine (install NI-DAQmx from NI, then check the device in '
+                'NI MAX)'
+            ) from exc
         except nidaqmx.errors.Error as exc:
             raise DeviceError(f'device nidaqmx: cannot list NI devices ({exc})') from exc
         wanted = sorted({_device_of(c) for c in self.ai_channels + self.ao_channels})
         missing = [name for name in wanted if name not in present]
         if missing:
-            raise DeviceError(f'device nidaqmx: no NI device {", ".join(missing)} (present: '
-                              f'{", ".join(present) or "none"}); check the channel names '
-                              'and NI MAX')
+            raise DeviceError(
+                f'device nidaqmx: no NI device {", ".join(missing)} (present: '
+                f'{", ".join(present) or "none"}); check the channel names '
+                'and NI MAX'
+            )
         try:
             self._open_tasks(wanted)
         except nidaqmx.errors.DaqError as exc:
@@ -210,7 +241,8 @@ class NidaqmxDevice(Device):
                 raise DeviceError(
                     f'device nidaqmx: {", ".join(simulated)} is a simulated device: its '
                     'watchdog vents nothing. Use the hardware, or set '
-                    'nidaqmx_require_watchdog false (bench only)')
+                    'nidaqmx_require_watchdog false (bench only)'
+                )
         self._reserve_watchdogs(devices)
         terminal = {
             'rse': constants.TerminalConfiguration.RSE,
@@ -221,35 +253,48 @@ class NidaqmxDevice(Device):
         self._ai = nidaqmx.Task('airgait_pots')
         for channel in self.ai_channels:
             self._ai.ai_channels.add_ai_voltage_chan(
-                channel, terminal_config=terminal, min_val=self.ai_range_v[0],
-                max_val=self.ai_range_v[1], units=constants.VoltageUnits.VOLTS)
+                channel,
+                terminal_config=terminal,
+                min_val=self.ai_range_v[0],
+                max_val=self.ai_range_v[1],
+                units=constants.VoltageUnits.VOLTS,
+            )
         self._ao = nidaqmx.Task('airgait_regulators')
         for channel in self.ao_channels:
             self._ao.ao_channels.add_ao_voltage_chan(
-                channel, min_val=self.ao_range_v[0], max_val=self.ao_range_v[1],
-                units=constants.VoltageUnits.VOLTS)
+                channel,
+                min_val=self.ao_range_v[0],
+                max_val=self.ao_range_v[1],
+                units=constants.VoltageUnits.VOLTS,
+            )
         hwtsp = constants.AcquisitionType.HW_TIMED_SINGLE_POINT
         for name, task, channels, modes in (
-                ('ai', self._ai, self.ai_channels, lambda d: d.ai_samp_modes),
-                ('ao', self._ao, self.ao_channels, lambda d: d.ao_samp_modes)):
+            ('ai', self._ai, self.ai_channels, lambda d: d.ai_samp_modes),
+            ('ao', self._ao, self.ao_channels, lambda d: d.ao_samp_modes),
+        ):
             if all(hwtsp in modes(devices[_device_of(c)]) for c in channels):
                 task.timing.cfg_samp_clk_timing(self.rate_hz, sample_mode=hwtsp)
                 if task.timing.samp_quant_samp_mode != hwtsp:
-                    raise DeviceError(f'device nidaqmx: the {name} task did not take '
-                                      'hardware-timed single point timing')
+                    raise DeviceError(
+                        f'device nidaqmx: the {name} task did not take '
+                        'hardware-timed single point timing'
+                    )
                 self.timing[name] = 'hardware-timed single point'
             else:
                 self.timing[name] = 'on demand'
         for task, count in ((self._ai, 2), (self._ao, 6)):
             task.control(constants.TaskMode.TASK_COMMIT)
             if task.number_of_channels != count:
-                raise DeviceError(f'device nidaqmx: task {task.name} has '
-                                  f'{task.number_of_channels} channels, expected {count}')
+                raise DeviceError(
+                    f'device nidaqmx: task {task.name} has '
+                    f'{task.number_of_channels} channels, expected {count}'
+                )
         self._reader = nidaqmx.stream_readers.AnalogMultiChannelReader(self._ai.in_stream)
         # The buffers are made here for the channel counts checked above: no per-call check.
         self._reader.verify_array_shape = False
-        self._writer = nidaqmx.stream_writers.AnalogMultiChannelWriter(self._ao.out_stream,
-                                                                      auto_start=False)
+        self._writer = nidaqmx.stream_writers.AnalogMultiChannelWriter(
+            self._ao.out_stream, auto_start=False
+        )
         self._writer.verify_array_shape = False
         self._ai_buf = self._numpy.zeros(2, dtype=self._numpy.float64)
         self._ao_buf = self._numpy.zeros(6, dtype=self._numpy.float64)
@@ -274,60 +319,82 @@ class NidaqmxDevice(Device):
         try:
             for host, channels in by_host.items():
                 dog = nidaqmx.system.watchdog.WatchdogTask(
-                    host, task_name=f'airgait_watchdog_{host}', timeout=self.watchdog_s)
+                    host, task_name=f'airgait_watchdog_{host}', timeout=self.watchdog_s
+                )
                 self._dogs.append((host, dog, channels))
-                states = dog.cfg_watchdog_ao_expir_states([
-                    nidaqmx.types.AOExpirationState(
-                        physical_channel=c, expiration_state=0.0,
-                        output_type=constants.WatchdogAOExpirState.VOLTAGE)
-                    for c in channels])
+                states = dog.cfg_watchdog_ao_expir_states(
+                    [
+                        nidaqmx.types.AOExpirationState(
+                            physical_channel=c,
+                            expiration_state=0.0,
+                            output_type=constants.WatchdogAOExpirState.VOLTAGE,
+                        )
+                        for c in channels
+                    ]
+                )
                 dog.control(constants.TaskMode.TASK_COMMIT)
                 self._check_watchdog(host, dog, zip(channels, states, strict=True))
                 if dog.expired:
                     dog.clear_expiration()
                     if dog.expired:
                         if after_reset:
-                            raise DeviceError(f'watchdog on {host} stays expired after a '
-                                              'device reset')
+                            raise DeviceError(
+                                f'watchdog on {host} stays expired after a device reset'
+                            )
                         self._reset_hosts_and_retry(devices, host)
                         return
-                    self.last_recovery = (f'{host}: watchdog expired before this run (a '
-                                          'host that died?); expiry cleared')
+                    self.last_recovery = (
+                        f'{host}: watchdog expired before this run (a '
+                        'host that died?); expiry cleared'
+                    )
                     _log.warning('nidaqmx: %s', self.last_recovery)
             self.hardware_watchdog = True
         except (nidaqmx.errors.DaqError, DeviceError) as exc:
             self._close_watchdogs()
             if self.require_watchdog:
                 hint = ''
-                if getattr(exc, 'error_code', None) == \
-                        CANT_RESERVE_WATCHDOG_WHILE_OTHER_TASKS_RESERVED:
-                    hint = (' Another task holds the device (a test panel in NI MAX, or '
-                            'another program): close it first.')
+                if (
+                    getattr(exc, 'error_code', None)
+                    == CANT_RESERVE_WATCHDOG_WHILE_OTHER_TASKS_RESERVED
+                ):
+                    hint = (
+                        ' Another task holds the device (a test panel in NI MAX, or '
+                        'another program): close it first.'
+                    )
                 raise DeviceError(
                     f'device nidaqmx: cannot arm the hardware watchdog ({exc}); without it a '
                     'host that dies leaves the outputs pressurized.' + hint + ' Use a '
                     'device with an analog-output watchdog (see the airgait_hw README), or '
-                    'set nidaqmx_require_watchdog false (bench only)') from exc
-            _log.warning('nidaqmx: no hardware watchdog (%s); a host that dies leaves the '
-                         'outputs where they are', exc)
+                    'set nidaqmx_require_watchdog false (bench only)'
+                ) from exc
+            _log.warning(
+                'nidaqmx: no hardware watchdog (%s); a host that dies leaves the '
+                'outputs where they are',
+                exc,
+            )
 
     def _check_watchdog(self, host, dog, states):
         """Read back what the driver took: timeout, 0 V voltage expiry on every channel."""
         constants = self._nidaqmx.constants
         timeout = dog.timeout
         if abs(timeout - self.watchdog_s) > WATCHDOG_TIMEOUT_TOLERANCE_S:
-            raise DeviceError(f'watchdog on {host} reads back a {timeout:g} s timeout, '
-                              f'{self.watchdog_s:g} s was set')
+            raise DeviceError(
+                f'watchdog on {host} reads back a {timeout:g} s timeout, '
+                f'{self.watchdog_s:g} s was set'
+            )
         for channel, state in states:
             kind, value = state.ao_output_type, state.ao_state
             if kind != constants.WatchdogAOExpirState.VOLTAGE or abs(value) > 1e-9:
-                raise DeviceError(f'watchdog on {host} reads back expiry {kind} {value!r} '
-                                  f'for {channel}, 0 V was set')
+                raise DeviceError(
+                    f'watchdog on {host} reads back expiry {kind} {value!r} '
+                    f'for {channel}, 0 V was set'
+                )
 
     def _reset_hosts_and_retry(self, devices, host):
         self._close_watchdogs()
-        self.last_recovery = (f'{host}: watchdog expired before this run and the expiry did '
-                              'not clear; device reset')
+        self.last_recovery = (
+            f'{host}: watchdog expired before this run and the expiry did not clear; device reset'
+        )
         _log.warning('nidaqmx: %s', self.last_recovery)
         self._counts['device_resets'] += 1
         self._nidaqmx.system.Device(host).reset_device()
@@ -357,8 +424,10 @@ class NidaqmxDevice(Device):
             for host, dog, _ in self._dogs:
                 timeout = dog.timeout
                 if abs(timeout - self.watchdog_s) > WATCHDOG_TIMEOUT_TOLERANCE_S or dog.expired:
-                    raise DeviceError(f'device nidaqmx: watchdog on {host} armed with '
-                                      f'{timeout:g} s (expired: {dog.expired})')
+                    raise DeviceError(
+                        f'device nidaqmx: watchdog on {host} armed with '
+                        f'{timeout:g} s (expired: {dog.expired})'
+                    )
             self._kick(time.monotonic())
         except (errors.DaqError, DeviceError) as exc:
             # Leave it as it was: disarmed, the AI/AO tasks running (the vent must go out).
@@ -407,9 +476,11 @@ class NidaqmxDevice(Device):
         self._counts['late_samples'] += 1
         self._late_in_row += 1
         if self._late_in_row >= MAX_LATE_IN_ROW:
-            raise DeviceError(f'device nidaqmx: {self._late_in_row} sample clocks missed in '
-                              f'a row ({exc.error_code}): the host cannot keep '
-                              f'{self.rate_hz:g} Hz') from exc
+            raise DeviceError(
+                f'device nidaqmx: {self._late_in_row} sample clocks missed in '
+                f'a row ({exc.error_code}): the host cannot keep '
+                f'{self.rate_hz:g} Hz'
+            ) from exc
 
     def write_outputs(self, outputs_v):
         """Write all six AO channels in one driver call; reset the watchdog every kick_s."""
@@ -418,8 +489,9 @@ class NidaqmxDevice(Device):
         values = [float(v) for v in outputs_v]
         lo, hi = self.ao_range_v
         if len(values) != 6 or not all(lo <= v <= hi for v in values):
-            raise DeviceError(f'device nidaqmx: refusing outputs {values!r} outside '
-                              f'{lo:g}..{hi:g} V')
+            raise DeviceError(
+                f'device nidaqmx: refusing outputs {values!r} outside {lo:g}..{hi:g} V'
+            )
         vent = not any(values)
         self._ao_buf[:] = values
         errors = self._nidaqmx.errors
@@ -461,8 +533,10 @@ class NidaqmxDevice(Device):
 
     def _why(self, what, exc):
         if exc.error_code in TIMEOUT_CODES:
-            return (f'device nidaqmx: {what} timed out after {self.io_timeout_s * 1e3:g} ms '
-                    f'({exc.error_code})')
+            return (
+                f'device nidaqmx: {what} timed out after {self.io_timeout_s * 1e3:g} ms '
+                f'({exc.error_code})'
+            )
         return f'device nidaqmx: {what} failed ({exc})'
 
     def _note_expiry(self):
@@ -481,8 +555,7 @@ class NidaqmxDevice(Device):
         try:
             self._clear_expiry('reported to the bridge')
         except self._nidaqmx.errors.DaqError as exc:
-            raise DeviceError(f'device nidaqmx: cannot clear the watchdog expiry ({exc})') \
-                from exc
+            raise DeviceError(f'device nidaqmx: cannot clear the watchdog expiry ({exc})') from exc
         return True
 
     def _clear_expiry(self, why):
@@ -495,16 +568,17 @@ class NidaqmxDevice(Device):
                 still = dog.expired
             except self._nidaqmx.errors.DaqError as exc:
                 still = True
-                _log.warning('nidaqmx: clearing the watchdog expiry on %s failed: %s',
-                             host, exc)
+                _log.warning('nidaqmx: clearing the watchdog expiry on %s failed: %s', host, exc)
             if still:
                 self._reset_and_reopen(host, why)
                 return
 
     def _reset_and_reopen(self, host, why):
         """Reset the chassis (the only way some devices leave an expiry) and rebuild."""
-        self.last_recovery = (f'{host}: the watchdog expiry did not clear ({why}); '
-                              'device reset and every task made again')
+        self.last_recovery = (
+            f'{host}: the watchdog expiry did not clear ({why}); '
+            'device reset and every task made again'
+        )
         _log.warning('nidaqmx: %s', self.last_recovery)
         self._counts['device_resets'] += 1
         armed = self.armed
@@ -519,10 +593,15 @@ class NidaqmxDevice(Device):
 
     def stats(self):
         """Watchdog state and counters, and the timing of each task."""
-        out = {'hardware_watchdog': self.hardware_watchdog, 'watchdog_armed': self.armed,
-               'watchdog_s': self.watchdog_s, 'watchdog_kick_s': self.kick_s,
-               'ai_timing': self.timing['ai'], 'ao_timing': self.timing['ao'],
-               'watchdog_hosts': ','.join(host for host, _, _ in self._dogs)}
+        out = {
+            'hardware_watchdog': self.hardware_watchdog,
+            'watchdog_armed': self.armed,
+            'watchdog_s': self.watchdog_s,
+            'watchdog_kick_s': self.kick_s,
+            'ai_timing': self.timing['ai'],
+            'ao_timing': self.timing['ao'],
+            'watchdog_hosts': ','.join(host for host, _, _ in self._dogs),
+        }
         out.update(self._counts)
         if self.last_recovery:
             out['last_recovery'] = self.last_recovery

@@ -26,17 +26,16 @@ MAX_FRAME_BYTES = 96
 MAX_FIELD = 999999
 
 # Status bits in A and K frames.
-STATUS_DEVICE_WATCHDOG = 0x1   # the device vented on its own watchdog since the last report
-STATUS_ADC_FAULT = 0x2         # the ADC failed a self-check: readings are invalid
-STATUS_OUTPUT_FAULT = 0x4      # an output stage failed a self-check
+STATUS_DEVICE_WATCHDOG = 0x1  # the device vented on its own watchdog since the last report
+STATUS_ADC_FAULT = 0x2  # the ADC failed a self-check: readings are invalid
+STATUS_OUTPUT_FAULT = 0x4  # an output stage failed a self-check
 STATUS_FAULTS = STATUS_ADC_FAULT | STATUS_OUTPUT_FAULT
 
 # Reason codes of N frames.
 NAK_REASONS = {1: 'wrong number of fields', 2: 'output out of range', 3: 'unknown frame kind'}
 
 # Number of fields per frame kind (what decode enforces).
-FIELDS = {'H': 0, 'R': 0, 'W': 6,
-          'I': 6, 'A': 3, 'K': 1, 'N': 1}
+FIELDS = {'H': 0, 'R': 0, 'W': 6, 'I': 6, 'A': 3, 'K': 1, 'N': 1}
 
 _FIELD = re.compile(rb'[0-9]{1,6}\Z')
 _KIND = re.compile(rb'[A-Z]\Z')

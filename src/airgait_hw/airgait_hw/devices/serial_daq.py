@@ -40,16 +40,21 @@ class SerialDaq(Device):
         Longest wait for the hello reply when opening, s.
     """
 
-    def __init__(self, port='/dev/ttyACM0', baudrate=921600, timeout_s=0.005, max_errors=3,
-                 open_timeout_s=0.5):
+    def __init__(
+        self,
+        port='/dev/ttyACM0',
+        baudrate=921600,
+        timeout_s=0.005,
+        max_errors=3,
+        open_timeout_s=0.5,
+    ):
         self.port = str(port)
         self.baudrate = int(baudrate)
         self.timeout_s = float(timeout_s)
         self.max_errors = int(max_errors)
         self.open_timeout_s = float(open_timeout_s)
         if not (self.timeout_s > 0.0 and self.max_errors >= 1 and self.open_timeout_s > 0.0):
-            raise ValueError('serial: timeout_s and open_timeout_s must be > 0, '
-                             'max_errors >= 1')
+            raise ValueError('serial: timeout_s and open_timeout_s must be > 0, max_errors >= 1')
         self.description = f'serial {self.port} (AIRGAIT DAQ protocol {protocol.PROTOCOL_VERSION})'
         self.max_output_v = None
         self.device_watchdog_ms = None
@@ -58,9 +63,18 @@ class SerialDaq(Device):
         self._seq = 0
         self._failures_in_row = 0
         self._watchdog_seen = False
-        self._counts = dict.fromkeys(('frames_sent', 'replies_ok', 'replies_corrupt',
-                                      'replies_stale', 'exchanges_lost',
-                                      'device_watchdog_vents', 'write_timeouts'), 0)
+        self._counts = dict.fromkeys(
+            (
+                'frames_sent',
+                'replies_ok',
+                'replies_corrupt',
+                'replies_stale',
+                'exchanges_lost',
+                'device_watchdog_vents',
+                'write_timeouts',
+            ),
+            0,
+        )
 
     # -- Device interface --------------------------------------------------------------
 
@@ -69,14 +83,19 @@ class SerialDaq(Device):
         try:
             import serial
         except ImportError as exc:
-            raise DeviceError('device serial: pyserial is not installed (pip install '
-                              'pyserial)') from exc
+            raise DeviceError(
+                'device serial: pyserial is not installed (pip install pyserial)'
+            ) from exc
         self.close()
         try:
             # exclusive: a second process (e.g. hw_calibrate) must not share it.
-            self._ser = serial.Serial(self.port, self.baudrate, timeout=0,
-                                      write_timeout=max(self.timeout_s, 0.05),
-                                      exclusive=True)
+            self._ser = serial.Serial(
+                self.port,
+                self.baudrate,
+                timeout=0,
+                write_timeout=max(self.timeout_s, 0.05),
+                exclusive=True,
+            )
         except (serial.SerialException, OSError, ValueError) as exc:
             raise DeviceError(f'serial {self.port}: cannot open ({exc})') from exc
         try:
@@ -86,22 +105,31 @@ class SerialDaq(Device):
             reply = None
             deadline = time.monotonic() + self.open_timeout_s
             while reply is None and time.monotonic() < deadline:
-                reply = self._exchange('H', (), 'I', count_loss=False,
-                                       timeout_s=min(0.1, self.open_timeout_s))
+                reply = self._exchange(
+                    'H', (), 'I', count_loss=False, timeout_s=min(0.1, self.open_timeout_s)
+                )
             if reply is None:
-                raise DeviceError(f'serial {self.port}: no AIRGAIT DAQ answered the hello '
-                                  f'within {self.open_timeout_s:g} s (wrong port, or the '
-                                  'firmware is not running?)')
+                raise DeviceError(
+                    f'serial {self.port}: no AIRGAIT DAQ answered the hello '
+                    f'within {self.open_timeout_s:g} s (wrong port, or the '
+                    'firmware is not running?)'
+                )
             version, n_adc, n_out, out_max_mv, adc_max_mv, watchdog_ms = reply
             if version != protocol.PROTOCOL_VERSION:
-                raise DeviceError(f'serial {self.port}: DAQ speaks protocol {version}, '
-                                  f'this host speaks {protocol.PROTOCOL_VERSION}')
+                raise DeviceError(
+                    f'serial {self.port}: DAQ speaks protocol {version}, '
+                    f'this host speaks {protocol.PROTOCOL_VERSION}'
+                )
             if (n_adc, n_out) != (2, 6):
-                raise DeviceError(f'serial {self.port}: DAQ has {n_adc} ADC and {n_out} '
-                                  'output channels, need 2 and 6')
+                raise DeviceError(
+                    f'serial {self.port}: DAQ has {n_adc} ADC and {n_out} '
+                    'output channels, need 2 and 6'
+                )
             if not 0 < watchdog_ms <= MAX_DEVICE_WATCHDOG_MS:
-                raise DeviceError(f'serial {self.port}: DAQ watchdog is {watchdog_ms} ms; '
-                                  f'need 1..{MAX_DEVICE_WATCHDOG_MS} ms (0 = disabled)')
+                raise DeviceError(
+                    f'serial {self.port}: DAQ watchdog is {watchdog_ms} ms; '
+                    f'need 1..{MAX_DEVICE_WATCHDOG_MS} ms (0 = disabled)'
+                )
             if out_max_mv <= 0 or adc_max_mv <= 0:
                 raise DeviceError(f'serial {self.port}: DAQ reports no output or ADC range')
             self.max_output_v = out_max_mv / 1000.0
@@ -134,8 +162,10 @@ class SerialDaq(Device):
                 raise DeviceError(f'serial {self.port}: refusing non-finite output {v!r}')
             mv = round(v * 1000.0)
             if not 0 <= mv <= limit_mv:
-                raise DeviceError(f'serial {self.port}: refusing output {v:g} V outside '
-                                  f'0..{limit_mv / 1000.0:g} V')
+                raise DeviceError(
+                    f'serial {self.port}: refusing output {v:g} V outside '
+                    f'0..{limit_mv / 1000.0:g} V'
+                )
             fields.append(mv)
         reply = self._exchange('W', fields, 'K')
         if reply is None:
@@ -201,8 +231,10 @@ class SerialDaq(Device):
                 continue
             if got == 'N':
                 code = got_fields[0]
-                raise DeviceError(f'serial {self.port}: DAQ refused {kind} frame '
-                                  f'({protocol.NAK_REASONS.get(code, f"code {code}")})')
+                raise DeviceError(
+                    f'serial {self.port}: DAQ refused {kind} frame '
+                    f'({protocol.NAK_REASONS.get(code, f"code {code}")})'
+                )
             if got != expect:
                 self._counts['replies_corrupt'] += 1
                 why = f'unexpected {got} reply'
@@ -214,12 +246,15 @@ class SerialDaq(Device):
             self._counts['exchanges_lost'] += 1
             self._failures_in_row += 1
             if self._failures_in_row >= self.max_errors:
-                raise DeviceError(f'serial {self.port}: {self._failures_in_row} exchanges in '
-                                  f'a row without a valid reply (last: {why} to {kind})')
+                raise DeviceError(
+                    f'serial {self.port}: {self._failures_in_row} exchanges in '
+                    f'a row without a valid reply (last: {why} to {kind})'
+                )
         return None
 
     def _send(self, frame):
         import serial
+
         try:
             self._ser.write(frame)
         except serial.SerialTimeoutException:
@@ -234,11 +269,12 @@ class SerialDaq(Device):
     def _readline(self, deadline):
         """Next complete line before ``deadline`` (monotonic s), or ``None``."""
         import serial
+
         while True:
             end = self._buf.find(b'\n')
             if end >= 0:
-                line = bytes(self._buf[:end + 1])
-                del self._buf[:end + 1]
+                line = bytes(self._buf[: end + 1])
+                del self._buf[: end + 1]
                 return line
             if len(self._buf) > 4 * protocol.MAX_FRAME_BYTES:
                 # Noise without newlines: drop it rather than grow without bound.
@@ -257,4 +293,3 @@ class SerialDaq(Device):
             except (serial.SerialException, OSError, ValueError) as exc:
                 raise DeviceError(f'serial {self.port}: disconnected ({exc})') from exc
             self._buf.extend(chunk)
-

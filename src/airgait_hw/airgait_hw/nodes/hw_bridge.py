@@ -58,6 +58,7 @@ FINALIZED_LINGER_S = 0.5
 
 def _transition(method):
     """Log what a transition callback raised (rclpy would turn it into a silent ERROR)."""
+
     def wrapper(self, state):
         try:
             return method(self, state)
@@ -65,6 +66,7 @@ def _transition(method):
             self.last_error = f'{type(exc).__name__}: {exc}'
             self.get_logger().error(f'{method.__name__} failed: {self.last_error}')
             return ERROR
+
     wrapper.__name__ = method.__name__
     wrapper.__doc__ = method.__doc__
     return wrapper
@@ -77,8 +79,12 @@ class HwBridgeNode(LifecycleNode):
         super().__init__(node_name, namespace=namespace, **kwargs)
         try:
             self._declare()
-        except (InvalidParameterValueException, InvalidParameterTypeException,
-                ValueError, ConfigError) as exc:
+        except (
+            InvalidParameterValueException,
+            InvalidParameterTypeException,
+            ValueError,
+            ConfigError,
+        ) as exc:
             super().destroy_node()
             raise StartupError(node_name, str(exc)) from exc
         self.parameter_changes = ParameterChangeCount(self)
@@ -102,27 +108,29 @@ class HwBridgeNode(LifecycleNode):
         self._io_stop = threading.Event()
         self._last_reading = None
         self._written = None
-        self._counts = dict.fromkeys(('cycles', 'missed_samples', 'unconfirmed_writes',
-                                      'overruns'), 0)
+        self._counts = dict.fromkeys(
+            ('cycles', 'missed_samples', 'unconfirmed_writes', 'overruns'), 0
+        )
         self._rate_mark = (time.monotonic(), 0)
         self._loop_rate_hz = None
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         # Created here, not in configure, so the topic contract is visible from the start;
         # the lifecycle publisher stays silent and commands are dropped unless active.
         self._pub = self.create_lifecycle_publisher(JointState, 'joint_states', SENSOR_QOS)
-        self._cmd_sub = self.create_subscription(MusclePressures, 'pressure_command',
-                                                 self._on_command,
-                                 COMMAND_QOS)
+        self._cmd_sub = self.create_subscription(
+            MusclePressures, 'pressure_command', self._on_command, COMMAND_QOS
+        )
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_service(Trigger, '~/reset_estop', self._on_reset)
         self.create_service(Trigger, '~/estop', self._on_estop)
         # One commander (docs/safety.md, H4): the publisher of pressure_command that first
         # commanded owns the regulators; while any other publishes, nothing is driven.
-        self._commander = None        # (node name, endpoint gid) of the claimed publisher
-        self._others = ()             # the other publishers now on the topic
+        self._commander = None  # (node name, endpoint gid) of the claimed publisher
+        self._others = ()  # the other publishers now on the topic
         self.create_timer(COMMANDER_CHECK_S, self._check_commanders, clock=self._steady)
-        self.create_timer(1.0 / self.diagnostics_rate_hz, self.publish_diagnostics,
-                          clock=self._steady)
+        self.create_timer(
+            1.0 / self.diagnostics_rate_hz, self.publish_diagnostics, clock=self._steady
+        )
 
     def _guard_change_state_service(self):
         # rclpy's change_state service raises RCLError out of the executor for a transition
@@ -139,7 +147,8 @@ class HwBridgeNode(LifecycleNode):
             except RCLError as exc:
                 self.get_logger().warning(
                     f'refused transition {request.transition.id} '
-                    f'{request.transition.label!r} from {self._state}: {exc}')
+                    f'{request.transition.label!r} from {self._state}: {exc}'
+                )
                 response.success = False
                 return response
 
@@ -165,15 +174,21 @@ class HwBridgeNode(LifecycleNode):
     def _device_options(self):
         v = self.params.values
         if self.backend == 'serial':
-            return {'port': v['serial_port'], 'baudrate': v['serial_baud'],
-                    'timeout_s': v['serial_timeout_s'], 'max_errors': v['serial_max_errors']}
+            return {
+                'port': v['serial_port'],
+                'baudrate': v['serial_baud'],
+                'timeout_s': v['serial_timeout_s'],
+                'max_errors': v['serial_max_errors'],
+            }
         if self.backend == 'nidaqmx':
-            return {'ai_channels': v['nidaqmx_ai_channels'],
-                    'ao_channels': v['nidaqmx_ao_channels'],
-                    'ai_terminal': v['nidaqmx_ai_terminal'],
-                    'watchdog_s': v['nidaqmx_watchdog_s'],
-                    'require_watchdog': v['nidaqmx_require_watchdog'],
-                    'rate_hz': self.rate_hz}
+            return {
+                'ai_channels': v['nidaqmx_ai_channels'],
+                'ao_channels': v['nidaqmx_ao_channels'],
+                'ai_terminal': v['nidaqmx_ai_terminal'],
+                'watchdog_s': v['nidaqmx_watchdog_s'],
+                'require_watchdog': v['nidaqmx_require_watchdog'],
+                'rate_hz': self.rate_hz,
+            }
         return {}
 
     # -- lifecycle -------------------------------------------------------------------------
@@ -198,21 +213,25 @@ class HwBridgeNode(LifecycleNode):
             cal = Calibration.load(path)
             sensors = self.safety.interlock(cal.rail_low_v, cal.rail_high_v)
             if cal.nominal and self.backend != 'fake' and not self.allow_nominal_calibration:
-                raise ConfigError(f'{path} is a nominal calibration, not one recorded on this '
-                                  'orthosis: record one (python -m '
-                                  'airgait_hw.record_calibration) and set calibration_file, '
-                                  'or set allow_nominal_calibration for '
-                                  'a bench test without a patient')
+                raise ConfigError(
+                    f'{path} is a nominal calibration, not one recorded on this '
+                    'orthosis: record one (python -m '
+                    'airgait_hw.record_calibration) and set calibration_file, '
+                    'or set allow_nominal_calibration for '
+                    'a bench test without a patient'
+                )
             device = self._injected_device
             if device is None:
                 device = make_device(self.backend, **self._device_options())
             with self._device_lock:
                 device.open()
                 try:
-                    cal.check_against(max_pressure_pa=self.max_pressure_pa,
-                                      safe_pressure_pa=self.safe_pressure_pa,
-                                      soft_limits_rad=self.soft_limits_rad,
-                                      max_output_v=device.max_output_v)
+                    cal.check_against(
+                        max_pressure_pa=self.max_pressure_pa,
+                        safe_pressure_pa=self.safe_pressure_pa,
+                        soft_limits_rad=self.soft_limits_rad,
+                        max_output_v=device.max_output_v,
+                    )
                     self.device, self.calibration, self.sensors = device, cal, sensors
                     self._device_failed = None
                     if not self._vent('configure'):
@@ -228,15 +247,18 @@ class HwBridgeNode(LifecycleNode):
         self._state = 'inactive'
         self.get_logger().info(
             f'configured: {self.device.description}, calibration {cal.source}, '
-            f'max {self.max_pressure_pa:g} Pa, watchdog {self.guard.timeout_s * 1e3:g} ms')
+            f'max {self.max_pressure_pa:g} Pa, watchdog {self.guard.timeout_s * 1e3:g} ms'
+        )
         return SUCCESS
 
     @_transition
     def on_activate(self, state):
         """Start the I/O loop; commands are forwarded from now on."""
         if self._device_failed is not None:
-            self.last_error = (f'device failed ({self._device_failed}): reset the e-stop '
-                               '(~/reset_estop) or clean up and configure again')
+            self.last_error = (
+                f'device failed ({self._device_failed}): reset the e-stop '
+                '(~/reset_estop) or clean up and configure again'
+            )
             self.get_logger().error(f'activate refused: {self.last_error}')
             return FAILURE
         result = super().on_activate(state)
@@ -336,8 +358,9 @@ class HwBridgeNode(LifecycleNode):
             vented = self._vent(why)
             device.close()
             self.device = None
-        self.get_logger().info(f'{why}: device closed, '
-                               f'{"vented" if vented else "VENT NOT CONFIRMED"}')
+        self.get_logger().info(
+            f'{why}: device closed, {"vented" if vented else "VENT NOT CONFIRMED"}'
+        )
 
     # -- the I/O loop ------------------------------------------------------------------------
 
@@ -345,8 +368,7 @@ class HwBridgeNode(LifecycleNode):
         self._io_stop.clear()
         self._rate_mark = (time.monotonic(), self._counts['cycles'])
         self._loop_rate_hz = None
-        self._io_thread = threading.Thread(target=self._io_main, name='hw_bridge_io',
-                                           daemon=True)
+        self._io_thread = threading.Thread(target=self._io_main, name='hw_bridge_io', daemon=True)
         self._io_thread.start()
 
     def _stop_io(self):
@@ -374,8 +396,9 @@ class HwBridgeNode(LifecycleNode):
                         deadline = time.monotonic()
         except Exception as exc:  # noqa: BLE001 - any failure here: vent, then exit
             frame = traceback.extract_tb(exc.__traceback__)[-1]
-            error = (f'{type(exc).__name__}: {exc} '
-                     f'({os.path.basename(frame.filename)}:{frame.lineno})')
+            error = (
+                f'{type(exc).__name__}: {exc} ({os.path.basename(frame.filename)}:{frame.lineno})'
+            )
             self._active = False
             self.get_logger().fatal(f'I/O loop failed: {error}; venting and exiting')
             self._vent('I/O loop failure')
@@ -398,8 +421,10 @@ class HwBridgeNode(LifecycleNode):
                 else:
                     self._on_reading(volts, now)
                 if self.device.watchdog_expired():
-                    self._latch('device watchdog expired: the link was silent for the '
-                                "device's watchdog period (host stall or lost frames)")
+                    self._latch(
+                        'device watchdog expired: the link was silent for the '
+                        "device's watchdog period (host stall or lost frames)"
+                    )
                 with self._lock:
                     setpoints = self.guard.update(now)
                 self._drive(setpoints)
@@ -428,8 +453,9 @@ class HwBridgeNode(LifecycleNode):
             first = self.guard.estop_reason is None
             self.guard.latch_estop(reason)
         if first:
-            self.get_logger().error(f'EMERGENCY STOP: {reason}; regulators vented until '
-                                    '~/reset_estop')
+            self.get_logger().error(
+                f'EMERGENCY STOP: {reason}; regulators vented until ~/reset_estop'
+            )
 
     def _drive(self, setpoints):
         """Write set-points (Pa); the one path to the regulators, vent-only unless active."""
@@ -457,7 +483,8 @@ class HwBridgeNode(LifecycleNode):
                 except DeviceError as exc:
                     self.get_logger().error(
                         f'could not vent ({why}): {exc}; the DAQ vents on its own watchdog '
-                        'once frames stop')
+                        'once frames stop'
+                    )
                     return False
         self.get_logger().error(f'vent ({why}) not confirmed after {VENT_ATTEMPTS} attempts')
         return False
@@ -468,8 +495,10 @@ class HwBridgeNode(LifecycleNode):
             self._device_failed = str(exc)
             self.guard.latch_estop(f'device error: {exc}')
         if first:
-            self.get_logger().error(f'device failed: {exc}; EMERGENCY STOP latched, venting '
-                                    '(~/reset_estop once the device is back)')
+            self.get_logger().error(
+                f'device failed: {exc}; EMERGENCY STOP latched, venting '
+                '(~/reset_estop once the device is back)'
+            )
         self._vent('device error')
 
     # -- commands and services -------------------------------------------------------------
@@ -477,31 +506,37 @@ class HwBridgeNode(LifecycleNode):
     def _command_publishers(self):
         """``(node name, endpoint gid)`` of every publisher of ``pressure_command`` now."""
         infos = self.get_publishers_info_by_topic(self._cmd_sub.topic_name)
-        return [(f'{i.node_namespace.rstrip("/")}/{i.node_name}', bytes(i.endpoint_gid))
-                for i in infos]
+        return [
+            (f'{i.node_namespace.rstrip("/")}/{i.node_name}', bytes(i.endpoint_gid)) for i in infos
+        ]
 
     def _check_commanders(self):
         """Claim the sole publisher; refuse everything while a second one publishes."""
         pubs = self._command_publishers()
         claimed = self._commander
         if claimed is not None and claimed not in pubs:
-            self.get_logger().warning(f'commander {claimed[0]} left pressure_command; the '
-                                      'next sole publisher may claim it')
+            self.get_logger().warning(
+                f'commander {claimed[0]} left pressure_command; the '
+                'next sole publisher may claim it'
+            )
             claimed = self._commander = None
         if claimed is None and len(pubs) == 1:
             claimed = self._commander = pubs[0]
-            self.get_logger().info(f'commander: {claimed[0]} (the only publisher of '
-                                   'pressure_command)')
+            self.get_logger().info(
+                f'commander: {claimed[0]} (the only publisher of pressure_command)'
+            )
         others = tuple(sorted(name for name, gid in pubs if (name, gid) != claimed))
         if others != self._others:
             if others:
                 self.get_logger().error(
                     f'pressure_command has other publishers ({", ".join(others)}) besides '
                     f'the commander {claimed[0] if claimed else "(none yet)"}: every command '
-                    'is refused until only one publisher remains')
+                    'is refused until only one publisher remains'
+                )
             elif self._others:
-                self.get_logger().warning('pressure_command has one publisher again: '
-                                          'commands accepted')
+                self.get_logger().warning(
+                    'pressure_command has one publisher again: commands accepted'
+                )
             self._others = others
 
     def _on_command(self, msg):
@@ -512,8 +547,10 @@ class HwBridgeNode(LifecycleNode):
         # the guard hold, then ramp to safe. The count is checked per message as well,
         # so a publisher the periodic check has not seen yet is caught at its first one.
         if self._others or self.count_publishers(self._cmd_sub.topic_name) > 1:
-            problem = (f'pressure_command has {self.count_publishers(self._cmd_sub.topic_name)}'
-                       ' publishers: one commander only')
+            problem = (
+                f'pressure_command has {self.count_publishers(self._cmd_sub.topic_name)}'
+                ' publishers: one commander only'
+            )
         with self._lock:
             if problem is not None:
                 problem = self.guard.reject(problem)
@@ -568,13 +605,15 @@ class HwBridgeNode(LifecycleNode):
             if volts is None:
                 return False, 'not reset: no reading from the device'
             problem = self.sensors.check_volts(volts) or self.sensors.check(
-                volts, self.calibration.angles(volts))
+                volts, self.calibration.angles(volts)
+            )
             if problem:
                 return False, f'not reset: {problem}; bring the leg within limits first'
             with self._lock:
                 self.guard.reset_estop()
-        self.get_logger().warning(f'emergency stop reset (was: {reason}); nothing moves '
-                                  'before a new command')
+        self.get_logger().warning(
+            f'emergency stop reset (was: {reason}); nothing moves before a new command'
+        )
         return True, f'emergency stop cleared (was: {reason}); waiting for commands'
 
     # -- diagnostics -------------------------------------------------------------------------
@@ -607,29 +646,48 @@ class HwBridgeNode(LifecycleNode):
         status.name = f'{self.get_fully_qualified_name()}: orthosis'
         status.hardware_id = device.description if device is not None else self.backend
         if self.fatal_error is not None:
-            status.level, status.message = DiagnosticStatus.ERROR, (
-                f'I/O loop failed: {self.fatal_error}; vented, exiting')
+            status.level, status.message = (
+                DiagnosticStatus.ERROR,
+                (f'I/O loop failed: {self.fatal_error}; vented, exiting'),
+            )
         elif estop is not None:
-            status.level, status.message = DiagnosticStatus.ERROR, (
-                f'EMERGENCY STOP latched: {estop}; vented until ~/reset_estop')
+            status.level, status.message = (
+                DiagnosticStatus.ERROR,
+                (f'EMERGENCY STOP latched: {estop}; vented until ~/reset_estop'),
+            )
         elif self._others and self._state == 'active':
-            status.level, status.message = DiagnosticStatus.ERROR, (
-                f'active, refusing commands: pressure_command has other publishers '
-                f'({", ".join(self._others)}); commander '
-                f'{self._commander[0] if self._commander else "(none)"}')
+            status.level, status.message = (
+                DiagnosticStatus.ERROR,
+                (
+                    f'active, refusing commands: pressure_command has other publishers '
+                    f'({", ".join(self._others)}); commander '
+                    f'{self._commander[0] if self._commander else "(none)"}'
+                ),
+            )
         elif self._state != 'active':
-            status.level, status.message = DiagnosticStatus.OK, (
-                f'{self._state}: not commanding, regulators vented')
+            status.level, status.message = (
+                DiagnosticStatus.OK,
+                (f'{self._state}: not commanding, regulators vented'),
+            )
         elif ramping:
-            status.level, status.message = DiagnosticStatus.WARN, (
-                f'active, commands lost for {age} s: ramping to safe')
+            status.level, status.message = (
+                DiagnosticStatus.WARN,
+                (f'active, commands lost for {age} s: ramping to safe'),
+            )
         elif vented:
-            status.level, status.message = DiagnosticStatus.WARN, (
-                f'active, watchdog vented: no valid command for {age} s'
-                if last_valid is not None else 'active, vented: waiting for commands')
+            status.level, status.message = (
+                DiagnosticStatus.WARN,
+                (
+                    f'active, watchdog vented: no valid command for {age} s'
+                    if last_valid is not None
+                    else 'active, vented: waiting for commands'
+                ),
+            )
         elif self._loop_rate_hz is not None and self._loop_rate_hz < 0.9 * self.rate_hz:
-            status.level, status.message = DiagnosticStatus.WARN, (
-                f'active, commanding, loop at {self._loop_rate_hz:.0f} of {self.rate_hz:g} Hz')
+            status.level, status.message = (
+                DiagnosticStatus.WARN,
+                (f'active, commanding, loop at {self._loop_rate_hz:.0f} of {self.rate_hz:g} Hz'),
+            )
         else:
             status.level, status.message = DiagnosticStatus.OK, 'active, commanding'
         reading = self._last_reading
@@ -637,16 +695,19 @@ class HwBridgeNode(LifecycleNode):
             'lifecycle_state': self._state,
             'device': self.backend,
             'device_state': device_state,
-            'loop_rate_hz': ('not running' if self._loop_rate_hz is None
-                             else f'{self._loop_rate_hz:.1f}'),
+            'loop_rate_hz': (
+                'not running' if self._loop_rate_hz is None else f'{self._loop_rate_hz:.1f}'
+            ),
             'nominal_rate_hz': f'{self.rate_hz:g}',
             'loop_overruns': self._counts['overruns'],
             'missed_samples': self._counts['missed_samples'],
             'unconfirmed_writes': self._counts['unconfirmed_writes'],
             # The command watchdog only runs while active; otherwise say why it is off.
-            'watchdog': (('ramping to safe' if ramping else 'vented' if vented
-                          else 'commanding') if self._state == 'active'
-                         else f'off ({self._state}, regulators vented)'),
+            'watchdog': (
+                ('ramping to safe' if ramping else 'vented' if vented else 'commanding')
+                if self._state == 'active'
+                else f'off ({self._state}, regulators vented)'
+            ),
             'command_loss_ramp_pa_per_s': f'{g.loss_ramp:g}',
             'watchdog_timeout_s': f'{g.timeout_s:g}',
             'last_command_age_s': age,
@@ -689,14 +750,14 @@ def spin_bridge(node, executor, stop):
     vented and closed, the process has nothing left to do and exits with status 0.
     """
     finalized_at = None
-    while not stop.is_set() and rclpy.ok(context=executor.context) and \
-            node.fatal_error is None:
+    while not stop.is_set() and rclpy.ok(context=executor.context) and node.fatal_error is None:
         executor.spin_once(timeout_sec=0.02)
         if node.state == 'finalized':
             if finalized_at is None:
                 finalized_at = time.monotonic()
-                node.get_logger().info('finalized (lifecycle shutdown): vented, device '
-                                       'closed; exiting')
+                node.get_logger().info(
+                    'finalized (lifecycle shutdown): vented, device closed; exiting'
+                )
             # Spin on briefly so the change_state reply reaches the caller (a reply
             # written just before the process ends can be lost with its participant).
             elif time.monotonic() - finalized_at > FINALIZED_LINGER_S:

@@ -56,10 +56,15 @@ class SimPlantNode(Node):
         sim_cfg = read_yaml(resolve_config(sim_path, 'sim_plant_model.yaml'))
         subject = None
         if v['subject']:
-            subject = subject_named(resolve_config(v['subjects_config'], 'subjects.yaml'),
-                                    v['subject'])
-        self.plant = LegPlant.from_config(plant_model(model_cfg, subject), sim_cfg,
-                                          seed=None if seed < 0 else seed, subject=subject)
+            subject = subject_named(
+                resolve_config(v['subjects_config'], 'subjects.yaml'), v['subject']
+            )
+        self.plant = LegPlant.from_config(
+            plant_model(model_cfg, subject),
+            sim_cfg,
+            seed=None if seed < 0 else seed,
+            subject=subject,
+        )
         self.plant.reset(q0=q0)
         # The rules hw_bridge applies, from the same file and at the same rate semantics.
         try:
@@ -72,13 +77,15 @@ class SimPlantNode(Node):
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._pub = self.create_publisher(JointState, 'joint_states', SENSOR_QOS)
         self._true_pub = self.create_publisher(JointState, 'sim/true_joint_states', SENSOR_QOS)
-        self.create_subscription(MusclePressures, 'pressure_command', self._on_command,
-                                 COMMAND_QOS)
+        self.create_subscription(
+            MusclePressures, 'pressure_command', self._on_command, COMMAND_QOS
+        )
         if subject is not None:
             # The subject's effort follows the gait phase and the treadmill's belt the
             # gait speed, both of the reference (the belt speed an operator sets to it).
-            self.create_subscription(GaitReference, 'gait_reference', self._on_reference,
-                                     COMMAND_QOS)
+            self.create_subscription(
+                GaitReference, 'gait_reference', self._on_reference, COMMAND_QOS
+            )
         # The clock every guard decision uses; a test replaces it to replay a stream.
         self._now = time.monotonic
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
@@ -98,14 +105,17 @@ class SimPlantNode(Node):
         self._timer = self.create_timer(1.0 / rate, self._tick, clock=self._steady)
         self.create_timer(1.0 / diag_rate, self.publish_diagnostics, clock=self._steady)
         who = f', subject {v["subject"]}' if subject is not None else ''
-        self.get_logger().info(f'simulated leg{who}, dt {self.plant.dt * 1e3:g} ms, '
-                               f'{self.plant.method}, publishing at {rate:g} Hz')
+        self.get_logger().info(
+            f'simulated leg{who}, dt {self.plant.dt * 1e3:g} ms, '
+            f'{self.plant.method}, publishing at {rate:g} Hz'
+        )
 
     def _on_reference(self, msg):
-        if not (math.isfinite(msg.phase) and math.isfinite(msg.period_s) and
-                msg.period_s > 0.0):
-            self.get_logger().warning(f'gait_reference ignored: phase {msg.phase!r}, period '
-                                      f'{msg.period_s!r} s', throttle_duration_sec=1.0)
+        if not (math.isfinite(msg.phase) and math.isfinite(msg.period_s) and msg.period_s > 0.0):
+            self.get_logger().warning(
+                f'gait_reference ignored: phase {msg.phase!r}, period {msg.period_s!r} s',
+                throttle_duration_sec=1.0,
+            )
             return
         self.plant.subject.set_gait(self.plant.t, msg.phase, msg.period_s)
 
@@ -141,8 +151,9 @@ class SimPlantNode(Node):
         q_meas = self.plant.measured_angles()
         problem = self.safety.check_reading((float(q_meas[0]), float(q_meas[1])))
         if problem and self.guard.estop_reason == problem:
-            self.get_logger().error(f'EMERGENCY STOP: {problem}; vented',
-                                    throttle_duration_sec=5.0)
+            self.get_logger().error(
+                f'EMERGENCY STOP: {problem}; vented', throttle_duration_sec=5.0
+            )
         msg = JointState()
         msg.header.stamp = stamp
         msg.name = ['hip', 'knee']
@@ -181,8 +192,9 @@ class SimPlantNode(Node):
             return response
         self.guard.reset_estop()
         self._estop_vented_at = None
-        self.get_logger().warning(f'emergency stop reset (was: {reason}); nothing moves '
-                                  'before a new command')
+        self.get_logger().warning(
+            f'emergency stop reset (was: {reason}); nothing moves before a new command'
+        )
         response.success = True
         response.message = f'emergency stop cleared (was: {reason}); waiting for commands'
         return response
@@ -204,18 +216,26 @@ class SimPlantNode(Node):
         if self._failed:
             status.level, status.message = DiagnosticStatus.ERROR, 'plant diverged, stopped'
         elif estop is not None:
-            status.level, status.message = DiagnosticStatus.ERROR, (
-                f'EMERGENCY STOP latched: {estop}; vented until ~/reset_estop')
+            status.level, status.message = (
+                DiagnosticStatus.ERROR,
+                (f'EMERGENCY STOP latched: {estop}; vented until ~/reset_estop'),
+            )
         elif g.vented:
-            status.level, status.message = DiagnosticStatus.WARN, (
-                'vented: waiting for commands' if last_valid is None
-                else f'watchdog vented: no valid command for {age} s')
+            status.level, status.message = (
+                DiagnosticStatus.WARN,
+                (
+                    'vented: waiting for commands'
+                    if last_valid is None
+                    else f'watchdog vented: no valid command for {age} s'
+                ),
+            )
         else:
             status.level, status.message = DiagnosticStatus.OK, 'commanding'
         values = {
             'lifecycle_state': 'unmanaged (simulation)',
-            'loop_rate_hz': ('not running' if self._loop_rate_hz is None
-                             else f'{self._loop_rate_hz:.1f}'),
+            'loop_rate_hz': (
+                'not running' if self._loop_rate_hz is None else f'{self._loop_rate_hz:.1f}'
+            ),
             'nominal_rate_hz': f'{self._rate_hz:g}',
             'watchdog': 'vented' if g.vented else 'commanding',
             'watchdog_timeout_s': f'{g.timeout_s:g}',
@@ -223,8 +243,9 @@ class SimPlantNode(Node):
             'watchdog_trips': g.watchdog_trips,
             'estop': 'latched' if estop is not None else 'clear',
             'estop_reason': estop or '',
-            'estop_vented_at_s': ('' if self._estop_vented_at is None
-                                  else f'{self._estop_vented_at:.6f}'),
+            'estop_vented_at_s': (
+                '' if self._estop_vented_at is None else f'{self._estop_vented_at:.6f}'
+            ),
             'joint_states_published': self.joint_states_published,
             'commands_accepted': g.accepted,
             'commands_dropped': g.dropped,

@@ -28,8 +28,16 @@ from airgait_common.errors import ConfigError, InputError
 
 from .pam import MusclePhysics
 
-__all__ = ['DEFAULT_CONTRACTIONS', 'DEFAULT_NOISE_N', 'DEFAULT_PRESSURES_PA',
-           'DEFAULT_SEED', 'main', 'provenance', 'run_bench', 'write_csv']
+__all__ = [
+    'DEFAULT_CONTRACTIONS',
+    'DEFAULT_NOISE_N',
+    'DEFAULT_PRESSURES_PA',
+    'DEFAULT_SEED',
+    'main',
+    'provenance',
+    'run_bench',
+    'write_csv',
+]
 
 #: Contraction steps 0, 2.5 %, …, 27.5 % (the default muscle's maximum is 29.8 %).
 DEFAULT_CONTRACTIONS = tuple(round(0.025 * i, 6) for i in range(12))
@@ -44,9 +52,14 @@ DEFAULT_MUSCLE = 'hip_flexor'
 HEADER = 'pressure_pa,contraction,force_n'
 
 
-def run_bench(physics, rest_length_m, contraction_steps=DEFAULT_CONTRACTIONS,
-              pressure_steps_pa=DEFAULT_PRESSURES_PA, noise_n=DEFAULT_NOISE_N,
-              seed=DEFAULT_SEED):
+def run_bench(
+    physics,
+    rest_length_m,
+    contraction_steps=DEFAULT_CONTRACTIONS,
+    pressure_steps_pa=DEFAULT_PRESSURES_PA,
+    noise_n=DEFAULT_NOISE_N,
+    seed=DEFAULT_SEED,
+):
     """Run the static bench: every pressure at every held contraction.
 
     Parameters
@@ -87,9 +100,11 @@ def run_bench(physics, rest_length_m, contraction_steps=DEFAULT_CONTRACTIONS,
     if p.ndim != 1 or p.size == 0 or not np.all(np.isfinite(p)):
         raise InputError('run_bench: pressure_steps_pa must be a non-empty list of numbers')
     if np.any(eps < 0.0) or np.any(eps >= physics.max_contraction):
-        raise InputError(f'run_bench: contractions must lie in [0, '
-                         f"{physics.max_contraction:.4f}) (the muscle's maximum), got "
-                         f'{eps.min():.4f}..{eps.max():.4f}')
+        raise InputError(
+            f'run_bench: contractions must lie in [0, '
+            f"{physics.max_contraction:.4f}) (the muscle's maximum), got "
+            f'{eps.min():.4f}..{eps.max():.4f}'
+        )
     if np.any(p < 0.0):
         raise InputError('run_bench: pressures must be >= 0')
     if not (math.isfinite(noise_n) and noise_n >= 0.0):
@@ -99,8 +114,13 @@ def run_bench(physics, rest_length_m, contraction_steps=DEFAULT_CONTRACTIONS,
     true = physics.force_batch(pp, ee)
     rng = np.random.default_rng(seed)
     measured = true + noise_n * rng.standard_normal(true.size)
-    return {'pressure_pa': pp, 'contraction': ee, 'force_n': measured,
-            'force_true_n': true, 'length_m': rest_length_m * (1.0 - ee)}
+    return {
+        'pressure_pa': pp,
+        'contraction': ee,
+        'force_n': measured,
+        'force_true_n': true,
+        'length_m': rest_length_m * (1.0 - ee),
+    }
 
 
 def write_csv(path, data, comments=()):
@@ -115,8 +135,7 @@ def write_csv(path, data, comments=()):
     comments : sequence of str
         Lines written first, each prefixed by ``# ``.
     """
-    cols = [np.asarray(data[k], dtype=float) for k in ('pressure_pa', 'contraction',
-                                                        'force_n')]
+    cols = [np.asarray(data[k], dtype=float) for k in ('pressure_pa', 'contraction', 'force_n')]
     if len({c.size for c in cols}) != 1:
         raise InputError('write_csv: columns differ in length')
     with open(path, 'w', encoding='utf-8', newline='\n') as fh:
@@ -145,8 +164,7 @@ def provenance(physics, rest_length_m, muscle_name, noise_n, seed, n_contr, n_pr
         f'{noise_n:g} N, seed {seed}',
         'regenerate: python -m airgait_sim.plant.characterization --out '
         'config/pam_characterization.csv',
-        'units: pressure_pa in Pa (gauge), contraction dimensionless (0.1 = 10 %), '
-        'force_n in N',
+        'units: pressure_pa in Pa (gauge), contraction dimensionless (0.1 = 10 %), force_n in N',
     )
 
 
@@ -159,6 +177,7 @@ def _rest_length(config_dir, muscle, override):
         return 0.30, 'ASSUMED (no airgait_model.yaml found)'
     from airgait_common.config_files import read_yaml
     from airgait_control.model.geometry import LegGeometry
+
     geom = LegGeometry.from_dict(read_yaml(model_path))
     lengths, eps, _, _ = geom.evaluate(0.0, 0.0)
     i = MUSCLES.index(muscle)
@@ -173,26 +192,45 @@ def main(argv=None):
 
     ap = argparse.ArgumentParser(
         prog='python -m airgait_sim.plant.characterization',
-        description='Run the virtual PAM characterization bench and write its CSV.')
+        description='Run the virtual PAM characterization bench and write its CSV.',
+    )
     ap.add_argument('--out', required=True, help='output CSV path')
-    ap.add_argument('--config-dir', default=None,
-                    help='directory holding sim_plant_model.yaml (default: the repo config/)')
+    ap.add_argument(
+        '--config-dir',
+        default=None,
+        help='directory holding sim_plant_model.yaml (default: the repo config/)',
+    )
     ap.add_argument('--muscle', default=DEFAULT_MUSCLE, choices=MUSCLES)
     ap.add_argument('--seed', type=int, default=DEFAULT_SEED)
-    ap.add_argument('--noise-n', type=float, default=DEFAULT_NOISE_N,
-                    help='load-cell noise sigma (N)')
-    ap.add_argument('--rest-length-m', type=float, default=None,
-                    help='rest length (m); default from the airgait_model.yaml geometry')
+    ap.add_argument(
+        '--noise-n', type=float, default=DEFAULT_NOISE_N, help='load-cell noise sigma (N)'
+    )
+    ap.add_argument(
+        '--rest-length-m',
+        type=float,
+        default=None,
+        help='rest length (m); default from the airgait_model.yaml geometry',
+    )
     args = ap.parse_args(argv)
     try:
         config_dir = args.config_dir or shipped_config_dir()
         sim = load_sim_config(os.path.join(config_dir, SIM_CONFIG_FILE))
         physics = sim.muscles[MUSCLES.index(args.muscle)]
         rest, rest_note = _rest_length(config_dir, args.muscle, args.rest_length_m)
-        data = run_bench(physics, rest, DEFAULT_CONTRACTIONS, DEFAULT_PRESSURES_PA,
-                         args.noise_n, args.seed)
-        lines = list(provenance(physics, rest, args.muscle, args.noise_n, args.seed,
-                                len(DEFAULT_CONTRACTIONS), len(DEFAULT_PRESSURES_PA)))
+        data = run_bench(
+            physics, rest, DEFAULT_CONTRACTIONS, DEFAULT_PRESSURES_PA, args.noise_n, args.seed
+        )
+        lines = list(
+            provenance(
+                physics,
+                rest,
+                args.muscle,
+                args.noise_n,
+                args.seed,
+                len(DEFAULT_CONTRACTIONS),
+                len(DEFAULT_PRESSURES_PA),
+            )
+        )
         lines.insert(7, f'rest length {rest_note}')
         write_csv(args.out, data, lines)
     except (ConfigError, InputError, OSError) as exc:

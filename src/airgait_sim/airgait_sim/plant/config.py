@@ -21,9 +21,17 @@ from airgait_common.errors import ConfigError, check_number, get_mapping, get_nu
 
 from .pam import MusclePhysics
 
-__all__ = ['EndStop', 'Friction', 'Mismatch', 'RegulatorParams', 'SensorParams',
-           'SimPlantConfig', 'load_sim_config',
-           'parse_sim_config', 'without_mismatch']
+__all__ = [
+    'EndStop',
+    'Friction',
+    'Mismatch',
+    'RegulatorParams',
+    'SensorParams',
+    'SimPlantConfig',
+    'load_sim_config',
+    'parse_sim_config',
+    'without_mismatch',
+]
 
 SIM_CONFIG_FILE = 'sim_plant_model.yaml'
 MODEL_CONFIG_FILE = 'airgait_model.yaml'
@@ -172,10 +180,21 @@ def parse_sim_config(cfg):
         Naming the key path of the first missing, unknown or bad value.
     """
     if not hasattr(cfg, 'get'):
-        raise ConfigError(f'sim plant configuration: expected a mapping, got '
-                          f'{type(cfg).__name__}')
-    _check_keys(cfg, '', ('integration', 'seed', 'muscles', 'regulators', 'sensors',
-                          'friction', 'end_stops', 'mismatch'))
+        raise ConfigError(f'sim plant configuration: expected a mapping, got {type(cfg).__name__}')
+    _check_keys(
+        cfg,
+        '',
+        (
+            'integration',
+            'seed',
+            'muscles',
+            'regulators',
+            'sensors',
+            'friction',
+            'end_stops',
+            'mismatch',
+        ),
+    )
 
     integ = get_mapping(cfg, 'integration', '')
     _check_keys(integ, 'integration', ('dt_s', 'method', 'max_speed_rad_s'))
@@ -183,31 +202,37 @@ def parse_sim_config(cfg):
     method = integ.get('method', 'velocity_verlet')
     if method not in METHODS:
         raise ConfigError(f'integration.method: expected one of {METHODS}, got {method!r}')
-    max_speed = get_number(integ, 'max_speed_rad_s', 'integration', positive=True,
-                           default=50.0)
+    max_speed = get_number(integ, 'max_speed_rad_s', 'integration', positive=True, default=50.0)
     seed = _get_int(cfg, 'seed', '', 0, 2**63 - 1)
 
     mus = get_mapping(cfg, 'muscles', '')
     _check_keys(mus, 'muscles', MUSCLES)
-    muscles = tuple(MusclePhysics.from_dict(get_mapping(mus, name, 'muscles'),
-                                            f'muscles.{name}') for name in MUSCLES)
+    muscles = tuple(
+        MusclePhysics.from_dict(get_mapping(mus, name, 'muscles'), f'muscles.{name}')
+        for name in MUSCLES
+    )
 
     reg = get_mapping(cfg, 'regulators', '')
-    _check_keys(reg, 'regulators', ('tau_s', 'dead_time_s', 'p_min_pa', 'p_max_pa',
-                                    'initial_pa'))
+    _check_keys(reg, 'regulators', ('tau_s', 'dead_time_s', 'p_min_pa', 'p_max_pa', 'initial_pa'))
     p_min = get_number(reg, 'p_min_pa', 'regulators', minimum=0.0, default=0.0)
     p_max = get_number(reg, 'p_max_pa', 'regulators', positive=True, maximum=1.0e6)
     if not p_min < p_max:
         raise ConfigError(f'regulators.p_max_pa: must exceed p_min_pa ({p_min}), got {p_max}')
     dead = get_number(reg, 'dead_time_s', 'regulators', minimum=0.0, maximum=1.0)
     if abs(dead / dt - round(dead / dt)) > 1e-6:
-        raise ConfigError(f'regulators.dead_time_s: must be a whole number of steps of '
-                          f'integration.dt_s = {dt} s, got {dead}')
+        raise ConfigError(
+            f'regulators.dead_time_s: must be a whole number of steps of '
+            f'integration.dt_s = {dt} s, got {dead}'
+        )
     regulators = RegulatorParams(
         tau_s=get_number(reg, 'tau_s', 'regulators', positive=True, maximum=10.0),
-        dead_time_s=dead, p_min_pa=p_min, p_max_pa=p_max,
-        initial_pa=get_number(reg, 'initial_pa', 'regulators', minimum=p_min,
-                              maximum=p_max, default=p_min))
+        dead_time_s=dead,
+        p_min_pa=p_min,
+        p_max_pa=p_max,
+        initial_pa=get_number(
+            reg, 'initial_pa', 'regulators', minimum=p_min, maximum=p_max, default=p_min
+        ),
+    )
 
     sen = get_mapping(cfg, 'sensors', '')
     _check_keys(sen, 'sensors', ('noise_rad', 'adc_bits', 'range_rad', 'rate_hz'))
@@ -217,7 +242,8 @@ def parse_sim_config(cfg):
         noise_rad=get_number(sen, 'noise_rad', 'sensors', minimum=0.0, maximum=0.1),
         adc_bits=_get_int(sen, 'adc_bits', 'sensors', 1, 24),
         ranges_rad=tuple(_get_range(rng_cfg, j, 'sensors.range_rad') for j in JOINTS),
-        rate_hz=get_number(sen, 'rate_hz', 'sensors', positive=True, maximum=1.0 / dt))
+        rate_hz=get_number(sen, 'rate_hz', 'sensors', positive=True, maximum=1.0 / dt),
+    )
 
     fr = get_mapping(cfg, 'friction', '')
     _check_keys(fr, 'friction', ('velocity_scale_rad_s',) + JOINTS)
@@ -227,9 +253,12 @@ def parse_sim_config(cfg):
         fj = get_mapping(fr, j, 'friction')
         where = f'friction.{j}'
         _check_keys(fj, where, ('viscous_nm_s_per_rad', 'coulomb_nm'))
-        friction.append(Friction(
-            viscous_nm_s_per_rad=get_number(fj, 'viscous_nm_s_per_rad', where, minimum=0.0),
-            coulomb_nm=get_number(fj, 'coulomb_nm', where, minimum=0.0)))
+        friction.append(
+            Friction(
+                viscous_nm_s_per_rad=get_number(fj, 'viscous_nm_s_per_rad', where, minimum=0.0),
+                coulomb_nm=get_number(fj, 'coulomb_nm', where, minimum=0.0),
+            )
+        )
 
     es = get_mapping(cfg, 'end_stops', '')
     _check_keys(es, 'end_stops', ('enabled',) + JOINTS)
@@ -237,35 +266,49 @@ def parse_sim_config(cfg):
     for j in JOINTS:
         sj = get_mapping(es, j, 'end_stops')
         where = f'end_stops.{j}'
-        _check_keys(sj, where, ('min_rad', 'max_rad', 'stiffness_nm_per_rad',
-                                'damping_nm_s_per_rad'))
+        _check_keys(
+            sj, where, ('min_rad', 'max_rad', 'stiffness_nm_per_rad', 'damping_nm_s_per_rad')
+        )
         lo = get_number(sj, 'min_rad', where, minimum=-math.pi, maximum=math.pi)
         hi = get_number(sj, 'max_rad', where, minimum=-math.pi, maximum=math.pi)
         if not lo < hi:
             raise ConfigError(f'{where}.max_rad: must exceed min_rad ({lo}), got {hi}')
-        stops.append(EndStop(
-            min_rad=lo, max_rad=hi,
-            stiffness_nm_per_rad=get_number(sj, 'stiffness_nm_per_rad', where, positive=True),
-            damping_nm_s_per_rad=get_number(sj, 'damping_nm_s_per_rad', where,
-                                            minimum=0.0)))
+        stops.append(
+            EndStop(
+                min_rad=lo,
+                max_rad=hi,
+                stiffness_nm_per_rad=get_number(sj, 'stiffness_nm_per_rad', where, positive=True),
+                damping_nm_s_per_rad=get_number(sj, 'damping_nm_s_per_rad', where, minimum=0.0),
+            )
+        )
 
     mm = get_mapping(cfg, 'mismatch', '')
-    _check_keys(mm, 'mismatch', ('enabled', 'mass_factor', 'inertia_factor',
-                                 'muscle_force_factor'))
+    _check_keys(
+        mm, 'mismatch', ('enabled', 'mass_factor', 'inertia_factor', 'muscle_force_factor')
+    )
     mismatch = Mismatch(
         enabled=_get_bool(mm, 'enabled', 'mismatch'),
         mass_factor=get_number(mm, 'mass_factor', 'mismatch', minimum=0.2, maximum=5.0),
-        inertia_factor=get_number(mm, 'inertia_factor', 'mismatch', minimum=0.2,
-                                  maximum=5.0),
-        muscle_force_factor=get_number(mm, 'muscle_force_factor', 'mismatch', minimum=0.0,
-                                       maximum=5.0))
+        inertia_factor=get_number(mm, 'inertia_factor', 'mismatch', minimum=0.2, maximum=5.0),
+        muscle_force_factor=get_number(
+            mm, 'muscle_force_factor', 'mismatch', minimum=0.0, maximum=5.0
+        ),
+    )
 
     return SimPlantConfig(
-        dt_s=dt, method=method, max_speed_rad_s=max_speed, seed=seed, muscles=muscles,
-        regulators=regulators, sensors=sensors, friction=tuple(friction),
+        dt_s=dt,
+        method=method,
+        max_speed_rad_s=max_speed,
+        seed=seed,
+        muscles=muscles,
+        regulators=regulators,
+        sensors=sensors,
+        friction=tuple(friction),
         friction_velocity_scale_rad_s=v_s,
         end_stops_enabled=_get_bool(es, 'enabled', 'end_stops'),
-        end_stops=tuple(stops), mismatch=mismatch)
+        end_stops=tuple(stops),
+        mismatch=mismatch,
+    )
 
 
 def without_mismatch(sim_cfg):

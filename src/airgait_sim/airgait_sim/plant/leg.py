@@ -137,19 +137,33 @@ class LegPlant:
         self._evaluate = geometry.evaluate
         self._mass_matrix = dynamics.mass_matrix
         self._forward = dynamics.forward_dynamics
-        self._mus = tuple((m.area_m2 * m.force_factor, m.a, m.b, m.tondu_k, m.max_contraction)
-                          for m in self.muscles)
+        self._mus = tuple(
+            (m.area_m2 * m.force_factor, m.a, m.b, m.tondu_k, m.max_contraction)
+            for m in self.muscles
+        )
         self._hyst = tuple(m.hysteresis_fraction for m in self.muscles)
         self._hyst_scale = tuple(m.hysteresis_rate_scale_per_s for m in self.muscles)
         self._use_hyst = any(h > 0.0 for h in self._hyst)
         fh, fk = sim.friction
-        self._fric = (fh.viscous_nm_s_per_rad, fh.coulomb_nm, fk.viscous_nm_s_per_rad,
-                      fk.coulomb_nm, 1.0 / sim.friction_velocity_scale_rad_s)
+        self._fric = (
+            fh.viscous_nm_s_per_rad,
+            fh.coulomb_nm,
+            fk.viscous_nm_s_per_rad,
+            fk.coulomb_nm,
+            1.0 / sim.friction_velocity_scale_rad_s,
+        )
         sh, sk = sim.end_stops
         self._stops_on = sim.end_stops_enabled
-        self._stops = (sh.min_rad, sh.max_rad, sh.stiffness_nm_per_rad, sh.damping_nm_s_per_rad,
-                       sk.min_rad, sk.max_rad, sk.stiffness_nm_per_rad,
-                       sk.damping_nm_s_per_rad)
+        self._stops = (
+            sh.min_rad,
+            sh.max_rad,
+            sh.stiffness_nm_per_rad,
+            sh.damping_nm_s_per_rad,
+            sk.min_rad,
+            sk.max_rad,
+            sk.stiffness_nm_per_rad,
+            sk.damping_nm_s_per_rad,
+        )
         self._vmax = sim.max_speed_rad_s
 
         # Rest lengths (m) from the geometry (for ε̇ = −L̇ / l_m); L = l_m (1 − ε) at any
@@ -158,19 +172,28 @@ class LegPlant:
             self.rest_lengths_m = tuple(float(m.rest_length_m) for m in geometry.muscles)
         else:
             lengths, eps, _, _ = geometry.evaluate(0.0, 0.0)
-            self.rest_lengths_m = tuple(float(L) / (1.0 - float(e))
-                                        for L, e in zip(lengths, eps, strict=True))
+            self.rest_lengths_m = tuple(
+                float(L) / (1.0 - float(e)) for L, e in zip(lengths, eps, strict=True)
+            )
         self._inv_rest = tuple(1.0 / r for r in self.rest_lengths_m)
         self._check_stability()
 
         reg = sim.regulators
-        self.regulators = PressureRegulators(N_MUSCLES, reg.tau_s, reg.dead_time_s, self.dt,
-                                             reg.p_min_pa, reg.p_max_pa, reg.initial_pa)
+        self.regulators = PressureRegulators(
+            N_MUSCLES,
+            reg.tau_s,
+            reg.dead_time_s,
+            self.dt,
+            reg.p_min_pa,
+            reg.p_max_pa,
+            reg.initial_pa,
+        )
         self.seed = sim.seed if seed is None else int(seed)
         self._rng = np.random.default_rng(self.seed)
         sen = sim.sensors
-        self.sensors = Potentiometers(sen.noise_rad, sen.adc_bits, sen.ranges_rad,
-                                      sen.rate_hz, self._rng)
+        self.sensors = Potentiometers(
+            sen.noise_rad, sen.adc_bits, sen.ranges_rad, sen.rate_hz, self._rng
+        )
         self._tau_ext = (0.0, 0.0)
         self.subject = subject
         self._subject_torques = subject.torques if subject is not None else None
@@ -211,6 +234,7 @@ class LegPlant:
             import dataclasses
 
             from airgait_sim.subject import Subject
+
             person = Subject(subject, model_cfg, sim.dt_s)
             dynamics = LegDynamics(person.leg_params())
             # A light subject has less inertia behind the stops than the default leg: the
@@ -223,9 +247,10 @@ class LegPlant:
                 except ConfigError as exc:
                     if 'damping_nm_s_per_rad: too high' not in str(exc):
                         raise
-                    stops = tuple(dataclasses.replace(
-                        st, damping_nm_s_per_rad=0.7 * st.damping_nm_s_per_rad)
-                        for st in sim.end_stops)
+                    stops = tuple(
+                        dataclasses.replace(st, damping_nm_s_per_rad=0.7 * st.damping_nm_s_per_rad)
+                        for st in sim.end_stops
+                    )
                     sim = dataclasses.replace(sim, end_stops=stops)
                     adjusted = [st.damping_nm_s_per_rad for st in stops]
                     continue
@@ -252,8 +277,10 @@ class LegPlant:
                 m11, m12, m22 = self._mass_matrix(float(qh), float(qk))
                 det = m11 * m22 - m12 * m12
                 if not (math.isfinite(det) and det > 0.0):
-                    raise ConfigError('leg: the mass matrix is not positive definite at '
-                                      f'q = ({qh:.3f}, {qk:.3f}) rad')
+                    raise ConfigError(
+                        'leg: the mass matrix is not positive definite at '
+                        f'q = ({qh:.3f}, {qk:.3f}) rad'
+                    )
                 mob[0] = max(mob[0], m22 / det)
                 mob[1] = max(mob[1], m11 / det)
         dt = self.dt
@@ -263,16 +290,22 @@ class LegPlant:
             fr = self.config.friction[j]
             if self.config.end_stops_enabled:
                 if dt * math.sqrt(stop.stiffness_nm_per_rad * mob[j]) > _STABILITY_LIMIT:
-                    raise ConfigError(f'end_stops.{name}.stiffness_nm_per_rad: too stiff for '
-                                      f'integration.dt_s = {dt} s (omega*dt > '
-                                      f'{_STABILITY_LIMIT})')
+                    raise ConfigError(
+                        f'end_stops.{name}.stiffness_nm_per_rad: too stiff for '
+                        f'integration.dt_s = {dt} s (omega*dt > '
+                        f'{_STABILITY_LIMIT})'
+                    )
                 if dt * stop.damping_nm_s_per_rad * mob[j] > _STABILITY_LIMIT:
-                    raise ConfigError(f'end_stops.{name}.damping_nm_s_per_rad: too high for '
-                                      f'integration.dt_s = {dt} s')
+                    raise ConfigError(
+                        f'end_stops.{name}.damping_nm_s_per_rad: too high for '
+                        f'integration.dt_s = {dt} s'
+                    )
             slope = fr.viscous_nm_s_per_rad + fr.coulomb_nm / v_s
             if dt * slope * mob[j] > _STABILITY_LIMIT:
-                raise ConfigError(f'friction.{name}: coulomb_nm / velocity_scale_rad_s + '
-                                  f'viscous is too steep for integration.dt_s = {dt} s')
+                raise ConfigError(
+                    f'friction.{name}: coulomb_nm / velocity_scale_rad_s + '
+                    f'viscous is too steep for integration.dt_s = {dt} s'
+                )
 
     def _check_contact_stability(self):
         """Refuse a treadmill contact the fixed step cannot integrate stably.
@@ -291,16 +324,21 @@ class LegPlant:
             for qk in np.linspace(0.0, 0.6, 7):
                 m11, m12, m22 = self._mass_matrix(float(qh), float(qk))
                 minv = np.linalg.inv(np.array([[m11, m12], [m12, m22]]))
-                jac = np.array(ankle_point(float(qh), float(qk), thigh.length_m,
-                                           shank.length_m)[2])
+                jac = np.array(
+                    ankle_point(float(qh), float(qk), thigh.length_m, shank.length_m)[2]
+                )
                 mob = max(mob, float(np.linalg.eigvalsh(jac @ minv @ jac.T).max()))
         dt = self.dt
-        for name, value in (('stiffness_n_per_m', dt * math.sqrt(k * mob)),
-                            ('damping_n_s_per_m', dt * c * mob),
-                            ('friction_coefficient / slip_velocity_m_s', dt * slope * mob)):
+        for name, value in (
+            ('stiffness_n_per_m', dt * math.sqrt(k * mob)),
+            ('damping_n_s_per_m', dt * c * mob),
+            ('friction_coefficient / slip_velocity_m_s', dt * slope * mob),
+        ):
             if value > _STABILITY_LIMIT:
-                raise ConfigError(f'treadmill.{name}: too stiff for integration.dt_s = {dt} s '
-                                  f'({value:.2f} > {_STABILITY_LIMIT})')
+                raise ConfigError(
+                    f'treadmill.{name}: too stiff for integration.dt_s = {dt} s '
+                    f'({value:.2f} > {_STABILITY_LIMIT})'
+                )
 
     # ------------------------------------------------------------------ inputs
     def set_pressure_command(self, pressures_pa):
@@ -342,8 +380,9 @@ class LegPlant:
         self._qh, self._qk, self._vh, self._vk = vals
         self._n = 0
         self.t = 0.0
-        self.regulators.reset(self.config.regulators.initial_pa if pressures_pa is None
-                              else pressures_pa)
+        self.regulators.reset(
+            self.config.regulators.initial_pa if pressures_pa is None else pressures_pa
+        )
         self._p = list(self.regulators.pressures())
         if seed is not None:
             self.seed = int(seed)
@@ -416,9 +455,11 @@ class LegPlant:
         try:
             return self._forward((qh, qk), (vh, vk), (th, tk))
         except InputError as exc:
-            raise PlantDivergedError(f'plant dynamics failed at t = {self.t:.4f} s, '
-                                     f'q = ({qh}, {qk}), qd = ({vh}, {vk}), '
-                                     f'tau = ({th}, {tk}): {exc}') from exc
+            raise PlantDivergedError(
+                f'plant dynamics failed at t = {self.t:.4f} s, '
+                f'q = ({qh}, {qk}), qd = ({vh}, {vk}), '
+                f'tau = ({th}, {tk}): {exc}'
+            ) from exc
 
     def step(self):
         """Advance the plant by one ``dt``.
@@ -459,11 +500,14 @@ class LegPlant:
         vmax = self._vmax
         if vh > vmax or vh < -vmax or vk > vmax or vk < -vmax:
             vh, vk = self._clip_speed(vh, vk)
-        if not (math.isfinite(qh) and math.isfinite(qk) and math.isfinite(vh)
-                and math.isfinite(vk)):
+        if not (
+            math.isfinite(qh) and math.isfinite(qk) and math.isfinite(vh) and math.isfinite(vk)
+        ):
             self._acc = None
-            raise PlantDivergedError(f'plant state non-finite at t = {self.t:.4f} s: '
-                                     f'q = ({qh}, {qk}), qd = ({vh}, {vk})')
+            raise PlantDivergedError(
+                f'plant state non-finite at t = {self.t:.4f} s: '
+                f'q = ({qh}, {qk}), qd = ({vh}, {vk})'
+            )
         self._forces = self._last_f
         self._contractions = self._last_e
         self._qh, self._qk, self._vh, self._vk = qh, qk, vh, vk
@@ -515,8 +559,16 @@ class LegPlant:
         ``steps_per_command`` plant steps (``airgait_control.model.planned_law.STATE_LAYOUT``).
         """
         regs = self.regulators
-        return np.array([self._qh, self._qk, self._vh, self._vk, *regs.pressures(),
-                         *(v for c in regs.pending(steps_per_command) for v in c)])
+        return np.array(
+            [
+                self._qh,
+                self._qk,
+                self._vh,
+                self._vk,
+                *regs.pressures(),
+                *(v for c in regs.pending(steps_per_command) for v in c),
+            ]
+        )
 
     def set_state_vector(self, x, steps_per_command):
         """Put the plant in the state ``x`` of :meth:`state_vector` (time and noise kept).
@@ -528,11 +580,12 @@ class LegPlant:
         x = np.asarray(x, dtype=float)
         n_pending = self.regulators.delay_steps // int(steps_per_command)
         if x.shape != (10 + N_MUSCLES * n_pending,) or not np.isfinite(x).all():
-            raise InputError(f'set_state_vector: expected {10 + N_MUSCLES * n_pending} '
-                             f'finite values, got shape {x.shape}')
+            raise InputError(
+                f'set_state_vector: expected {10 + N_MUSCLES * n_pending} '
+                f'finite values, got shape {x.shape}'
+            )
         self._qh, self._qk, self._vh, self._vk = (float(v) for v in x[:4])
-        self.regulators.restore(x[4:10], x[10:].reshape(n_pending, N_MUSCLES),
-                                steps_per_command)
+        self.regulators.restore(x[4:10], x[10:].reshape(n_pending, N_MUSCLES), steps_per_command)
         self._p = list(self.regulators.pressures())
         self._acc = None
 
@@ -579,17 +632,26 @@ class LegPlant:
     def energy(self):
         """``(kinetic, potential)`` energy of the plant's body (J), via its dynamics."""
         qh, qk, vh, vk = self._qh, self._qk, self._vh, self._vk
-        return (self.dynamics.kinetic_energy(qh, qk, vh, vk),
-                self.dynamics.potential_energy(qh, qk))
+        return (
+            self.dynamics.kinetic_energy(qh, qk, vh, vk),
+            self.dynamics.potential_energy(qh, qk),
+        )
 
     def describe(self):
         """Return a short mapping of what the plant runs with (for logs and reports)."""
         mass_f, inertia_f, force_f = self.config.mismatch.factors
-        return {'dt_s': self.dt, 'method': self.method, 'seed': self.seed,
-                'stop_damping_adjusted_nm_s_per_rad': getattr(
-                    self, 'stop_damping_adjusted_nm_s_per_rad', None),
-                'mismatch': {'mass_factor': mass_f, 'inertia_factor': inertia_f,
-                             'muscle_force_factor': force_f},
-                'muscles': {name: m.to_dict() for name, m in zip(MUSCLES, self.muscles,
-                                                                 strict=True)},
-                'rest_lengths_m': dict(zip(MUSCLES, self.rest_lengths_m, strict=True))}
+        return {
+            'dt_s': self.dt,
+            'method': self.method,
+            'seed': self.seed,
+            'stop_damping_adjusted_nm_s_per_rad': getattr(
+                self, 'stop_damping_adjusted_nm_s_per_rad', None
+            ),
+            'mismatch': {
+                'mass_factor': mass_f,
+                'inertia_factor': inertia_f,
+                'muscle_force_factor': force_f,
+            },
+            'muscles': {name: m.to_dict() for name, m in zip(MUSCLES, self.muscles, strict=True)},
+            'rest_lengths_m': dict(zip(MUSCLES, self.rest_lengths_m, strict=True)),
+        }

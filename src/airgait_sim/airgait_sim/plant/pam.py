@@ -133,19 +133,29 @@ class MusclePhysics:
     max_contraction: float = field(init=False, repr=False)
 
     def __post_init__(self):
-        for name in ('r0_m', 'braid_angle_rad', 'tondu_k', 'hysteresis_fraction',
-                     'hysteresis_rate_scale_per_s', 'force_factor'):
+        for name in (
+            'r0_m',
+            'braid_angle_rad',
+            'tondu_k',
+            'hysteresis_fraction',
+            'hysteresis_rate_scale_per_s',
+            'force_factor',
+        ):
             check_number(getattr(self, name), f'MusclePhysics.{name}', error=InputError)
         if self.r0_m <= 0.0:
             raise InputError(f'MusclePhysics.r0_m: must be > 0, got {self.r0_m!r}')
         if not 0.0 < self.braid_angle_rad < 0.5 * math.pi:
-            raise InputError('MusclePhysics.braid_angle_rad: must be in (0, pi/2), got '
-                             f'{self.braid_angle_rad!r}')
+            raise InputError(
+                'MusclePhysics.braid_angle_rad: must be in (0, pi/2), got '
+                f'{self.braid_angle_rad!r}'
+            )
         if self.tondu_k < 1.0:
             raise InputError(f'MusclePhysics.tondu_k: must be >= 1, got {self.tondu_k!r}')
         if not 0.0 <= self.hysteresis_fraction < 1.0:
-            raise InputError('MusclePhysics.hysteresis_fraction: must be in [0, 1), got '
-                             f'{self.hysteresis_fraction!r}')
+            raise InputError(
+                'MusclePhysics.hysteresis_fraction: must be in [0, 1), got '
+                f'{self.hysteresis_fraction!r}'
+            )
         if self.hysteresis_rate_scale_per_s <= 0.0:
             raise InputError('MusclePhysics.hysteresis_rate_scale_per_s: must be > 0')
         if self.force_factor < 0.0:
@@ -154,13 +164,14 @@ class MusclePhysics:
         if a <= b:
             # a > b  <=>  cos²α0 > 1/3  <=>  α0 < 54.7° (the neutral braid angle): below
             # it the muscle contracts under pressure.
-            raise InputError('MusclePhysics.braid_angle_rad: must be below the neutral '
-                             'angle 54.7 deg for the muscle to contract')
+            raise InputError(
+                'MusclePhysics.braid_angle_rad: must be below the neutral '
+                'angle 54.7 deg for the muscle to contract'
+            )
         object.__setattr__(self, 'area_m2', _PI * self.r0_m * self.r0_m)
         object.__setattr__(self, 'a', a)
         object.__setattr__(self, 'b', b)
-        object.__setattr__(self, 'max_contraction',
-                           (1.0 - math.sqrt(b / a)) / self.tondu_k)
+        object.__setattr__(self, 'max_contraction', (1.0 - math.sqrt(b / a)) / self.tondu_k)
 
     @classmethod
     def from_dict(cls, cfg, where='', *, force_factor=1.0):
@@ -181,23 +192,27 @@ class MusclePhysics:
         ConfigError
             Naming the key path of a missing, unknown or out-of-range value.
         """
-        allowed = {'r0_m', 'braid_angle_rad', 'tondu_k', 'hysteresis_fraction',
-                   'hysteresis_rate_scale_per_s'}
+        allowed = {
+            'r0_m',
+            'braid_angle_rad',
+            'tondu_k',
+            'hysteresis_fraction',
+            'hysteresis_rate_scale_per_s',
+        }
         if not hasattr(cfg, 'get'):
-            raise ConfigError(f'{where or "muscle"}: expected a mapping, got '
-                              f'{type(cfg).__name__}')
+            raise ConfigError(f'{where or "muscle"}: expected a mapping, got {type(cfg).__name__}')
         unknown = sorted(set(cfg) - allowed)
         if unknown:
-            raise ConfigError(f'{where}.{unknown[0]}: unknown key (expected one of '
-                              f'{sorted(allowed)})')
+            raise ConfigError(
+                f'{where}.{unknown[0]}: unknown key (expected one of {sorted(allowed)})'
+            )
         r0 = get_number(cfg, 'r0_m', where, positive=True, maximum=0.1)
-        alpha = get_number(cfg, 'braid_angle_rad', where, positive=True,
-                           maximum=math.radians(54.0))
+        alpha = get_number(
+            cfg, 'braid_angle_rad', where, positive=True, maximum=math.radians(54.0)
+        )
         k = get_number(cfg, 'tondu_k', where, minimum=1.0, maximum=3.0)
-        h = get_number(cfg, 'hysteresis_fraction', where, minimum=0.0, maximum=0.5,
-                       default=0.0)
-        hs = get_number(cfg, 'hysteresis_rate_scale_per_s', where, positive=True,
-                        default=0.05)
+        h = get_number(cfg, 'hysteresis_fraction', where, minimum=0.0, maximum=0.5, default=0.0)
+        hs = get_number(cfg, 'hysteresis_rate_scale_per_s', where, positive=True, default=0.05)
         return cls(r0, alpha, k, h, hs, float(force_factor))
 
     def force(self, pressure_pa, contraction, contraction_rate_per_s=0.0):
@@ -222,18 +237,24 @@ class MusclePhysics:
         InputError
             If an input is not finite.
         """
-        if not (math.isfinite(pressure_pa) and math.isfinite(contraction)
-                and math.isfinite(contraction_rate_per_s)):
-            raise InputError('MusclePhysics.force: inputs must be finite, got '
-                             f'{pressure_pa!r}, {contraction!r}, '
-                             f'{contraction_rate_per_s!r}')
+        if not (
+            math.isfinite(pressure_pa)
+            and math.isfinite(contraction)
+            and math.isfinite(contraction_rate_per_s)
+        ):
+            raise InputError(
+                'MusclePhysics.force: inputs must be finite, got '
+                f'{pressure_pa!r}, {contraction!r}, '
+                f'{contraction_rate_per_s!r}'
+            )
         if contraction < 0.0 or pressure_pa <= 0.0 or contraction >= self.max_contraction:
             return 0.0
         u = 1.0 - self.tondu_k * contraction
         f = self.area_m2 * pressure_pa * (self.a * u * u - self.b) * self.force_factor
         if self.hysteresis_fraction > 0.0:
             f *= 1.0 - self.hysteresis_fraction * math.tanh(
-                contraction_rate_per_s / self.hysteresis_rate_scale_per_s)
+                contraction_rate_per_s / self.hysteresis_rate_scale_per_s
+            )
         return f if f > 0.0 else 0.0
 
     def force_batch(self, pressure_pa, contraction, contraction_rate_per_s=0.0):
@@ -246,19 +267,29 @@ class MusclePhysics:
         u = 1.0 - self.tondu_k * e
         f = self.area_m2 * p * (self.a * u * u - self.b) * self.force_factor
         if self.hysteresis_fraction > 0.0:
-            f = f * (1.0 - self.hysteresis_fraction
-                     * np.tanh(r / self.hysteresis_rate_scale_per_s))
+            f = f * (
+                1.0 - self.hysteresis_fraction * np.tanh(r / self.hysteresis_rate_scale_per_s)
+            )
         active = (e >= 0.0) & (p > 0.0) & (e < self.max_contraction)
         return np.where(active & (f > 0.0), f, 0.0)
 
     def scaled(self, force_factor):
         """Return a copy with ``force_factor`` replaced (mismatch knob)."""
-        return MusclePhysics(self.r0_m, self.braid_angle_rad, self.tondu_k,
-                             self.hysteresis_fraction, self.hysteresis_rate_scale_per_s,
-                             float(force_factor))
+        return MusclePhysics(
+            self.r0_m,
+            self.braid_angle_rad,
+            self.tondu_k,
+            self.hysteresis_fraction,
+            self.hysteresis_rate_scale_per_s,
+            float(force_factor),
+        )
 
     def to_dict(self):
         """Return the configuration mapping this muscle was built from (SI units)."""
-        return {'r0_m': self.r0_m, 'braid_angle_rad': self.braid_angle_rad,
-                'tondu_k': self.tondu_k, 'hysteresis_fraction': self.hysteresis_fraction,
-                'hysteresis_rate_scale_per_s': self.hysteresis_rate_scale_per_s}
+        return {
+            'r0_m': self.r0_m,
+            'braid_angle_rad': self.braid_angle_rad,
+            'tondu_k': self.tondu_k,
+            'hysteresis_fraction': self.hysteresis_fraction,
+            'hysteresis_rate_scale_per_s': self.hysteresis_rate_scale_per_s,
+        }

@@ -43,11 +43,15 @@ class PressureRegulators:
         Pressure (and held command) at start and after :meth:`reset` (Pa).
     """
 
-    def __init__(self, n, tau_s, dead_time_s, dt_s, p_min_pa=0.0, p_max_pa=6.0e5,
-                 initial_pa=0.0):
-        for name, value in (('tau_s', tau_s), ('dead_time_s', dead_time_s), ('dt_s', dt_s),
-                            ('p_min_pa', p_min_pa), ('p_max_pa', p_max_pa),
-                            ('initial_pa', initial_pa)):
+    def __init__(self, n, tau_s, dead_time_s, dt_s, p_min_pa=0.0, p_max_pa=6.0e5, initial_pa=0.0):
+        for name, value in (
+            ('tau_s', tau_s),
+            ('dead_time_s', dead_time_s),
+            ('dt_s', dt_s),
+            ('p_min_pa', p_min_pa),
+            ('p_max_pa', p_max_pa),
+            ('initial_pa', initial_pa),
+        ):
             if not math.isfinite(value):
                 raise InputError(f'PressureRegulators.{name}: must be finite, got {value!r}')
         if tau_s <= 0.0 or dt_s <= 0.0 or dead_time_s < 0.0:
@@ -78,11 +82,13 @@ class PressureRegulators:
         pressure_pa : float or sequence of ``n`` floats
             One pressure for all channels or one per channel (Pa), clipped to the range.
         """
-        values = [pressure_pa] * self.n if isinstance(pressure_pa, (int, float)) \
-            else list(pressure_pa)
+        values = (
+            [pressure_pa] * self.n if isinstance(pressure_pa, (int, float)) else list(pressure_pa)
+        )
         if len(values) != self.n:
-            raise InputError(f'PressureRegulators.reset: expected {self.n} pressures, got '
-                             f'{len(values)}')
+            raise InputError(
+                f'PressureRegulators.reset: expected {self.n} pressures, got {len(values)}'
+            )
         if not all(math.isfinite(v) for v in values):
             raise InputError(f'PressureRegulators.reset: non-finite pressure {pressure_pa!r}')
         self._cmd = tuple(self._clip(float(v)) for v in values)
@@ -101,8 +107,7 @@ class PressureRegulators:
             If ``commands_pa`` does not have ``n`` entries or one is not a number.
         """
         if len(commands_pa) != self.n:
-            raise InputError(f'pressure command: expected {self.n} values, got '
-                             f'{len(commands_pa)}')
+            raise InputError(f'pressure command: expected {self.n} values, got {len(commands_pa)}')
         lo, hi = self.p_min_pa, self.p_max_pa
         old = self._cmd
         new = []
@@ -110,8 +115,9 @@ class PressureRegulators:
             try:
                 v = float(commands_pa[i])
             except (TypeError, ValueError):
-                raise InputError(f'pressure command[{i}]: not a number: '
-                                 f'{commands_pa[i]!r}') from None
+                raise InputError(
+                    f'pressure command[{i}]: not a number: {commands_pa[i]!r}'
+                ) from None
             if v != v or v in (math.inf, -math.inf):
                 self.ignored_commands += 1
                 new.append(old[i])
@@ -137,8 +143,10 @@ class PressureRegulators:
             If the dead time is not a whole number of such commands.
         """
         every = self._every(steps_per_command)
-        return [self._buf[(self._idx + every * j) % self.delay_steps]
-                for j in range(self.delay_steps // every)]
+        return [
+            self._buf[(self._idx + every * j) % self.delay_steps]
+            for j in range(self.delay_steps // every)
+        ]
 
     def restore(self, pressures_pa, pending, steps_per_command):
         """Set the outputs (Pa) and the commands in the dead time (oldest first, Pa).
@@ -148,8 +156,11 @@ class PressureRegulators:
         every = self._every(steps_per_command)
         p = [float(v) for v in pressures_pa]
         cmds = [tuple(float(v) for v in c) for c in pending]
-        if len(p) != self.n or len(cmds) != self.delay_steps // every or \
-                any(len(c) != self.n for c in cmds):
+        if (
+            len(p) != self.n
+            or len(cmds) != self.delay_steps // every
+            or any(len(c) != self.n for c in cmds)
+        ):
             raise InputError('PressureRegulators.restore: wrong number of values')
         self._p = p
         self._buf = [c for c in cmds for _ in range(every)]
@@ -160,8 +171,10 @@ class PressureRegulators:
     def _every(self, steps_per_command):
         every = int(steps_per_command)
         if every < 1 or self.delay_steps % every:
-            raise InputError(f'dead time of {self.delay_steps} steps is not a whole number '
-                             f'of commands every {steps_per_command!r} steps')
+            raise InputError(
+                f'dead time of {self.delay_steps} steps is not a whole number '
+                f'of commands every {steps_per_command!r} steps'
+            )
         return every
 
     def step(self):

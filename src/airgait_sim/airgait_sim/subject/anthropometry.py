@@ -50,20 +50,28 @@ class BodySize:
             value = getattr(self, name)
             lo, hi = VALID_RANGE[name]
             if not (isinstance(value, (int, float)) and lo <= value <= hi):
-                raise ConfigError(f"body.{name}: {value!r} is outside the range of Winter's "
-                                  f'anthropometric table as used here ({lo:g}-{hi:g})')
-        bmi = self.mass_kg / self.height_m ** 2
+                raise ConfigError(
+                    f"body.{name}: {value!r} is outside the range of Winter's "
+                    f'anthropometric table as used here ({lo:g}-{hi:g})'
+                )
+        bmi = self.mass_kg / self.height_m**2
         lo, hi = VALID_RANGE['bmi_kg_m2']
         if not lo <= bmi <= hi:
-            raise ConfigError(f'body: body-mass index {bmi:.1f} kg/m^2 is outside the range of '
-                              f"Winter's anthropometric table as used here ({lo:g}-{hi:g})")
+            raise ConfigError(
+                f'body: body-mass index {bmi:.1f} kg/m^2 is outside the range of '
+                f"Winter's anthropometric table as used here ({lo:g}-{hi:g})"
+            )
 
 
 def _segment(row, body):
     length = row[0] * body.height_m
     mass = row[1] * body.mass_kg
-    return Segment(length_m=length, mass_kg=mass, com_m=row[2] * length,
-                   inertia_com_kgm2=mass * (row[3] * length) ** 2)
+    return Segment(
+        length_m=length,
+        mass_kg=mass,
+        com_m=row[2] * length,
+        inertia_com_kgm2=mass * (row[3] * length) ** 2,
+    )
 
 
 def thigh_segment(body):
@@ -91,18 +99,29 @@ class SegmentDeviation:
     def from_dict(cls, cfg, where='segment_deviation'):
         """Read multipliers (each in [0.5, 1.5], default 1)."""
         from airgait_common.errors import get_number
+
         fields = cls.__dataclass_fields__
         unknown = sorted(str(k) for k in cfg if k not in fields)
         if unknown:
-            raise ConfigError(f'{where}.{unknown[0]}: unknown key (expected one of '
-                              f'{", ".join(sorted(fields))})')
-        return cls(**{k: get_number(cfg, k, where, minimum=0.5, maximum=1.5, default=1.0)
-                      for k in fields})
+            raise ConfigError(
+                f'{where}.{unknown[0]}: unknown key (expected one of {", ".join(sorted(fields))})'
+            )
+        return cls(
+            **{k: get_number(cfg, k, where, minimum=0.5, maximum=1.5, default=1.0) for k in fields}
+        )
 
     def apply(self, thigh, shank):
         """The deviated ``(thigh, shank)`` segments."""
+
         def dev(seg, m, c, i):
-            return Segment(seg.length_m, seg.mass_kg * m, min(seg.com_m * c, seg.length_m),
-                           seg.inertia_com_kgm2 * i)
-        return (dev(thigh, self.thigh_mass, self.thigh_com, self.thigh_inertia),
-                dev(shank, self.shank_mass, self.shank_com, self.shank_inertia))
+            return Segment(
+                seg.length_m,
+                seg.mass_kg * m,
+                min(seg.com_m * c, seg.length_m),
+                seg.inertia_com_kgm2 * i,
+            )
+
+        return (
+            dev(thigh, self.thigh_mass, self.thigh_com, self.thigh_inertia),
+            dev(shank, self.shank_mass, self.shank_com, self.shank_inertia),
+        )

@@ -25,12 +25,32 @@ from airgait_common.errors import ConfigError, get_number
 
 #: (phase, moment N·m/kg, extensor positive): early-stance extensor peak, push-off
 #: flexor peak, terminal-swing extensor braking of the thigh.
-HIP_KEYPOINTS = ((0.00, 0.30), (0.08, 0.80), (0.20, 0.30), (0.32, 0.00), (0.45, -0.50),
-                 (0.53, -0.70), (0.62, -0.25), (0.72, -0.05), (0.85, 0.15), (0.94, 0.35))
+HIP_KEYPOINTS = (
+    (0.00, 0.30),
+    (0.08, 0.80),
+    (0.20, 0.30),
+    (0.32, 0.00),
+    (0.45, -0.50),
+    (0.53, -0.70),
+    (0.62, -0.25),
+    (0.72, -0.05),
+    (0.85, 0.15),
+    (0.94, 0.35),
+)
 #: Loading-response extensor peak, late-stance flexor and extensor, terminal-swing flexor
 #: braking of the shank.
-KNEE_KEYPOINTS = ((0.00, -0.05), (0.04, -0.20), (0.13, 0.60), (0.25, 0.20), (0.38, -0.20),
-                  (0.50, -0.10), (0.58, 0.15), (0.68, 0.00), (0.82, -0.05), (0.93, -0.30))
+KNEE_KEYPOINTS = (
+    (0.00, -0.05),
+    (0.04, -0.20),
+    (0.13, 0.60),
+    (0.25, 0.20),
+    (0.38, -0.20),
+    (0.50, -0.10),
+    (0.58, 0.15),
+    (0.68, 0.00),
+    (0.82, -0.05),
+    (0.93, -0.30),
+)
 
 
 def _periodic(points):
@@ -62,10 +82,13 @@ class EffortParams:
         allowed = {'enabled', 'fraction', 'ramp_s'}
         unknown = sorted(str(k) for k in cfg if k not in allowed)
         if unknown:
-            raise ConfigError(f'{where}.{unknown[0]}: unknown key (expected one of '
-                              f'{", ".join(sorted(allowed))})')
-        return cls(get_number(cfg, 'fraction', where, minimum=-1.0, maximum=1.0),
-                   get_number(cfg, 'ramp_s', where, minimum=0.0, maximum=60.0, default=2.0))
+            raise ConfigError(
+                f'{where}.{unknown[0]}: unknown key (expected one of {", ".join(sorted(allowed))})'
+            )
+        return cls(
+            get_number(cfg, 'fraction', where, minimum=-1.0, maximum=1.0),
+            get_number(cfg, 'ramp_s', where, minimum=0.0, maximum=60.0, default=2.0),
+        )
 
 
 class VoluntaryEffort:

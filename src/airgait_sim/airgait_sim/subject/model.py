@@ -68,26 +68,41 @@ def subject_from_dict(cfg, name='subject'):
     where = name
     if not hasattr(cfg, 'get'):
         raise ConfigError(f'{where}: expected a mapping, got {type(cfg).__name__}')
-    allowed = {'body', 'segment_deviation', 'passive', 'spasticity', 'effort', 'treadmill',
-               'description'}
+    allowed = {
+        'body',
+        'segment_deviation',
+        'passive',
+        'spasticity',
+        'effort',
+        'treadmill',
+        'description',
+    }
     unknown = sorted(str(k) for k in cfg if k not in allowed)
     if unknown:
-        raise ConfigError(f'{where}.{unknown[0]}: unknown key (expected one of '
-                          f'{", ".join(sorted(allowed))})')
+        raise ConfigError(
+            f'{where}.{unknown[0]}: unknown key (expected one of {", ".join(sorted(allowed))})'
+        )
     body_cfg = get_mapping(cfg, 'body', where)
     try:
         body = BodySize(body_cfg.get('mass_kg'), body_cfg.get('height_m'))
     except ConfigError as exc:
         raise ConfigError(f'{where}.{exc}') from exc
-    deviation = SegmentDeviation.from_dict(cfg.get('segment_deviation', {}),
-                                           f'{where}.segment_deviation')
+    deviation = SegmentDeviation.from_dict(
+        cfg.get('segment_deviation', {}), f'{where}.segment_deviation'
+    )
     passive = PassiveJoints.from_dict(cfg.get('passive', {}), f'{where}.passive')
     spas = cfg.get('spasticity')
-    spasticity = ReflexParams.from_dict(spas, f'{where}.spasticity') \
-        if spas and _enabled(spas, f'{where}.spasticity') else None
+    spasticity = (
+        ReflexParams.from_dict(spas, f'{where}.spasticity')
+        if spas and _enabled(spas, f'{where}.spasticity')
+        else None
+    )
     eff = cfg.get('effort')
-    effort = EffortParams.from_dict(eff, f'{where}.effort') \
-        if eff and _enabled(eff, f'{where}.effort') else None
+    effort = (
+        EffortParams.from_dict(eff, f'{where}.effort')
+        if eff and _enabled(eff, f'{where}.effort')
+        else None
+    )
     tread = cfg.get('treadmill')
     treadmill = dict(tread) if tread and _enabled(tread, f'{where}.treadmill') else None
     config = SubjectConfig(name, body, deviation, passive, spasticity, effort, treadmill)
@@ -99,8 +114,9 @@ def subject_from_dict(cfg, name='subject'):
 
 def _treadmill_params(config, thigh_m, shank_m):
     height, stride = reference_contact(thigh_m, shank_m, DEFAULT_STANCE_DEPTH_M)
-    return TreadmillParams.from_dict(config.treadmill, f'{config.name}.treadmill',
-                                     auto_height=height, auto_stride=stride)
+    return TreadmillParams.from_dict(
+        config.treadmill, f'{config.name}.treadmill', auto_height=height, auto_stride=stride
+    )
 
 
 def load_subjects(path):
@@ -133,25 +149,38 @@ class Subject:
         orth = get_mapping(model_cfg, 'orthosis', '')
         g = float(get_mapping(model_cfg, 'leg', '').get('gravity_mps2', 9.81))
         self.orthosis = tuple(
-            Segment.from_dict(get_mapping(orth, name, 'orthosis'), f'orthosis.{name}',
-                              length_m=seg.length_m, allow_massless=True)
-            for name, seg in (('thigh', thigh), ('shank', shank)))
+            Segment.from_dict(
+                get_mapping(orth, name, 'orthosis'),
+                f'orthosis.{name}',
+                length_m=seg.length_m,
+                allow_massless=True,
+            )
+            for name, seg in (('thigh', thigh), ('shank', shank))
+        )
         self.segments = (thigh, shank)
         self.gravity_mps2 = g
         self.passive = config.passive
         self.reflex = StretchReflex(config.spasticity, dt_s) if config.spasticity else None
-        self.effort = VoluntaryEffort(config.effort, config.body.mass_kg) \
-            if config.effort else None
+        self.effort = (
+            VoluntaryEffort(config.effort, config.body.mass_kg) if config.effort else None
+        )
         self.treadmill = None
         if config.treadmill is not None:
-            self.treadmill = Treadmill(_treadmill_params(config, thigh.length_m,
-                                                         shank.length_m),
-                                       config.body.mass_kg, thigh.length_m, shank.length_m, g)
+            self.treadmill = Treadmill(
+                _treadmill_params(config, thigh.length_m, shank.length_m),
+                config.body.mass_kg,
+                thigh.length_m,
+                shank.length_m,
+                g,
+            )
 
     def leg_params(self):
         """The plant's body: subject segments lumped with the orthosis links."""
-        return LegParams(self.segments[0].combined(self.orthosis[0]),
-                         self.segments[1].combined(self.orthosis[1]), self.gravity_mps2)
+        return LegParams(
+            self.segments[0].combined(self.orthosis[0]),
+            self.segments[1].combined(self.orthosis[1]),
+            self.gravity_mps2,
+        )
 
     def reset(self):
         """The subject at rest (reflex history, effort ramp)."""
@@ -213,16 +242,19 @@ def orthosis_model(thigh_m, shank_m, base_model_cfg):
     cfg['leg'] = leg
     lim = cfg.get('joint_limits', {})
     widen = math.radians(5.0)
-    qh = np.linspace(lim.get('hip_min_rad', -0.349066) - widen,
-                     lim.get('hip_max_rad', 0.785398) + widen, 41)
-    qk = np.linspace(lim.get('knee_min_rad', 0.0) - widen,
-                     lim.get('knee_max_rad', 1.570796) + widen, 41)
+    qh = np.linspace(
+        lim.get('hip_min_rad', -0.349066) - widen, lim.get('hip_max_rad', 0.785398) + widen, 41
+    )
+    qk = np.linspace(
+        lim.get('knee_min_rad', 0.0) - widen, lim.get('knee_max_rad', 1.570796) + widen, 41
+    )
     gh, gk = (a.ravel() for a in np.meshgrid(qh, qk))
     muscles = copy.deepcopy(dict(cfg['muscles']))
     for name in MUSCLES:
         probe = dict(muscles[name], rest_length_m=10.0)
-        geo = MuscleGeometry.from_dict(name, probe, f'muscles.{name}',
-                                       thigh_length_m=leg['thigh']['length_m'])
+        geo = MuscleGeometry.from_dict(
+            name, probe, f'muscles.{name}', thigh_length_m=leg['thigh']['length_m']
+        )
         longest = float(np.max(geo.evaluate_batch(gh, gk)[0]))
         muscles[name] = dict(muscles[name], rest_length_m=math.ceil(longest * 1000.0) / 1000.0)
     cfg['muscles'] = muscles
@@ -252,50 +284,69 @@ def subject_named(path, name):
     """
     subjects = load_subjects(path)
     if name not in subjects:
-        raise ConfigError(f'subject {name!r} is not in {path} (it has: '
-                          f'{", ".join(subjects) or "none"})')
+        raise ConfigError(
+            f'subject {name!r} is not in {path} (it has: {", ".join(subjects) or "none"})'
+        )
     return subjects[name]
 
 
-def controller_model(body, support_fraction, base_model_cfg, *, passive=None,
-                     contact_stiffness_n_per_m=None,
-                     friction_coefficient=DEFAULT_FRICTION, slip_velocity_m_s=DEFAULT_SLIP_M_S):
+def controller_model(
+    body,
+    support_fraction,
+    base_model_cfg,
+    *,
+    passive=None,
+    contact_stiffness_n_per_m=None,
+    friction_coefficient=DEFAULT_FRICTION,
+    slip_velocity_m_s=DEFAULT_SLIP_M_S,
+):
     """The controller's model YAML mapping for a subject of this size (``airgait subject``).
 
     Segments by Winter's table (no individual deviation: the controller knows mass and
     height only), the orthosis links, geometry and fit of ``base_model_cfg``, the mean
     passive joints (or ``passive``) and the stance load of the support fraction.
     """
-    if not (isinstance(support_fraction, (int, float)) and 0.0 <= support_fraction <= 1.0
-            and math.isfinite(support_fraction)):
-        raise ConfigError(f'body_weight_support: must be within [0, 1], got '
-                          f'{support_fraction!r}')
+    if not (
+        isinstance(support_fraction, (int, float))
+        and 0.0 <= support_fraction <= 1.0
+        and math.isfinite(support_fraction)
+    ):
+        raise ConfigError(f'body_weight_support: must be within [0, 1], got {support_fraction!r}')
     thigh, shank = thigh_segment(body), shank_segment(body)
     cfg = orthosis_model(thigh.length_m, shank.length_m, base_model_cfg)
     leg = dict(cfg.get('leg', {}))
     for name, seg in (('thigh', thigh), ('shank', shank)):
-        leg[name] = {'length_m': round(seg.length_m, 4), 'mass_kg': round(seg.mass_kg, 3),
-                     'com_m': round(seg.com_m, 4),
-                     'inertia_com_kgm2': round(seg.inertia_com_kgm2, 5)}
+        leg[name] = {
+            'length_m': round(seg.length_m, 4),
+            'mass_kg': round(seg.mass_kg, 3),
+            'com_m': round(seg.com_m, 4),
+            'inertia_com_kgm2': round(seg.inertia_com_kgm2, 5),
+        }
     cfg['leg'] = leg
     load = unsupported_load_n(body.mass_kg, support_fraction)
     if contact_stiffness_n_per_m is None:
         contact_stiffness_n_per_m = max(load, 1.0) / DEFAULT_STANCE_DEPTH_M
-    height, stride = reference_contact(thigh.length_m, shank.length_m,
-                                       DEFAULT_STANCE_DEPTH_M)
+    height, stride = reference_contact(thigh.length_m, shank.length_m, DEFAULT_STANCE_DEPTH_M)
     cfg['subject'] = {
         'source': f'Winter table for {body.mass_kg:g} kg, {body.height_m:g} m',
-        'body': {'mass_kg': float(body.mass_kg), 'height_m': float(body.height_m),
-                 'body_weight_support': float(support_fraction)},
-        'passive': (passive or PassiveJoints(hip_damping_nm_s_per_rad=1.0,
-                                             knee_damping_nm_s_per_rad=0.5)).to_dict(),
-        'stance': {'feed_forward': True, 'friction_feed_forward': False,
-                   'hip_height_m': round(height, 4),
-                   'unsupported_load_n': round(load, 2),
-                   'contact_stiffness_n_per_m': round(float(contact_stiffness_n_per_m), 1),
-                   'friction_coefficient': float(friction_coefficient),
-                   'slip_velocity_m_s': float(slip_velocity_m_s),
-                   'stride_length_m': round(stride, 4)},
+        'body': {
+            'mass_kg': float(body.mass_kg),
+            'height_m': float(body.height_m),
+            'body_weight_support': float(support_fraction),
+        },
+        'passive': (
+            passive or PassiveJoints(hip_damping_nm_s_per_rad=1.0, knee_damping_nm_s_per_rad=0.5)
+        ).to_dict(),
+        'stance': {
+            'feed_forward': True,
+            'friction_feed_forward': False,
+            'hip_height_m': round(height, 4),
+            'unsupported_load_n': round(load, 2),
+            'contact_stiffness_n_per_m': round(float(contact_stiffness_n_per_m), 1),
+            'friction_coefficient': float(friction_coefficient),
+            'slip_velocity_m_s': float(slip_velocity_m_s),
+            'stride_length_m': round(stride, 4),
+        },
     }
     return cfg
 
@@ -316,21 +367,34 @@ def true_controller_model(config, base_model_cfg, viscous_friction_nm_s_per_rad=
         hip_damping_nm_s_per_rad=config.passive.hip_damping_nm_s_per_rad
         + viscous_friction_nm_s_per_rad[0],
         knee_damping_nm_s_per_rad=config.passive.knee_damping_nm_s_per_rad
-        + viscous_friction_nm_s_per_rad[1])
+        + viscous_friction_nm_s_per_rad[1],
+    )
     cfg = controller_model(config.body, support, base_model_cfg, passive=passive)
     for name, seg in (('thigh', thigh), ('shank', shank)):
-        cfg['leg'][name] = {'length_m': seg.length_m, 'mass_kg': seg.mass_kg,
-                            'com_m': seg.com_m, 'inertia_com_kgm2': seg.inertia_com_kgm2}
+        cfg['leg'][name] = {
+            'length_m': seg.length_m,
+            'mass_kg': seg.mass_kg,
+            'com_m': seg.com_m,
+            'inertia_com_kgm2': seg.inertia_com_kgm2,
+        }
     cfg['subject']['source'] = f'the simulated subject {config.name} (true values)'
     if config.treadmill:
         tm = _treadmill_params(config, thigh.length_m, shank.length_m)
         load = unsupported_load_n(config.body.mass_kg, support)
-        k = tm.stiffness_n_per_m if tm.stiffness_n_per_m != 'auto' \
+        k = (
+            tm.stiffness_n_per_m
+            if tm.stiffness_n_per_m != 'auto'
             else max(load, 1.0) / DEFAULT_STANCE_DEPTH_M
-        cfg['subject']['stance'].update({
-            'hip_height_m': tm.hip_height_m, 'contact_stiffness_n_per_m': k,
-            'friction_coefficient': tm.friction_coefficient,
-            'slip_velocity_m_s': tm.slip_velocity_m_s, 'stride_length_m': tm.stride_length_m})
+        )
+        cfg['subject']['stance'].update(
+            {
+                'hip_height_m': tm.hip_height_m,
+                'contact_stiffness_n_per_m': k,
+                'friction_coefficient': tm.friction_coefficient,
+                'slip_velocity_m_s': tm.slip_velocity_m_s,
+                'stride_length_m': tm.stride_length_m,
+            }
+        )
     else:
         del cfg['subject']['stance']
     return cfg

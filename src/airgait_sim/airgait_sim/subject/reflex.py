@@ -21,8 +21,12 @@ from dataclasses import dataclass
 from airgait_common.errors import ConfigError, InputError, get_number
 
 #: Groups: (name, joint index, stretch sign, torque sign).
-GROUPS = (('hip_flexors', 0, -1.0, 1.0), ('hip_extensors', 0, 1.0, -1.0),
-          ('knee_extensors', 1, 1.0, -1.0), ('knee_flexors', 1, -1.0, 1.0))
+GROUPS = (
+    ('hip_flexors', 0, -1.0, 1.0),
+    ('hip_extensors', 0, 1.0, -1.0),
+    ('knee_extensors', 1, 1.0, -1.0),
+    ('knee_flexors', 1, -1.0, 1.0),
+)
 
 
 @dataclass(frozen=True)
@@ -52,16 +56,20 @@ class ReflexParams:
         allowed = {'enabled', 'threshold_rad_s', 'gain_nm_s_per_rad', 'delay_s', 'groups'}
         unknown = sorted(str(k) for k in cfg if k not in allowed)
         if unknown:
-            raise ConfigError(f'{where}.{unknown[0]}: unknown key (expected one of '
-                              f'{", ".join(sorted(allowed))})')
+            raise ConfigError(
+                f'{where}.{unknown[0]}: unknown key (expected one of {", ".join(sorted(allowed))})'
+            )
         names = tuple(g[0] for g in GROUPS)
         groups = tuple(cfg.get('groups', names))
         for g in groups:
             if g not in names:
                 raise ConfigError(f'{where}.groups: unknown group {g!r} (expected {names})')
-        return cls(get_number(cfg, 'threshold_rad_s', where, minimum=0.0, maximum=20.0),
-                   get_number(cfg, 'gain_nm_s_per_rad', where, minimum=0.0, maximum=200.0),
-                   get_number(cfg, 'delay_s', where, minimum=0.0, maximum=0.5), groups)
+        return cls(
+            get_number(cfg, 'threshold_rad_s', where, minimum=0.0, maximum=20.0),
+            get_number(cfg, 'gain_nm_s_per_rad', where, minimum=0.0, maximum=200.0),
+            get_number(cfg, 'delay_s', where, minimum=0.0, maximum=0.5),
+            groups,
+        )
 
 
 class StretchReflex:
@@ -71,8 +79,10 @@ class StretchReflex:
         self.params = params
         self._n = int(round(params.delay_s / dt_s))
         if abs(self._n * dt_s - params.delay_s) > 1e-9:
-            raise ConfigError(f'spasticity.delay_s: {params.delay_s} s is not a whole number '
-                              f'of plant steps ({dt_s} s)')
+            raise ConfigError(
+                f'spasticity.delay_s: {params.delay_s} s is not a whole number '
+                f'of plant steps ({dt_s} s)'
+            )
         self._groups = tuple(g for g in GROUPS if g[0] in params.groups)
         self.reset()
 

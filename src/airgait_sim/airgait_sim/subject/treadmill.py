@@ -44,26 +44,43 @@ class TreadmillParams:
     @classmethod
     def from_dict(cls, cfg, where='treadmill', *, auto_height=None, auto_stride=None):
         """Read the section; ``hip_height_m`` / ``stride_length_m`` may be ``auto``."""
-        allowed = {'enabled', 'hip_height_m', 'body_weight_support', 'stiffness_n_per_m',
-                   'damping_n_s_per_m', 'friction_coefficient', 'slip_velocity_m_s',
-                   'stride_length_m', 'stance_depth_m'}
+        allowed = {
+            'enabled',
+            'hip_height_m',
+            'body_weight_support',
+            'stiffness_n_per_m',
+            'damping_n_s_per_m',
+            'friction_coefficient',
+            'slip_velocity_m_s',
+            'stride_length_m',
+            'stance_depth_m',
+        }
         unknown = sorted(str(k) for k in cfg if k not in allowed)
         if unknown:
-            raise ConfigError(f'{where}.{unknown[0]}: unknown key (expected one of '
-                              f'{", ".join(sorted(allowed))})')
-        height = auto_height if cfg.get('hip_height_m', 'auto') == 'auto' else \
-            get_number(cfg, 'hip_height_m', where, positive=True)
-        stride = auto_stride if cfg.get('stride_length_m', 'auto') == 'auto' else \
-            get_number(cfg, 'stride_length_m', where, minimum=0.0, maximum=3.0)
-        return cls(height,
-                   get_number(cfg, 'body_weight_support', where, minimum=0.0, maximum=1.0),
-                   'auto' if cfg.get('stiffness_n_per_m', 'auto') == 'auto' else
-                   get_number(cfg, 'stiffness_n_per_m', where, positive=True, maximum=1.0e6),
-                   get_number(cfg, 'damping_n_s_per_m', where, minimum=0.0, default=0.0),
-                   get_number(cfg, 'friction_coefficient', where, minimum=0.0, maximum=2.0,
-                              default=0.0),
-                   get_number(cfg, 'slip_velocity_m_s', where, positive=True, default=0.25),
-                   stride)
+            raise ConfigError(
+                f'{where}.{unknown[0]}: unknown key (expected one of {", ".join(sorted(allowed))})'
+            )
+        height = (
+            auto_height
+            if cfg.get('hip_height_m', 'auto') == 'auto'
+            else get_number(cfg, 'hip_height_m', where, positive=True)
+        )
+        stride = (
+            auto_stride
+            if cfg.get('stride_length_m', 'auto') == 'auto'
+            else get_number(cfg, 'stride_length_m', where, minimum=0.0, maximum=3.0)
+        )
+        return cls(
+            height,
+            get_number(cfg, 'body_weight_support', where, minimum=0.0, maximum=1.0),
+            'auto'
+            if cfg.get('stiffness_n_per_m', 'auto') == 'auto'
+            else get_number(cfg, 'stiffness_n_per_m', where, positive=True, maximum=1.0e6),
+            get_number(cfg, 'damping_n_s_per_m', where, minimum=0.0, default=0.0),
+            get_number(cfg, 'friction_coefficient', where, minimum=0.0, maximum=2.0, default=0.0),
+            get_number(cfg, 'slip_velocity_m_s', where, positive=True, default=0.25),
+            stride,
+        )
 
 
 class Treadmill:
@@ -80,13 +97,17 @@ class Treadmill:
 
     def __init__(self, params, body_mass_kg, thigh_m, shank_m, gravity_mps2=9.81):
         if params.hip_height_m >= thigh_m + shank_m:
-            raise ConfigError(f'treadmill.hip_height_m: {params.hip_height_m:g} m: the foot '
-                              f'never reaches the belt (leg {thigh_m + shank_m:g} m)')
+            raise ConfigError(
+                f'treadmill.hip_height_m: {params.hip_height_m:g} m: the foot '
+                f'never reaches the belt (leg {thigh_m + shank_m:g} m)'
+            )
         self.load_n = (1.0 - params.support_fraction) * body_mass_kg * gravity_mps2
         if params.stiffness_n_per_m == 'auto':
             from airgait_control.model.subject import DEFAULT_STANCE_DEPTH_M
+
             params = dataclasses.replace(
-                params, stiffness_n_per_m=max(self.load_n, 1.0) / DEFAULT_STANCE_DEPTH_M)
+                params, stiffness_n_per_m=max(self.load_n, 1.0) / DEFAULT_STANCE_DEPTH_M
+            )
         self.params = params
         self.thigh_m = thigh_m
         self.shank_m = shank_m
@@ -109,8 +130,11 @@ class Treadmill:
         vy = jac[1][0] * qd_hip + jac[1][1] * qd_knee
         n = p.stiffness_n_per_m * pen + (p.damping_n_s_per_m * -vy if vy < 0.0 else 0.0)
         n = max(n, 0.0)
-        ft = -p.friction_coefficient * n * math.tanh((vx - self.belt_speed_m_s)
-                                                     / p.slip_velocity_m_s)
+        ft = (
+            -p.friction_coefficient
+            * n
+            * math.tanh((vx - self.belt_speed_m_s) / p.slip_velocity_m_s)
+        )
         return ft, n, jac
 
     def torques(self, q_hip, q_knee, qd_hip, qd_knee):
@@ -129,5 +153,8 @@ class Treadmill:
     def max_slope(self):
         """Largest force gradients ``(k, c, μ L / v_slip)`` the plant must integrate."""
         p = self.params
-        return (p.stiffness_n_per_m, p.damping_n_s_per_m,
-                p.friction_coefficient * self.load_n / p.slip_velocity_m_s)
+        return (
+            p.stiffness_n_per_m,
+            p.damping_n_s_per_m,
+            p.friction_coefficient * self.load_n / p.slip_velocity_m_s,
+        )
