@@ -136,31 +136,18 @@ def test_controller_figures_are_those_of_airgait_experiment(short_bound):
         )
 
 
-def test_cli_writes_a_readable_schedule(tmp_path):
+def _short_cli_bound(out, *extra):
+    """``airgait bound`` at the 1 s cycle, 100 ms knots, one cycle, one evaluation."""
     from airgait_bringup.cli import main
 
+    return main(['bound', '--period', '1.0', '--knot-ms', '100', '--cycles', '1',
+                 '--max-evaluations', '1', '--jobs', '1', '--no-plots', '--out-dir', str(out),
+                 *extra])  # fmt: skip
+
+
+def test_cli_writes_a_readable_schedule(tmp_path):
     out = tmp_path / 'b'
-    assert (
-        main(
-            [
-                'bound',
-                '--period',
-                '1.0',
-                '--knot-ms',
-                '100',
-                '--cycles',
-                '1',
-                '--max-evaluations',
-                '1',
-                '--jobs',
-                '1',
-                '--no-plots',
-                '--out-dir',
-                str(out),
-            ]
-        )
-        == 0
-    )
+    assert _short_cli_bound(out) == 0
     doc = json.loads((out / 'bound.json').read_text())
     assert doc['period_s'] == pytest.approx(1.0)
     with open(out / 'schedule.csv', newline='') as f:
@@ -175,35 +162,10 @@ def test_cli_writes_a_readable_schedule(tmp_path):
 def test_cli_sets_the_bound_against_mpc_with_hysteresis(tmp_path, capsys):
     """``--controller mpc --hysteresis 0.05``: the controller row is airgait experiment's
     mpc row on that plant, and the plant the schedule meets has the hysteresis."""
-    from airgait_bringup.cli import main
     from airgait_bringup.experiment import run_condition
 
     out = tmp_path / 'b'
-    assert (
-        main(
-            [
-                'bound',
-                '--period',
-                '1.0',
-                '--knot-ms',
-                '100',
-                '--cycles',
-                '1',
-                '--max-evaluations',
-                '1',
-                '--jobs',
-                '1',
-                '--no-plots',
-                '--controller',
-                'mpc',
-                '--hysteresis',
-                '0.05',
-                '--out-dir',
-                str(out),
-            ]
-        )
-        == 0
-    )
+    assert _short_cli_bound(out, '--controller', 'mpc', '--hysteresis', '0.05') == 0
     text = capsys.readouterr().out
     assert 'mpc controller, closed loop' in text and 'muscle hysteresis 0.05' in text
     doc = json.loads((out / 'bound.json').read_text())

@@ -28,29 +28,14 @@ def controller_run(config, controller, period_s, *, seed=1, mismatch=True, sim_o
     :func:`~airgait_sim.tracking_bound.cycle_problem`) and the run's metrics.
     """
     from airgait_bringup.experiment import loop_options, make_law
-    from airgait_sim.harness import run_closed_loop
+    from airgait_sim.tracking_bound import third_cycle
 
     law, plant, params = make_law(
         config, controller, seed=seed, mismatch=mismatch, sim_overrides=sim_overrides
     )
-    dt_c = 1.0 / float(params['rate_hz'])
-    start_k = int(round(3 * period_s / dt_c))  # ramp (one cycle) + two cycles
-    snap = {}
-
-    def on_step(k, t, gait, law_):
-        if k == start_k:
-            snap['phase0'] = (gait.phase + dt_c / period_s) % 1.0
-
-    trace = run_closed_loop(
-        law,
-        plant,
-        6 * period_s,
-        period_s=period_s,
-        control_rate_hz=params['rate_hz'],
-        on_step=on_step,
-        **loop_options({'config_dir': config}),
+    trace, rows, snap = third_cycle(
+        law, plant, params, period_s, **loop_options({'config_dir': config})
     )
-    rows = trace.data[start_k : start_k + int(round(period_s / dt_c))]
     return rows[:, 9:15], snap['phase0'], trace.metrics(settle_cycles=1)
 
 

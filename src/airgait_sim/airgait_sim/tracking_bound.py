@@ -323,6 +323,38 @@ def slew_feasible(knots_pa, max_change_pa, sweeps=50):
     return k
 
 
+def third_cycle(law, plant, params, period_s, **loop):
+    """Walk ``law`` on ``plant`` for six cycles and take the third (the bound's cycle).
+
+    A ramp of one cycle, then two; ``loop`` are :func:`airgait_sim.harness.run_closed_loop`
+    keywords (the safety layer and timing).  Returns ``(trace, rows, snap)``: the run's
+    trace, its rows over the third cycle, and ``snap`` with the plant (a copy) and the
+    gait phase at that cycle's first step (``'plant'``, ``'phase0'``).
+    """
+    from airgait_sim.harness import run_closed_loop
+
+    dt_c = 1.0 / float(params['rate_hz'])
+    start_k = int(round(3 * period_s / dt_c))  # ramp (one cycle) + two cycles
+    snap = {}
+
+    def on_step(k, t, gait, law_):
+        if k == start_k:
+            snap['plant'] = copy.deepcopy(plant)
+            # The step's reference is sampled after advancing the gait by one step.
+            snap['phase0'] = (gait.phase + dt_c / period_s) % 1.0
+
+    trace = run_closed_loop(
+        law,
+        plant,
+        6 * period_s,
+        period_s=period_s,
+        control_rate_hz=params['rate_hz'],
+        on_step=on_step,
+        **loop,
+    )
+    return trace, trace.data[start_k : start_k + int(round(period_s / dt_c))], snap
+
+
 def cycle_problem(
     config_dir,
     period_s,
@@ -354,7 +386,7 @@ def cycle_problem(
     slew limit (``max_slew_pa_per_s``, default: the config folder's ``safety.yaml``)
     and to the regulators' range.
     """
-    from airgait_sim.harness import build, run_closed_loop
+    from airgait_sim.harness import build
 
     if not (math.isfinite(period_s) and period_s > 0.0):
         raise ConfigError(f'period_s: must be > 0, got {period_s!r}')
@@ -366,26 +398,7 @@ def cycle_problem(
         sim_overrides=sim_overrides,
     )
     dt_c = 1.0 / float(params['rate_hz'])
-    start_k = int(round(3 * period_s / dt_c))  # ramp (one cycle) + two cycles
-    snap = {}
-
-    def on_step(k, t, gait, law_):
-        if k == start_k:
-            snap['plant'] = copy.deepcopy(plant)
-            # The step's reference is sampled after advancing the gait by one step.
-            snap['phase0'] = (gait.phase + dt_c / period_s) % 1.0
-
-    trace = run_closed_loop(
-        law,
-        plant,
-        6 * period_s,
-        period_s=period_s,
-        control_rate_hz=params['rate_hz'],
-        on_step=on_step,
-        safety=None,
-        timing=None,
-    )
-    rows = trace.data[start_k : start_k + int(round(period_s / dt_c))]
+    trace, rows, snap = third_cycle(law, plant, params, period_s, safety=None, timing=None)
     if max_slew_pa_per_s is None:
         from airgait_common.safety_config import load_safety_config
 
