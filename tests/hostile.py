@@ -42,17 +42,27 @@ def safety_yaml():
 
 
 def check_setpoints(records, safety):
-    """Every recorded set-point safe by config/safety.yaml; a list of the violations."""
+    """Every recorded set-point safe by config/safety.yaml; a list of the violations.
+
+    The slew limit is checked against the last set-point written at least one update
+    period (``update_rate_hz``) before: a writer held up between its guard's decision and
+    the write puts two writes close together, while the regulators held the earlier value
+    for the whole hold-up.
+    """
     p = safety['pressure']
     lo, hi, safe, slew = p['min_pa'], p['max_pa'], p['safe_pa'], p['max_slew_pa_per_s']
+    cycle_s = 1.0 / safety['update_rate_hz']
     bad = []
+    j = 0
     for i, (t, sp) in enumerate(records):
         if len(sp) != 6 or not all(math.isfinite(v) and lo <= v <= hi for v in sp):
             bad.append((i, 'range', sp))
             continue
-        if i == 0:
+        while j + 1 < i and t - records[j + 1][0] >= cycle_s:
+            j += 1
+        if i == 0 or t - records[j][0] < cycle_s:
             continue
-        t0, sp0 = records[i - 1]
+        t0, sp0 = records[j]
         step = slew * (t - t0 + TIME_SLACK_S)
         for v, v0 in zip(sp, sp0, strict=True):
             if v - v0 > step or (v0 - v > step and v != safe):

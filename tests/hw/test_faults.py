@@ -238,7 +238,10 @@ def test_device_unplugged_mid_run_ends_vented_and_reported(emu, procs, ctx):
     )
     vent = [t for t, src, out in emu.applied_since(t_unplug) if not any(out)]
     assert vent and vent[0] - t_unplug <= DAQ_WATCHDOG_MS / 1000.0 + ALLOWANCE_S
-    assert all(src == 'watchdog' for _, src, _ in emu.applied_since(t_unplug))
+    # The DAQ's watchdog vented, and nothing reached it afterwards.  (Frames the bridge
+    # sent just before the cut may still be applied after it: the emulated chip reads its
+    # UART in its own time.)
+    assert all(src == 'watchdog' for _, src, _ in emu.applied_since(vent[0]))
     assert emu.outputs_mv == (0,) * 6
     assert bridge.proc.poll() is None, 'the bridge died instead of reporting'
     assert bridge.stop() == 0

@@ -1,0 +1,1 @@
+../../../../tests/hw/test_setpoint_check.py
