@@ -515,8 +515,8 @@ def test_a_second_publisher_mid_walk_is_refused_and_reported(rig_factory):
     rig = rig_factory('commander', rate_hz=250.0)
     rig.activate()
     assert rig.spin_until(applying(rig, WALK), command=WALK)
-    assert rig.spin_until(lambda: rig.node._commander is not None, command=WALK)
-    assert rig.node._commander[0] == f'{rig.ns}/probe'
+    assert rig.spin_until(lambda: rig.node.core.commanders.commander is not None, command=WALK)
+    assert rig.node.core.commanders.commander[0] == f'{rig.ns}/probe'
     # Someone else on the domain publishes pressure_command, mid-walk.
     intruder = rclpy_node(rig, 'laptop')
     pub = intruder.create_publisher(rig.msg_type, 'pressure_command', COMMAND_QOS)
@@ -531,7 +531,7 @@ def test_a_second_publisher_mid_walk_is_refused_and_reported(rig_factory):
         return WALK
 
     dropped = rig.node.guard.dropped
-    assert rig.spin_until(lambda: bool(rig.node._others), 5.0, command=WALK)
+    assert rig.spin_until(lambda: bool(rig.node.core.commanders.others), 5.0, command=WALK)
     rig.diags.clear()
     end = time.monotonic() + 1.0
     while time.monotonic() < end:
@@ -552,9 +552,9 @@ def test_a_second_publisher_mid_walk_is_refused_and_reported(rig_factory):
     # The intruder leaves: the commander drives again.
     rig.executor.remove_node(intruder)
     intruder.destroy_node()
-    assert rig.spin_until(lambda: not rig.node._others, 5.0, command=WALK)
+    assert rig.spin_until(lambda: not rig.node.core.commanders.others, 5.0, command=WALK)
     assert rig.spin_until(applying(rig, WALK), 5.0, command=WALK)
-    assert rig.node._commander[0] == f'{rig.ns}/probe'
+    assert rig.node.core.commanders.commander[0] == f'{rig.ns}/probe'
 
 
 def rclpy_node(rig, name):

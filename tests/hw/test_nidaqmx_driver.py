@@ -434,7 +434,7 @@ def test_bridge_latches_the_estop_on_a_watchdog_expiry_and_vents(rig_factory):
         assert rig.spin_until(lambda: fake.writes[-1] == (0.0,) * 6, command=_walk_pa())
         rig.spin(0.2, command=_walk_pa())
         assert all(not any(w) for w in fake.writes[-20:])  # stays vented
-        assert rig.node._device_failed is None  # the device itself is fine
+        assert rig.node.core.device_failed is None  # the device itself is fine
 
 
 @pytest.mark.parametrize(
@@ -447,8 +447,8 @@ def test_bridge_treats_a_daqmx_timeout_as_a_device_error(rig_factory, method, co
         rig.activate()
         assert rig.spin_until(lambda: fake.writes and any(fake.writes[-1]), command=_walk_pa())
         fake.inject(method, code)
-        assert rig.spin_until(lambda: rig.node._device_failed is not None, command=_walk_pa())
-        assert 'timed out' in rig.node._device_failed
+        assert rig.spin_until(lambda: rig.node.core.device_failed is not None, command=_walk_pa())
+        assert 'timed out' in rig.node.core.device_failed
         assert 'device error' in rig.node.guard.estop_reason
         # The failure is recorded first, then the vent is written (the driver still answers).
         assert rig.spin_until(lambda: fake.writes[-1] == (0.0,) * 6, timeout_s=2.0)

@@ -8,7 +8,6 @@ device.  Commands are only forwarded while active; every interlock is in
 itself, which is what ``ros2 run`` and the launch files expect.
 """
 
-import math
 import os
 import sys
 import threading
@@ -39,6 +38,7 @@ from airgait_common.node_helpers import (
 )
 from airgait_common.param_spec import spec_of
 from airgait_common.safety_config import load_safety_config
+from airgait_hw.bridge_core import BridgeCore, Level
 from airgait_hw.devices import DeviceError, make_device
 from airgait_msgs.msg import MusclePressures
 
@@ -48,12 +48,15 @@ SUCCESS = TransitionCallbackReturn.SUCCESS
 FAILURE = TransitionCallbackReturn.FAILURE
 ERROR = TransitionCallbackReturn.ERROR
 IO_SWITCH_INTERVAL_S = 0.0005
-# A vent whose confirmation is lost is sent again, this many times in all.
-VENT_ATTEMPTS = 3
 # How often the publishers of pressure_command are looked up, s.
 COMMANDER_CHECK_S = 0.05
 # How long a finalized bridge keeps spinning before its process exits, s.
 FINALIZED_LINGER_S = 0.5
+_LEVELS = {
+    Level.OK: DiagnosticStatus.OK,
+    Level.WARN: DiagnosticStatus.WARN,
+    Level.ERROR: DiagnosticStatus.ERROR,
+}
 
 
 def _transition(method):
@@ -92,27 +95,11 @@ class HwBridgeNode(LifecycleNode):
         self._injected_device = device
         # The clock every guard decision uses; a test replaces it to replay a stream.
         self._now = time.monotonic
-        self.device = None
-        self.calibration = None
-        self.sensors = None
         self.last_error = None
         self.fatal_error = None
-        # _lock guards the CommandGuard and counters (executor and I/O thread); the device
-        # lock gives the device one user at a time (I/O thread, transitions, services).
-        self._lock = threading.Lock()
-        self._device_lock = threading.RLock()
         self._state = 'unconfigured'
-        self._active = False
-        self._device_failed = None
         self._io_thread = None
         self._io_stop = threading.Event()
-        self._last_reading = None
-        self._written = None
-        self._counts = dict.fromkeys(
-            ('cycles', 'missed_samples', 'unconfirmed_writes', 'overruns'), 0
-        )
-        self._rate_mark = (time.monotonic(), 0)
-        self._loop_rate_hz = None
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         # Created here, not in configure, so the topic contract is visible from the start;
         # the lifecycle publisher stays silent and commands are dropped unless active.
@@ -125,8 +112,6 @@ class HwBridgeNode(LifecycleNode):
         self.create_service(Trigger, '~/estop', self._on_estop)
         # One commander (docs/safety.md, H4): the publisher of pressure_command that first
         # commanded owns the regulators; while any other publishes, nothing is driven.
-        self._commander = None  # (node name, endpoint gid) of the claimed publisher
-        self._others = ()  # the other publishers now on the topic
         self.create_timer(COMMANDER_CHECK_S, self._check_commanders, clock=self._steady)
         self.create_timer(
             1.0 / self.diagnostics_rate_hz, self.publish_diagnostics, clock=self._steady
@@ -169,7 +154,23 @@ class HwBridgeNode(LifecycleNode):
         self.max_pressure_pa = self.safety.max_pressure_pa
         self.safe_pressure_pa = self.safety.safe_pressure_pa
         self.soft_limits_rad = self.safety.soft_limits_rad
-        self.guard = self.safety.guard(self.rate_hz)
+        # The device, the guard and every decision of an I/O cycle (ROS-free).
+        self.core = BridgeCore(self.safety, self.rate_hz, self.get_logger())
+
+    @property
+    def guard(self):
+        """The command guard every set-point comes from (``airgait_common.safety``)."""
+        return self.core.guard
+
+    @property
+    def device(self):
+        """The open device, ``None`` when unconfigured."""
+        return self.core.device
+
+    @property
+    def calibration(self):
+        """The calibration in use, ``None`` until configured."""
+        return self.core.calibration
 
     def _device_options(self):
         v = self.params.values
@@ -211,35 +212,16 @@ class HwBridgeNode(LifecycleNode):
         try:
             path = resolve_config(self.calibration_file, 'hw_calibration.yaml')
             cal = Calibration.load(path)
-            sensors = self.safety.interlock(cal.rail_low_v, cal.rail_high_v)
-            if cal.nominal and self.backend != 'fake' and not self.allow_nominal_calibration:
-                raise ConfigError(
-                    f'{path} is a nominal calibration, not one recorded on this '
-                    'orthosis: record one (python -m '
-                    'airgait_hw.record_calibration) and set calibration_file, '
-                    'or set allow_nominal_calibration for '
-                    'a bench test without a patient'
-                )
+            sensors = self.core.interlock(
+                cal,
+                source=path,
+                real_device=self.backend != 'fake',
+                allow_nominal=self.allow_nominal_calibration,
+            )
             device = self._injected_device
             if device is None:
                 device = make_device(self.backend, **self._device_options())
-            with self._device_lock:
-                device.open()
-                try:
-                    cal.check_against(
-                        max_pressure_pa=self.max_pressure_pa,
-                        safe_pressure_pa=self.safe_pressure_pa,
-                        soft_limits_rad=self.soft_limits_rad,
-                        max_output_v=device.max_output_v,
-                    )
-                    self.device, self.calibration, self.sensors = device, cal, sensors
-                    self._device_failed = None
-                    if not self._vent('configure'):
-                        raise DeviceError('the device did not confirm the vent')
-                except Exception:
-                    self.device = None
-                    device.close()
-                    raise
+            self.core.open_device(device, cal, sensors)
         except (ConfigError, FileNotFoundError, ValueError, DeviceError) as exc:
             self.last_error = str(exc)
             self.get_logger().error(f'configure failed: {exc}')
@@ -254,9 +236,9 @@ class HwBridgeNode(LifecycleNode):
     @_transition
     def on_activate(self, state):
         """Start the I/O loop; commands are forwarded from now on."""
-        if self._device_failed is not None:
+        if self.core.device_failed is not None:
             self.last_error = (
-                f'device failed ({self._device_failed}): reset the e-stop '
+                f'device failed ({self.core.device_failed}): reset the e-stop '
                 '(~/reset_estop) or clean up and configure again'
             )
             self.get_logger().error(f'activate refused: {self.last_error}')
@@ -264,16 +246,17 @@ class HwBridgeNode(LifecycleNode):
         result = super().on_activate(state)
         if result != SUCCESS:
             return result
-        with self._lock:
-            self.guard.disarm()
-        if not self._arm_device():
+        problem = self.core.arm()
+        if problem is not None:
+            self.last_error = problem
+            self.get_logger().error(f'activate refused: {self.last_error}')
             super().on_deactivate(state)
             return FAILURE
-        if not self._vent('activate'):
+        if not self.core.vent('activate'):
             super().on_deactivate(state)
             self.last_error = 'the device did not confirm the vent'
             return FAILURE
-        self._active = True
+        self.core.active = True
         self._start_io()
         self._state = 'active'
         self.get_logger().info(f'active: I/O at {self.rate_hz:g} Hz')
@@ -282,10 +265,10 @@ class HwBridgeNode(LifecycleNode):
     @_transition
     def on_deactivate(self, state):
         """Stop the I/O loop and vent; nothing is commanded until activated again."""
-        self._active = False
+        self.core.active = False
         self._stop_io()
-        self._vent('deactivate')
-        self._disarm_device('deactivate')
+        self.core.vent('deactivate')
+        self.core.disarm('deactivate')
         self._state = 'inactive'
         self.get_logger().info('inactive: regulators vented, commands dropped')
         return super().on_deactivate(state)
@@ -293,24 +276,24 @@ class HwBridgeNode(LifecycleNode):
     @_transition
     def on_cleanup(self, state):
         """Vent and close the device."""
-        self._release('cleanup')
+        self.core.release('cleanup')
         self._state = 'unconfigured'
         return SUCCESS
 
     @_transition
     def on_shutdown(self, state):
         """Stop the I/O loop, vent, close the device."""
-        self._active = False
+        self.core.active = False
         self._stop_io()
-        self._release('shutdown')
+        self.core.release('shutdown')
         self._state = 'finalized'
         return SUCCESS
 
     def on_error(self, state):
         """A transition raised: stop, vent and close, back to unconfigured."""
-        self._active = False
+        self.core.active = False
         self._stop_io()
-        self._release('error')
+        self.core.release('error')
         self._state = 'unconfigured'
         return SUCCESS
 
@@ -321,9 +304,9 @@ class HwBridgeNode(LifecycleNode):
                 self.trigger_shutdown()
             except Exception as exc:  # noqa: BLE001 - fall through to the direct path below
                 self.get_logger().error(f'shutdown transition failed: {exc}')
-        self._active = False
+        self.core.active = False
         self._stop_io()
-        self._release('shutdown')
+        self.core.release('shutdown')
 
     def destroy_node(self):
         """Vent and close before the node goes away (idempotent)."""
@@ -332,42 +315,11 @@ class HwBridgeNode(LifecycleNode):
             self.shutdown_bridge()
             super().destroy_node()
 
-    def _arm_device(self):
-        """Arm the device's own watchdog (activate); False, with the reason, if it failed."""
-        try:
-            with self._device_lock:
-                self.device.arm()
-        except DeviceError as exc:
-            self.last_error = f'cannot arm the device watchdog: {exc}'
-            self.get_logger().error(f'activate refused: {self.last_error}')
-            return False
-        return True
-
-    def _disarm_device(self, why):
-        try:
-            with self._device_lock:
-                self.device.disarm()
-        except DeviceError as exc:
-            self.get_logger().error(f'{why}: cannot disarm the device watchdog: {exc}')
-
-    def _release(self, why):
-        device = self.device
-        if device is None:
-            return
-        with self._device_lock:
-            vented = self._vent(why)
-            device.close()
-            self.device = None
-        self.get_logger().info(
-            f'{why}: device closed, {"vented" if vented else "VENT NOT CONFIRMED"}'
-        )
-
     # -- the I/O loop ------------------------------------------------------------------------
 
     def _start_io(self):
         self._io_stop.clear()
-        self._rate_mark = (time.monotonic(), self._counts['cycles'])
-        self._loop_rate_hz = None
+        self.core.start_rate(time.monotonic())
         self._io_thread = threading.Thread(target=self._io_main, name='hw_bridge_io', daemon=True)
         self._io_thread.start()
 
@@ -390,7 +342,7 @@ class HwBridgeNode(LifecycleNode):
                 if delay > 0.0:
                     self._io_stop.wait(delay)
                 else:
-                    self._counts['overruns'] += 1
+                    self.core.counts['overruns'] += 1
                     if delay < -period:
                         # Far behind (a stall): restart the schedule instead of bursting.
                         deadline = time.monotonic()
@@ -399,107 +351,35 @@ class HwBridgeNode(LifecycleNode):
             error = (
                 f'{type(exc).__name__}: {exc} ({os.path.basename(frame.filename)}:{frame.lineno})'
             )
-            self._active = False
+            self.core.active = False
             self.get_logger().fatal(f'I/O loop failed: {error}; venting and exiting')
-            self._vent('I/O loop failure')
+            self.core.vent('I/O loop failure')
             # Set last: whoever sees the failure (the spin loop) finds the bridge vented.
             self.fatal_error = error
 
     def _cycle(self):
         """One device cycle: read, check, publish, update the guard, write."""
-        if self._device_failed is not None:
+        core = self.core
+        if core.device_failed is not None:
             # The device is gone or faulty: nothing to talk to; the e-stop is latched and
             # the DAQ's own watchdog holds the vent. ~/reset_estop reopens it.
             self._io_stop.wait(1.0 / self.rate_hz)
             return
-        with self._device_lock:
+        # One user of the device from the read to the write (transitions, services).
+        with core.device_lock:
             try:
-                volts = self.device.read_joint_volts()
-                now = self._now()
-                if volts is None:
-                    self._counts['missed_samples'] += 1
-                else:
-                    self._on_reading(volts, now)
-                if self.device.watchdog_expired():
-                    self._latch(
-                        'device watchdog expired: the link was silent for the '
-                        "device's watchdog period (host stall or lost frames)"
-                    )
-                with self._lock:
-                    setpoints = self.guard.update(now)
-                self._drive(setpoints)
-                self._counts['cycles'] += 1
+                volts = core.read()
             except DeviceError as exc:
-                self._on_device_error(exc)
+                core.device_error(exc)
+                return
+            core.cycle(volts, self._now(), self._publish_angles)
 
-    def _on_reading(self, volts, now):
-        cal = self.calibration
-        rail = self.sensors.check_volts(volts)
-        angles = None if rail else cal.angles(volts)
-        problem = rail or self.sensors.check(volts, angles)
-        self._last_reading = (now, volts, angles)
-        if problem:
-            self._latch(problem)
-        if angles is not None:
-            # A reading at a rail is no angle at all: publish nothing rather than garbage.
-            msg = JointState()
-            msg.header.stamp = self.get_clock().now().to_msg()
-            msg.name = list(JOINTS)
-            msg.position = [float(a) for a in angles]
-            self._pub.publish(msg)
-
-    def _latch(self, reason):
-        with self._lock:
-            first = self.guard.estop_reason is None
-            self.guard.latch_estop(reason)
-        if first:
-            self.get_logger().error(
-                f'EMERGENCY STOP: {reason}; regulators vented until ~/reset_estop'
-            )
-
-    def _drive(self, setpoints):
-        """Write set-points (Pa); the one path to the regulators, vent-only unless active."""
-        if not self._active:
-            setpoints = self.guard.vent_setpoints
-        if not self.device.write_outputs(self.calibration.outputs(setpoints)):
-            self._counts['unconfirmed_writes'] += 1
-        self._written = tuple(setpoints)
-
-    def _vent(self, why):
-        """Write the vent set-points now; True if the device confirmed them."""
-        device = self.device
-        if device is None or self.calibration is None:
-            return False
-        vent = self.guard.vent_setpoints
-        with self._device_lock:
-            for _ in range(VENT_ATTEMPTS):
-                try:
-                    if device.write_outputs(self.calibration.outputs(vent)):
-                        self._written = vent
-                        # Vented and fed again: an expiry before this is history (e.g. the
-                        # device's watchdog firing while the bridge was inactive).
-                        device.watchdog_expired()
-                        return True
-                except DeviceError as exc:
-                    self.get_logger().error(
-                        f'could not vent ({why}): {exc}; the DAQ vents on its own watchdog '
-                        'once frames stop'
-                    )
-                    return False
-        self.get_logger().error(f'vent ({why}) not confirmed after {VENT_ATTEMPTS} attempts')
-        return False
-
-    def _on_device_error(self, exc):
-        with self._lock:
-            first = self._device_failed is None
-            self._device_failed = str(exc)
-            self.guard.latch_estop(f'device error: {exc}')
-        if first:
-            self.get_logger().error(
-                f'device failed: {exc}; EMERGENCY STOP latched, venting '
-                '(~/reset_estop once the device is back)'
-            )
-        self._vent('device error')
+    def _publish_angles(self, angles):
+        msg = JointState()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.name = list(JOINTS)
+        msg.position = [float(a) for a in angles]
+        self._pub.publish(msg)
 
     # -- commands and services -------------------------------------------------------------
 
@@ -512,59 +392,22 @@ class HwBridgeNode(LifecycleNode):
 
     def _check_commanders(self):
         """Claim the sole publisher; refuse everything while a second one publishes."""
-        pubs = self._command_publishers()
-        claimed = self._commander
-        if claimed is not None and claimed not in pubs:
-            self.get_logger().warning(
-                f'commander {claimed[0]} left pressure_command; the '
-                'next sole publisher may claim it'
-            )
-            claimed = self._commander = None
-        if claimed is None and len(pubs) == 1:
-            claimed = self._commander = pubs[0]
-            self.get_logger().info(
-                f'commander: {claimed[0]} (the only publisher of pressure_command)'
-            )
-        others = tuple(sorted(name for name, gid in pubs if (name, gid) != claimed))
-        if others != self._others:
-            if others:
-                self.get_logger().error(
-                    f'pressure_command has other publishers ({", ".join(others)}) besides '
-                    f'the commander {claimed[0] if claimed else "(none yet)"}: every command '
-                    'is refused until only one publisher remains'
-                )
-            elif self._others:
-                self.get_logger().warning(
-                    'pressure_command has one publisher again: commands accepted'
-                )
-            self._others = others
+        self.core.commanders.update(self._command_publishers())
 
     def _on_command(self, msg):
         now = self._now()
-        problem = None
         # Messages carry no publisher id in this rclpy (MessageInfo has no publisher_gid),
-        # so a second publisher makes every message suspect: refuse all of them, and let
-        # the guard hold, then ramp to safe. The count is checked per message as well,
-        # so a publisher the periodic check has not seen yet is caught at its first one.
-        if self._others or self.count_publishers(self._cmd_sub.topic_name) > 1:
-            problem = (
-                f'pressure_command has {self.count_publishers(self._cmd_sub.topic_name)}'
-                ' publishers: one commander only'
-            )
-        with self._lock:
-            if problem is not None:
-                problem = self.guard.reject(problem)
-            elif self._active:
-                problem = self.guard.accept(msg.pressure_pa, now)
-            else:
-                problem = self.guard.reject(f'hw_bridge is {self._state}, not active')
+        # so the core refuses every message while a second publisher is on the topic; the
+        # count is taken per message, so a publisher the periodic check has not seen yet
+        # is caught at its first one.
+        problem = self.core.command(
+            msg.pressure_pa, now, self.count_publishers(self._cmd_sub.topic_name), self._state
+        )
         if problem:
             self.get_logger().warning(f'command dropped: {problem}', throttle_duration_sec=1.0)
 
     def _on_estop(self, request, response):
-        with self._lock:
-            self.guard.latch_estop('operator request (~/estop)')
-        self.get_logger().error('EMERGENCY STOP: operator request; regulators vented')
+        self.core.operator_estop()
         response.success = True
         response.message = 'emergency stop latched'
         return response
@@ -577,169 +420,29 @@ class HwBridgeNode(LifecycleNode):
         """Clear a latched e-stop if the device works and the leg is within limits."""
         if self._state not in ('inactive', 'active'):
             return False, f'hw_bridge is {self._state}: configure it first'
-        with self._lock:
-            reason = self.guard.estop_reason
-        if reason is None:
-            return True, 'no emergency stop latched'
-        with self._device_lock:
-            if self._device_failed is not None:
-                try:
-                    self.device.close()
-                    self.device.open()
-                    if self._active:
-                        self.device.arm()
-                    if not self._vent('reset'):
-                        raise DeviceError('the device did not confirm the vent')
-                except DeviceError as exc:
-                    return False, f'not reset: the device is still failed ({exc})'
-                self._device_failed = None
-            try:
-                volts = None
-                for _ in range(3):
-                    volts = self.device.read_joint_volts()
-                    if volts is not None:
-                        break
-            except DeviceError as exc:
-                self._on_device_error(exc)
-                return False, f'not reset: device error ({exc})'
-            if volts is None:
-                return False, 'not reset: no reading from the device'
-            problem = self.sensors.check_volts(volts) or self.sensors.check(
-                volts, self.calibration.angles(volts)
-            )
-            if problem:
-                return False, f'not reset: {problem}; bring the leg within limits first'
-            with self._lock:
-                self.guard.reset_estop()
-        self.get_logger().warning(
-            f'emergency stop reset (was: {reason}); nothing moves before a new command'
-        )
-        return True, f'emergency stop cleared (was: {reason}); waiting for commands'
+        return self.core.reset_estop()
 
     # -- diagnostics -------------------------------------------------------------------------
 
     def diagnostic_status(self):
         """The bridge's DiagnosticStatus now (what /diagnostics carries)."""
-        now = time.monotonic()
-        t0, c0 = self._rate_mark
-        cycles = self._counts['cycles']
-        if not self._active:
-            self._loop_rate_hz = None
-        elif now - t0 >= 0.2:
-            self._loop_rate_hz = (cycles - c0) / (now - t0)
-            self._rate_mark = (now, cycles)
-        with self._lock:
-            g = self.guard
-            estop = g.estop_reason
-            vented = g.vented
-            ramping = g.ramping
-            last_valid = g.last_valid_s
-            counts = (g.accepted, g.dropped, g.clamped, g.watchdog_trips)
-            last_problem = g.last_problem
-        age = 'none' if last_valid is None else f'{now - last_valid:.3f}'
-        device = self.device
-        if self._device_failed is not None:
-            device_state = f'failed: {self._device_failed}'
-        else:
-            device_state = 'open' if device is not None else 'closed'
+        d = self.core.diagnostics(
+            time.monotonic(),
+            state=self._state,
+            backend=self.backend,
+            fatal_error=self.fatal_error,
+            parameter_changes_rejected=self.parameter_changes.refused,
+        )
         status = DiagnosticStatus()
         status.name = f'{self.get_fully_qualified_name()}: orthosis'
-        status.hardware_id = device.description if device is not None else self.backend
-        if self.fatal_error is not None:
-            status.level, status.message = (
-                DiagnosticStatus.ERROR,
-                (f'I/O loop failed: {self.fatal_error}; vented, exiting'),
-            )
-        elif estop is not None:
-            status.level, status.message = (
-                DiagnosticStatus.ERROR,
-                (f'EMERGENCY STOP latched: {estop}; vented until ~/reset_estop'),
-            )
-        elif self._others and self._state == 'active':
-            status.level, status.message = (
-                DiagnosticStatus.ERROR,
-                (
-                    f'active, refusing commands: pressure_command has other publishers '
-                    f'({", ".join(self._others)}); commander '
-                    f'{self._commander[0] if self._commander else "(none)"}'
-                ),
-            )
-        elif self._state != 'active':
-            status.level, status.message = (
-                DiagnosticStatus.OK,
-                (f'{self._state}: not commanding, regulators vented'),
-            )
-        elif ramping:
-            status.level, status.message = (
-                DiagnosticStatus.WARN,
-                (f'active, commands lost for {age} s: ramping to safe'),
-            )
-        elif vented:
-            status.level, status.message = (
-                DiagnosticStatus.WARN,
-                (
-                    f'active, watchdog vented: no valid command for {age} s'
-                    if last_valid is not None
-                    else 'active, vented: waiting for commands'
-                ),
-            )
-        elif self._loop_rate_hz is not None and self._loop_rate_hz < 0.9 * self.rate_hz:
-            status.level, status.message = (
-                DiagnosticStatus.WARN,
-                (f'active, commanding, loop at {self._loop_rate_hz:.0f} of {self.rate_hz:g} Hz'),
-            )
-        else:
-            status.level, status.message = DiagnosticStatus.OK, 'active, commanding'
-        reading = self._last_reading
-        values = {
-            'lifecycle_state': self._state,
-            'device': self.backend,
-            'device_state': device_state,
-            'loop_rate_hz': (
-                'not running' if self._loop_rate_hz is None else f'{self._loop_rate_hz:.1f}'
-            ),
-            'nominal_rate_hz': f'{self.rate_hz:g}',
-            'loop_overruns': self._counts['overruns'],
-            'missed_samples': self._counts['missed_samples'],
-            'unconfirmed_writes': self._counts['unconfirmed_writes'],
-            # The command watchdog only runs while active; otherwise say why it is off.
-            'watchdog': (
-                ('ramping to safe' if ramping else 'vented' if vented else 'commanding')
-                if self._state == 'active'
-                else f'off ({self._state}, regulators vented)'
-            ),
-            'command_loss_ramp_pa_per_s': f'{g.loss_ramp:g}',
-            'watchdog_timeout_s': f'{g.timeout_s:g}',
-            'last_command_age_s': age,
-            'watchdog_trips': counts[3],
-            'estop': 'latched' if estop is not None else 'clear',
-            'estop_reason': estop or '',
-            'commands_accepted': counts[0],
-            'commands_dropped': counts[1],
-            'commander': self._commander[0] if self._commander else '',
-            'other_publishers': ', '.join(self._others),
-            'commands_clamped': counts[2],
-            'last_drop_reason': last_problem or '',
-            'parameter_changes_rejected': self.parameter_changes.refused,
-            'setpoints_pa': _fmt(self._written),
-            'joint_angles_rad': _fmt(reading[2] if reading else None),
-            'joint_volts': _fmt(reading[1] if reading else None),
-        }
-        if device is not None:
-            for key, value in device.stats().items():
-                values[f'device.{key}'] = value
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        status.hardware_id = d.hardware_id
+        status.level, status.message = _LEVELS[d.level], d.message
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in d.values.items()]
         return status
 
     def publish_diagnostics(self):
         """Publish the bridge's status on /diagnostics."""
         publish_diagnostic(self, self._diag_pub, self.diagnostic_status())
-
-
-def _fmt(values):
-    if values is None:
-        return ''
-    return ' '.join(f'{v:.6g}' if math.isfinite(v) else str(v) for v in values)
 
 
 def spin_bridge(node, executor, stop):
