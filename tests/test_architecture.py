@@ -1,4 +1,4 @@
-"""The model, the plant and the safety rules stay ROS-free (DEVELOPERS.md)."""
+"""The model, the plant, the safety rules and the bridge core stay ROS-free (DEVELOPERS.md)."""
 
 import ast
 import pathlib
@@ -18,6 +18,7 @@ ROS_FREE = sorted(
         SRC / 'airgait_common/airgait_common/errors.py',
         SRC / 'airgait_common/airgait_common/config_files.py',
         SRC / 'airgait_common/airgait_common/safety.py',
+        SRC / 'airgait_hw/airgait_hw/bridge_core.py',
     ]
 )
 ROS_MODULES = (

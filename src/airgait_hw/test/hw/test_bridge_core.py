@@ -1,0 +1,1 @@
+../../../../tests/hw/test_bridge_core.py
