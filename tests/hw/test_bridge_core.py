@@ -1,4 +1,4 @@
-"""hw_bridge's ROS-free core driven cycle by cycle: a fake device, a fake clock, no rclpy.
+"""hw_bridge's ROS-free core driven cycle by cycle: a fake device, a fake clock, no ROS.
 
 Every expected set-point is computed here from config/safety.yaml (read as plain YAML)
 and from the test's own linear calibration (regulators 0..1 MPa on 0..10 V, so a
