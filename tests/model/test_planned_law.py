@@ -214,7 +214,8 @@ def test_plans_for_another_model_or_rate_are_refused(model):
     assert law.trackers == [] and len(rejected) == 2 and 'another model' in rejected[0][1]
 
 
-def test_planned_law_falls_back_to_the_couple_law_and_keeps_its_model(model):
+def _open_loop_plan(model):
+    """The model's fingerprint and a plan for it with zero gains (its commands as they are)."""
     fp = model_fingerprint(model.raw)
     states = np.zeros((N, 10 + 6 * 4))
     states[:, 1] = 0.5
@@ -224,6 +225,11 @@ def test_planned_law_falls_back_to_the_couple_law_and_keeps_its_model(model):
         states=states,
         gains=np.zeros((N, 6, 10 + 6 * 4)),
     )
+    return fp, plan
+
+
+def test_planned_law_falls_back_to_the_couple_law_and_keeps_its_model(model):
+    fp, plan = _open_loop_plan(model)
     law = PlannedCoupleLaw(_couple(model), [plan], fp, 0.005)
     ref = _couple(model)
     args = (0.1, 0.5, 0.0, 0.0, 0.0, 0.0, 0.1, 0.5, 0.0, 0.0)
@@ -277,15 +283,7 @@ def _slewed_couple(model):
 def test_predictive_fallback_commands_where_no_plan_fits_and_follows_the_plan(model):
     from airgait_control.model.mpc import MpcSettings, PredictiveCoupleLaw
 
-    fp = model_fingerprint(model.raw)
-    states = np.zeros((N, 10 + 6 * 4))
-    states[:, 1] = 0.5
-    plan = _plan(
-        fingerprint=fp,
-        regulator_dead_time_s=0.02,
-        states=states,
-        gains=np.zeros((N, 6, 10 + 6 * 4)),
-    )
+    fp, plan = _open_loop_plan(model)
     couple = _slewed_couple(model)
     mpc = PredictiveCoupleLaw(couple, DT, MpcSettings(mpc_budget_s=0.0))
     law = PlannedCoupleLaw(couple, [plan], fp, DT, fallback=mpc)
