@@ -24,7 +24,6 @@ for _pkg in (
     'airgait_sim',
     'airgait_hw',
     'airgait_bringup',
-    'airgait_console',
 ):
     _path = os.path.join(_ROOT, 'src', _pkg)
     if _path not in sys.path:

@@ -36,7 +36,6 @@ LAYERS = [
     'airgait_sim',
     'airgait_hw',
     'airgait_bringup',
-    'airgait_console',
 ]
 PYTHON_PACKAGES = sorted(p.parent.name for p in SRC.glob('*/setup.py'))
 

@@ -6,7 +6,7 @@
 ``colcon test`` runs each package's ``test/``; ``make test`` runs ``tests/`` once.  The
 tests live once, in ``tests/``; ``src/<package>/test/<folder>/<file>`` is a relative
 symlink to ``tests/<folder>/<file>``.  A test belongs to the highest of our packages it
-imports (its helper modules included): ``tests/console/`` to airgait_console, a test that
+imports (its helper modules included): ``tests/console/`` to airgait_bringup, a test that
 starts nodes or an rclpy context to airgait_bringup (or higher), and a test of the
 repository itself (no package import) to airgait_bringup.  Helper modules and data folders
 are linked next to every test that uses them, and ``tests/conftest.py`` into every
@@ -29,14 +29,13 @@ LAYERS = (
     'airgait_sim',
     'airgait_hw',
     'airgait_bringup',
-    'airgait_console',
 )
 #: Imports that make a test a graph test (nodes, an rclpy context, the messages).
 GRAPH = {'rclpy', 'airgait_msgs'}
 #: Tests whose package is not the one their imports name.
 OWNER = {
     # Checks every node's spec, the console's included.
-    'test_param_spec.py': 'airgait_console',
+    'test_param_spec.py': 'airgait_bringup',
 }
 
 
@@ -86,7 +85,7 @@ def owner(path):
         return OWNER[path.name]
     rel = path.relative_to(TESTS)
     if rel.parts[0] == 'console':
-        return 'airgait_console'
+        return 'airgait_bringup'
     imports = _imports(path)
     ours = [p for p in LAYERS if p in imports]
     if imports & GRAPH or not ours:

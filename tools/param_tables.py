@@ -18,7 +18,6 @@ for _package in (
     'airgait_control',
     'airgait_sim',
     'airgait_hw',
-    'airgait_console',
 ):
     _path = os.path.join(ROOT, 'src', _package)
     if _path not in sys.path:

@@ -13,6 +13,8 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
   <exec_depend>airgait_msgs</exec_depend>
   <exec_depend>airgait_control</exec_depend>
   <exec_depend>airgait_sim</exec_depend>
@@ -25,13 +27,12 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <!-- pip: rosbags (MCAP bags without the ros2 CLI; no rosdep key) -->
+  <!-- pip: selenium (test only: the console in a real browser) -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>diagnostic_msgs</test_depend>
   <test_depend>lifecycle_msgs</test_depend>
-  <test_depend>rcl_interfaces</test_depend>
   <test_depend>python3-scipy</test_depend>
-  <test_depend>std_srvs</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -9,6 +9,8 @@ setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test']),
+    # The console's parameter spec and its page (every asset it loads ships with it).
+    package_data={package_name: ['params/*.yaml', 'console/web/*']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -33,6 +35,7 @@ setup(
     entry_points={
         'console_scripts': [
             'airgait = airgait_bringup.cli:main',
+            'console = airgait_bringup.console.nodes.console:main',
         ],
     },
 )

@@ -1,7 +1,8 @@
 """The console's access rules: bind address, token, origin, rate limit (no ROS, no browser)."""
 
 import pytest
-from airgait_console.access import (
+
+from airgait_bringup.console.access import (
     MIN_TOKEN_LENGTH,
     RateLimiter,
     check_bind,
@@ -10,7 +11,6 @@ from airgait_console.access import (
     origin_ok,
     token_ok,
 )
-
 from airgait_common.errors import ConfigError
 
 

@@ -102,7 +102,7 @@ def live(tmp_path_factory):
     specs = graph_specs(config_dir(), {'sim_plant': {'publish_rate_hz': 500.0}})
     specs.append(
         NodeSpec(
-            'airgait_console',
+            'airgait_bringup',
             'console',
             overrides={'port': port, 'trials_dir': str(tmp / 'trials')},
         )

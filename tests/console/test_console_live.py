@@ -4,9 +4,9 @@ import math
 
 import numpy as np
 import pytest
-from airgait_console.live import CONTROLLER_STALE_S, LiveState, RegulatorEstimate
-from airgait_console.nodes.console import dumps
 
+from airgait_bringup.console.live import CONTROLLER_STALE_S, LiveState, RegulatorEstimate
+from airgait_bringup.console.nodes.console import dumps
 from airgait_common.errors import InputError
 
 

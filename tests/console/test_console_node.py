@@ -20,7 +20,7 @@ pytestmark = [pytest.mark.live, pytest.mark.timeout(180)]
 
 def _console(*params):
     argv = [
-        executable('airgait_console', 'console'),
+        executable('airgait_bringup', 'console'),
         '--ros-args',
         '--params-file',
         os.path.join(config_dir(), 'console.yaml'),

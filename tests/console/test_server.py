@@ -13,9 +13,10 @@ import time
 
 import numpy as np
 import pytest
-from airgait_console.nodes.console import web_dir
-from airgait_console.server import ConsoleServer
-from airgait_console.stream import Broadcaster
+
+from airgait_bringup.console.nodes.console import web_dir
+from airgait_bringup.console.server import ConsoleServer
+from airgait_bringup.console.stream import Broadcaster
 
 TOKEN = 'test-token-0123456789abcdef'
 

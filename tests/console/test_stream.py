@@ -4,7 +4,8 @@ import threading
 import time
 
 import pytest
-from airgait_console.stream import Broadcaster, DropOldestQueue
+
+from airgait_bringup.console.stream import Broadcaster, DropOldestQueue
 
 
 def test_queue_drops_the_oldest_when_full():

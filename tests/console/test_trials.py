@@ -5,8 +5,8 @@ import os
 
 import pytest
 
+from airgait_bringup.console import trials
 from airgait_common.errors import InputError
-from airgait_console import trials
 
 
 @pytest.mark.parametrize(

@@ -353,7 +353,7 @@ NODE_CLASSES = {
     'couple_controller': 'airgait_control.nodes.couple_controller:CoupleControllerNode',
     'sim_plant': 'airgait_sim.nodes.sim_plant:SimPlantNode',
     'hw_bridge': 'airgait_hw.nodes.hw_bridge:HwBridgeNode',
-    'console': 'airgait_console.nodes.console:ConsoleNode',
+    'console': 'airgait_bringup.console.nodes.console:ConsoleNode',
 }
 
 

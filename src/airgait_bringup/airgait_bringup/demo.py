@@ -311,7 +311,7 @@ def main(args):
     if getattr(args, 'console', False):
         extra.append(
             NodeSpec(
-                'airgait_console',
+                'airgait_bringup',
                 'console',
                 [os.path.join(config_dir(), 'console.yaml')],
                 {'port': args.console_port, 'trials_dir': os.path.join(out_dir, 'trials')},

@@ -4,7 +4,7 @@ gait_reference -> couple_controller -> sim_plant or hw_bridge -> couple_controll
 node in its own process with its YAML from this package's config/ (``<node>_params:=FILE``
 replaces one).  ``loop.launch.py`` takes ``plant:=sim|hw``; ``sim.launch.py`` and
 ``hw.launch.py`` fix the plant and have no ``plant`` argument.  ``console:=true`` adds
-the operator's web console (airgait_console, on http://127.0.0.1:8080/ by default), its
+the operator's web console (airgait_bringup.console, on http://127.0.0.1:8080/ by default), its
 e-stop wired to the plant's node.
 
 ``ros2 launch`` ignores an argument that no file declares, so a misspelt one
@@ -29,7 +29,7 @@ NODES = (
     ('airgait_control', 'couple_controller'),
     ('airgait_sim', 'sim_plant'),
     ('airgait_hw', 'hw_bridge'),
-    ('airgait_console', 'console'),
+    ('airgait_bringup', 'console'),
 )
 #: ``plant`` value -> the node that drives the leg.
 PLANTS = {'sim': 'sim_plant', 'hw': 'hw_bridge'}

@@ -314,7 +314,7 @@ NODES = {
     'gait_reference': 'airgait_control',
     'sim_plant': 'airgait_sim',
     'hw_bridge': 'airgait_hw',
-    'console': 'airgait_console',
+    'console': 'airgait_bringup',
 }
 
 

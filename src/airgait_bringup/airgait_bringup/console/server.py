@@ -11,7 +11,7 @@ Endpoints
 ---------
 ``GET /api/stream``
     Server-sent events: one full frame, then one frame per refresh (see
-    :class:`airgait_console.live.LiveState`).
+    :class:`airgait_bringup.console.live.LiveState`).
 ``GET /api/state``, ``GET /api/trials``, ``GET /api/trials/<id>/excursion.png``
 ``POST /api/estop``, ``/api/reset`` (``{"confirm": "reset"}``), ``/api/walk``
     (``{"walking": bool}``), ``/api/param`` (``{"node", "name", "value"}``),
@@ -28,8 +28,8 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Protocol
 from urllib.parse import parse_qs, urlsplit
 
-from airgait_console.access import RateLimiter, host_ok, origin_ok, token_ok
-from airgait_console.stream import Broadcaster
+from airgait_bringup.console.access import RateLimiter, host_ok, origin_ok, token_ok
+from airgait_bringup.console.stream import Broadcaster
 
 #: Largest accepted request body (bytes).
 MAX_BODY = 16 * 1024

@@ -1,9 +1,9 @@
 """console: the operator's web page for a gait session, served from the graph's machine.
 
 The node listens to ``controller_state``, ``gait_reference`` and ``/diagnostics`` and
-hands each message to :class:`airgait_console.live.LiveState`; a streaming thread sends
+hands each message to :class:`airgait_bringup.console.live.LiveState`; a streaming thread sends
 the page a frame ``stream_rate_hz`` times a second; the web server runs in threads of
-its own (:mod:`airgait_console.server`).  Every control goes to a node's own interface:
+its own (:mod:`airgait_bringup.console.server`).  Every control goes to a node's own interface:
 ``set_parameters`` of ``gait_reference`` and ``couple_controller`` (their range and rule
 checks decide, and a refusal comes back with their reason), ``~/estop`` and
 ``~/reset_estop`` of the plant boundary (``hw_bridge`` or ``sim_plant``).  Nothing in the
@@ -25,14 +25,14 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
+from airgait_bringup.console import trials
+from airgait_bringup.console.access import check_bind
+from airgait_bringup.console.live import LiveState, RegulatorEstimate
+from airgait_bringup.console.server import ConsoleServer
+from airgait_bringup.console.stream import Broadcaster
 from airgait_common.errors import InputError
 from airgait_common.node_helpers import ParameterSet, guarded_setup, run_node
 from airgait_common.param_spec import spec_of
-from airgait_console import trials
-from airgait_console.access import check_bind
-from airgait_console.live import LiveState, RegulatorEstimate
-from airgait_console.server import ConsoleServer
-from airgait_console.stream import Broadcaster
 from airgait_msgs.msg import CoupleControllerState, GaitReference
 
 NODE_NAME = 'console'
@@ -53,15 +53,7 @@ WATCHED = {'controller': ('regulator_tau_s', 'regulator_dead_time_s')}
 
 
 def web_dir():
-    """Folder of the page: the installed share, else the source tree."""
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        path = os.path.join(get_package_share_directory('airgait_console'), 'web')
-        if os.path.isfile(os.path.join(path, 'index.html')):
-            return path
-    except Exception:  # noqa: BLE001 - not installed: use the source tree
-        pass
+    """Folder of the page: package data next to the console's modules (installed or not)."""
     return os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'web')
 
 
