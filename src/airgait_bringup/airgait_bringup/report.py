@@ -173,9 +173,28 @@ def summarize_recording(data, period_s, ramp_s, settle_cycles=1):
     return metrics
 
 
+def write_report(out_dir, data, period, info, metrics, bag):
+    """``metrics.json`` and ``excursion.png`` of a recording of ``bag`` into ``out_dir``.
+
+    ``metrics`` (from :func:`summarize_recording`) gets ``info`` and the folder added.
+    """
+    from airgait_bringup.demo import write_results
+
+    os.makedirs(out_dir, exist_ok=True)
+    metrics.update(info)
+    metrics['results'] = out_dir
+    mode = info.get('mode') or 'recorded'
+    write_results(
+        out_dir,
+        data,
+        metrics,
+        f'{mode} control, {os.path.basename(bag)}, {period:g} s gait cycle',
+    )
+
+
 def main(args):
     """Entry point of ``airgait report``."""
-    from airgait_bringup.demo import format_metrics, results_folder, write_results
+    from airgait_bringup.demo import format_metrics, results_folder
     from airgait_common.config_files import config_dir
 
     try:
@@ -200,16 +219,7 @@ def main(args):
         )
         return 1
     out_dir = args.out_dir or results_folder(args.results, 'report')
-    os.makedirs(out_dir, exist_ok=True)
-    metrics.update(info)
-    metrics['results'] = out_dir
-    mode = info.get('mode') or 'recorded'
-    write_results(
-        out_dir,
-        data,
-        metrics,
-        f'{mode} control, {os.path.basename(os.path.normpath(args.bag))}, {period:g} s gait cycle',
-    )
+    write_report(out_dir, data, period, info, metrics, os.path.normpath(args.bag))
     print(
         f'airgait report: {args.bag} ({info["source"]}), {period:g} s gait cycle, '
         f'{metrics["cycles_evaluated"]:.1f} cycles evaluated:'

@@ -114,8 +114,7 @@ def make_report(folder: str) -> dict:
         'period_s', 'cycles_evaluated', 'peak_pressure_pa', 'mode'}``, or ``{'error': why}``
         when the bag cannot be evaluated (too short, nothing commanded, ...).
     """
-    from airgait_bringup.demo import write_results
-    from airgait_bringup.report import ReportError, load, summarize_recording
+    from airgait_bringup.report import ReportError, load, summarize_recording, write_report
 
     bag = os.path.join(folder, 'bag')
     try:
@@ -125,17 +124,7 @@ def make_report(folder: str) -> dict:
         return {'error': str(exc)}
     except Exception as exc:  # noqa: BLE001 - rosbags raises its own errors for bad bags
         return {'error': f'cannot read the bag: {type(exc).__name__}: {exc}'}
-    out_dir = os.path.join(folder, 'report')
-    os.makedirs(out_dir, exist_ok=True)
-    metrics.update(info)
-    metrics['results'] = out_dir
-    mode = info.get('mode') or 'recorded'
-    write_results(
-        out_dir,
-        data,
-        metrics,
-        f'{mode} control, {os.path.basename(folder)}, {period:g} s gait cycle',
-    )
+    write_report(os.path.join(folder, 'report'), data, period, info, metrics, folder)
     figures = {
         key: metrics[key]
         for key in ('period_s', 'cycles_evaluated', 'peak_pressure_pa', 'control_steps')
