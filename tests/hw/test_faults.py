@@ -169,44 +169,84 @@ def test_signal_vents_before_exit(emu, procs, sig):
     assert 'vented' in bridge.output
 
 
-def test_device_unplugged_mid_run_ends_vented_and_reported(emu, procs, ctx):
-    import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+# Attempts at a healthy walk before a fault is injected: a stall of the VM past the DAQ's
+# watchdog period (250 ms, seen on CI a few times a day) makes the DAQ vent on its own
+# before the fault, and the test would then check the wrong event.
+HEALTHY_ATTEMPTS = 3
 
-    ns = unique_ns('unplug')
-    bridge = start_bridge(ns, emu.port)
-    walker = start_walker(ns)
-    procs += [walker, bridge]
-    reports = []
-    name = f'{ns}/hw_bridge: orthosis'
-    listener = rclpy.create_node('listener', context=ctx)
-    listener.create_subscription(
-        DiagnosticArray,
-        '/diagnostics',
-        lambda msg: reports.extend((time.monotonic(), s) for s in msg.status if s.name == name),
-        10,
-    )
-    executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
-    executor.add_node(listener)
-    try:
-        wait_for(lambda: walking(emu), 20.0, 'the walk', bridge, walker, emu)
+
+def walk_healthy_then(emu, procs, ctx, prefix, executor, reports):
+    """Start a bridge and a walker on ``emu`` until one walks with the link seen working.
+
+    Returns ``(ns, bridge)`` once the DAQ applies fresh frames, ``/diagnostics`` reports the
+    device open and the e-stop clear, and the DAQ's own watchdog has not fired since that
+    bridge started.  A stall that fired it ends that attempt (bridge and walker stopped, the
+    stall kept for the failure message); after ``HEALTHY_ATTEMPTS`` the test fails.
+    """
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    stalls = []
+    for _ in range(HEALTHY_ATTEMPTS):
+        ns = unique_ns(prefix)
+        name = f'{ns}/hw_bridge: orthosis'
+        t_start = time.monotonic()
+        bridge = start_bridge(ns, emu.port)
+        walker = start_walker(ns)
+        procs += [walker, bridge]
+        listener = rclpy.create_node(f'listener_{ns.strip("/")}', context=ctx)
+        listener.create_subscription(
+            DiagnosticArray,
+            '/diagnostics',
+            lambda msg, name=name: reports.extend(
+                (time.monotonic(), s) for s in msg.status if s.name == name
+            ),
+            10,
+        )
+        executor.add_node(listener)
+        wait_for(
+            lambda t_start=t_start: walking(emu, t_start), 20.0, 'the walk', bridge, walker, emu
+        )
         time.sleep(0.3)
         t_healthy = time.monotonic()
         spin_until(
             executor,
-            lambda: any(t > t_healthy for t, _ in reports),
+            lambda t_healthy=t_healthy: any(t > t_healthy for t, _ in reports),
             5.0,
             'a report on /diagnostics',
             bridge,
         )
         before = {kv.key: kv.value for kv in reports[-1][1].values}
-        assert before['device_state'] == 'open' and before['estop'] == 'clear', before
-        # Cut the cable while the link is seen working: a fresh frame applied, the DAQ's
-        # own watchdog never fired.
+        # The link is seen working: a fresh frame applied, the DAQ's own watchdog never fired.
         wait_for(
             lambda: emu.applied_since(time.monotonic() - 0.01), 5.0, 'a fresh frame', bridge, emu
         )
-        assert not [e for e in emu.log if e[1] == 'watchdog'], (emu.log[-5:], bridge.output)
+        fired = [e for e in emu.applied_since(t_start) if e[1] == 'watchdog']
+        if not fired:
+            assert before['device_state'] == 'open' and before['estop'] == 'clear', before
+            return ns, bridge
+        stalls.append((fired[0], bridge.output[-400:]))
+        walker.stop(signal.SIGKILL)
+        bridge.stop()
+        executor.remove_node(listener)
+        listener.destroy_node()
+        reports.clear()
+        # The next attempt's log starts after this bridge's silence has run out at the DAQ.
+        time.sleep(DAQ_WATCHDOG_MS / 1000.0 + 0.15)
+    raise AssertionError(
+        f'the DAQ watchdog fired before the fault in {HEALTHY_ATTEMPTS} attempts '
+        f'(host stalls past {DAQ_WATCHDOG_MS} ms): {stalls}'
+    )
+
+
+def test_device_unplugged_mid_run_ends_vented_and_reported(emu, procs, ctx):
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from rclpy.executors import SingleThreadedExecutor
+
+    reports = []
+    executor = SingleThreadedExecutor(context=ctx)
+    try:
+        ns, bridge = walk_healthy_then(emu, procs, ctx, 'unplug', executor, reports)
         emu.unplug()
         t_unplug = emu.unplugged_at
         spin_until(
@@ -224,8 +264,9 @@ def test_device_unplugged_mid_run_ends_vented_and_reported(emu, procs, ctx):
         assert 'disconnected' in values['device_state']
         assert values['estop'] == 'latched' and values['watchdog'] == 'vented'
     finally:
-        executor.remove_node(listener)
-        listener.destroy_node()
+        for node in executor.get_nodes():
+            executor.remove_node(node)
+            node.destroy_node()
     # The cable is cut: only the DAQ's own watchdog can vent, within its period of the
     # last frame it got (the bridge was writing every 2 ms up to the cut).  The bridge may
     # report the failure before that period has passed, so wait for the vent itself.

@@ -25,6 +25,7 @@ from airgait_bringup.graph import (
 from airgait_bringup.recorder import COLUMNS, StateRecorder
 from airgait_bringup.results import ToolError, results_folder
 from airgait_common.config_files import config_dir
+from airgait_common.conventions import JOINTS
 from airgait_common.param_spec import node_parameters
 from airgait_common.realtime import fifo_while
 from airgait_control.model.metrics import tracking_metrics
@@ -239,6 +240,28 @@ def _check_alive(graph):
         raise DemoError(f'{name} exited with status {code}:\n{graph.log_tail(name)}')
 
 
+def cycle_rmse_deg(t, reference, measured, period):
+    """RMSE of each whole gait cycle from ``t[0]``, per joint (deg).
+
+    A stall of the machine spoils the cycle it falls in; this says which one.  Returns
+    ``{'hip': [...], 'knee': [...]}`` with one value per complete cycle of ``period`` (s).
+    """
+    err = np.degrees(np.asarray(measured) - np.asarray(reference))
+    rel = t - t[0]
+    out = {joint: [] for joint in JOINTS}
+    step = float(np.median(np.diff(rel))) if len(rel) > 1 else 0.0
+    # A cycle counts when the recording covers it to within 5 % (its last sample is one
+    # step before its end).
+    for c in range(int((rel[-1] + step) / period + 0.05)):
+        sel = (rel >= c * period) & (rel < (c + 1) * period)
+        if not sel.any():
+            continue
+        rmse = np.sqrt(np.mean(err[sel] ** 2, axis=0))
+        for j, joint in enumerate(JOINTS):
+            out[joint].append(float(rmse[j]))
+    return out
+
+
 def summarize(data, period, ramp, settle_cycles=1):
     """Tracking metrics over the steady part of a recording (after ramp + settle)."""
     t = data[:, 0] - data[0, 0]
@@ -249,6 +272,7 @@ def summarize(data, period, ramp, settle_cycles=1):
     pressures = data[keep][:, 7:13]
     metrics.update(
         {
+            'cycle_rmse_deg': cycle_rmse_deg(t[keep], ref, meas, period),
             'period_s': period,
             'cycles_evaluated': float((t[keep][-1] - t[keep][0]) / period),
             'peak_pressure_pa': float(pressures.max()),

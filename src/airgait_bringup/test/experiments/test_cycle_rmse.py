@@ -1,0 +1,1 @@
+../../../../tests/experiments/test_cycle_rmse.py
