@@ -202,6 +202,14 @@ def build(
     return law, plant, params
 
 
+def shipped_engage_blend(config_dir=None):
+    """The engage blend of ``config_dir``'s couple_controller.yaml (default: shipped)."""
+    from airgait_control.model.engage import EngageBlend
+
+    params = node_parameters(config_dir or shipped_config_dir(), 'couple_controller')
+    return EngageBlend(params['engage_rate_rad_per_s'])
+
+
 def shipped_safety_layer(config_dir=None, update_rate_hz=None):
     """The bridge's safety layer from ``config_dir``'s safety.yaml and hw_calibration.yaml."""
     from airgait_common.calibration import Calibration
@@ -227,6 +235,8 @@ def run_closed_loop(
     safety='shipped',
     timing='shipped',
     timing_seed=None,
+    engage='shipped',
+    engage_after_s=0.0,
 ):
     """Walk the plant under the control law for ``duration_s`` and return the :class:`Trace`.
 
@@ -267,6 +277,14 @@ def run_closed_loop(
         ``None`` is the lockstep loop (a command acts from the next plant step).
     timing_seed : int, optional
         Seed of the timing draws (default: 0).
+    engage : EngageBlend, 'shipped' or None
+        How the law engages (:mod:`airgait_control.model.engage`), as couple_controller
+        does: ``'shipped'`` blends at the shipped ``engage_rate_rad_per_s``; ``None``
+        engages with a step.
+    engage_after_s : float
+        The law commands nothing before this time (s, ≥ 0) and is reset when it begins,
+        as on the live graph, where the controller waits for its first ``joint_states``
+        while ``gait_reference`` already ramps (0.5-1.5 s on this machine).
     """
     from airgait_sim.timing import TimingProfile, load_timing_profile
 
@@ -290,6 +308,14 @@ def run_closed_loop(
         gait = GaitGenerator(period_s=period_s, ramp_time_s=ramp, start_pose=tuple(plant.state.q))
     estimator = VelocityEstimator(velocity_cutoff_hz)
     law.reset()
+    if isinstance(engage, str):
+        if engage != 'shipped':
+            raise ValueError(f"engage: 'shipped', None or an EngageBlend, got {engage!r}")
+        engage = shipped_engage_blend()
+    engage_after_s = float(engage_after_s)
+    if not (math.isfinite(engage_after_s) and engage_after_s >= 0.0):
+        raise ValueError(f'engage_after_s: must be finite and >= 0, got {engage_after_s!r}')
+    engaged = False
     n_steps = int(round(duration_s / ctrl_dt))
     n_ticks = n_steps * n_sub
     rows = np.full((n_steps, len(TRACE_COLUMNS)), np.nan)
@@ -328,7 +354,13 @@ def run_closed_loop(
             q_meas = plant.measured_angles()
             stamp = plant.measurement_stamp
             out = None
-            if not stalled:
+            reference = Reference(r.hip, r.knee, r.hip_vel, r.knee_vel, r.hip_acc, r.knee_acc)
+            if not engaged and t_nominal >= engage_after_s - 1e-12:
+                law.reset()
+                engaged = True
+                if engage is not None:
+                    engage.start(reference, Measured(q_meas[0], q_meas[1]))
+            if engaged and not stalled:
                 if last_stamp is None or not math.isfinite(stamp):
                     qd = estimator.update(q_meas, 0.0)
                 else:
@@ -336,11 +368,9 @@ def run_closed_loop(
                 last_stamp = stamp
                 if set_phase is not None:
                     set_phase(r.phase, r.period_s)
-                out = command(
-                    ctrl_dt,
-                    Reference(r.hip, r.knee, r.hip_vel, r.knee_vel, r.hip_acc, r.knee_acc),
-                    Measured(q_meas[0], q_meas[1], qd[0], qd[1]),
-                )
+                if engage is not None:
+                    reference = engage.reference(ctrl_dt, reference)
+                out = command(ctrl_dt, reference, Measured(q_meas[0], q_meas[1], qd[0], qd[1]))
             st = plant.state
             if out is None:
                 # A stalled loop, or a law that declined to command: nothing is sent.

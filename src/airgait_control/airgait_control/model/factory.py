@@ -18,6 +18,7 @@ from airgait_common.safety_config import SafetyConfig, load_safety_config
 
 from .cocontraction import CoContractionLaw, CoContractionSettings
 from .couple_law import CoupleControlLaw, LawSettings
+from .engage import EngageBlend
 from .mpc import MpcSettings, PredictiveCoupleLaw
 from .params import ModelConfig, load_model
 from .planned_law import PlannedCoupleLaw, load_plans, model_fingerprint
@@ -88,6 +89,8 @@ class Controller:
         Where the plans were read from.
     rejected : list of (period or path, reason)
         Plans left out (only when they were not required).
+    engage : EngageBlend
+        The blend every law engages through (``engage_rate_rad_per_s``).
     """
 
     params: dict[str, Any]
@@ -99,6 +102,7 @@ class Controller:
     mpc: PredictiveCoupleLaw | None
     plan_dir: str
     rejected: list[tuple[Any, str]]
+    engage: EngageBlend
 
     def law(self, mode: str) -> Law:
         """The law ``mode`` runs.
@@ -130,6 +134,7 @@ class Controller:
         if self.mpc is not None and new.mpc != self.mpc.mpc_settings:
             # A new QP is built at the next step: only when something changed.
             self.mpc.set_settings(new.mpc)
+        self.engage.rate_rad_per_s = params['engage_rate_rad_per_s']
         self.params = dict(params)
 
 
@@ -225,4 +230,5 @@ def build_controller(
         mpc=mpc,
         plan_dir=plan_dir,
         rejected=rejected,
+        engage=EngageBlend(params['engage_rate_rad_per_s']),
     )

@@ -269,8 +269,13 @@ class CoupleControllerNode(Node):
             )
         self._bridging = bridged
         law = self.active_law
+        reference = Reference(*r.q, *r.qd, *r.qdd)
+        measured = Measured(q_hip, q_knee, qd_hip, qd_knee)
+        engage = self.controller.engage
         if self._last_cmd_ns is None:
+            # Commanding begins or resumes: from where the leg is, onto the reference.
             law.reset()
+            engage.start(reference, measured)
             dt = self._period
         else:
             dt = max((now_ns - self._last_cmd_ns) * 1e-9, 1e-6)
@@ -281,9 +286,7 @@ class CoupleControllerNode(Node):
             # couple_plan --period 1`); the live path's delays differ from the harness's.
             law.set_phase(r.phase, r.period_s)
         try:
-            out = law.command(
-                dt, Reference(*r.q, *r.qd, *r.qdd), Measured(q_hip, q_knee, qd_hip, qd_knee)
-            )
+            out = law.command(dt, engage.reference(dt, reference), measured)
         except InputError as exc:
             return self._idle(f'bad input: {exc}')
         self._last_cmd_ns = now_ns
@@ -314,7 +317,8 @@ class CoupleControllerNode(Node):
             out,
         )
         if self._last_status != 'ok':
-            self.get_logger().info('commanding')
+            blend = f' (engaging over {engage.duration_s:.2f} s)' if engage.active else ''
+            self.get_logger().info(f'commanding{blend}')
             self._last_status = 'ok'
 
     def _report_plan(self, active, period_s):

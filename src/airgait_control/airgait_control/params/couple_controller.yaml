@@ -287,6 +287,14 @@ couple_controller:
     description: "A joint_states gap up to this long is bridged by predicting the leg with its last tracking error (0 = off: input_timeout_s applies)"
     unit: s
     bounds: [0.0, 0.2]
+  # Engaging (model/engage.py): when commanding begins or resumes, the reference the law
+  # gets is blended from the measured posture onto the gait reference.
+  engage_rate_rad_per_s:
+    type: double
+    default_value: 0.0
+    description: "Mean rate at which the start blend closes the largest joint error (0 = engage with a step, as the paper's law)"
+    unit: rad/s
+    bounds: [0.0, 10.0]
   velocity_cutoff_hz:
     type: double
     default_value: 20.0

@@ -1,0 +1,1 @@
+../../../../tests/sim/test_engage_late.py
