@@ -10,7 +10,7 @@ RUN := source ./activate &&
 RESULTS ?= results
 
 .PHONY: help setup build firmware demo test test-fast test-live colcon-test lint bench \
-	bench-nidaqmx clean distclean stress soak two-hosts test-two-hosts
+	bench-nidaqmx clean distclean stress soak two-hosts test-two-hosts test-under-stress
 
 # The two lanes of the suite (markers in pytest.ini): fast = ROS-free, no wall clock;
 # live = nodes, rclpy contexts and real-time device links.  PYTEST_ARGS narrows a run
@@ -35,6 +35,7 @@ help:
 	@echo 'make stress  the live walk with both cores saturated (10 min; MINUTES=2 shortens)'
 	@echo 'make soak   a 30 min live walk: memory slope, recording losses, CPU (MINUTES=...)'
 	@echo 'make two-hosts  the graph on two network namespaces, link cuts (root)'
+	@echo 'make test-under-stress  make test RUNS times (5) on a clean clone, both cores loaded'
 	@echo 'make test-two-hosts  the opt-in two-host test (root)'
 	@echo 'make clean  remove build/ install/ log/ (keeps .venv)'
 
@@ -105,6 +106,10 @@ soak: $(BUILD_STAMP)
 
 two-hosts: $(BUILD_STAMP)
 	$(RUN) airgait two-hosts --results $(RESULTS)
+
+# `make test` RUNS times in a row on a clean clone of HEAD with every core saturated.
+test-under-stress:
+	bash tools/test_under_stress.sh $(or $(RUNS),5)
 
 test-two-hosts: $(BUILD_STAMP)
 	$(RUN) AIRGAIT_TWO_HOSTS=1 $(PYTEST) -m live $(PYTEST_ARGS) tests/experiments/test_two_hosts.py
