@@ -11,6 +11,9 @@ import tempfile
 
 CHROMIUM = os.environ.get('AIRGAIT_CHROMIUM', '/usr/bin/chromium')
 CHROMEDRIVER = os.environ.get('AIRGAIT_CHROMEDRIVER', '/usr/bin/chromedriver')
+# Niceness of the browser: above the machine's other work, as an operator's browser on the
+# control PC should run (README, "The operator's console").
+BROWSER_NICE = -10
 FLAGS = (
     '--headless',
     '--no-sandbox',
@@ -54,7 +57,7 @@ class Browser:
 
         self.profile = tempfile.mkdtemp(prefix='airgait-chromium-')
         options = webdriver.ChromeOptions()
-        options.binary_location = CHROMIUM
+        options.binary_location = self._raised_priority_launcher()
         for flag in FLAGS:
             options.add_argument(flag)
         options.add_argument(f'--user-data-dir={self.profile}')
@@ -64,6 +67,20 @@ class Browser:
         self.driver.set_page_load_timeout(self.timeout_s)
         self.driver.set_script_timeout(self.timeout_s)
         return self.driver
+
+    def _raised_priority_launcher(self):
+        """A launcher running chromium (and so its renderers) at nice -10 where allowed.
+
+        As the README's console section advises for a browser on the control PC itself:
+        at normal priority, with both cores saturated by other work, its redraws fell to
+        15/s against the page's 20/s.  Without the privilege ``nice`` warns and runs it at
+        normal priority.
+        """
+        path = os.path.join(self.profile, 'chromium-nice')
+        with open(path, 'w', encoding='utf-8') as f:
+            f.write(f'#!/bin/sh\nexec nice -n {BROWSER_NICE} {CHROMIUM} "$@"\n')
+        os.chmod(path, 0o755)
+        return path
 
     def __exit__(self, *exc):
         try:

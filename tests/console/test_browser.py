@@ -93,13 +93,17 @@ def wait_for(predicate, timeout_s, what):
     raise AssertionError(f'timed out after {timeout_s:g} s waiting for {what}')
 
 
+# sim_plant's loop rate here (its diagnostics' loop_rate_hz), Hz.
+PLANT_RATE_HZ = 500.0
+
+
 @pytest.fixture(scope='module')
 def live(tmp_path_factory):
     tmp = tmp_path_factory.mktemp('console')
     port = _free_port()
     # The page is under test, not the plant: sim_plant at 500 Hz leaves the renderer the
     # CPU the 1 kHz plant would take on two cores.
-    specs = graph_specs(config_dir(), {'sim_plant': {'publish_rate_hz': 500.0}})
+    specs = graph_specs(config_dir(), {'sim_plant': {'publish_rate_hz': PLANT_RATE_HZ}})
     specs.append(
         NodeSpec(
             'airgait_bringup',
@@ -153,7 +157,7 @@ GAP_MONITOR = (
 )
 
 
-def _vm_stalled(watcher, t0, t1, browser_gap_ms, nominal_hz=1000.0):
+def _vm_stalled(watcher, t0, t1, browser_gap_ms, nominal_hz=PLANT_RATE_HZ):
     """Why this VM held the graph or the browser back in [t0, t1], or ''.
 
     The 2-core VM is shared; at load averages past 10 every process here, the browser

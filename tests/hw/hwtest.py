@@ -161,7 +161,13 @@ def ctx():
 
 @pytest.fixture
 def rig_factory(ctx):
-    # As hw_bridge's main does: the in-process I/O thread gets the GIL back within 0.5 ms.
+    from airgait_common.config_files import config_dir
+    from airgait_common.param_spec import node_parameters
+    from airgait_common.realtime import fifo_while
+
+    # As hw_bridge's main does: the in-process I/O thread gets the GIL back within 0.5 ms,
+    # and the process runs SCHED_FIFO at the bridge's realtime_priority (where the OS
+    # allows), so a machine saturated by other work does not starve the bridge under test.
     previous = sys.getswitchinterval()
     sys.setswitchinterval(0.0005)
     rigs = []
@@ -171,9 +177,10 @@ def rig_factory(ctx):
         rigs.append(rig)
         return rig
 
-    yield make
-    for rig in rigs:
-        rig.close()
+    with fifo_while(node_parameters(config_dir(), 'hw_bridge')['realtime_priority']):
+        yield make
+        for rig in rigs:
+            rig.close()
     sys.setswitchinterval(previous)
 
 
