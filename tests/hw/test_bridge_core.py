@@ -319,3 +319,18 @@ def test_a_second_publisher_refuses_every_command():
     assert 'one commander only' in rig.core.command(WITHIN, 0.0, 1, 'active')
     rig.core.commanders.update([('/ctl', b'1')])
     assert rig.core.command(WITHIN, 0.0, 1, 'active') is None
+
+
+def test_without_an_open_device_every_use_is_a_clear_device_error():
+    log = Log()
+    core = BridgeCore(load_safety_config(SAFETY_YAML), RATE_HZ, log)
+    with pytest.raises(DeviceError, match='no device is open'):
+        core.read()
+    assert (
+        core.arm()
+        == 'cannot arm the device watchdog: no device is open (the bridge is not configured)'
+    )
+    # A cycle without a device latches the e-stop as a device error, it does not crash.
+    core.cycle((2.5, 2.5), 0.0)
+    assert core.guard.estop_reason.startswith('device error: no device is open')
+    assert core.device_failed is not None

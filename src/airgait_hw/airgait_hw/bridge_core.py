@@ -25,7 +25,7 @@ import math
 import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 from airgait_common.calibration import Calibration
 from airgait_common.errors import ConfigError
@@ -44,6 +44,14 @@ RATE_WINDOW_S = 0.2
 COUNTERS = ('cycles', 'missed_samples', 'unconfirmed_writes', 'overruns')
 
 Publisher = tuple[str, bytes]  # (node name, endpoint gid) of a pressure_command publisher
+
+
+class OpenDevice(NamedTuple):
+    """An open device with the calibration and sensor interlock it was opened with."""
+
+    device: Device
+    calibration: Calibration
+    sensors: SensorInterlock
 
 
 class Log(Protocol):
@@ -230,6 +238,12 @@ class BridgeCore:
 
     # -- the device ----------------------------------------------------------------------
 
+    def opened(self) -> OpenDevice:
+        """The open device with its calibration and interlock; DeviceError if none is."""
+        if self.device is None or self.calibration is None or self.sensors is None:
+            raise DeviceError('no device is open (the bridge is not configured)')
+        return OpenDevice(self.device, self.calibration, self.sensors)
+
     def interlock(
         self,
         calibration: Calibration,
@@ -295,7 +309,7 @@ class BridgeCore:
             self.guard.disarm()
         try:
             with self.device_lock:
-                self.device.arm()
+                self.opened().device.arm()
         except DeviceError as exc:
             return f'cannot arm the device watchdog: {exc}'
         return None
@@ -304,7 +318,7 @@ class BridgeCore:
         """Disarm the device's own watchdog (a failure is reported, not raised)."""
         try:
             with self.device_lock:
-                self.device.disarm()
+                self.opened().device.disarm()
         except DeviceError as exc:
             self._log.error(f'{why}: cannot disarm the device watchdog: {exc}')
 
@@ -361,7 +375,7 @@ class BridgeCore:
     def read(self) -> tuple[float, ...] | None:
         """The potentiometer voltages (V) now, ``None`` for a missed sample (DeviceError)."""
         with self.device_lock:
-            return self.device.read_joint_volts()
+            return self.opened().device.read_joint_volts()
 
     def cycle(
         self,
@@ -388,7 +402,7 @@ class BridgeCore:
                     angles = self.take_reading(volts, now_s)
                     if angles is not None and on_angles is not None:
                         on_angles(angles)
-                if self.device.watchdog_expired():
+                if self.opened().device.watchdog_expired():
                     self.latch(
                         'device watchdog expired: the link was silent for the '
                         "device's watchdog period (host stall or lost frames)"
@@ -403,9 +417,10 @@ class BridgeCore:
     def take_reading(self, volts: Sequence[float], now_s: float) -> tuple[float, ...] | None:
         """Check a reading (V), latch the e-stop if it fails; its angles (rad) or None."""
         volts = tuple(volts)
-        rail = self.sensors.check_volts(volts)
-        angles = None if rail else tuple(self.calibration.angles(volts))
-        problem = rail or self.sensors.check(volts, angles)
+        opened = self.opened()
+        rail = opened.sensors.check_volts(volts)
+        angles = None if rail else tuple(opened.calibration.angles(volts))
+        problem = rail or opened.sensors.check(volts, angles)
         self.last_reading = Reading(now_s, volts, angles)
         if problem:
             self.latch(problem)
@@ -423,7 +438,8 @@ class BridgeCore:
         """Write set-points (Pa); the one path to the regulators, vent-only unless active."""
         if not self.active:
             setpoints_pa = self.guard.vent_setpoints
-        if not self.device.write_outputs(self.calibration.outputs(setpoints_pa)):
+        opened = self.opened()
+        if not opened.device.write_outputs(opened.calibration.outputs(setpoints_pa)):
             self.counts['unconfirmed_writes'] += 1
         self.written = tuple(setpoints_pa)
 
@@ -479,10 +495,11 @@ class BridgeCore:
         with self.device_lock:
             if self.device_failed is not None:
                 try:
-                    self.device.close()
-                    self.device.open()
+                    device = self.opened().device
+                    device.close()
+                    device.open()
                     if self.active:
-                        self.device.arm()
+                        device.arm()
                     if not self.vent('reset'):
                         raise DeviceError('the device did not confirm the vent')
                 except DeviceError as exc:
@@ -491,7 +508,7 @@ class BridgeCore:
             try:
                 volts = None
                 for _ in range(RESET_READ_ATTEMPTS):
-                    volts = self.device.read_joint_volts()
+                    volts = self.opened().device.read_joint_volts()
                     if volts is not None:
                         break
             except DeviceError as exc:
@@ -499,8 +516,9 @@ class BridgeCore:
                 return False, f'not reset: device error ({exc})'
             if volts is None:
                 return False, 'not reset: no reading from the device'
-            problem = self.sensors.check_volts(volts) or self.sensors.check(
-                volts, self.calibration.angles(volts)
+            opened = self.opened()
+            problem = opened.sensors.check_volts(volts) or opened.sensors.check(
+                volts, opened.calibration.angles(volts)
             )
             if problem:
                 return False, f'not reset: {problem}; bring the leg within limits first'
