@@ -110,6 +110,8 @@ class FirmwareDaq:
 
     def start(self):
         """Start the harness and wait for its pty; return self."""
+        from hwtest import EMULATOR_PRIORITY, realtime
+
         self.proc = subprocess.Popen(
             [self.harness, self.elf],
             stdin=subprocess.PIPE,
@@ -117,6 +119,8 @@ class FirmwareDaq:
             stderr=subprocess.STDOUT,
             text=True,
             bufsize=1,
+            # As the Python emulator: the chip it emulates is never starved by the host.
+            preexec_fn=realtime(EMULATOR_PRIORITY),
         )
         self._reader = threading.Thread(target=self._read, name='daqsim-reader', daemon=True)
         self._reader.start()

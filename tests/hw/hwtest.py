@@ -201,6 +201,11 @@ DAQ_WATCHDOG_MS = 250
 ALLOWANCE_S = 0.008
 
 
+# SCHED_FIFO priority of an emulated DAQ (Python emulator or the firmware on simavr):
+# above every node (hw_bridge 40), as hardware that answers in microseconds.
+EMULATOR_PRIORITY = 45
+
+
 def realtime(priority):
     """A ``preexec_fn`` asking SCHED_FIFO at ``priority`` for a stand-in process.
 
@@ -322,7 +327,7 @@ class Emulator(Proc):
                 str(watchdog_ms),
             ],
             env=source_env(),
-            priority=45,
+            priority=EMULATOR_PRIORITY,
         )
         wait_for(
             lambda: any(line.startswith('PORT ') for line in self.lines), 10.0, 'the emulator port'
