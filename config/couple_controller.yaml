@@ -22,14 +22,6 @@
     kd_knee_nms_per_rad: 1.0
     biarticular_share: 0.8          # 1, share of the feasible bi-articular help (0.5 -> 0.8:
                                     # 1 s knee RMSE 6.2 -> 5.5 deg, 2 s and 5 s unchanged)
-    # rad/s, engaging (not in the paper): the reference blended from the measured posture
-    # onto the gait over (largest joint error / this rate) when commanding begins or
-    # resumes.  The live controller engages 0.5-1.5 s into gait_reference's start ramp
-    # with the leg hanging 10-20 deg off; at the 2 s cycle the couple law engaging with
-    # that step fell into a fast orbit on the slew limit and hit the hip's soft limit
-    # (harness, engaging 1.6 s in: e-stop in 3 of 3 seeds; with the blend 1.0/1.1 deg
-    # from the second cycle on).  1.0 rad/s is too fast for it (orbit at 1.2 s in).
-    engage_rate_rad_per_s: 0.35
     # Regulator-lag compensation (not in the paper).  ASSUMPTION: the values of the
     # simulated regulators (config/sim_plant_model.yaml); measure them on hardware.  The
     # shipped plans (config/plans/) and mode mpc's regulator model use these two values.

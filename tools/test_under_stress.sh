@@ -1,28 +1,46 @@
 #!/usr/bin/env bash
 # `make test` RUNS times in a row (default 5) on a clean clone of HEAD while one busy-loop
 # process per CPU loads every core at normal priority, as `airgait stress` does.  Prints
-# each run's result and time, then a summary; exits non-zero if any run failed.  Each
-# run's output is kept in the clone (test-under-stress-<n>.log).
+# each run's result and time (run 1 includes setting up the clone's venv and building),
+# then a summary; exits non-zero if any run failed.  Each run's output is kept in the
+# clone (test-under-stress-<n>.log).
 #
 #   bash tools/test_under_stress.sh [RUNS] [CLONE_DIR]
+#
+# CLONE_DIR must not exist, or be a clone this script made earlier (it is replaced).
 set -u
 runs=${1:-5}
-clone=${2:-$(mktemp -d /tmp/airgait-stress-suite.XXXXXX)}
+clone=${2:-}
 repo=$(cd "$(dirname "$0")/.." && pwd)
 ncpu=$(nproc)
+marker=.test-under-stress-clone
 
+if [ -z "$clone" ]; then
+  clone=$(mktemp -d /tmp/airgait-stress-suite.XXXXXX) && rmdir "$clone" || exit 2
+elif [ -e "$clone" ] && [ ! -e "$clone/$marker" ]; then
+  echo "test-under-stress: $clone exists and is not a clone made by this script" >&2
+  exit 2
+fi
 rm -rf "$clone"
 git clone -q "$repo" "$clone" || exit 2
+touch "$clone/$marker"
 echo "test-under-stress: $runs runs of make test on a clean clone of $(git -C "$repo" \
 rev-parse --short HEAD) in $clone, $ncpu load processes"
 
+# The load is stopped however the script ends (normally, Ctrl-C, SIGTERM, SIGHUP).
 load=()
+cleanup() {
+  [ ${#load[@]} -gt 0 ] && kill -9 "${load[@]}" 2>/dev/null
+  wait 2>/dev/null
+}
+trap cleanup EXIT
+trap 'exit 130' INT
+trap 'exit 143' TERM HUP
 for _ in $(seq "$ncpu"); do
   # chrt -o 0: normal scheduling even when this script was started SCHED_FIFO.
   chrt -o 0 python3 -c 'while True: pass' &
   load+=($!)
 done
-trap 'kill -9 "${load[@]}" 2>/dev/null; wait 2>/dev/null' EXIT
 
 failed=0
 for n in $(seq "$runs"); do

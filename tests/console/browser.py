@@ -6,6 +6,7 @@ requirements.txt.  :func:`browser_problem` says why there is no browser, for the
 """
 
 import os
+import shlex
 import shutil
 import tempfile
 
@@ -72,13 +73,13 @@ class Browser:
         """A launcher running chromium (and so its renderers) at nice -10 where allowed.
 
         As the README's console section advises for a browser on the control PC itself:
-        at normal priority, with both cores saturated by other work, its redraws fell to
-        15/s against the page's 20/s.  Without the privilege ``nice`` warns and runs it at
-        normal priority.
+        at normal priority, with both cores saturated by other work, it redrew 15.6 times
+        a second against the page's 20 (21.6 at nice -10).  Without the privilege
+        ``nice`` warns and runs it at normal priority.
         """
         path = os.path.join(self.profile, 'chromium-nice')
         with open(path, 'w', encoding='utf-8') as f:
-            f.write(f'#!/bin/sh\nexec nice -n {BROWSER_NICE} {CHROMIUM} "$@"\n')
+            f.write(f'#!/bin/sh\nexec nice -n {BROWSER_NICE} {shlex.quote(CHROMIUM)} "$@"\n')
         os.chmod(path, 0o755)
         return path
 

@@ -24,6 +24,7 @@ import threading
 import time
 
 import pytest
+from child_priority import EMULATOR_PRIORITY, realtime
 
 from airgait_hw.devices import protocol
 
@@ -110,8 +111,6 @@ class FirmwareDaq:
 
     def start(self):
         """Start the harness and wait for its pty; return self."""
-        from hwtest import EMULATOR_PRIORITY, realtime
-
         self.proc = subprocess.Popen(
             [self.harness, self.elf],
             stdin=subprocess.PIPE,

@@ -13,6 +13,7 @@ import threading
 import time
 
 import pytest
+from child_priority import EMULATOR_PRIORITY, realtime
 
 HERE = os.path.dirname(os.path.realpath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
@@ -199,29 +200,6 @@ DAQ_WATCHDOG_MS = 250
 # What the vent may take beyond the watchdog: two bridge cycles plus this allowance for
 # transit (DDS, pty) and scheduling on a loaded machine.
 ALLOWANCE_S = 0.008
-
-
-# SCHED_FIFO priority of an emulated DAQ (Python emulator or the firmware on simavr):
-# above every node (hw_bridge 40), as hardware that answers in microseconds.
-EMULATOR_PRIORITY = 45
-
-
-def realtime(priority):
-    """A ``preexec_fn`` asking SCHED_FIFO at ``priority`` for a stand-in process.
-
-    The emulated DAQ stands in for firmware that answers in microseconds and the walker
-    for a controller that runs real-time (``realtime_priority`` in its YAML): on a loaded
-    machine they get the same scheduling as what they stand in for, where the OS allows
-    it (otherwise they run normally).
-    """
-
-    def apply():
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-        except OSError:
-            pass
-
-    return apply
 
 
 class Proc:

@@ -108,10 +108,11 @@ def test_hostile_commands_and_parameters_leave_the_bridge_safe(rig_factory):  # 
     assert len(results) == N_PARAMETERS and not accepted, accepted[:5]
     values = {kv.key: kv.value for kv in rig.node.diagnostic_status().values}
     assert values['parameter_changes_rejected'] == str(N_PARAMETERS)
-    # Still up and driving: the I/O loop writes on.
+    # Still up and driving: the I/O loop writes on.  (How fast depends on the machine: this
+    # process also floods the bridge's executor, and the I/O thread waits for the GIL;
+    # 440 writes/s here at a load average of 4, about 100/s on a loaded CI runner.)
     n_written = len(rig.device.written)
-    rig.spin(0.2)
-    assert len(rig.device.written) > n_written + 50
+    assert rig.spin_until(lambda: len(rig.device.written) > max(n_written + 50, 1000), 10.0)
 
     scale = regulator_scale()
     records = [

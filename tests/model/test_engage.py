@@ -61,7 +61,7 @@ def test_blend_starts_at_the_leg_and_ends_on_the_reference():
     # Rates and accelerations are those of the blended position (central differences).
     q, qd = out[:, 0:2], out[:, 2:4]
     assert np.allclose((q[2:] - q[:-2]) / (2 * dt), qd[1:-1], atol=2e-3)
-    # (The third derivative steps at the end, where the difference straddles it: 0.034.)
+    # (The quintic's third derivative steps at the end, where one difference straddles it.)
     assert np.allclose((qd[2:] - qd[:-2]) / (2 * dt), out[1:-1, 4:6], atol=5e-2)
     # Continuous at the end: the last blended step is within one step's motion of the curve.
     ref_end = np.array(moving_reference((n_end - 1) * dt))
@@ -81,3 +81,36 @@ def test_no_blend_when_on_the_curve_or_switched_off():
         EngageBlend(float('nan'))
     with pytest.raises(ValueError, match='rate_rad_per_s'):
         EngageBlend(-1.0)
+
+
+def test_the_blend_runs_on_elapsed_time_whatever_the_steps():
+    # A late step (a stall) moves the blend on by the time it took, as on the live graph.
+    ref = moving_reference(0.0)
+    leg = Measured(ref.q_hip_rad - 0.3, ref.q_knee_rad)
+    even, uneven = EngageBlend(0.35), EngageBlend(0.35)
+    even.start(ref, leg)
+    uneven.start(ref, leg)
+    t, out_even = 0.0, None
+    steps = [0.005, 0.005, 0.05, 0.005, 0.02, 0.005]
+    uneven.reference(0.005, ref)
+    even.reference(0.005, ref)
+    for dt in steps:
+        t += dt
+        out_uneven = uneven.reference(dt, moving_reference(t))
+    for _ in range(int(round(t / 0.005))):
+        out_even = even.reference(0.005, moving_reference(t))
+    assert out_uneven == pytest.approx(out_even, abs=1e-12)
+    # A non-finite or negative step does not move it.
+    before = uneven.reference(float('nan'), moving_reference(t))
+    assert uneven.reference(-1.0, moving_reference(t)) == before
+
+
+def test_a_short_error_blends_for_the_minimum_time_and_rate_zero_ends_a_blend():
+    from airgait_control.model.engage import MIN_BLEND_S
+
+    ref = moving_reference(0.0)
+    blend = EngageBlend(0.35)
+    blend.start(ref, Measured(ref.q_hip_rad - math.radians(0.6), ref.q_knee_rad))
+    assert blend.active and blend.duration_s == MIN_BLEND_S
+    blend.rate_rad_per_s = 0.0
+    assert not blend.active and blend.reference(0.005, ref) == ref

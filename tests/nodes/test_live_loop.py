@@ -13,6 +13,7 @@ import pytest
 from conftest import CONFIG_DIR
 
 from airgait_bringup.demo import run_live, summarize
+from airgait_control.model.metrics import tracking_metrics
 from airgait_sim.harness import run_closed_loop
 
 pytestmark = [pytest.mark.live, pytest.mark.timeout(300)]
@@ -31,17 +32,22 @@ def test_live_graph_tracks_and_agrees_with_harness(tmp_path):
         str(out), log=lambda *_: None, cycles=2, overrides={'couple_controller': {'mode': 'mpc'}}
     )
     live = summarize(data, period, ramp)
-    law, plant, params = make_law(CONFIG_DIR, 'mpc', seed=11)
-    # Long enough to cover the live recording whatever the start-up delay of its graph.
-    trace = run_closed_loop(
-        law,
-        plant,
-        ramp + 8 * period,
-        period_s=period,
-        ramp_time_s=ramp,
-        control_rate_hz=params['rate_hz'],
-    )
-    offline = trace.metrics()
+
+    def harness(engage_after_s=0.0):
+        law, plant, params = make_law(CONFIG_DIR, 'mpc', seed=11)
+        # Long enough to cover the live recording whatever the start-up delay of its graph.
+        trace = run_closed_loop(
+            law,
+            plant,
+            ramp + 8 * period,
+            period_s=period,
+            ramp_time_s=ramp,
+            control_rate_hz=params['rate_hz'],
+            engage_after_s=engage_after_s,
+        )
+        return trace, params
+
+    trace, params = harness()
     # Same trajectory within noise: align the two runs on their (identical) reference
     # curves, then compare what the potentiometers measured, sample by sample.  The live
     # reference is a function of its node's clock, which a scheduling stall can hold back
@@ -60,6 +66,15 @@ def test_live_graph_tracks_and_agrees_with_harness(tmp_path):
 
     window = 1.0
     offset, _ = best_offset(t_live < window, np.arange(0.0, 5.0 * period, 0.001))
+    # The live controller engaged when its recording starts, `offset` into the reference's
+    # ramp: the harness engages there too, so both walks start alike.
+    trace, params = harness(engage_after_s=offset)
+    # Over the harness's share of the live evaluated walk (after the ramp and a settling
+    # cycle of the live recording).
+    keep = trace.t >= offset + ramp + period
+    offline = tracking_metrics(
+        trace.t[keep], trace.data[keep][:, 1:3], trace.data[keep][:, 3:5], period_s=period
+    )
     squares = {0: [], 1: []}
     for start in np.arange(0.0, t_live[-1] - window, window):
         sel = (t_live >= start) & (t_live < start + window)

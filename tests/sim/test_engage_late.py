@@ -30,7 +30,7 @@ def walk(engage='shipped'):
     d = trace.data
     keep = d[:, 0] - d[0, 0] >= RAMP_S
     cycles = cycle_rmse_deg(d[keep, 0], d[keep, 1:3], d[keep, 3:5], PERIOD_S)
-    return trace, cycles
+    return trace, cycles, params['rate_hz']
 
 
 @pytest.fixture(scope='module')
@@ -39,23 +39,24 @@ def shipped():
 
 
 def test_nothing_is_commanded_before_engaging(shipped):
-    trace, _ = shipped
+    trace, _, rate_hz = shipped
     d = trace.data
     before = d[d[:, 0] - d[0, 0] < ENGAGE_AFTER_S - 1e-9]
-    assert len(before) == round(ENGAGE_AFTER_S * 200.0)
+    assert len(before) == round(ENGAGE_AFTER_S * rate_hz)
     assert np.all(before[:, 7:9] == 0.0)  # no couple computed
     assert trace.loop['control_steps_skipped'] >= len(before)
 
 
 def test_the_blend_engages_without_the_orbit(shipped):
-    trace, cycles = shipped
+    trace, cycles, _ = shipped
     assert trace.loop['estop'] is None, trace.loop
     # From the second cycle after the ramp the walk is the one engaged at the start
-    # (harness, engaged at t = 0: 1.0-1.1 / 1.1-1.2 deg).
+    # (harness, engaged at t = 0: 1.0-1.1 / 1.1-1.2 deg; engaged 1.6 s in, measured
+    # 1.19-1.20 / 1.14-1.15 deg at worst over cycles 2-5 on two seeds).
     assert max(cycles['hip'][1:]) < 1.5 and max(cycles['knee'][1:]) < 1.5, cycles
 
 
 def test_a_step_engagement_falls_into_the_orbit():
     # Why the blend exists: the same walk engaging with a step (the paper's law).
-    trace, cycles = walk(None)
+    trace, cycles, _ = walk(None)
     assert trace.loop['estop'] is not None or np.median(cycles['knee']) > 5.0, (trace.loop, cycles)

@@ -243,8 +243,22 @@ def _check_alive(graph):
 def cycle_rmse_deg(t, reference, measured, period):
     """RMSE of each whole gait cycle from ``t[0]``, per joint (deg).
 
-    A stall of the machine spoils the cycle it falls in; this says which one.  Returns
-    ``{'hip': [...], 'knee': [...]}`` with one value per complete cycle of ``period`` (s).
+    A stall of the machine spoils the cycle it falls in; this says which one.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Sample times, s, increasing.
+    reference, measured : ndarray, shape (N, 2)
+        Hip and knee angles, rad.
+    period : float
+        Gait cycle, s.
+
+    Returns
+    -------
+    dict
+        ``{'hip': [...], 'knee': [...]}``: one value per cycle the recording covers to
+        within 5 % (NaN for a cycle without samples).
     """
     err = np.degrees(np.asarray(measured) - np.asarray(reference))
     rel = t - t[0]
@@ -254,9 +268,9 @@ def cycle_rmse_deg(t, reference, measured, period):
     # step before its end).
     for c in range(int((rel[-1] + step) / period + 0.05)):
         sel = (rel >= c * period) & (rel < (c + 1) * period)
-        if not sel.any():
-            continue
-        rmse = np.sqrt(np.mean(err[sel] ** 2, axis=0))
+        # A cycle without samples (the recording stood still) is NaN, so the list's
+        # index stays the cycle's.
+        rmse = np.sqrt(np.mean(err[sel] ** 2, axis=0)) if sel.any() else (math.nan,) * 2
         for j, joint in enumerate(JOINTS):
             out[joint].append(float(rmse[j]))
     return out

@@ -279,8 +279,8 @@ def run_closed_loop(
         Seed of the timing draws (default: 0).
     engage : EngageBlend, 'shipped' or None
         How the law engages (:mod:`airgait_control.model.engage`), as couple_controller
-        does: ``'shipped'`` blends at the shipped ``engage_rate_rad_per_s``; ``None``
-        engages with a step.
+        does: ``'shipped'`` fades the error out at the shipped ``engage_rate_rad_per_s``;
+        ``None`` engages with a step.
     engage_after_s : float
         The law commands nothing before this time (s, ≥ 0) and is reset when it begins,
         as on the live graph, where the controller waits for its first ``joint_states``
@@ -316,6 +316,7 @@ def run_closed_loop(
     if not (math.isfinite(engage_after_s) and engage_after_s >= 0.0):
         raise ValueError(f'engage_after_s: must be finite and >= 0, got {engage_after_s!r}')
     engaged = False
+    t_last_cmd = None
     n_steps = int(round(duration_s / ctrl_dt))
     n_ticks = n_steps * n_sub
     rows = np.full((n_steps, len(TRACE_COLUMNS)), np.nan)
@@ -355,21 +356,27 @@ def run_closed_loop(
             stamp = plant.measurement_stamp
             out = None
             reference = Reference(r.hip, r.knee, r.hip_vel, r.knee_vel, r.hip_acc, r.knee_acc)
+            if not stalled:
+                # The rate estimate follows every sample, commanding or not (as the node's
+                # joint_states callback does).
+                if last_stamp is None or not math.isfinite(stamp):
+                    qd = estimator.update(q_meas, 0.0)
+                else:
+                    qd = estimator.update(q_meas, stamp - last_stamp)
+                last_stamp = stamp
             if not engaged and t_nominal >= engage_after_s - 1e-12:
                 law.reset()
                 engaged = True
                 if engage is not None:
                     engage.start(reference, Measured(q_meas[0], q_meas[1]))
             if engaged and not stalled:
-                if last_stamp is None or not math.isfinite(stamp):
-                    qd = estimator.update(q_meas, 0.0)
-                else:
-                    qd = estimator.update(q_meas, stamp - last_stamp)
-                last_stamp = stamp
                 if set_phase is not None:
                     set_phase(r.phase, r.period_s)
                 if engage is not None:
-                    reference = engage.reference(ctrl_dt, reference)
+                    # By elapsed time, as the node steps it: a stall does not hold it back.
+                    since = ctrl_dt if t_last_cmd is None else t_nominal - t_last_cmd
+                    reference = engage.reference(since, reference)
+                t_last_cmd = t_nominal
                 out = command(ctrl_dt, reference, Measured(q_meas[0], q_meas[1], qd[0], qd[1]))
             st = plant.state
             if out is None:

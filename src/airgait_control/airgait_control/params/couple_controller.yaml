@@ -287,12 +287,17 @@ couple_controller:
     description: "A joint_states gap up to this long is bridged by predicting the leg with its last tracking error (0 = off: input_timeout_s applies)"
     unit: s
     bounds: [0.0, 0.2]
-  # Engaging (model/engage.py): when commanding begins or resumes, the reference the law
-  # gets is blended from the measured posture onto the gait reference.
+  # Engaging (model/engage.py, docs/safety.md H5): when commanding begins or resumes, the
+  # error between the leg and the reference is faded out over (largest error / this rate),
+  # not handed to the law as a step.  On by default, unlike the other additions to the
+  # paper's law: it answers a hazard.  The live controller engages 0.5-1.5 s into
+  # gait_reference's start ramp with the leg hanging 10-20 deg off; at the 2 s cycle the
+  # couple law engaging with that step fell into a fast orbit on the slew limit and hit
+  # the hip's soft limit.
   engage_rate_rad_per_s:
     type: double
-    default_value: 0.0
-    description: "Mean rate at which the start blend closes the largest joint error (0 = engage with a step, as the paper's law)"
+    default_value: 0.35
+    description: "Mean rate at which the engage blend closes the largest joint error (0 = engage with a step, as the paper's law)"
     unit: rad/s
     bounds: [0.0, 10.0]
   velocity_cutoff_hz:

@@ -1,0 +1,1 @@
+../../../../tests/hw/child_priority.py
