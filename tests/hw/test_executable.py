@@ -175,6 +175,9 @@ def test_lifecycle_shutdown_vents_and_ends_the_process_with_status_0(tmp_path, c
     executor.add_node(node)
 
     def call(client, request):
+        # A request sent before the server is matched is lost: wait for it (each client
+        # is discovered on its own, the more slowly on a loaded machine).
+        assert client.wait_for_service(timeout_sec=20.0), client.srv_name
         future = client.call_async(request)
         deadline = time.monotonic() + 10.0
         while not future.done() and time.monotonic() < deadline:

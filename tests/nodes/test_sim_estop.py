@@ -15,6 +15,8 @@ def _spin_until(executor, predicate, timeout_s=10.0):
 
 
 def _call(executor, client, request):
+    # A request sent before the server is matched is lost: wait for it first.
+    assert _spin_until(executor, client.service_is_ready, 20.0), client.srv_name
     future = client.call_async(request)
     assert _spin_until(executor, future.done), client.srv_name
     return future.result()
