@@ -15,6 +15,7 @@ import os
 import sys
 
 import pytest
+from hypothesis import settings
 
 # realpath: each package's test/ reaches these tests through a symlink (colcon test).
 _ROOT = os.path.dirname(os.path.dirname(os.path.realpath(__file__)))
@@ -96,6 +97,12 @@ def write_safety_config(folder, **changes):
     with open(path, 'w', encoding='utf-8') as fh:
         yaml.safe_dump(doc, fh)
     return path
+
+
+# Hypothesis draws the same examples on every run (a seed from each test), so the suite is
+# deterministic; a failure it finds once is found on every run until it is fixed.
+settings.register_profile('airgait', derandomize=True, database=None)
+settings.load_profile('airgait')
 
 
 def pytest_configure(config):

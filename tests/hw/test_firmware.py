@@ -99,6 +99,10 @@ def test_identity(raw):
     assert raw.ask('H', 7) == ('I', 7, (1, 2, 6, 10000, 5000, 100))
 
 
+# How much later than the frame the harness logs the outputs that frame set, s.
+LOG_LATENCY_S = 50e-6
+
+
 @pytest.mark.parametrize(('watchdog_ms', 'trials'), [(100, 4), (250, 2)])
 def test_the_firmware_watchdog_vents_all_outputs_on_time(watchdog_ms, trials):
     """On the chip's clock: more than the period after the last W, within one 1 ms tick."""
@@ -121,8 +125,11 @@ def test_the_firmware_watchdog_vents_all_outputs_on_time(watchdog_ms, trials):
                 f'\nfirmware watchdog {watchdog_ms} ms: vents '
                 f'{", ".join(f"{d * 1e3:.2f}" for d in delays)} ms after the last W'
             )
+            # The log times a W by the output change it made, up to ~20 us (two of the
+            # harness's 10 us chunks) after the frame that restarted the watchdog: a vent
+            # on the first tick past the period can log 8 us short of it.
             for d in delays:
-                assert watchdog_ms / 1000.0 < d <= watchdog_ms / 1000.0 + 0.0012
+                assert watchdog_ms / 1000.0 - LOG_LATENCY_S < d <= watchdog_ms / 1000.0 + 0.0012
         finally:
             raw.close()
 

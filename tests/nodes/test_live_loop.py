@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from conftest import CONFIG_DIR
 
-from airgait_bringup.demo import run_live, summarize
+from airgait_bringup.demo import cycle_rmse_deg, run_live, summarize
 from airgait_control.model.metrics import tracking_metrics
 from airgait_sim.harness import run_closed_loop
 
@@ -76,6 +76,7 @@ def test_live_graph_tracks_and_agrees_with_harness(tmp_path):
         trace.t[keep], trace.data[keep][:, 1:3], trace.data[keep][:, 3:5], period_s=period
     )
     squares = {0: [], 1: []}
+    window_rms = {0: [], 1: []}
     for start in np.arange(0.0, t_live[-1] - window, window):
         sel = (t_live >= start) & (t_live < start + window)
         offset, ref_rms = best_offset(sel, offset + np.arange(-0.15, 0.15, 0.001))
@@ -87,18 +88,33 @@ def test_live_graph_tracks_and_agrees_with_harness(tmp_path):
         for j, name in enumerate(('meas_hip_rad', 'meas_knee_rad')):
             other = np.interp(t_live[sel] + offset, trace.t, trace.column(name))
             squares[j].extend((other - meas_live[sel, j]) ** 2)
+            window_rms[j].append(
+                math.degrees(math.sqrt(np.mean((other - meas_live[sel, j]) ** 2)))
+            )
     for j, name in enumerate(('hip', 'knee')):
         rms = math.degrees(math.sqrt(np.mean(squares[j])))
-        print(f'{name}: live vs harness RMS {rms:.2f} deg over {len(squares[j])} samples')
-        # Measured here: 0.2-1.5 deg, up to 2.6 deg when a stall held a node back; a
-        # wrong plant, geometry or law differs by tens of degrees.
-        assert len(squares[j]) > 300 and rms < 4.0, (name, rms)
+        median = float(np.median(window_rms[j]))
+        print(
+            f'{name}: live vs harness RMS {rms:.2f} deg over {len(squares[j])} samples, '
+            f'median 1 s window {median:.2f} deg'
+        )
+        # Median window measured here: 0.3-1.0 deg; a wrong plant, geometry or law
+        # differs by tens of degrees.  The median, not the whole walk: a stall of the
+        # loaded machine spoils the window it falls in, and the first window still holds
+        # the two loops' different start transients (4-5 deg there, quiet machine).
+        assert len(squares[j]) > 300 and median < 4.0, (name, rms, window_rms[j])
+    offline_cycles = cycle_rmse_deg(
+        trace.t[keep], trace.data[keep][:, 1:3], trace.data[keep][:, 3:5], period
+    )
     for joint in ('hip', 'knee'):
-        assert live[joint]['rmse_deg'] < 4.0, live
+        # Median cycles (a stall spoils the cycle it falls in), time shifts of the walk.
+        live_rmse = float(np.median(live['cycle_rmse_deg'][joint]))
+        offline_rmse = float(np.nanmedian(offline_cycles[joint]))
+        assert live_rmse < 4.0, live
         assert abs(live[joint]['time_shift_ms']) < 40.0, live
         # Same plant class and controller: the live graph (real time, DDS, timer jitter)
         # stays within a couple of degrees and tens of ms of the lockstep run.
-        assert abs(live[joint]['rmse_deg'] - offline[joint]['rmse_deg']) < 2.0, (live, offline)
+        assert abs(live_rmse - offline_rmse) < 2.0, (live, offline_cycles)
         assert abs(live[joint]['time_shift_ms'] - offline[joint]['time_shift_ms']) < 25.0, (
             live,
             offline,

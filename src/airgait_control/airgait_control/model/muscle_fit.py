@@ -66,6 +66,9 @@ __all__ = [
     'term_names',
 ]
 
+#: Relative rounding margin at the ends of the pressure range: force(p, k) for a p within
+#: an ulp of p_max can exceed the edge's own force by ~1e-13 N, which is no clamping.
+EDGE_REL_TOL = 1e-12
 PRESSURE_EXACT = 0
 PRESSURE_CLAMPED_LOW = 1
 PRESSURE_CLAMPED_HIGH = 2
@@ -527,10 +530,13 @@ class PamFit:
         a = a1 * k + a0
         b = (b2 * k + b1) * k + b0
         c = ((c3 * k + c2) * k + c1) * k + c0
-        # The same expression as force(), so force(p_min, k) maps back to p_min exactly.
-        if force_n < (a * p_min + b) * p_min + c:
+        # The same expression as force(), so force(p_min, k) maps back to p_min exactly;
+        # a force within rounding of an edge (EDGE_REL_TOL) is in range, not clamped.
+        f_lo = (a * p_min + b) * p_min + c
+        if force_n < f_lo - EDGE_REL_TOL * (abs(f_lo) + 1.0):
             return p_min, PRESSURE_CLAMPED_LOW | clip
-        if force_n > (a * p_max + b) * p_max + c:
+        f_hi = (a * p_max + b) * p_max + c
+        if force_n > f_hi + EDGE_REL_TOL * (abs(f_hi) + 1.0):
             return p_max, PRESSURE_CLAMPED_HIGH | clip
         # Kept identical to _root() (inlined here: a call costs ~10 % of the budget).
         c -= force_n
@@ -570,9 +576,11 @@ class PamFit:
         a = _horner(a_row, k)
         b = _horner(b_row, k)
         c = _horner(c_row, k)
-        if force_n < (a * p_min + b) * p_min + c:
+        f_lo = (a * p_min + b) * p_min + c
+        if force_n < f_lo - EDGE_REL_TOL * (abs(f_lo) + 1.0):
             return p_min, PRESSURE_CLAMPED_LOW | clip
-        if force_n > (a * p_max + b) * p_max + c:
+        f_hi = (a * p_max + b) * p_max + c
+        if force_n > f_hi + EDGE_REL_TOL * (abs(f_hi) + 1.0):
             return p_max, PRESSURE_CLAMPED_HIGH | clip
         return _root(a, b, c - force_n, p_min, p_max, lin), clip
 
@@ -613,8 +621,10 @@ class PamFit:
         a = _horner(a_row, k)
         b = _horner(b_row, k)
         c = _horner(c_row, k)
-        low = f < (a * p_min + b) * p_min + c
-        high = f > (a * p_max + b) * p_max + c
+        f_lo = (a * p_min + b) * p_min + c
+        f_hi = (a * p_max + b) * p_max + c
+        low = f < f_lo - EDGE_REL_TOL * (np.abs(f_lo) + 1.0)
+        high = f > f_hi + EDGE_REL_TOL * (np.abs(f_hi) + 1.0)
         high &= ~low
         c = c - f
         with np.errstate(all='ignore'):
