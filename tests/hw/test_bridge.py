@@ -231,12 +231,21 @@ def test_garbage_nan_oversized_and_negative_never_reach_the_device(rig_factory):
         rig.spin(0.004)
     assert rig.spin_until(lambda: guard.accepted - accepted0 >= 20)
     assert guard.dropped - dropped0 == 20
-    # Dropped: the last safe set-point stays, exactly (or the vent, should this loaded
-    # machine stall the test's publisher past the watchdog).
+    # Dropped: the last safe set-point stays, exactly.  Should this loaded machine stall
+    # the test's publisher past the watchdog, the set-points follow the command-loss ramp
+    # instead (every muscle down by the same amount, none below safe) until the next
+    # valid command: nothing else may reach the device.
     written = dev.written[start:]
     assert sum(1 for o in written if o != VENT_V) > 0.5 * len(written)
+    trips0 = guard.watchdog_trips
     for outputs in written:
-        assert outputs == VENT_V or rig.pressures(outputs) == pytest.approx(WALK, abs=1e-3)
+        pressures = rig.pressures(outputs)
+        if pressures == pytest.approx(WALK, abs=1e-3):
+            continue
+        drop = max(w - p for w, p in zip(WALK, pressures, strict=True))
+        ramp = tuple(max(w - drop, 0.0) for w in WALK)
+        assert pressures == pytest.approx(ramp, abs=1e-3), (pressures, WALK)
+        assert trips0 > 0, 'off the walk set-point without a command loss'
 
     oversized = (1.0e12, -5.0e5, 7.0e5, MAX + 1.0, -1.0e-9, 1.7e308)
     clamped0 = guard.clamped
