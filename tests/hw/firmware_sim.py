@@ -265,5 +265,12 @@ class FirmwareDaq:
 
     @property
     def outputs_mv(self):
+        """The outputs the chip applies now (mV), after every OUT line it printed so far.
+
+        The host sees the firmware's reply on the pty before this process may have read
+        the harness's OUT line (its own stdout, read by a thread at normal priority): a
+        command to the harness is answered only after every line printed before it.
+        """
+        self._command('counts')
         log = self.log
         return log[-1][2] if log else (0,) * 6
