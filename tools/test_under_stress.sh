@@ -29,7 +29,10 @@ rev-parse --short HEAD) in $clone, $ncpu load processes"
 
 # The load is stopped however the script ends (normally, Ctrl-C, SIGTERM, SIGHUP).
 load=()
+run=
 cleanup() {
+  # The current make and what it started (its process group), then the load.
+  [ -n "$run" ] && kill -TERM -- "-$run" 2>/dev/null
   [ ${#load[@]} -gt 0 ] && kill -9 "${load[@]}" 2>/dev/null
   wait 2>/dev/null
 }
@@ -45,9 +48,16 @@ done
 failed=0
 for n in $(seq "$runs"); do
   start=$(date +%s)
-  if make -C "$clone" --no-print-directory test > "$clone/test-under-stress-$n.log" 2>&1; then
+  # In the background and waited for: bash runs a trap only between commands, so a
+  # SIGTERM reaches the script at once rather than after the run.  setsid puts the run in
+  # a process group of its own, which cleanup stops as a whole.
+  setsid make -C "$clone" --no-print-directory test > "$clone/test-under-stress-$n.log" 2>&1 &
+  run=$!
+  if wait "$run"; then
+    run=
     result=passed
   else
+    run=
     result=FAILED
     failed=$((failed + 1))
   fi
