@@ -96,8 +96,15 @@ def test_floor_pair_exchanges_and_answers(ctx, trigger):
         source_counts = _stop(source)
         node.destroy_node()
     # Each command answers a sample the source published (its stamp, as the controller's).
-    answered = [c for c in commands if c in stamps]
-    assert len(answered) >= 0.95 * len(commands)  # best effort: a sample may be lost here
+    # Only commands from the first sample this node got on: the answer node may match the
+    # source before this node does (discovery), and its first answers then refer to
+    # samples this node never saw (8 of 100 once, on a quiet machine).
+    assert stamps, f'no joint_states sample reached the test ({len(commands)} commands)'
+    first = min(stamps)
+    checkable = [c for c in commands if c >= first]
+    answered = [c for c in checkable if c in stamps]
+    assert len(checkable) >= 50, (len(checkable), len(commands))
+    assert len(answered) >= 0.95 * len(checkable)  # best effort: a sample may be lost here
     # One controller_state per step, in order.
     assert states and states == list(range(states[0], states[0] + len(states)))
     assert answer_counts['pressure_command'] == answer_counts['controller_state']
