@@ -210,14 +210,10 @@ def test_live_plan_mode_plays_the_1s_plan(tmp_path):
     # Per-cycle RMSE, and its median over the evaluated cycles: a loaded 2-core machine stalls the
     # graph for 50-130 ms a few times a minute (stale joint_states: the controller stops
     # commanding, the plant vents), which spoils the cycle it falls in for any controller.
-    t = data[:, 0] - data[0, 0]
-    start = ramp + period
-    per_cycle = []
-    for c in range(4):
-        sel = (t >= start + c * period) & (t < start + (c + 1) * period)
-        if sel.sum() > 50:
-            err = np.degrees(data[sel][:, 1:3] - data[sel][:, 3:5])
-            per_cycle.append(np.sqrt(np.mean(err**2, axis=0)))
+    cycles = summarize(data, period, ramp)['cycle_rmse_deg']
+    per_cycle = [
+        c for c in zip(cycles['hip'], cycles['knee'], strict=True) if np.all(np.isfinite(c))
+    ]
     assert len(per_cycle) >= 3, per_cycle
     median = np.median(np.array(per_cycle), axis=0)
     # Harness: 0.8 / 1.6 deg.  The couple law on the live graph: 4-6 / 9-11 deg, the plan
