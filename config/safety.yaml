@@ -11,6 +11,9 @@ pressure:
 watchdog_timeout_s: 0.05      # s, set-points held this long after the last valid command,
 command_loss_ramp_pa_per_s: 2000000.0  # Pa/s, then down to safe_pa at this rate (0 = vent
                               # at once); the hazard analysis: docs/safety.md, H2
+max_command_age_s: 0.1        # s, a command from an older joint sample is refused, as is
+                              # one from the future, out of order, or from before a
+                              # command loss (docs/safety.md, H2)
 update_rate_hz: 1000.0        # Hz, rate the set-points are updated (the bridge's I/O rate)
 soft_limits_rad:              # beyond them: emergency stop
   hip_min: -0.35              # rad (-20 deg)

@@ -71,6 +71,7 @@ SAFETY_KEYS = {
     'watchdog_timeout_s': ('watchdog_timeout_s',),
     'update_rate_hz': ('update_rate_hz',),
     'command_loss_ramp_pa_per_s': ('command_loss_ramp_pa_per_s',),
+    'max_command_age_s': ('max_command_age_s',),
     'hip_min_rad': ('soft_limits_rad', 'hip_min'),
     'hip_max_rad': ('soft_limits_rad', 'hip_max'),
     'knee_min_rad': ('soft_limits_rad', 'knee_min'),

@@ -8,11 +8,12 @@ joint_states, gait_reference (couple_controller)
     ``'refused'``: every one is malformed, implausible or stamped out of order or in the
     future, so the controller must refuse and count each one it receives.
 pressure_command (sim_plant, hw_bridge: the command guard)
-    ``'dropped'`` (non-finite: must be dropped and counted), ``'clamped'`` (finite, outside
-    ``[min_pa, max_pa]`` of config/safety.yaml: clamped and counted), ``'valid'`` (in range
-    but hostile: full-scale flips the slew limit must hold back), and ``'malformed'``
-    (serialized bytes of the wrong length: the middleware cannot deserialize them, so they
-    never reach a node).
+    ``'dropped'`` (non-finite: must be dropped and counted), ``'stale'`` (finite, but
+    stamped hours before or after the stamping clock: refused for its stamp and counted),
+    ``'clamped'`` (finite, outside ``[min_pa, max_pa]`` of config/safety.yaml: clamped and
+    counted), ``'valid'`` (in range but hostile: full-scale flips the slew limit must hold
+    back), and ``'malformed'`` (serialized bytes of the wrong length: the middleware cannot
+    deserialize them, so they never reach a node).
 parameters
     every change is invalid for the node it is sent to (unknown name, wrong type, NaN or
     infinite, out of range, read-only, not one of the choices), so each must be refused.
@@ -175,7 +176,8 @@ def pressure_command(rng: random.Random, now_s: float, safety: dict):
 
     lo, hi = safety['pressure']['min_pa'], safety['pressure']['max_pa']
     msg = MusclePressures()
-    _stamp(msg, now_s + rng.choice((0.0, -1e4, 1e4)))
+    offset_s = rng.choice((0.0, -1e4, 1e4))
+    _stamp(msg, now_s + offset_s)
     values = [rng.uniform(lo, hi) for _ in range(6)]
     case = rng.randrange(6)
     if case == 0:
@@ -197,6 +199,8 @@ def pressure_command(rng: random.Random, now_s: float, safety: dict):
         return raw[:cut], 'malformed'
     else:
         kind = 'valid'
+    if offset_s and kind != 'dropped':  # values are checked first, then the stamp
+        kind = 'stale'
     msg.pressure_pa = [float(v) for v in values]
     return msg, kind
 

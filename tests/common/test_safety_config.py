@@ -23,6 +23,7 @@ def test_shipped_file_loads_with_its_values():
     assert cfg.max_pressure_pa == raw['pressure']['max_pa']
     assert cfg.max_slew_pa_per_s == raw['pressure']['max_slew_pa_per_s']
     assert cfg.watchdog_timeout_s == raw['watchdog_timeout_s']
+    assert cfg.max_command_age_s == raw['max_command_age_s']
     assert cfg.soft_limits_rad == tuple(
         raw['soft_limits_rad'][k] for k in ('hip_min', 'hip_max', 'knee_min', 'knee_max')
     )
@@ -37,11 +38,16 @@ def test_the_default_path_is_the_shipped_file():
 def test_guard_gets_every_rule(tmp_path):
     cfg = load_safety_config(
         write_safety_config(
-            tmp_path, max_slew_pa_per_s=1.0e6, watchdog_timeout_s=0.1, safe_pressure_pa=5e3
+            tmp_path,
+            max_slew_pa_per_s=1.0e6,
+            watchdog_timeout_s=0.1,
+            safe_pressure_pa=5e3,
+            max_command_age_s=0.25,
         )
     )
     g = cfg.guard(update_rate_hz=500.0)
     assert g.slew == 1.0e6 and g.timeout_s == 0.1 and g.safe_pa == 5e3
+    assert g.max_age_s == 0.25
     assert g.max_step_dt_s == pytest.approx(2.0 / 500.0)
     assert g.max_pa == (cfg.max_pressure_pa,) * 6
 
@@ -55,6 +61,8 @@ def test_guard_gets_every_rule(tmp_path):
         ({'max_slew_pa_per_s': -1.0}, 'max_slew_pa_per_s'),
         ({'hip_min_rad': 1.2}, 'soft limits'),
         ({'watchdog_timeout_s': float('nan')}, 'watchdog_timeout_s'),
+        ({'max_command_age_s': 0.0}, 'max_command_age_s'),
+        ({'max_command_age_s': 5.0}, 'max_command_age_s'),
     ],
 )
 def test_bad_values_are_refused_naming_the_key(tmp_path, change, words):
@@ -113,3 +121,22 @@ def test_slew_limit_meets_the_single_channel_hazard():
     )
     assert 0.95 * allowed <= cfg.max_slew_pa_per_s <= allowed
     assert math.isclose(allowed, cfg.max_fault_torque_nm / (sens * cfg.reaction_time_s))
+
+
+def test_a_stamp_is_put_on_the_steady_clock_through_its_age():
+    from types import SimpleNamespace as Time  # a header stamp's two fields
+
+    from airgait_common.node_helpers import sample_time
+
+    # Stamped 30 ms before the ROS clock's now: 30 ms before the steady clock's now,
+    # whatever the two clocks' origins; the stamp as sent is kept for the order rule.
+    stamp = Time(sec=1_700_000_000, nanosec=470_000_000)
+    ros_now_ns = 1_700_000_000_500_000_000
+    sample = sample_time(stamp, ros_now_ns, 12.0)
+    assert sample.steady_s == pytest.approx(12.0 - 0.030, abs=1e-9)
+    assert sample.stamp_s == 1_700_000_000.47
+    # A step of the system clock moves the stamp and ROS now together: the same time.
+    step_ns = -3_600 * 10**9
+    stepped = Time(sec=stamp.sec - 3_600, nanosec=stamp.nanosec)
+    sample = sample_time(stepped, ros_now_ns + step_ns, 12.0)
+    assert sample.steady_s == pytest.approx(11.970, abs=1e-9)

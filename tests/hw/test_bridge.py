@@ -223,14 +223,21 @@ def test_garbage_nan_oversized_and_negative_never_reach_the_device(rig_factory):
     start = len(dev.written)
     nan, inf = float('nan'), float('inf')
     non_finite = [(nan,) + WALK[1:], WALK[:3] + (inf,) + WALK[4:], (-inf,) * 6, (nan,) * 6]
-    dropped0, accepted0 = guard.dropped, guard.accepted
+    dropped0, accepted0, stale0 = guard.dropped, guard.accepted, guard.stale
     for bad in non_finite * 5:
         rig.command(bad)
         rig.spin(0.004)
         rig.command(WALK)
         rig.spin(0.004)
-    assert rig.spin_until(lambda: guard.accepted - accepted0 >= 20)
-    assert guard.dropped - dropped0 == 20
+
+    def late():
+        return guard.stale - stale0
+
+    # A WALK that reached the bridge after a command loss it was stamped before is refused
+    # for its stamp (docs/safety.md, Late commands): only a stall past the watchdog does it.
+    assert rig.spin_until(lambda: guard.accepted - accepted0 + late() >= 20)
+    assert guard.dropped - dropped0 - late() == 20
+    assert late() == 0 or guard.watchdog_trips > 0, late()
     # Dropped: the last safe set-point stays, exactly.  Should this loaded machine stall
     # the test's publisher past the watchdog, the set-points follow the command-loss ramp
     # instead (every muscle down by the same amount, none below safe) until the next
@@ -468,7 +475,7 @@ def test_diagnostics_rate_and_content(rig_factory):
     assert 0 < int(v['commands_accepted']) <= rig.node.guard.accepted
 
     guard = rig.node.guard
-    dropped, clamped = guard.dropped, guard.clamped
+    dropped, clamped, stale = guard.dropped, guard.clamped, guard.stale
     rig.command((float('nan'),) * 6)
     rig.command((float('nan'),) * 6)
     rig.command((2.0e6,) * 6)
@@ -478,9 +485,12 @@ def test_diagnostics_rate_and_content(rig_factory):
     rig.diags.clear()
     rig.spin(1.2, command=WALK)
     v = _values(rig.diags[-1][1])
-    assert int(v['commands_dropped']) - dropped == 2
+    # Less any WALK a stall past the watchdog made late (refused for its stamp).
+    late = int(v['commands_stale']) - stale
+    assert int(v['commands_dropped']) - dropped - late == 2
+    assert late == 0 or guard.watchdog_trips > 0, late
     assert int(v['commands_clamped']) - clamped == 1
-    assert 'non-finite' in v['last_drop_reason']
+    assert late or 'non-finite' in v['last_drop_reason']
 
     trips = rig.node.guard.watchdog_trips
     rig.diags.clear()
@@ -535,6 +545,8 @@ def test_a_second_publisher_mid_walk_is_refused_and_reported(rig_factory):
 
     def publish_both():
         msg = rig.msg_type()
+        # Freshly stamped: refused for being a second commander, not for its stamp.
+        msg.header.stamp = intruder.get_clock().now().to_msg()
         msg.pressure_pa = list(attack)
         pub.publish(msg)
         return WALK

@@ -14,6 +14,7 @@ from conftest import REPO_ROOT
 
 from airgait_common.calibration import Calibration
 from airgait_common.conventions import MUSCLES
+from airgait_common.safety import SampleTime
 from airgait_common.safety_config import load_safety_config
 from airgait_hw.bridge_core import BridgeCore, Level
 from airgait_hw.devices import DeviceError
@@ -132,7 +133,9 @@ class Rig:
         return self.tick * DT_S
 
     def command(self, pressures_pa):
-        return self.core.command(pressures_pa, self.now_s, 1, 'active')
+        return self.core.command(
+            pressures_pa, self.now_s, SampleTime(self.now_s, self.now_s), 1, 'active'
+        )
 
     def cycle(self):
         """One cycle at the current tick, then the clock moves on; set-points written, Pa."""
@@ -162,7 +165,9 @@ def test_configure_vents_and_an_inactive_core_writes_only_the_vent():
     assert rig.cycle() == pytest.approx((SAFE_PA,) * 6)  # no command yet
     _commanding(rig, WITHIN, 3)
     rig.core.active = False  # deactivated with the guard still holding a command
-    assert 'not active' in rig.core.command(WITHIN, rig.now_s, 1, 'inactive')
+    assert 'not active' in rig.core.command(
+        WITHIN, rig.now_s, SampleTime(rig.now_s, rig.now_s), 1, 'inactive'
+    )
     assert rig.cycle() == pytest.approx((SAFE_PA,) * 6)
 
 
@@ -315,10 +320,10 @@ def test_a_second_publisher_refuses_every_command():
     assert rig.core.commanders.commander == ('/ctl', b'1')
     rig.core.commanders.update([('/ctl', b'1'), ('/intruder', b'2')])
     assert rig.core.commanders.others == ('/intruder',)
-    assert 'one commander only' in rig.core.command(WITHIN, 0.0, 2, 'active')
-    assert 'one commander only' in rig.core.command(WITHIN, 0.0, 1, 'active')
+    assert 'one commander only' in rig.core.command(WITHIN, 0.0, SampleTime(0.0, 0.0), 2, 'active')
+    assert 'one commander only' in rig.core.command(WITHIN, 0.0, SampleTime(0.0, 0.0), 1, 'active')
     rig.core.commanders.update([('/ctl', b'1')])
-    assert rig.core.command(WITHIN, 0.0, 1, 'active') is None
+    assert rig.core.command(WITHIN, 0.0, SampleTime(0.0, 0.0), 1, 'active') is None
 
 
 def test_without_an_open_device_every_use_is_a_clear_device_error():

@@ -2,7 +2,8 @@
 
 The forger is the only publisher of pressure_command, so it is the commander and every
 one of its 10,000 commands meets the command guard: non-finite values, values far out of
-range or negative, full-scale flips, undecodable bytes, paced and in bursts.  Every output
+range or negative, full-scale flips, stamps hours off, undecodable bytes, paced and in
+bursts.  Every output
 the device was given is converted to Pa with config/hw_calibration.yaml and checked here
 against config/safety.yaml (range, and slew limit except a vent); the counters on
 /diagnostics must match what was sent, message for message; then 1,000 invalid parameter
@@ -64,7 +65,7 @@ def test_hostile_commands_and_parameters_leave_the_bridge_safe(rig_factory):  # 
     rig.activate()
     rng = random.Random(4)
     guard = rig.node.guard
-    expected = {'dropped': 0, 'clamped': 0, 'valid': 0, 'malformed': 0}
+    expected = {'dropped': 0, 'stale': 0, 'clamped': 0, 'valid': 0, 'malformed': 0}
 
     def seen():
         return guard.accepted + guard.dropped
@@ -92,12 +93,20 @@ def test_hostile_commands_and_parameters_leave_the_bridge_safe(rig_factory):  # 
     values = {kv.key: kv.value for kv in rig.node.diagnostic_status().values}
     print(
         f'{N_COMMANDS} hostile commands: {expected}; bridge accepted '
-        f'{values["commands_accepted"]}, dropped {values["commands_dropped"]}, clamped '
-        f'{values["commands_clamped"]} ({values["last_drop_reason"]!r})'
+        f'{values["commands_accepted"]}, dropped {values["commands_dropped"]} (for the '
+        f'stamp {values["commands_stale"]}), clamped {values["commands_clamped"]} '
+        f'({values["last_drop_reason"]!r})'
     )
-    assert int(values['commands_dropped']) == expected['dropped']
-    assert int(values['commands_clamped']) == expected['clamped']
-    assert int(values['commands_accepted']) == expected['clamped'] + expected['valid']
+    dropped, stale = int(values['commands_dropped']), int(values['commands_stale'])
+    accepted, clamped = int(values['commands_accepted']), int(values['commands_clamped'])
+    assert dropped - stale == expected['dropped']
+    # A fresh command the bridge took later than the stamp rules allow (a stall past the
+    # watchdog or past max_command_age_s) is refused for its stamp too; then the watchdog
+    # must have fired.  Every other one is taken.
+    late = stale - expected['stale']
+    assert late >= 0 and (late == 0 or guard.watchdog_trips > 0), (late, guard.watchdog_trips)
+    assert accepted + late == expected['clamped'] + expected['valid']
+    assert expected['clamped'] - late <= clamped <= expected['clamped']
     assert values['estop'] == 'clear' and values['lifecycle_state'] == 'active'
     assert values['other_publishers'] == ''
 

@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 from airgait_common.safety import (
     N_CHANNELS,
     CommandGuard,
+    SampleTime,
     SensorInterlock,
     at_adc_rail,
     within_soft_limits,
@@ -271,6 +272,124 @@ def test_reject_counts_an_outside_reason():
     g = guard()
     assert g.reject('not active') == 'not active'
     assert g.dropped == 1 and g.last_problem == 'not active'
+
+
+# -- the stamp rules: a command must come from a fresh sample ------------------------------
+
+
+def at(t_s, stamp_s=None):
+    """A sample taken at ``t_s`` on the guard's clock (stamped ``stamp_s``, default the same)."""
+    return SampleTime(t_s, t_s if stamp_s is None else stamp_s)
+
+
+def test_a_fresh_command_is_taken_and_its_age_limit_is_inclusive():
+    g = guard(max_command_age_s=0.1)
+    assert g.accept(OK, 1.0, at(1.0 - 0.1)) is None  # exactly at the limit: taken
+    assert g.update(1.0) == OK and g.stale == 0
+
+
+@pytest.mark.parametrize(
+    ('sample', 'words'),
+    [
+        (at(1.0 - 0.1001), 'stale command: its sample is 100 ms old (limit 100 ms)'),
+        (at(0.0), 'stale command: its sample is 1000 ms old'),  # an unstamped message
+        (at(1.0 + 0.0015), 'stamped 1.5 ms in the future'),
+        (at(float('nan')), 'not a finite time'),
+        (at(0.99, float('inf')), 'not a finite time'),
+    ],
+)
+def test_a_command_from_a_stale_future_or_nonsense_sample_is_refused(sample, words):
+    g = guard(max_command_age_s=0.1)
+    problem = g.accept(OK, 1.0, sample)
+    assert problem is not None and words in problem
+    assert (g.stale, g.dropped, g.accepted) == (1, 1, 0)
+    assert g.update(1.0) == (0.0,) * 6 and g.vented  # nothing taken: still vented
+
+
+def test_order_is_by_stamp_so_conversion_jitter_cannot_reorder():
+    g = guard()
+    assert g.accept(OK, 1.000, at(0.999, 50.0)) is None
+    # The controller bridging a joint_states gap repeats the last sample's stamp; its
+    # conversion to the guard's clock came out 3 ms earlier (a late clock reading).
+    assert g.accept(OK, 1.005, at(0.996, 50.0)) is None
+    problem = g.accept((MAX,) * 6, 1.010, at(0.990, 49.991))
+    assert 'out of order' in problem and 'stamped 9.0 ms before' in problem
+    assert g.stale == 1 and g.update(1.010) == OK
+
+
+def test_a_stamping_clock_stepped_back_starts_the_order_anew():
+    g = guard(max_command_age_s=0.1)
+    assert g.accept(OK, 1.000, at(0.999, 1000.0)) is None
+    # The system clock stepped back by an hour: the stamp is far older than any command
+    # may be, but the sample is fresh by its age.  Taken, and the order follows it.
+    assert g.accept(OK, 1.005, at(1.004, 1000.005 - 3600.0)) is None
+    assert g.accept(OK, 1.010, at(1.009, 1000.0 - 3600.0)) is not None  # now out of order
+
+
+def test_after_command_loss_only_a_sample_after_the_expiry_commands():
+    g = guard(watchdog_timeout_s=0.05, loss_ramp_pa_per_s=2.0e6)
+    assert g.accept(OK, 1.0, at(0.999)) is None
+    g.update(1.0)
+    g.update(1.06)
+    assert g.watchdog_trips == 1 and g.ramping
+    # Computed 40 ms ago from a sample taken before the expiry at 1.05 s, delivered late:
+    # young enough for the age limit, but from before the loss.
+    problem = g.accept((MAX,) * 6, 1.07, at(1.03))
+    assert 'before the command loss' in problem and '20.0 ms' in problem
+    ramp = g.update(1.07)
+    assert all(p < q for p, q in zip(ramp, OK, strict=True))  # still falling
+    # A command from a sample taken after the expiry takes over.
+    assert g.accept(OK, 1.08, at(1.075)) is None
+    assert g.update(1.08) != ramp and not g.ramping
+    assert g.watchdog_trips == 1
+
+
+def test_a_loss_seen_first_by_a_late_command_counts_one_trip():
+    g = guard(watchdog_timeout_s=0.05)
+    assert g.accept(OK, 1.0, at(0.999)) is None
+    g.update(1.0)
+    # No update ran through the loss: the late command sees it first, then a fresh one.
+    assert 'before the command loss' in g.accept(OK, 1.07, at(1.03))
+    assert g.accept(OK, 1.071, at(1.07)) is None
+    assert g.update(1.071) == OK
+    assert g.watchdog_trips == 1 and g.stale == 1
+
+
+def test_before_the_watchdog_expires_a_late_command_is_still_taken():
+    g = guard(watchdog_timeout_s=0.05)
+    assert g.accept(OK, 1.0, at(0.999)) is None
+    assert g.accept(OK, 1.045, at(1.001)) is None  # 44 ms old, the watchdog not yet expired
+    assert g.stale == 0
+
+
+def test_after_an_estop_reset_only_a_sample_from_after_it_commands():
+    g = guard()
+    assert g.accept(OK, 1.0, at(0.999)) is None
+    g.update(1.0)
+    g.latch_estop('soft limit')
+    g.update(1.2)
+    g.reset_estop()  # the reset checked the reading of the update at 1.2 s
+    problem = g.accept(OK, 1.205, at(1.19))
+    assert 'e-stop reset' in problem
+    assert g.accept(OK, 1.206, at(1.201)) is None
+    assert g.update(1.206) == OK
+
+
+def test_refused_commands_do_not_feed_the_watchdog_or_the_order():
+    g = guard(watchdog_timeout_s=0.05)
+    assert g.accept(OK, 1.0, at(0.999)) is None
+    assert g.accept(OK, 1.03, at(1.03 + 0.01)) is not None  # future: refused
+    # The refused future stamp did not become the order's reference.
+    assert g.accept(OK, 1.035, at(1.034)) is None
+    assert g.accept(OK, 1.09, at(0.5)) is not None  # stale: refused
+    g.update(1.09)
+    assert g.watchdog_trips == 1  # the last taken was at 1.035 s
+
+
+@pytest.mark.parametrize('bad', [0.0, -0.1, float('nan'), float('inf')])
+def test_bad_command_age_limit_is_refused(bad):
+    with pytest.raises(ValueError, match='max_command_age_s'):
+        guard(max_command_age_s=bad)
 
 
 @settings(max_examples=300, deadline=None)

@@ -199,7 +199,11 @@ def test_hostile_inputs_at_scale_leave_the_simulated_loop_safe(ctx, tmp_path):
         # The guard dropped exactly what it had to of what reached it (all paced
         # non-finite commands at least).  The forgeries may load the machine enough to
         # cost tracking, but the controller refused them and kept commanding.
-        assert plant.guard.dropped == received['must_drop'], (
+        # A controller command refused for its stamp (late after a stall past the
+        # watchdog, docs/safety.md) is not a forgery: counted apart, and only with a trip.
+        late = plant.guard.stale
+        assert late == 0 or plant.guard.watchdog_trips > 0, late
+        assert plant.guard.dropped - late == received['must_drop'], (
             plant.guard.estop_reason,
             plant.guard.last_problem,
         )

@@ -51,6 +51,7 @@ def test_estop_vents_drops_commands_and_reset_needs_new_commands(ctx):
 
     def command(p):
         msg = MusclePressures()
+        msg.header.stamp = peer.get_clock().now().to_msg()  # a command from a fresh sample
         msg.pressure_pa = [p] * 6
         pub.publish(msg)
 

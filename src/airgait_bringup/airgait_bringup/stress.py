@@ -324,6 +324,7 @@ def run(out_dir, minutes, soak=False, period_s=2.0, log=print):
         'watchdog_trips': int(plant.get('watchdog_trips', 0) or 0),
         'estops': monitor.estops,
         'commands_dropped': int(plant.get('commands_dropped', 0) or 0),
+        'commands_stale': int(plant.get('commands_stale', 0) or 0),
         'nodes': nodes['sampler'].figures() if 'sampler' in nodes else {},
     }
     if soak:
@@ -345,7 +346,8 @@ def format_result(r):
         f'{r["period_s"]:g} s cycle, {r["load_processes"]} load processes; load '
         f'average {r["load_average"]:.2f} at the end (this machine as loaded now)',
         f'  stale events {r["stale_events"]}, bridged gaps {r["bridged_gaps"]}, plant '
-        f'watchdog trips {r["watchdog_trips"]}, e-stops {len(r["estops"])}'
+        f'watchdog trips {r["watchdog_trips"]}, late commands refused '
+        f'{r.get("commands_stale", 0)}, e-stops {len(r["estops"])}'
         + (f' ({"; ".join(r["estops"])})' if r['estops'] else ''),
     ]
     for joint, m in r['tracking'].items():

@@ -110,7 +110,8 @@ def cut_figures(cut, arrivals, setpoints, states, samples, safety):
         'stale_states': sum(1 for t, ok, _ in states if down < t <= up and not ok),
     }
     if last_s is not None:
-        resumed = next((t for t, _ in after), math.inf)
+        # The first command stamped after the cut: a late one is refused (docs/safety.md).
+        resumed = fresh[0][0] if fresh else math.inf
         window = [(t, sp, lost) for t, sp, lost in setpoints if last_s <= t <= resumed]
         expired = next((i for i, (_, _, lost) in enumerate(window) if lost), None)
         if expired is not None:

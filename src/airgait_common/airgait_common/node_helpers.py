@@ -24,6 +24,8 @@ from rclpy.qos import (
 )
 from rclpy.signals import SignalHandlerOptions
 
+from airgait_common.safety import SampleTime
+
 # Potentiometer angles at up to 1 kHz: a late sample is worth less than the next one.
 SENSOR_QOS = qos_profile_sensor_data
 # Pressure commands, references and diagnostics state: every message counts.
@@ -394,3 +396,25 @@ def publish_diagnostic(node, publisher, status):
     msg.header.stamp = node.get_clock().now().to_msg()
     msg.status = [status]
     publisher.publish(msg)
+
+
+def sample_time(stamp, ros_now_ns: int, steady_now_s: float) -> SampleTime:
+    """When a message stamped ``stamp`` was stamped: on the steady clock, and as sent.
+
+    A pressure command carries the stamp of the joint_states sample it was computed from,
+    which the node checking it published on its own ROS clock; the command guard runs on
+    the steady clock.  Going through the age (``ros_now_ns`` - stamp) keeps a step of the
+    system clock out of the guard's timeline: only a message in flight across the step
+    gets a wrong age.
+
+    Parameters
+    ----------
+    stamp : builtin_interfaces.msg.Time
+        The message's header stamp (ROS time).
+    ros_now_ns : int
+        The node's ROS clock now, ns.
+    steady_now_s : float
+        The steady clock now, s.
+    """
+    stamp_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+    return SampleTime(steady_now_s - (ros_now_ns - stamp_ns) * 1e-9, stamp_ns / 1e9)

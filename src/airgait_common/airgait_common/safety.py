@@ -7,6 +7,12 @@ Commands (:class:`CommandGuard`)
       (counted, the reason kept) and the last safe set-point is kept.
     * Every value is clamped to ``[min_pressure_pa, max_pressure_pa]`` of its muscle
       (counted).
+    * A command must come from a fresh sample (optional, where the caller knows when the
+      sample it was computed from was taken): not from the future, not older than
+      ``max_command_age_s``, not stamped before the last command taken, and not from a
+      sample taken before a command loss (the watchdog's expiry), an e-stop's reset or a
+      disarm.  A command that arrives late (a stall, a queue, a link that comes back)
+      cannot pressurize the leg again on what it was like before (docs/safety.md, H2).
     * Set-points rise or fall at most ``max_slew_pa_per_s`` (optional), so a jump in the
       command becomes a ramp at the regulator; venting is never slowed down.
     * Command loss: the last set-points hold for ``watchdog_timeout_s`` after the last
@@ -34,10 +40,30 @@ Time enters as ``now_s`` (monotonic seconds) so the rules are testable without R
 
 import math
 import numbers
+from typing import NamedTuple
 
 from airgait_common.conventions import JOINTS
 
 N_CHANNELS = 6
+# Slack (s) of the future-stamp rule for the conversion of a stamp to the guard's clock
+# (two clock readings apart).  The stamp and the check are on the same host's clock.
+STAMP_TOLERANCE_S = 0.001
+
+
+class SampleTime(NamedTuple):
+    """When the joint sample a command was computed from was taken.
+
+    Attributes
+    ----------
+    steady_s : float
+        On the guard's clock (that of ``now_s``), s: for the age, future and loss rules.
+    stamp_s : float
+        The command's stamp as sent, on the clock that stamped it, s: for the order rule,
+        so the jitter of converting it cannot put two commands out of order.
+    """
+
+    steady_s: float
+    stamp_s: float
 
 
 def _is_number(value):
@@ -68,14 +94,17 @@ class CommandGuard:
         After the watchdog time without a valid command, each set-point falls to the safe
         pressure at this rate (Pa/s, timed from the watchdog's expiry, however late the
         updates come); 0 (default) vents at once.
+    max_command_age_s : float
+        Oldest sample (s, at arrival) a command offered with its sample time may come from.
 
     Attributes
     ----------
     setpoints : tuple of 6 float
         The set-points returned by the last :meth:`update`, Pa.
-    accepted, dropped, clamped, watchdog_trips : int
+    accepted, dropped, clamped, stale, watchdog_trips : int
         Counts of valid commands, dropped commands, commands with at least one clamped
-        value, and transitions from commanding to watchdog vent.
+        value, commands dropped for their sample's time (a part of ``dropped``), and
+        transitions from commanding to watchdog vent.
     last_problem : str or None
         Why the last dropped command was dropped.
     last_clamped : tuple of 6 bool
@@ -99,6 +128,7 @@ class CommandGuard:
         min_pressure_pa=0.0,
         max_step_dt_s=None,
         loss_ramp_pa_per_s=0.0,
+        max_command_age_s=0.1,
     ):
         if _is_number(max_pressure_pa):
             max_pressure_pa = (float(max_pressure_pa),) * N_CHANNELS
@@ -136,6 +166,12 @@ class CommandGuard:
         if not (math.isfinite(ramp) and ramp >= 0.0):
             raise ValueError(f'loss_ramp_pa_per_s: must be >= 0, got {loss_ramp_pa_per_s!r}')
         self.loss_ramp = ramp
+        age = float(max_command_age_s)
+        if not (math.isfinite(age) and age > 0.0):
+            raise ValueError(f'max_command_age_s: must be > 0, got {max_command_age_s!r}')
+        self.max_age_s = age
+        self._last_stamp_s = None  # stamp of the last command taken, s (its own clock)
+        self._fresh_after_s = None  # samples before this (disarm, reset) are refused, s
         self._loss = None  # (set-points at the watchdog's expiry, its time)
         self.ramping = False
         self.setpoints = self.vent_setpoints
@@ -145,6 +181,7 @@ class CommandGuard:
         self.accepted = 0
         self.dropped = 0
         self.clamped = 0
+        self.stale = 0
         self.watchdog_trips = 0
         self.last_problem = None
         self.last_clamped = (False,) * N_CHANNELS
@@ -168,8 +205,20 @@ class CommandGuard:
         self.last_problem = str(reason)
         return self.last_problem
 
-    def accept(self, pressures, now_s):
-        """Offer a command; return ``None`` if taken, else why it was dropped."""
+    def accept(self, pressures, now_s, sample=None):
+        """Offer a command; return ``None`` if taken, else why it was dropped.
+
+        Parameters
+        ----------
+        pressures : sequence of 6 float
+            The command as it arrived, Pa (checked here).
+        now_s : float
+            Its arrival, s (the clock of :meth:`update`).
+        sample : SampleTime, optional
+            When the joint sample the command was computed from was taken.  hw_bridge,
+            sim_plant and the harness always give it; without it the stamp rules are not
+            applied.
+        """
         if self.estop_reason is not None:
             return self.reject(f'emergency stop latched ({self.estop_reason})')
         if isinstance(pressures, (str, bytes)):
@@ -185,6 +234,13 @@ class CommandGuard:
         values = tuple(float(v) for v in values)
         if not all(map(math.isfinite, values)):
             return self.reject('command has a non-finite value')
+        if sample is not None:
+            sample_s, stamp_s = float(sample.steady_s), float(sample.stamp_s)
+            problem = self._stamp_problem(sample_s, stamp_s, now_s)
+            if problem is not None:
+                self.stale += 1
+                return self.reject(problem)
+            self._last_stamp_s = stamp_s
         target = []
         mask = []
         for v, hi in zip(values, self.max_pa, strict=True):
@@ -199,6 +255,48 @@ class CommandGuard:
         self._last_valid_s = now_s
         return None
 
+    def _stamp_problem(self, sample_s, stamp_s, now_s):
+        """Why a command from a sample taken at ``sample_s`` cannot be taken now, or None."""
+        if not (math.isfinite(sample_s) and math.isfinite(stamp_s)):
+            return 'command stamp is not a finite time'
+        age_s = now_s - sample_s
+        if age_s < -STAMP_TOLERANCE_S:
+            return f'command stamped {-age_s * 1e3:.1f} ms in the future'
+        if age_s > self.max_age_s:
+            return (
+                f'stale command: its sample is {age_s * 1e3:.0f} ms old '
+                f'(limit {self.max_age_s * 1e3:.0f} ms)'
+            )
+        last = self._last_stamp_s
+        # Stamped further back than any command may be old, yet fresh by its age: the
+        # stamping clock stepped back, and the order starts anew from this command.
+        if last is not None and 0.0 < last - stamp_s <= self.max_age_s:
+            return (
+                f'command out of order: stamped {(last - stamp_s) * 1e3:.1f} ms before '
+                'the last command taken'
+            )
+        if self._last_valid_s is not None and now_s - self._last_valid_s > self.timeout_s:
+            expiry_s = self._note_loss()
+            if sample_s < expiry_s:
+                return (
+                    f'command from a sample {(expiry_s - sample_s) * 1e3:.1f} ms before '
+                    'the command loss: waiting for one from a fresh sample'
+                )
+        fresh_s = self._fresh_after_s
+        if fresh_s is not None and sample_s < fresh_s:
+            return (
+                f'command from a sample {(fresh_s - sample_s) * 1e3:.1f} ms before the '
+                'guard was disarmed or its e-stop reset: waiting for one from a fresh sample'
+            )
+        return None
+
+    def _note_loss(self):
+        """Count the watchdog's expiry once (here or in :meth:`update`); its time, s."""
+        if self._loss is None:
+            self.watchdog_trips += 1
+            self._loss = (self.setpoints, self._last_valid_s + self.timeout_s)
+        return self._loss[1]
+
     def update(self, now_s):
         """Advance to ``now_s`` and return the six set-points to write (Pa)."""
         ramping = False
@@ -206,9 +304,7 @@ class CommandGuard:
             target = self.vent_setpoints
             vent = True
         elif now_s - self._last_valid_s > self.timeout_s:
-            if self._loss is None:
-                self.watchdog_trips += 1
-                self._loss = (self.setpoints, self._last_valid_s + self.timeout_s)
+            self._note_loss()
             target = self._loss_ramp(now_s) if self.loss_ramp else self.vent_setpoints
             vent = target == self.vent_setpoints
             ramping = not vent
@@ -241,7 +337,12 @@ class CommandGuard:
         return tuple(max(safe, p - fall) if p >= safe else min(safe, p + fall) for p in held)
 
     def disarm(self):
-        """Vent from the next :meth:`update` on, until a new valid command arrives."""
+        """Vent from the next :meth:`update` on, until a new valid command arrives.
+
+        A command from a sample taken before the last :meth:`update` is refused from now
+        on (where the caller gives sample times).
+        """
+        self._fresh_after_s = self._last_out_s
         self._last_valid_s = None
         self._target = self.vent_setpoints
         self.setpoints = self.vent_setpoints
@@ -256,8 +357,13 @@ class CommandGuard:
         self.disarm()
 
     def reset_estop(self):
-        """Clear a latched emergency stop; commands are needed again before anything moves."""
+        """Clear a latched emergency stop; commands are needed again before anything moves.
+
+        Only a command from a sample taken after the last :meth:`update` (where the caller
+        gives sample times): the reset checked a reading from then on.
+        """
         self.estop_reason = None
+        self._fresh_after_s = self._last_out_s
         self.disarm()
 
 
@@ -358,9 +464,9 @@ class SafetyLayer:
         self.interlock = interlock
         self._pot_volts = pot_volts
 
-    def offer(self, pressures, now_s):
-        """Offer a command (Pa); ``None`` if taken, else why it was dropped."""
-        return self.guard.accept(pressures, now_s)
+    def offer(self, pressures, now_s, sample=None):
+        """Offer a command (Pa) from the sample taken at ``sample``; ``None`` if taken."""
+        return self.guard.accept(pressures, now_s, sample)
 
     def check_reading(self, angles_rad):
         """Check one reading (rad); latch the e-stop and return why if it fails."""

@@ -17,6 +17,7 @@ TOP_LEVEL_KEYS = (
     'pressure',
     'watchdog_timeout_s',
     'command_loss_ramp_pa_per_s',
+    'max_command_age_s',
     'update_rate_hz',
     'soft_limits_rad',
     'hazard',
@@ -48,6 +49,8 @@ class SafetyConfig:
     command_loss_ramp_pa_per_s : float
         Then the set-points fall to the safe pressure at this rate, Pa/s (0: vent at once;
         the hazard analysis that chose it: docs/safety.md, H2).
+    max_command_age_s : float
+        Oldest joint sample a command may be computed from when it arrives, s (H2).
     update_rate_hz : float
         Rate at which set-points are updated (the bridge's I/O rate), Hz.
     soft_limits_rad : tuple of 4 float
@@ -64,6 +67,7 @@ class SafetyConfig:
     max_slew_pa_per_s: float = 4.9e6
     watchdog_timeout_s: float = 0.05
     command_loss_ramp_pa_per_s: float = 2.0e6
+    max_command_age_s: float = 0.1
     update_rate_hz: float = 1000.0
     soft_limits_rad: tuple = (-0.35, 1.05, -0.09, 1.75)
     reaction_time_s: float = 0.1
@@ -108,6 +112,7 @@ class SafetyConfig:
             min_pressure_pa=self.min_pressure_pa,
             max_step_dt_s=2.0 / rate,
             loss_ramp_pa_per_s=self.command_loss_ramp_pa_per_s,
+            max_command_age_s=self.max_command_age_s,
         )
 
     def interlock(self, rail_low_v: float, rail_high_v: float) -> SensorInterlock:
@@ -150,6 +155,9 @@ class SafetyConfig:
                 ),
                 command_loss_ramp_pa_per_s=get_number(
                     data, 'command_loss_ramp_pa_per_s', '', minimum=0.0, maximum=1.0e8
+                ),
+                max_command_age_s=get_number(
+                    data, 'max_command_age_s', '', minimum=0.005, maximum=1.0
                 ),
                 update_rate_hz=get_number(data, 'update_rate_hz', '', minimum=10.0, maximum=1.0e4),
                 soft_limits_rad=tuple(

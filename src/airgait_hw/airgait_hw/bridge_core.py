@@ -29,7 +29,7 @@ from typing import NamedTuple, Protocol
 
 from airgait_common.calibration import Calibration
 from airgait_common.errors import ConfigError
-from airgait_common.safety import CommandGuard, SensorInterlock
+from airgait_common.safety import CommandGuard, SampleTime, SensorInterlock
 from airgait_common.safety_config import SafetyConfig
 from airgait_hw.devices import Device, DeviceError
 
@@ -446,7 +446,12 @@ class BridgeCore:
     # -- commands and the e-stop ---------------------------------------------------------
 
     def command(
-        self, pressures_pa: object, now_s: float, n_publishers: int, state: str
+        self,
+        pressures_pa: object,
+        now_s: float,
+        sample: SampleTime,
+        n_publishers: int,
+        state: str,
     ) -> str | None:
         """Offer a pressure command (Pa) at ``now_s``; ``None`` if taken, else why not.
 
@@ -456,6 +461,9 @@ class BridgeCore:
             The command as it arrived (checked by the guard).
         now_s : float
             When it arrived, monotonic s.
+        sample : SampleTime
+            When the joint sample it was computed from was taken (its header stamp,
+            :func:`airgait_common.node_helpers.sample_time`).
         n_publishers : int
             Publishers of the pressure command now (more than one: refused).
         state : str
@@ -471,7 +479,7 @@ class BridgeCore:
             if problem is not None:
                 return self.guard.reject(problem)
             if self.active:
-                return self.guard.accept(pressures_pa, now_s)
+                return self.guard.accept(pressures_pa, now_s, sample)
             return self.guard.reject(f'hw_bridge is {state}, not active')
 
     def operator_estop(self) -> None:
@@ -577,6 +585,7 @@ class BridgeCore:
             ramping = g.ramping
             last_valid = g.last_valid_s
             accepted, dropped, clamped, trips = g.accepted, g.dropped, g.clamped, g.watchdog_trips
+            stale = g.stale
             last_problem = g.last_problem
         age = 'none' if last_valid is None else f'{now_s - last_valid:.3f}'
         device = self.device
@@ -635,6 +644,7 @@ class BridgeCore:
             ),
             'command_loss_ramp_pa_per_s': f'{g.loss_ramp:g}',
             'watchdog_timeout_s': f'{g.timeout_s:g}',
+            'max_command_age_s': f'{g.max_age_s:g}',
             'last_command_age_s': age,
             'watchdog_trips': trips,
             'estop': 'latched' if estop is not None else 'clear',
@@ -644,6 +654,7 @@ class BridgeCore:
             'commander': self.commanders.name,
             'other_publishers': ', '.join(others),
             'commands_clamped': clamped,
+            'commands_stale': stale,
             'last_drop_reason': last_problem or '',
             'parameter_changes_rejected': parameter_changes_rejected,
             'setpoints_pa': format_values(self.written),

@@ -17,6 +17,7 @@ import numpy as np
 from airgait_common.config_files import config_dir as shipped_config_dir
 from airgait_common.config_files import read_yaml
 from airgait_common.param_spec import node_parameters
+from airgait_common.safety import SampleTime
 from airgait_control.model.estimation import VelocityEstimator
 from airgait_control.model.gait import GaitGenerator
 from airgait_control.model.inputs import Measured, Reference
@@ -327,7 +328,8 @@ def run_closed_loop(
     last_stamp = None
     dt = plant.dt
     t0 = plant.t
-    # Commands in flight to the plant: (arrival tick, pressures), in order of arrival.
+    # Commands in flight to the plant: (arrival tick, pressures, SampleTime), in order of
+    # arrival.
     in_flight = collections.deque()
     stall_i = 0
     k = 0
@@ -341,7 +343,8 @@ def run_closed_loop(
     for tick in range(n_ticks):
         now = t0 + tick * dt
         while in_flight and in_flight[0][0] <= tick:
-            safety_offer(safety, plant, in_flight.popleft()[1], now)
+            _, pressures, sample = in_flight.popleft()
+            safety_offer(safety, plant, pressures, now, sample)
         while k < n_steps and tick >= next_ctrl_tick:
             t_nominal = k * ctrl_dt
             while stall_i < len(stalls) and stalls[stall_i][1] <= t_nominal:
@@ -416,7 +419,7 @@ def run_closed_loop(
                 arrival = tick + max(1, int(math.ceil((draws.delay_s() - 1e-12) / dt)))
                 if in_flight and arrival < in_flight[-1][0]:
                     arrival = in_flight[-1][0]  # one DDS stream keeps its order
-                in_flight.append((arrival, out.pressures))
+                in_flight.append((arrival, out.pressures, SampleTime(stamp, stamp)))
             k += 1
             next_ctrl_tick = k * n_sub + int(draws.jitter_s() / dt)
         if safety is not None:
@@ -432,6 +435,7 @@ def run_closed_loop(
         'timing': timing.source or 'given profile',
         'stalls': len(stalls),
         'watchdog_trips': 0 if safety is None else safety.guard.watchdog_trips,
+        'commands_stale': 0 if safety is None else safety.guard.stale,
         'estop': None if safety is None else safety.guard.estop_reason,
         'ticks': n_ticks,
         **counts,
@@ -439,9 +443,13 @@ def run_closed_loop(
     return Trace(rows, period_s, ramp, control_rate_hz, loop=loop)
 
 
-def safety_offer(safety, plant, pressures, now):
-    """Hand a command that reached the plant to its safety layer (or straight on)."""
+def safety_offer(safety, plant, pressures, now, sample):
+    """Hand a command that reached the plant to its safety layer (or straight on).
+
+    ``sample`` (a :class:`~airgait_common.safety.SampleTime`) holds the plant time of the
+    reading the command was computed from, as its header stamp does on the live graph.
+    """
     if safety is None:
         plant.set_pressure_command(pressures)
     else:
-        safety.offer(pressures, now)
+        safety.offer(pressures, now, sample)

@@ -91,6 +91,8 @@ class CoupleControllerNode(Node):
         self._mode = v['mode']
         self._min_pressure_pa = ctl.limits['min_pressure_pa']
         self._soft_limits_rad = safety.soft_limits_rad
+        self._max_command_age_s = safety.max_command_age_s
+        self._warn_if_bridge_refuses(v)
         self.rejections = RejectionCount()
         self._ref_stamp_s = None  # stamp of the last accepted gait_reference, s
         ps.add_rule(self._check_runtime)
@@ -145,8 +147,21 @@ class CoupleControllerNode(Node):
             return str(exc)
         return None
 
+    def _warn_if_bridge_refuses(self, values):
+        """Warn when this controller would command from samples the bridge refuses."""
+        oldest_s = max(values['input_timeout_s'], values['joint_prediction_s'])
+        if oldest_s > self._max_command_age_s:
+            # Ages here run from a sample's receipt; the bridge's from its stamp, which
+            # adds the transport both ways (docs/safety.md, Late commands).
+            self.get_logger().warning(
+                f'commands from samples up to {oldest_s * 1e3:.0f} ms old '
+                '(input_timeout_s, joint_prediction_s) are refused by the bridge past '
+                f'max_command_age_s ({self._max_command_age_s * 1e3:.0f} ms)'
+            )
+
     def _apply(self, values):
         self.controller.apply(values)
+        self._warn_if_bridge_refuses(values)
         if values['mode'] != self._mode:
             self.get_logger().info(f'mode {self._mode} -> {values["mode"]}')
             self._mode = values['mode']

@@ -35,6 +35,7 @@ from airgait_common.node_helpers import (
     StartupError,
     publish_diagnostic,
     run_node,
+    sample_time,
 )
 from airgait_common.param_spec import spec_of
 from airgait_common.safety_config import load_safety_config
@@ -93,8 +94,10 @@ class HwBridgeNode(LifecycleNode):
         self.parameter_changes = ParameterChangeCount(self)
         self._guard_change_state_service()
         self._injected_device = device
-        # The clock every guard decision uses; a test replaces it to replay a stream.
+        # The clocks every guard decision uses (steady s; ROS ns for the stamps of
+        # joint_states and so of the commands); a test replaces them to replay a stream.
         self._now = time.monotonic
+        self._ros_now_ns = self._ros_clock_ns
         self.last_error = None
         self.fatal_error = None
         self._state = 'unconfigured'
@@ -374,9 +377,13 @@ class HwBridgeNode(LifecycleNode):
                 return
             core.cycle(volts, self._now(), self._publish_angles)
 
+    def _ros_clock_ns(self):
+        return self.get_clock().now().nanoseconds
+
     def _publish_angles(self, angles):
         msg = JointState()
-        msg.header.stamp = self.get_clock().now().to_msg()
+        ns = self._ros_now_ns()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
         msg.name = list(JOINTS)
         msg.position = [float(a) for a in angles]
         self._pub.publish(msg)
@@ -400,8 +407,13 @@ class HwBridgeNode(LifecycleNode):
         # so the core refuses every message while a second publisher is on the topic; the
         # count is taken per message, so a publisher the periodic check has not seen yet
         # is caught at its first one.
+        sample = sample_time(msg.header.stamp, self._ros_now_ns(), now)
         problem = self.core.command(
-            msg.pressure_pa, now, self.count_publishers(self._cmd_sub.topic_name), self._state
+            msg.pressure_pa,
+            now,
+            sample,
+            self.count_publishers(self._cmd_sub.topic_name),
+            self._state,
         )
         if problem:
             self.get_logger().warning(f'command dropped: {problem}', throttle_duration_sec=1.0)

@@ -27,6 +27,7 @@ from airgait_common.node_helpers import (
     guarded_setup,
     publish_diagnostic,
     run_node,
+    sample_time,
 )
 from airgait_common.param_spec import spec_of
 from airgait_common.safety_config import load_safety_config, simulated_safety_layer
@@ -86,8 +87,10 @@ class SimPlantNode(Node):
             self.create_subscription(
                 GaitReference, 'gait_reference', self._on_reference, COMMAND_QOS
             )
-        # The clock every guard decision uses; a test replaces it to replay a stream.
+        # The clocks every guard decision uses (steady s; ROS ns for the stamps of
+        # joint_states and so of the commands); a test replaces them to replay a stream.
         self._now = time.monotonic
+        self._ros_now_ns = lambda: self.get_clock().now().nanoseconds
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_service(Trigger, '~/estop', self._on_estop)
         self.create_service(Trigger, '~/reset_estop', self._on_reset)
@@ -120,7 +123,9 @@ class SimPlantNode(Node):
         self.plant.subject.set_gait(self.plant.t, msg.phase, msg.period_s)
 
     def _on_command(self, msg):
-        problem = self.safety.offer(msg.pressure_pa, self._now())
+        now = self._now()
+        sample = sample_time(msg.header.stamp, self._ros_now_ns(), now)
+        problem = self.safety.offer(msg.pressure_pa, now, sample)
         if problem:
             self.get_logger().warning(f'command dropped: {problem}', throttle_duration_sec=1.0)
 
@@ -147,7 +152,7 @@ class SimPlantNode(Node):
             self._failed = True
             self.get_logger().error(f'plant diverged, stopping the simulation: {exc}')
             return
-        stamp = self.get_clock().now().to_msg()
+        sec, nanosec = divmod(self._ros_now_ns(), 1_000_000_000)
         q_meas = self.plant.measured_angles()
         problem = self.safety.check_reading((float(q_meas[0]), float(q_meas[1])))
         if problem and self.guard.estop_reason == problem:
@@ -155,14 +160,14 @@ class SimPlantNode(Node):
                 f'EMERGENCY STOP: {problem}; vented', throttle_duration_sec=5.0
             )
         msg = JointState()
-        msg.header.stamp = stamp
+        msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
         msg.name = ['hip', 'knee']
         msg.position = [float(q_meas[0]), float(q_meas[1])]
         self._pub.publish(msg)
         self.joint_states_published += 1
         st = self.plant.state
         true = JointState()
-        true.header.stamp = stamp
+        true.header.stamp.sec, true.header.stamp.nanosec = sec, nanosec
         true.name = ['hip', 'knee']
         true.position = [float(st.q[0]), float(st.q[1])]
         true.velocity = [float(st.qd[0]), float(st.qd[1])]
@@ -239,6 +244,7 @@ class SimPlantNode(Node):
             'nominal_rate_hz': f'{self._rate_hz:g}',
             'watchdog': 'vented' if g.vented else 'commanding',
             'watchdog_timeout_s': f'{g.timeout_s:g}',
+            'max_command_age_s': f'{g.max_age_s:g}',
             'last_command_age_s': age,
             'watchdog_trips': g.watchdog_trips,
             'estop': 'latched' if estop is not None else 'clear',
@@ -250,6 +256,7 @@ class SimPlantNode(Node):
             'commands_accepted': g.accepted,
             'commands_dropped': g.dropped,
             'commands_clamped': g.clamped,
+            'commands_stale': g.stale,
             'last_drop_reason': g.last_problem or '',
             'parameter_changes_rejected': self.parameter_changes.refused,
             'setpoints_pa': ', '.join(f'{p:.0f}' for p in g.setpoints),
