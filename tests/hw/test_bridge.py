@@ -5,6 +5,7 @@ import os
 import threading
 import time
 
+import numpy as np
 import pytest
 import yaml
 from conftest import CONFIG_DIR
@@ -514,7 +515,12 @@ def test_joint_states_at_the_device_rate_with_sensor_qos(rig_factory):
     rig.spin(0.3)
     rig.joints.clear()
     rig.spin(1.0)
-    assert 160 <= len(rig.joints) <= 205
+    # One sample per I/O cycle, stamped as it is read: the period of the stamps is the
+    # device rate's.  Their median holds it whatever stalls the machine adds (a count in
+    # a wall-clock window measures the machine, and this process's GIL, as well).
+    stamps = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in rig.joints])
+    assert 50 <= len(stamps) <= 205, len(stamps)
+    assert np.median(np.diff(stamps)) == pytest.approx(1.0 / 200.0, rel=0.1)
     msg = rig.joints[-1]
     assert list(msg.name) == ['hip', 'knee']
     assert msg.position[0] == pytest.approx(0.2, abs=1e-6)
