@@ -29,6 +29,7 @@ from hwtest import (
 
 from airgait_common.calibration import Calibration
 from airgait_common.config_files import config_dir
+from airgait_common.safety_config import load_safety_config
 
 # The ctx and rig_factory fixtures (hwtest.py, not a second conftest.py).
 pytest_plugins = ['hwtest']
@@ -115,28 +116,50 @@ def test_controller_killed_mid_walk_holds_then_goes_safe_as_designed(emu, procs,
     time.sleep(0.3)
     after = emu.applied_since(t_last_pub + 0.5 * WATCHDOG_S)
     assert all(src == 'W' for _, src, _ in after)  # the bridge vented, not the DAQ watchdog
-    t_vent = next(t for t, _, out in after if not any(out))
-    assert all(not any(out) for t, _, out in after if t >= t_vent), 'pressurized again'
-    held = after[0][2]
-    t_fall = next(t for t, _, out in after if out != held)
-    print(
-        f'\nset-points held {(t_fall - t_last_pub) * 1e3:.1f} ms after the last command, '
-        f'safe {(t_vent - t_last_pub) * 1e3:.1f} ms after it (watchdog '
-        f'{WATCHDOG_S * 1e3:.0f} ms, ramp {ramp_pa_per_s:g} Pa/s)'
+    # The frames around the end: the walk changes the set-points at every command, the
+    # ramp at every cycle, so the hold is the last constant stretch longer than half the
+    # watchdog; from its end on nothing may rise again.
+    trail = emu.applied_since(t_last_pub - 0.5)
+    assert not any(trail[-1][2]), 'not vented at the end'
+    runs = []  # [first frame time, output, first frame after it]
+    for t, _, out in trail:
+        if runs and runs[-1][1] == out:
+            continue
+        if runs:
+            runs[-1][2] = t
+        runs.append([t, out, None])
+    t_hold, held, t_fall = next(
+        r for r in reversed(runs) if r[2] and r[2] - r[0] > 0.5 * WATCHDOG_S and any(r[1])
     )
-    # Held, never changed before the watchdog time (the last command was valid until
-    # then), and falling no later than the watchdog time plus two bridge cycles and the
-    # allowance.
-    assert t_fall - t_last_pub >= WATCHDOG_S
-    assert t_fall - t_last_pub <= WATCHDOG_S + 2.0 / RATE_HZ + ALLOWANCE_S, t_fall - t_last_pub
-    # Down to safe without ever rising on any muscle, within the ramp's bound.
-    falling = [out for t, _, out in after if t >= t_fall]
+    falling = [out for t, _, out in trail if t >= t_fall]
     assert all(
         b <= a
         for prev, nxt in zip(falling, falling[1:], strict=False)
         for a, b in zip(prev, nxt, strict=True)
+    ), 'pressurized again'
+    t_vent = next(t for t, _, out in trail if t >= t_fall and not any(out))
+    print(
+        f'\nset-points held {(t_fall - t_hold) * 1e3:.1f} ms after the last command taken '
+        f'(from {(t_hold - t_last_pub) * 1e3:+.1f} ms after the last publish), safe '
+        f'{(t_vent - t_hold) * 1e3:.1f} ms after it (watchdog {WATCHDOG_S * 1e3:.0f} ms, '
+        f'ramp {ramp_pa_per_s:g} Pa/s)'
     )
-    assert t_vent - t_last_pub <= WATCHDOG_S + ramp_s + 2.0 / RATE_HZ + ALLOWANCE_S
+    # Held for the watchdog time (to within the bridge's cycle, where the hold's first
+    # frame lies after the command's arrival), falling no later than two cycles and the
+    # allowance after it, and safe within the ramp's bound.
+    cycle_s = 1.0 / RATE_HZ
+    assert t_fall - t_hold >= WATCHDOG_S - 2.0 * cycle_s, t_fall - t_hold
+    assert t_fall - t_hold <= WATCHDOG_S + 2.0 * cycle_s + ALLOWANCE_S, t_fall - t_hold
+    assert t_vent - t_hold <= WATCHDOG_S + ramp_s + 2.0 * cycle_s + ALLOWANCE_S
+    # The last command taken is the walker's last, taken no later than the stamp rules
+    # allow (docs/safety.md, Late commands: a stall before that publish and a slow
+    # delivery may bring it after a vent), or an earlier one where the bridge refused the
+    # walker's last ones as late, and then it said so.
+    max_age_s = load_safety_config('').max_command_age_s
+    assert t_hold <= t_last_pub + max_age_s + 2.0 * cycle_s + ALLOWANCE_S, t_hold - t_last_pub
+    if t_hold < t_last_pub - 2.0 * cycle_s - ALLOWANCE_S:
+        said = bridge.output
+        assert 'before the command loss' in said or 'stale command' in said, said[-2000:]
     if ramp_pa_per_s:
         # A ramp, not a step: intermediate set-points on the way down.
         assert len({out for out in falling}) > 10
