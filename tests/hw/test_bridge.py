@@ -320,19 +320,40 @@ def _all_vent_after(dev, t):
 
 def test_soft_limit_latches_estop_until_reset(rig_factory):
     rig = rig_factory('soft')
-    rig.activate()
     dev, guard = rig.device, rig.node.guard
+    # The device's reads and writes in the order the I/O thread made them.
+    events = []
+    read, write = dev.read_joint_volts, dev.write_outputs
+
+    def logged_read():
+        v = read()
+        events.append(('read', v))
+        return v
+
+    def logged_write(outputs_v):
+        events.append(('write', tuple(outputs_v)))
+        return write(outputs_v)
+
+    dev.read_joint_volts, dev.write_outputs = logged_read, logged_write
+    rig.activate()
     dev.volts = volts(0.2, 0.3)
     assert rig.spin_until(applying(rig, WALK), command=WALK)
     t_bad = time.monotonic()
-    dev.volts = volts(1.2, 0.3)  # hip 68.8 deg, limit 60 deg
+    bad = volts(1.2, 0.3)  # hip 68.8 deg, limit 60 deg
+    dev.volts = bad
     assert rig.spin_until(
         lambda: guard.estop_reason is not None and _first_vent_after(dev, t_bad) is not None,
         command=WALK,
     )
     assert 'hip angle 68.8 deg' in guard.estop_reason
     t_vent = _first_vent_after(dev, t_bad)
-    assert t_vent - t_bad < 0.05
+    # Latched at the reading (docs/safety.md, H3): the write of the very cycle that read
+    # the bad angle is the vent, however late the machine ran that cycle.
+    first_bad = next(i for i, (kind, v) in enumerate(events) if kind == 'read' and v == bad)
+    kind, outputs = next(e for e in events[first_bad:] if e[0] == 'write')
+    assert outputs == VENT_V and any(o != VENT_V for k, o in events[:first_bad] if k == 'write'), (
+        'not vented by the cycle that read the bad angle'
+    )
     dev.volts = volts(0.1, 0.3)  # back within limits: still latched
     rig.spin(0.3, command=WALK)
     assert _all_vent_after(dev, t_vent) and guard.estop_reason is not None
