@@ -167,8 +167,12 @@ def rig_factory(ctx):
     from airgait_common.realtime import fifo_while
 
     # As hw_bridge's main does: the in-process I/O thread gets the GIL back within 0.5 ms,
-    # and the process runs SCHED_FIFO at the bridge's realtime_priority (where the OS
+    # and the process runs real-time at the bridge's realtime_priority (where the OS
     # allows), so a machine saturated by other work does not starve the bridge under test.
+    # Round robin, not FIFO: this process also holds the test's own nodes and their
+    # middleware threads, and under saturating load one of Fast DDS's threads at FIFO
+    # spun on a core for 35 minutes while the rest of the process, its timeout included,
+    # made no progress.
     previous = sys.getswitchinterval()
     sys.setswitchinterval(0.0005)
     rigs = []
@@ -178,7 +182,8 @@ def rig_factory(ctx):
         rigs.append(rig)
         return rig
 
-    with fifo_while(node_parameters(config_dir(), 'hw_bridge')['realtime_priority']):
+    priority = node_parameters(config_dir(), 'hw_bridge')['realtime_priority']
+    with fifo_while(priority, round_robin=True):
         yield make
         for rig in rigs:
             rig.close()

@@ -84,25 +84,28 @@ def apply_realtime(settings):
 
 
 @contextlib.contextmanager
-def fifo_while(priority):
+def fifo_while(priority, round_robin=False):
     """SCHED_FIFO at ``priority`` for every thread of this process inside the block.
 
     For a tool that must keep up with the graph for a while (a recorder) and then return
     to ordinary work: threads started inside inherit it, and every thread that was there
     at the start gets its previous policy back at the end; processes started inside do
     not (``SCHED_RESET_ON_FORK``).  Best effort as :func:`apply_realtime`: yields the log
-    line saying what the OS granted.
+    line saying what the OS granted.  With ``round_robin``, SCHED_RR at that priority:
+    threads of equal priority then share a core by time slices, so one that spins (a
+    middleware thread waiting on another) cannot hold the core for good.
     """
     before = {}
+    policy, name = (os.SCHED_RR, 'SCHED_RR') if round_robin else (os.SCHED_FIFO, 'SCHED_FIFO')
     try:
         param = os.sched_param(int(priority))
         for tid in _threads():
             before[tid] = (os.sched_getscheduler(tid), os.sched_getparam(tid))
-            os.sched_setscheduler(tid, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK, param)
-        done = f'SCHED_FIFO priority {priority}'
+            os.sched_setscheduler(tid, policy | os.SCHED_RESET_ON_FORK, param)
+        done = f'{name} priority {priority}'
     except (OSError, AttributeError) as exc:
         reason = getattr(exc, 'strerror', None) or str(exc)
-        done = f'SCHED_FIFO {priority} refused by the OS ({reason}): normal scheduling'
+        done = f'{name} {priority} refused by the OS ({reason}): normal scheduling'
     try:
         yield done
     finally:

@@ -1,0 +1,1 @@
+../../../../tests/common/test_realtime_policy.py
