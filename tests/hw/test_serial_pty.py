@@ -160,6 +160,8 @@ def test_daq_watchdog_vents_when_writes_stop(emu, dev):
     # Timed on the DAQ's own clock where it has one (the emulated chip's).
     log = (lambda: emu.device_log) if hasattr(emu, 'device_log') else (lambda: emu.log)
     assert dev.write_outputs((4.0,) * 6)
+    # Applied, and (on the firmware) every line the chip printed before its reply is read.
+    assert emu.outputs_mv == (4000,) * 6
     t_last = log()[-1][0]
     time.sleep(0.2)
     vent = [entry for entry in log() if entry[1] == 'watchdog']
