@@ -540,7 +540,9 @@ def test_joint_states_at_the_device_rate_with_sensor_qos(rig_factory):
     # device rate's.  Their median holds it whatever stalls the machine adds (a count in
     # a wall-clock window measures the machine, and this process's GIL, as well).
     stamps = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in rig.joints])
-    assert 50 <= len(stamps) <= 205, len(stamps)
+    # A test process starved of CPU spins late and finds only the newest samples the
+    # sensor queue keeps (5): consecutive still, so their period is the device's.
+    assert 5 <= len(stamps) <= 205, len(stamps)
     assert np.median(np.diff(stamps)) == pytest.approx(1.0 / 200.0, rel=0.1)
     msg = rig.joints[-1]
     assert list(msg.name) == ['hip', 'knee']
