@@ -635,6 +635,11 @@ NUMERIC_FIELDS = (
     'regulator_dead_time_s',
     'lead_filter_s',
     'max_slew_pa_per_s',
+    'saturation_min_gain',
+    'saturation_threshold',
+    'saturation_sensitivity',
+    'saturation_filter_s',
+    'saturation_recovery_s',
 )
 
 
@@ -662,6 +667,9 @@ def test_settings_reject_bad_numbers(field, value):
         ({'lead_filter_s': 0.0}, 'lead_filter_s'),
         ({'regulator_tau_s': 1.5}, 'regulator_tau_s'),
         ({'regulator_dead_time_s': 0.6}, 'regulator_dead_time_s'),
+        ({'saturation_min_gain': 0.0}, 'saturation_min_gain'),
+        ({'saturation_min_gain': 1.01}, 'saturation_min_gain'),
+        ({'saturation_filter_s': 0.0}, 'saturation_filter_s'),
         ({'use_biarticular': 1}, 'use_biarticular'),
         ({'use_biarticular': 'false'}, 'use_biarticular'),
     ],

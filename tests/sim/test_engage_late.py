@@ -14,8 +14,8 @@ RAMP_S = 2.0
 ENGAGE_AFTER_S = 1.6
 
 
-def walk(engage='shipped'):
-    law, plant, params = build(CONFIG_DIR, seed=0)
+def walk(engage='shipped', **law_overrides):
+    law, plant, params = build(CONFIG_DIR, seed=0, law_overrides=law_overrides)
     trace = run_closed_loop(
         law,
         plant,
@@ -57,6 +57,15 @@ def test_the_blend_engages_without_the_orbit(shipped):
 
 
 def test_a_step_engagement_falls_into_the_orbit():
-    # Why the blend exists: the same walk engaging with a step (the paper's law).
-    trace, cycles, _ = walk(None)
+    # Why the blend exists: the same walk engaging with a step (the paper's law), with the
+    # feedback gain fixed.  (The shipped saturation gain alone gets it back too, but
+    # slowly: hip 4.7, 3.3, 2.6 deg over the first three cycles, then 1.3-1.4 deg; after
+    # the blend's first cycle, 1.2 deg at worst.)
+    trace, cycles, _ = walk(None, saturation_min_gain=1.0)
     assert trace.loop['estop'] is not None or np.median(cycles['knee']) > 5.0, (trace.loop, cycles)
+
+
+def test_a_step_engagement_with_the_saturation_gain_comes_back():
+    trace, cycles, _ = walk(None)
+    assert trace.loop['estop'] is None, trace.loop
+    assert max(cycles['hip'][3:]) < 2.0 and max(cycles['knee'][3:]) < 2.0, cycles

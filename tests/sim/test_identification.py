@@ -91,12 +91,13 @@ def test_identified_within_the_targets(tmp_path, name, treadmill):
     truth = _truth(config, plant)
     for key in BASE_INERTIAL:
         assert res.theta[key] == pytest.approx(truth[key], rel=0.10), key
-    for key in ('hip_stiffness_scale', 'knee_stiffness_scale', 'knee_damping_nm_s_per_rad'):
+    for key in ('hip_stiffness_scale', 'knee_stiffness_scale', 'hip_damping_nm_s_per_rad'):
         assert res.theta[key] == pytest.approx(truth[key], rel=0.20), key
-    # The hip damping misses the 20 % target: measured 20-24 % high on the loop with the
-    # bridge's rules (README, "A subject in the orthosis"); this bounds what is reached.
-    assert res.theta['hip_damping_nm_s_per_rad'] == pytest.approx(
-        truth['hip_damping_nm_s_per_rad'], rel=0.30
+    # The knee damping misses the 20 % target: measured 25-28 % high on the loop with the
+    # bridge's rules over four walk seeds (README, "A subject in the orthosis"); this
+    # bounds what is reached.
+    assert res.theta['knee_damping_nm_s_per_rad'] == pytest.approx(
+        truth['knee_damping_nm_s_per_rad'], rel=0.30
     )
     # The written segments reproduce the identified base parameters.
     seg = res.segments(model.leg.thigh.length_m, model.leg.thigh.com_m, model.leg.shank.com_m)

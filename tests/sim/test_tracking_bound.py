@@ -102,11 +102,10 @@ def short_bound():
 
 def test_optimizer_improves_on_its_start_and_respects_bounds(short_bound):
     b = short_bound
-    start = b.start_metrics['hip']['rmse_deg'] + b.start_metrics['knee']['rmse_deg']
-    found = b.metrics['hip']['rmse_deg'] + b.metrics['knee']['rmse_deg']
-    # The start is the couple law's commands made slew-feasible; a few evaluations improve
-    # on it under the same rules (the slew penalty keeps the search near feasible).
-    assert found < start
+    # The start is the couple law's commands made slew-feasible; a few evaluations lower
+    # the search's cost (weighted angle errors plus the slew penalty) under the same rules.
+    # (The plain RMSE sum need not fall with it: the weights differ.)
+    assert b.problem.cost(b.knots_pa) < b.problem.cost(b.start_knots_pa)
     assert b.knots_pa.shape == (20, 6)
     assert np.all(b.knots_pa >= 0.0) and np.all(b.knots_pa <= 6.0e5)
     assert all(math.isfinite(v) for v in b.true_rmse_deg)

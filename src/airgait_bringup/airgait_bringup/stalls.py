@@ -14,6 +14,9 @@ interpreter did meanwhile:
     the same with what the nodes do at start (:mod:`airgait_common.realtime`):
     the start-up heap frozen out of the collector, and SCHED_FIFO where allowed.
 
+``airgait stalls --harness`` silences the controller on the offline harness instead
+(:mod:`airgait_bringup.stall_sweep`).
+
 ``airgait stalls --inject NODE`` runs the live graph (2 s cycle) instead and holds one
 node back on purpose with SIGSTOP/SIGCONT for each of ``--durations`` (ms), 2 s apart
 after the ramp and a settling cycle; for each stall it reports how long the controller
@@ -385,6 +388,14 @@ def build_parser(parser=None):
         help='stall lengths for --inject, ms, comma-separated',
     )
     parser.add_argument('--results', default='results', help='folder for --inject runs')
+    parser.add_argument(
+        '--harness',
+        action='store_true',
+        help='silence the controller on purpose on the offline harness instead (a table)',
+    )
+    from airgait_bringup.stall_sweep import add_arguments
+
+    add_arguments(parser)
     parser.add_argument('--child', choices=PROBES, help=argparse.SUPPRESS)
     return parser
 
@@ -393,6 +404,10 @@ def main(args):
     """Run the probes and print the table; 0 if every probe ran."""
     if args.child:
         return _child(args)
+    if args.harness:
+        from airgait_bringup import stall_sweep
+
+        return stall_sweep.main(args)
     if args.inject:
         from airgait_bringup.results import results_folder
 

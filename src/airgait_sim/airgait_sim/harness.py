@@ -222,6 +222,19 @@ def shipped_safety_layer(config_dir=None, update_rate_hz=None):
     return simulated_safety_layer(safety, calibration, update_rate_hz)
 
 
+def _stall_windows(stalls):
+    """Validated, sorted ``(start_s, end_s)`` windows."""
+    windows = []
+    for window in stalls:
+        start, end = (float(v) for v in window)
+        if not (math.isfinite(start) and math.isfinite(end) and 0.0 <= start < end):
+            raise ValueError(
+                f'stalls: expected (start_s, end_s) with 0 <= start < end, got {window!r}'
+            )
+        windows.append((start, end))
+    return sorted(windows)
+
+
 def run_closed_loop(
     law,
     plant,
@@ -238,6 +251,7 @@ def run_closed_loop(
     timing_seed=None,
     engage='shipped',
     engage_after_s=0.0,
+    stalls=None,
 ):
     """Walk the plant under the control law for ``duration_s`` and return the :class:`Trace`.
 
@@ -286,6 +300,9 @@ def run_closed_loop(
         The law commands nothing before this time (s, ≥ 0) and is reset when it begins,
         as on the live graph, where the controller waits for its first ``joint_states``
         while ``gait_reference`` already ramps (0.5-1.5 s on this machine).
+    stalls : sequence of (float, float), optional
+        Windows ``(start_s, end_s)`` of walk time over which the controller neither
+        samples nor commands, in place of the ones ``timing`` draws (a stall on purpose).
     """
     from airgait_sim.timing import TimingProfile, load_timing_profile
 
@@ -303,7 +320,7 @@ def run_closed_loop(
         timing = load_timing_profile()
     timing = timing or TimingProfile.ideal()
     draws = timing.sampler(0 if timing_seed is None else timing_seed)
-    stalls = draws.stalls(duration_s)
+    stalls = draws.stalls(duration_s) if stalls is None else _stall_windows(stalls)
     ramp = period_s if ramp_time_s is None else ramp_time_s
     if gait is None:
         gait = GaitGenerator(period_s=period_s, ramp_time_s=ramp, start_pose=tuple(plant.state.q))

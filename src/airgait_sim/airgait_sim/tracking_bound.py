@@ -187,6 +187,11 @@ class PeriodicScheduleProblem:
             parts.append(_SLEW_WEIGHT * excess * (_SCALE_PA / 1.0e4))
         return np.concatenate(parts) if len(parts) > 1 else err
 
+    def cost(self, knots_pa):
+        """The search's cost ``0.5 |residuals|²`` of a knot schedule (Pa, (n_knots, 6))."""
+        f = self.residuals(np.asarray(knots_pa, dtype=float).ravel() / _SCALE_PA)
+        return 0.5 * float(f @ f)
+
 
 @dataclasses.dataclass
 class ScheduleBound:
@@ -197,6 +202,7 @@ class ScheduleBound:
     knots_pa: np.ndarray
     metrics: dict
     start_metrics: dict
+    start_knots_pa: np.ndarray
     controller_metrics: dict
     other_plant_metrics: dict
     mismatch: bool
@@ -578,6 +584,7 @@ def optimal_schedule(
         knots_pa=knots,
         metrics=metrics,
         start_metrics=start,
+        start_knots_pa=x0.reshape(problem.n_knots, 6) * _SCALE_PA,
         controller_metrics=controller,
         true_rmse_deg=true_rmse,
         at_bounds_share=at_bounds,

@@ -44,6 +44,7 @@ from airgait_common.errors import ConfigError, InputError
 from .allocation import allocate, allocate_batch
 from .inputs import Measured, Reference
 from .muscle_fit import CONTRACTION_CLIPPED, PRESSURE_STATUS_MASK
+from .saturation_gain import SaturationGain
 from .settings import CONTROLLER_SPEC, SettingsMixin, check_fit_range, check_settings
 from .settings import spec_default as _default
 from .slew import SlewLimiter
@@ -88,6 +89,11 @@ class LawSettings(SettingsMixin):
     max_slew_pa_per_s : float
         The bridge's set-point rate limit, Pa/s (0: none); :meth:`CoupleControlLaw.command`
         never asks for a faster change (:mod:`.slew`).
+    saturation_min_gain : float
+        Least factor on the feedback torque while the commands saturate the slew limit
+        (1 = off); with ``saturation_threshold``, ``saturation_sensitivity``,
+        ``saturation_filter_s`` (s) and ``saturation_recovery_s`` (s) the settings of
+        :class:`.saturation_gain.SaturationGain`.
     """
 
     base_force_n: float = _default('base_force_n')
@@ -105,6 +111,11 @@ class LawSettings(SettingsMixin):
     regulator_dead_time_s: float = _default('regulator_dead_time_s')
     lead_filter_s: float = _default('lead_filter_s')
     max_slew_pa_per_s: float = 0.0
+    saturation_min_gain: float = _default('saturation_min_gain')
+    saturation_threshold: float = _default('saturation_threshold')
+    saturation_sensitivity: float = _default('saturation_sensitivity')
+    saturation_filter_s: float = _default('saturation_filter_s')
+    saturation_recovery_s: float = _default('saturation_recovery_s')
 
     def __post_init__(self):
         """Validate every field; raise ConfigError naming the bad one."""
@@ -131,6 +142,7 @@ class ControlOutput(NamedTuple):
     singular: bool
     slew_limited: tuple = (False,) * N_MUSCLES
     contraction_clipped: tuple = (False,) * N_MUSCLES
+    feedback_gain: float = 1.0
 
 
 class CoupleControlLaw:
@@ -166,6 +178,19 @@ class CoupleControlLaw:
             self.slew = SlewLimiter(settings.max_slew_pa_per_s)
         else:
             self.slew.max_slew_pa_per_s = float(settings.max_slew_pa_per_s)
+        saturation = SaturationGain(
+            settings.saturation_min_gain,
+            settings.saturation_threshold,
+            settings.saturation_sensitivity,
+            settings.saturation_filter_s,
+            settings.saturation_recovery_s,
+        )
+        previous = getattr(self, 'saturation_gain', None)
+        if previous is not None:
+            # New settings between two steps: the gain goes on from where it is.
+            saturation.gain = max(previous.gain, saturation.min_gain)
+            saturation.saturation = previous.saturation
+        self.saturation_gain = saturation
         if not hasattr(self, '_prev'):
             self.reset()
 
@@ -184,8 +209,11 @@ class CoupleControlLaw:
         self._prev = None
         self._rate = [0.0] * N_MUSCLES
         self.slew.reset()
+        self.saturation_gain.reset()
 
-    def step(self, reference: Reference, measured: Measured) -> 'ControlOutput':
+    def step(
+        self, reference: Reference, measured: Measured, feedback_gain: float = 1.0
+    ) -> 'ControlOutput':
         """Compute one control step (scalar hot path).
 
         Parameters
@@ -194,6 +222,8 @@ class CoupleControlLaw:
             Reference joint angles (rad), rates (rad/s) and accelerations (rad/s²).
         measured : Measured
             Measured joint angles (rad) and estimated rates (rad/s).
+        feedback_gain : float
+            Factor on the PD correction (before its bound ``max_feedback_nm``).
 
         Returns
         -------
@@ -217,6 +247,9 @@ class CoupleControlLaw:
         fb_k = s.kp_knee_nm_per_rad * (q_knee_ref - q_knee) + s.kd_knee_nms_per_rad * (
             qd_knee_ref - qd_knee
         )
+        if feedback_gain != 1.0:
+            fb_h *= feedback_gain
+            fb_k *= feedback_gain
         d = s.regulator_dead_time_s
         if d > 0.0:
             # Preview: what the reference will be once this command reaches the muscle.
@@ -271,9 +304,17 @@ class CoupleControlLaw:
             tau_k,
             alloc.singular,
             contraction_clipped=tuple(clipped),
+            feedback_gain=feedback_gain,
         )
 
-    def command(self, dt: float, reference: Reference, measured: Measured) -> 'ControlOutput':
+    def command(
+        self,
+        dt: float,
+        reference: Reference,
+        measured: Measured,
+        *,
+        schedule_gain: bool = True,
+    ) -> 'ControlOutput':
         """One control step with regulator-lag compensation (stateful).
 
         Parameters
@@ -282,6 +323,11 @@ class CoupleControlLaw:
             Time since the previous call, s (> 0).
         reference, measured
             As :meth:`step`.
+        schedule_gain : bool
+            Scale the feedback by :attr:`saturation_gain` and update it from this step's
+            command (:mod:`.saturation_gain`).  A law that sends something else than this
+            command (the predictive law, a plan) passes False: the feedback is then at
+            full gain, and the gain learns nothing from a command that was not sent.
 
         Returns
         -------
@@ -292,9 +338,13 @@ class CoupleControlLaw:
         """
         if not (dt > 0.0 and math.isfinite(dt)):
             raise InputError(f'dt: must be > 0, got {dt!r}')
-        out = self._compensated(dt, self.step(reference, measured))
-        sent = self.slew.limit(out.pressures, dt)
-        return out._replace(pressures=sent, slew_limited=self.slew.last_limited)
+        gain = self.saturation_gain.gain if schedule_gain else 1.0
+        out = self._compensated(dt, self.step(reference, measured, gain))
+        slew = self.slew
+        sent = slew.limit(out.pressures, dt)
+        if schedule_gain:
+            self.saturation_gain.update(out.pressures, slew.base_pa, slew.step_pa, dt)
+        return out._replace(pressures=sent, slew_limited=slew.last_limited)
 
     def _compensated(self, dt, out):
         """``out`` with the regulator-lag lead applied (when ``regulator_tau_s`` > 0)."""

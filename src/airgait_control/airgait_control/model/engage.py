@@ -6,8 +6,11 @@ By then the gait reference has run on: on the live graph ``gait_reference`` star
 ramp when its node starts, and the controller, waiting for ``joint_states``, commands
 0.5-1.5 s later, with the leg hanging vented 10-20° from the reference.  Handed that error
 as a step, the couple law at the 2 s cycle falls into a fast orbit on the regulators' slew
-limit that ends on the hip's soft limit (harness with the shipped rules, engaging 1.6 s
-into the ramp: e-stop in 3 of 3 seeds; ``tests/sim/test_engage_late.py``).
+limit that ends on the hip's soft limit (harness with the shipped rules and the feedback
+gain fixed, engaging 1.6 s into the ramp: e-stop in 3 of 3 seeds;
+``tests/sim/test_engage_late.py``).  The law's saturation gain (:mod:`.saturation_gain`)
+brings such a walk back on its own, after 2-3 cycles of 2.6-4.7° hip error; the blend avoids
+the error in the first place.
 
 :class:`EngageBlend` gives the law, for a time ``T``, the reference blended from the
 posture measured at engagement, ``q0``, onto the gait reference ``r`` with the quintic

@@ -447,7 +447,7 @@ class PredictiveCoupleLaw:
             those at the slew limit.
         """
         t0 = self._clock()
-        out = self.couple.command(dt, reference, measured)
+        out = self.couple.command(dt, reference, measured, schedule_gain=False)
         self.elapse(dt)
         law = self.couple.settings
         key = (

@@ -557,7 +557,7 @@ class PlannedCoupleLaw:
             self.active_period_s = None
             self.observe(out.pressures)
             return out
-        out = self.couple.command(dt, reference, measured)
+        out = self.couple.command(dt, reference, measured, schedule_gain=False)
         q, qd = measured[:2], measured[2:]
         pressures, clamped = tracker.command(self._phase, q, qd)
         # Within the slew limit of the last command sent, like the couple law's own.

@@ -54,6 +54,16 @@ class SlewLimiter:
         self._step = self.max_slew_pa_per_s * dt
         return self._apply(pressures_pa)
 
+    @property
+    def base_pa(self):
+        """The command this step is limited against (the last one sent), Pa, or None."""
+        return self._base
+
+    @property
+    def step_pa(self) -> float:
+        """The largest change of the current step, Pa (0: no limit)."""
+        return self._step if self.max_slew_pa_per_s else 0.0
+
     def replace(self, pressures_pa) -> tuple:
         """Limit a command that replaces this step's (same base and step as :meth:`limit`)."""
         return self._apply(pressures_pa)

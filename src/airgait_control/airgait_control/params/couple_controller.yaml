@@ -132,6 +132,40 @@ couple_controller:
     description: Low-pass on the pressure rate of the lead
     unit: s
     bounds: [0.001, 1.0]
+  # The feedback gain while the commands saturate the slew limit (model/saturation_gain.py):
+  # a rate limit's phase lag turned into a gain reduction.  g = max(min_gain, 1 / (1 +
+  # sensitivity * (s - threshold))) for a filtered saturation s over the threshold (s: by
+  # how many steps' worth of the limit the worst muscle's asked change exceeds it).
+  saturation_min_gain:
+    type: double
+    default_value: 1.0
+    description: "Least factor on the feedback torque while the commands saturate the slew limit (1 = off)"
+    unit: "1"
+    bounds: [0.05, 1.0]
+  saturation_threshold:
+    type: double
+    default_value: 1.0
+    description: Filtered slew saturation (steps' worth of the limit) at which the feedback gain begins to fall
+    unit: "1"
+    bounds: [0.0, 5.0]
+  saturation_sensitivity:
+    type: double
+    default_value: 2.0
+    description: Fall of 1/gain per unit of filtered saturation over the threshold
+    unit: "1"
+    bounds: [0.0, 100.0]
+  saturation_filter_s:
+    type: double
+    default_value: 0.1
+    description: Time constant of the low-pass on the slew saturation
+    unit: s
+    bounds: [0.005, 2.0]
+  saturation_recovery_s:
+    type: double
+    default_value: 0.5
+    description: Time constant with which the feedback gain rises back
+    unit: s
+    bounds: [0.01, 10.0]
   # mode cocontraction: static pressure-contraction model at the co-contraction level (the
   # pressure that pulls cocontraction_force_n at the reference contraction) plus a PID on
   # the joint error, in Pa, added to the agonist and taken from the antagonist.  Tuned on

@@ -1,0 +1,1 @@
+../../../../tests/experiments/test_stall_sweep.py

@@ -1,0 +1,1 @@
+../../../../tests/sim/test_stall_recovery.py

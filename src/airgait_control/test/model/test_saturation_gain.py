@@ -1,0 +1,1 @@
+../../../../tests/model/test_saturation_gain.py

@@ -1,0 +1,148 @@
+"""The feedback gain scheduled on slew saturation, against hand-computed values."""
+
+import math
+import os
+
+import pytest
+from conftest import CONFIG_DIR
+
+from airgait_common.errors import ConfigError, InputError
+from airgait_control.model.couple_law import CoupleControlLaw, LawSettings
+from airgait_control.model.inputs import Measured, Reference
+from airgait_control.model.params import load_model
+from airgait_control.model.saturation_gain import MAX_STEP_EXCESS, SaturationGain
+
+DT = 0.005
+STEP_PA = 25_000.0  # 5 MPa/s over 5 ms
+BASE = (1.0e5,) * 6
+
+
+def asked(excess_steps, muscle=2):
+    """A command whose worst muscle asks ``excess_steps`` steps' worth beyond the limit."""
+    out = list(BASE)
+    out[muscle] = BASE[muscle] - (1.0 + excess_steps) * STEP_PA
+    return out
+
+
+def test_off_keeps_full_gain():
+    gain = SaturationGain(min_gain=1.0)
+    for _ in range(100):
+        assert gain.update(asked(4.0), BASE, STEP_PA, DT) == 1.0
+    assert gain.saturation == 0.0
+
+
+def test_saturation_filter_and_gain_fall():
+    gain = SaturationGain(min_gain=0.3, threshold=0.0, sensitivity=1.0, filter_s=0.1)
+    a = DT / (0.1 + DT)
+    g = gain.update(asked(2.0), BASE, STEP_PA, DT)
+    assert gain.saturation == pytest.approx(a * 2.0, rel=1e-12)
+    assert g == pytest.approx(1.0 / (1.0 + a * 2.0), rel=1e-12)  # falls at once
+    # A second step at the same excess: the filter moves on, the gain falls with it.
+    s2 = a * 2.0 + a * (2.0 - a * 2.0)
+    assert gain.update(asked(2.0), BASE, STEP_PA, DT) == pytest.approx(1.0 / (1.0 + s2))
+
+
+def test_within_the_limit_counts_nothing():
+    gain = SaturationGain(min_gain=0.3, threshold=0.0, sensitivity=1.0)
+    within = list(BASE)
+    within[0] += STEP_PA  # exactly one step: passed whole by the limiter
+    for _ in range(50):
+        assert gain.update(within, BASE, STEP_PA, DT) == 1.0
+    assert gain.update(asked(3.0), None, STEP_PA, DT) == 1.0  # nothing sent yet
+    assert gain.update(asked(3.0), BASE, 0.0, DT) == 1.0  # no limit
+
+
+def test_threshold_floor_cap_and_recovery():
+    gain = SaturationGain(
+        min_gain=0.3, threshold=1.0, sensitivity=2.0, filter_s=0.1, recovery_s=0.5
+    )
+    # One enormous jump counts as MAX_STEP_EXCESS steps' worth.
+    gain.update(asked(1000.0), BASE, STEP_PA, DT)
+    assert gain.saturation == pytest.approx(DT / (0.1 + DT) * MAX_STEP_EXCESS)
+    assert gain.gain == 1.0  # 0.24 < threshold 1
+    for _ in range(400):  # 2 s at the cap: saturation 5, 1 / (1 + 2 * 4) < 0.3
+        gain.update(asked(MAX_STEP_EXCESS), BASE, STEP_PA, DT)
+    assert gain.saturation == pytest.approx(MAX_STEP_EXCESS, rel=1e-6)
+    assert gain.gain == pytest.approx(0.3)
+    # The limit no longer hit: the saturation decays with filter_s, the gain rises back
+    # with recovery_s towards its target (1 once the saturation is under the threshold).
+    s, g = gain.saturation, gain.gain
+    a, b = DT / (0.1 + DT), DT / (0.5 + DT)
+    for _ in range(300):
+        s += a * (0.0 - s)
+        target = max(0.3, 1.0 / (1.0 + 2.0 * max(s - 1.0, 0.0)))
+        g = target if target < g else g + b * (target - g)
+        assert gain.update(BASE, BASE, STEP_PA, DT) == pytest.approx(g, rel=1e-12)
+    assert gain.gain > 0.95
+    gain.reset()
+    assert (gain.gain, gain.saturation) == (1.0, 0.0)
+
+
+@pytest.mark.parametrize(
+    'kwargs, match',
+    [
+        ({'min_gain': 0.0}, 'min_gain'),
+        ({'min_gain': 1.5}, 'min_gain'),
+        ({'min_gain': math.nan}, 'min_gain'),
+        ({'threshold': -1.0}, 'threshold'),
+        ({'sensitivity': math.inf}, 'sensitivity'),
+        ({'filter_s': 0.0}, 'filter_s'),
+        ({'recovery_s': -0.1}, 'recovery_s'),
+    ],
+)
+def test_bad_settings(kwargs, match):
+    with pytest.raises(ConfigError, match=match):
+        SaturationGain(**kwargs)
+
+
+def test_bad_dt():
+    gain = SaturationGain(min_gain=0.5)
+    for dt in (0.0, -DT, math.nan):
+        with pytest.raises(InputError, match='dt'):
+            gain.update(BASE, BASE, STEP_PA, dt)
+
+
+MODEL = load_model(os.path.join(CONFIG_DIR, 'airgait_model.yaml'))
+REF = Reference(0.2, 0.3, 0.5, -0.4, 1.0, 2.0)
+MEAS = Measured(0.18, 0.33, 0.45, -0.2)
+
+
+def law(**settings):
+    base = {
+        'kp_hip_nm_per_rad': 40.0,
+        'kp_knee_nm_per_rad': 20.0,
+        'kd_hip_nms_per_rad': 2.0,
+        'kd_knee_nms_per_rad': 1.0,
+        'max_slew_pa_per_s': 5.0e6,
+    }
+    base.update(settings)
+    return CoupleControlLaw(MODEL.dynamics, MODEL.geometry, MODEL.fit, LawSettings(**base))
+
+
+def test_step_scales_the_feedback_torque():
+    couple = law()
+    full = couple.step(REF, MEAS)
+    half = couple.step(REF, MEAS, feedback_gain=0.5)
+    still = couple.step(REF, Measured(REF[0], REF[1], REF[2], REF[3]))  # no error
+    # PD: 40 (0.02) + 2 (0.05) = 0.9 N m at the hip, 20 (-0.03) + 1 (-0.2) = -0.8 at the knee.
+    assert full.tau_hip - still.tau_hip == pytest.approx(0.9, rel=1e-9)
+    assert full.tau_knee - still.tau_knee == pytest.approx(-0.8, rel=1e-9)
+    assert half.tau_hip - still.tau_hip == pytest.approx(0.45, rel=1e-9)
+    assert half.tau_knee - still.tau_knee == pytest.approx(-0.4, rel=1e-9)
+    assert half.feedback_gain == 0.5
+
+
+def test_command_schedules_only_when_asked():
+    couple = law(saturation_min_gain=0.3, saturation_threshold=0.0)
+    couple.command(DT, REF, MEAS)  # the first command: nothing to limit against
+    far = Measured(REF[0] - 0.3, REF[1] + 0.4, 0.0, 0.0)  # asks for a jump
+    couple.command(DT, REF, far, schedule_gain=False)
+    assert couple.saturation_gain.gain == 1.0 and couple.saturation_gain.saturation == 0.0
+    out = couple.command(DT, REF, far)
+    assert out.feedback_gain == 1.0  # this step's factor; the next one is lower
+    assert any(out.slew_limited)
+    assert couple.saturation_gain.saturation > 0.0 and couple.saturation_gain.gain < 1.0
+    before = couple.saturation_gain.gain
+    assert couple.command(DT, REF, far).feedback_gain == before
+    couple.reset()
+    assert couple.saturation_gain.gain == 1.0
