@@ -27,9 +27,9 @@
     # shipped plans (config/plans/) and mode mpc's regulator model use these two values.
     regulator_tau_s: 0.1            # s, first-order lag compensated by a pressure lead
     regulator_dead_time_s: 0.02     # s, dead time compensated by previewing the reference
-    # While a large error makes the commands saturate the slew limit, the PD correction
-    # falls to as little as 0.3 of its gain: the limit's phase lag otherwise turns the 1 deg
-    # orbit at the 2 s cycle into a growing knee oscillation after a 100-200 ms command
-    # loss (harness: e-stop after a 150 ms silence 7.5 s in; README, "Stalls and command
-    # loss").  The undisturbed walk stays at full gain.
+    # While the feedback drives the commands into the slew limit, the PD correction falls
+    # to as little as 0.3 of its gain: the limit's phase lag otherwise turns the 1 deg orbit
+    # at the 2 s cycle into a growing knee oscillation after a 100-200 ms command loss
+    # (harness: 5 e-stops in 16 silences; README, "Stalls and command loss").  The
+    # undisturbed walk stays at full gain.
     saturation_min_gain: 0.3

@@ -640,6 +640,7 @@ NUMERIC_FIELDS = (
     'saturation_sensitivity',
     'saturation_filter_s',
     'saturation_recovery_s',
+    'saturation_max_hold_s',
 )
 
 

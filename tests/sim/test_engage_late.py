@@ -59,7 +59,7 @@ def test_the_blend_engages_without_the_orbit(shipped):
 def test_a_step_engagement_falls_into_the_orbit():
     # Why the blend exists: the same walk engaging with a step (the paper's law), with the
     # feedback gain fixed.  (The shipped saturation gain alone gets it back too, but
-    # slowly: hip 4.7, 3.3, 2.6 deg over the first three cycles, then 1.3-1.4 deg; after
+    # slowly: hip 4.9, 3.5, 2.5 deg over the first three cycles, then 1.2-1.4 deg; after
     # the blend's first cycle, 1.2 deg at worst.)
     trace, cycles, _ = walk(None, saturation_min_gain=1.0)
     assert trace.loop['estop'] is not None or np.median(cycles['knee']) > 5.0, (trace.loop, cycles)

@@ -91,11 +91,12 @@ def test_identified_within_the_targets(tmp_path, name, treadmill):
     truth = _truth(config, plant)
     for key in BASE_INERTIAL:
         assert res.theta[key] == pytest.approx(truth[key], rel=0.10), key
+    # The hip damping of this walk is within the 20 % target, but over four walk seeds it
+    # came out 5-36 % high (README, "A subject in the orthosis").
     for key in ('hip_stiffness_scale', 'knee_stiffness_scale', 'hip_damping_nm_s_per_rad'):
         assert res.theta[key] == pytest.approx(truth[key], rel=0.20), key
-    # The knee damping misses the 20 % target: measured 25-28 % high on the loop with the
-    # bridge's rules over four walk seeds (README, "A subject in the orthosis"); this
-    # bounds what is reached.
+    # The knee damping misses the 20 % target: measured 20-28 % high on the loop with the
+    # bridge's rules over four walk seeds; this bounds what is reached.
     assert res.theta['knee_damping_nm_s_per_rad'] == pytest.approx(
         truth['knee_damping_nm_s_per_rad'], rel=0.30
     )

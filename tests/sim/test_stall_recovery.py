@@ -47,7 +47,7 @@ def test_the_walk_comes_back_after_a_silence(name, seed):
     assert trace.loop['watchdog_trips'] >= 1, trace.loop  # the bridge saw the loss
     assert trace.loop['estop'] is None, trace.loop
     # Cycles 6-7 of the walk (from 2.25 cycles after the silence) are back at the
-    # undisturbed walk's 0.8-1.5 deg: measured 1.0-1.7 deg hip, 1.1-1.4 deg knee over
+    # undisturbed walk's 0.8-1.5 deg: measured 0.9-1.5 deg hip, 1.1-1.4 deg knee over
     # three seeds (the gain fixed: 5-18 deg hip, 16-29 deg knee, or the e-stop).
     assert max(cycles['hip'][5:]) < 2.0 and max(cycles['knee'][5:]) < 2.0, cycles
 

@@ -43,8 +43,9 @@ from airgait_common.errors import ConfigError, InputError
 
 from .allocation import allocate, allocate_batch
 from .inputs import Measured, Reference
+from .lead import RegulatorLead
 from .muscle_fit import CONTRACTION_CLIPPED, PRESSURE_STATUS_MASK
-from .saturation_gain import SaturationGain
+from .saturation_gain import SaturationGain, slew_excess
 from .settings import CONTROLLER_SPEC, SettingsMixin, check_fit_range, check_settings
 from .settings import spec_default as _default
 from .slew import SlewLimiter
@@ -92,7 +93,8 @@ class LawSettings(SettingsMixin):
     saturation_min_gain : float
         Least factor on the feedback torque while the commands saturate the slew limit
         (1 = off); with ``saturation_threshold``, ``saturation_sensitivity``,
-        ``saturation_filter_s`` (s) and ``saturation_recovery_s`` (s) the settings of
+        ``saturation_filter_s`` (s), ``saturation_recovery_s`` (s) and
+        ``saturation_max_hold_s`` (s) the settings of
         :class:`.saturation_gain.SaturationGain`.
     """
 
@@ -116,6 +118,7 @@ class LawSettings(SettingsMixin):
     saturation_sensitivity: float = _default('saturation_sensitivity')
     saturation_filter_s: float = _default('saturation_filter_s')
     saturation_recovery_s: float = _default('saturation_recovery_s')
+    saturation_max_hold_s: float = _default('saturation_max_hold_s')
 
     def __post_init__(self):
         """Validate every field; raise ConfigError naming the bad one."""
@@ -184,14 +187,16 @@ class CoupleControlLaw:
             settings.saturation_sensitivity,
             settings.saturation_filter_s,
             settings.saturation_recovery_s,
+            settings.saturation_max_hold_s,
         )
         previous = getattr(self, 'saturation_gain', None)
         if previous is not None:
             # New settings between two steps: the gain goes on from where it is.
-            saturation.gain = max(previous.gain, saturation.min_gain)
-            saturation.saturation = previous.saturation
+            saturation.carry_on(previous)
         self.saturation_gain = saturation
-        if not hasattr(self, '_prev'):
+        if not hasattr(self, '_lead'):
+            self._lead = RegulatorLead()
+            self._feedforward_lead = RegulatorLead()
             self.reset()
 
     def set_phase(self, phase, period_s):
@@ -206,8 +211,8 @@ class CoupleControlLaw:
 
     def reset(self):
         """Forget the lag compensator's history (call when commanding resumes)."""
-        self._prev = None
-        self._rate = [0.0] * N_MUSCLES
+        self._lead.reset()
+        self._feedforward_lead.reset()
         self.slew.reset()
         self.saturation_gain.reset()
 
@@ -338,41 +343,54 @@ class CoupleControlLaw:
         """
         if not (dt > 0.0 and math.isfinite(dt)):
             raise InputError(f'dt: must be > 0, got {dt!r}')
-        gain = self.saturation_gain.gain if schedule_gain else 1.0
+        scheduled = schedule_gain and self.saturation_gain.active
+        gain = self.saturation_gain.gain if scheduled else 1.0
         out = self._compensated(dt, self.step(reference, measured, gain))
         slew = self.slew
         sent = slew.limit(out.pressures, dt)
-        if schedule_gain:
-            self.saturation_gain.update(out.pressures, slew.base_pa, slew.step_pa, dt)
+        if scheduled:
+            self._schedule(dt, reference, out.pressures)
         return out._replace(pressures=sent, slew_limited=slew.last_limited)
+
+    def _schedule(self, dt, reference, asked):
+        """Update the saturation gain from this step's asked command (Pa).
+
+        The feed-forward alone (the law on a leg that is on its reference: no feedback),
+        through its own lead, tells which part of the slew excess is the gait's: the gain
+        answers only the rest (:mod:`.saturation_gain`).
+        """
+        s = self.settings
+        still = Measured(*reference[:4])
+        feedforward = self.step(reference, still).pressures
+        if s.regulator_tau_s > 0.0:
+            lo, hi = s.min_pressure_pa, s.max_pressure_pa
+            led = self._feedforward_lead.apply(feedforward, dt, s.regulator_tau_s, s.lead_filter_s)
+            feedforward = [min(max(v, lo), hi) for v in led]
+        total, own = slew_excess(asked, feedforward, self.slew.base_pa, self.slew.step_pa)
+        self.saturation_gain.update(total, own, dt)
 
     def _compensated(self, dt, out):
         """``out`` with the regulator-lag lead applied (when ``regulator_tau_s`` > 0)."""
         s = self.settings
         tau = s.regulator_tau_s
         if tau <= 0.0:
-            if self._prev is not None:
+            if self._lead.prev is not None:
                 # Compensation switched off: forget the history, or re-enabling it later
                 # would differentiate across the gap and kick the pressures.
-                self._prev = None
-                self._rate = [0.0] * N_MUSCLES
+                self._lead.reset()
+                self._feedforward_lead.reset()
             return out
-        p = out.pressures
-        prev = self._prev if self._prev is not None else p
-        alpha = dt / (dt + s.lead_filter_s)
-        rate = self._rate
+        led = self._lead.apply(out.pressures, dt, tau, s.lead_filter_s)
         p_lo, p_hi = s.min_pressure_pa, s.max_pressure_pa
         cmd = [0.0] * N_MUSCLES
         clamped = list(out.clamped)
         for i in range(N_MUSCLES):
-            rate[i] += alpha * ((p[i] - prev[i]) / dt - rate[i])
-            c = p[i] + tau * rate[i]
+            c = led[i]
             if c > p_hi:
                 c, clamped[i] = p_hi, True
             elif c < p_lo:
                 c, clamped[i] = p_lo, True
             cmd[i] = c
-        self._prev = p
         if not s.use_biarticular:
             cmd[RECTUS_FEMORIS] = cmd[HAMSTRING] = p_lo
             clamped[RECTUS_FEMORIS] = clamped[HAMSTRING] = False

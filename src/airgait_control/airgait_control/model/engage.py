@@ -9,7 +9,7 @@ as a step, the couple law at the 2 s cycle falls into a fast orbit on the regula
 limit that ends on the hip's soft limit (harness with the shipped rules and the feedback
 gain fixed, engaging 1.6 s into the ramp: e-stop in 3 of 3 seeds;
 ``tests/sim/test_engage_late.py``).  The law's saturation gain (:mod:`.saturation_gain`)
-brings such a walk back on its own, after 2-3 cycles of 2.6-4.7° hip error; the blend avoids
+brings such a walk back on its own, after 2-3 cycles of 2.5-4.9° hip error; the blend avoids
 the error in the first place.
 
 :class:`EngageBlend` gives the law, for a time ``T``, the reference blended from the

@@ -166,6 +166,12 @@ couple_controller:
     description: Time constant with which the feedback gain rises back
     unit: s
     bounds: [0.01, 10.0]
+  saturation_max_hold_s:
+    type: double
+    default_value: 1.0
+    description: "Longest slew saturation the feedback gain answers; past it (the gait's own demand at fast cycles) full gain until the saturation ends"
+    unit: s
+    bounds: [0.05, 60.0]
   # mode cocontraction: static pressure-contraction model at the co-contraction level (the
   # pressure that pulls cocontraction_force_n at the reference contraction) plus a PID on
   # the joint error, in Pa, added to the agonist and taken from the antagonist.  Tuned on
