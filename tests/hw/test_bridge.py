@@ -289,9 +289,16 @@ def test_slew_limit_in_the_bridge(rig_factory):
     assert rig.spin_until(applying(rig, (MAX,) * 6), command=(MAX,) * 6)
     writes = _writes(dev)
     ramp = [rig.pressures(o)[0] for _, o in writes]
-    # No step beyond two loop periods' worth (5 MPa/s x 2 ms), and 0 -> 0.6 MPa took at
-    # least 120 ms.
-    assert max(b - a for a, b in zip(ramp, ramp[1:], strict=False)) <= 5.0e6 * 0.002 + 1e-6
+    # Over any stretch of the writes the set-point rose no faster than 5 MPa/s (the write
+    # log's times are taken after each write, the loop's before it: 2 ms of slack), no
+    # single write rose by more than the 50 ms the guard credits a late loop, and
+    # 0 -> 0.6 MPa took at least 120 ms.
+    times = [t for t, _ in writes]
+    for k in range(1, len(ramp)):
+        assert ramp[k] - ramp[k - 1] <= 5.0e6 * 0.05 + 1e-6, k
+        for j in range(k):
+            bound = 5.0e6 * (times[k] - times[j] + 0.002) + 1e-6
+            assert ramp[k] - ramp[j] <= bound, (j, k, ramp[j], ramp[k])
     first = next(i for i, p in enumerate(ramp) if p > 0.0)
     t_full = next(t for t, o in _writes(dev) if rig.pressures(o)[0] >= MAX - 1e-6)
     assert t_full - writes[first][0] >= 0.12 - 0.002

@@ -140,6 +140,20 @@ def test_slew_limits_rise_exactly_and_vent_is_immediate():
     assert g.update(t + 0.003) == (0.0,) * 6
 
 
+def test_a_command_taken_before_the_first_update_ramps_from_vented():
+    # The commander already publishing when the bridge starts its I/O: the first update
+    # has no time to credit, so nothing moves yet, and the ramp starts from the vent.
+    g = guard(max_slew_pa_per_s=1.0e6, watchdog_timeout_s=0.5)
+    assert g.accept((MAX,) * 6, 0.0) is None
+    assert g.update(0.0) == (0.0,) * 6
+    assert g.slew_limited and not g.vented
+    assert g.update(0.001) == pytest.approx((1000.0,) * 6)
+    # Without a slew limit the command is the set-point at once.
+    g = guard(watchdog_timeout_s=0.5)
+    g.accept(OK, 0.0)
+    assert g.update(0.0) == OK
+
+
 def test_slew_credit_is_capped_after_a_stalled_loop():
     g = guard(max_slew_pa_per_s=1.0e6, watchdog_timeout_s=1.0, max_step_dt_s=0.002)
     g.update(0.0)
@@ -187,17 +201,22 @@ def test_loss_holds_for_the_watchdog_time_then_ramps_down_by_time():
 
 def test_commands_resuming_mid_ramp_take_over_from_the_ramp_slew_limited():
     g = guard(loss_ramp_pa_per_s=RAMP, max_slew_pa_per_s=5.0e6)
-    g.accept(OK, 0.0)
-    g.update(0.0)  # first output: no slew history
-    g.update(0.1)  # 50 ms into the ramp: -100 kPa
+    g.update(0.0)
+    t = 0.0
+    for _ in range(120):  # commands every 1 ms: up to OK at 5 MPa/s (500 kPa in 100 ms)
+        t += 0.001
+        g.accept(OK, t)
+        g.update(t)
+    assert g.setpoints == pytest.approx(OK)
+    g.update(t + 0.1)  # 50 ms into the ramp: -100 kPa
     ramped = g.setpoints
     assert ramped[2] == pytest.approx(200000.0)
-    g.accept(OK, 0.1)
-    out = g.update(0.102)  # slew: at most +10 kPa in 2 ms
+    g.accept(OK, t + 0.1)
+    out = g.update(t + 0.102)  # slew: at most +10 kPa in 2 ms
     assert out[2] == pytest.approx(210000.0) and not g.ramping and not g.vented
     assert g.watchdog_trips == 1
-    g.update(0.2)  # a fresh loss counts again
-    g.update(0.3)
+    g.update(t + 0.2)  # a fresh loss counts again
+    g.update(t + 0.3)
     assert g.watchdog_trips == 2
 
 

@@ -67,6 +67,13 @@ def _run_then_sigterm(argv):
     out = ''.join(lines)
     assert proc.returncode == 0, out
     assert 'Traceback' not in out
+    # The way out: every thread back on the normal scheduler before the teardown, after
+    # the scheduling the node ran with.
+    ran = next(line for line in lines if 'scheduling:' in line)
+    teardown = [line for line in lines if 'teardown: normal scheduling (' in line]
+    assert len(teardown) == 1, out
+    if 'SCHED_FIFO priority' in ran:
+        assert '(0 real-time threads released)' not in teardown[0], out
     return out
 
 

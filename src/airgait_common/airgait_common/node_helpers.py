@@ -24,6 +24,7 @@ from rclpy.qos import (
 )
 from rclpy.signals import SignalHandlerOptions
 
+from airgait_common.realtime import apply_realtime, release_realtime, settings_from
 from airgait_common.safety import SampleTime
 
 # Potentiometer angles at up to 1 kHz: a late sample is worth less than the next one.
@@ -284,8 +285,12 @@ def run_node(
 
     rclpy's own signal handlers shut the context down under a spinning executor, which
     can surface as an RCLError traceback; here SIGINT and SIGTERM only set a flag that
-    the spin loop checks, and the node and rclpy are then torn down in order (a node
-    that must act on the way out, e.g. vent, does it in its ``destroy_node``).  A node
+    the spin loop checks, and the node and rclpy are then torn down in order.  A node
+    that must act on the way out (hw_bridge: vent) does it in ``before_teardown()``, still
+    at its real-time priority; every thread then returns to normal scheduling
+    (:func:`airgait_common.realtime.release_realtime`) before ``destroy_node`` and the
+    middleware's teardown, so a middleware thread spinning at a real-time priority cannot
+    keep the process from ending.  A node
     that cannot start (bad parameter, missing config) prints one line naming the
     problem and exits with status 2.
 
@@ -328,8 +333,6 @@ def run_node(
             # Once the node is built and before anything runs (prepare may start an I/O
             # thread): the full collection here holds the GIL for tens of ms; threads
             # made later inherit the scheduling.
-            from airgait_common.realtime import apply_realtime, settings_from
-
             values = {
                 name: node.get_parameter(name).value
                 for name in ('realtime_priority', 'cpu_affinity')
@@ -349,6 +352,13 @@ def run_node(
         status = 2
     finally:
         if node is not None:
+            before_teardown = getattr(node, 'before_teardown', None)
+            if before_teardown is not None:
+                # What must still happen at the node's priority (hw_bridge: vent, close).
+                before_teardown()
+        released = release_realtime()
+        if node is not None:
+            node.get_logger().info(f'teardown: {released}')
             node.destroy_node()
         rclpy.try_shutdown()
         for sig, handler in previous.items():

@@ -83,6 +83,27 @@ def apply_realtime(settings):
     return ', '.join(done)
 
 
+def release_realtime():
+    """Every thread of this process back to normal scheduling; return what was done.
+
+    For a node's way out, once it has done what must still run at its priority (the
+    bridge's vent): the middleware's teardown then runs on the normal scheduler.  A
+    thread that spins at a real-time priority while it waits for another (seen: a Fast
+    DDS thread at SCHED_FIFO 40 in a test process, 35 minutes) keeps that other thread
+    off the core, and the process does not end; on the normal scheduler every thread gets
+    its share.  Threads that end meanwhile are skipped.
+    """
+    released = 0
+    for tid in _threads():
+        try:
+            if os.sched_getscheduler(tid) not in (os.SCHED_OTHER, os.SCHED_BATCH, os.SCHED_IDLE):
+                os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
+                released += 1
+        except OSError:  # a thread that ended meanwhile
+            pass
+    return f'normal scheduling ({released} real-time threads released)'
+
+
 @contextlib.contextmanager
 def fifo_while(priority, round_robin=False):
     """SCHED_FIFO at ``priority`` for every thread of this process inside the block.

@@ -312,11 +312,17 @@ class CommandGuard:
             self._loss = None
             target = self._target
             vent = False
-        if vent or ramping or not self.slew or self._last_out_s is None:
+        if vent or ramping or not self.slew:
             # Venting is never slowed down: releasing force is the safe direction.
             out = target
         else:
-            dt = min(max(now_s - self._last_out_s, 0.0), self.max_step_dt_s)
+            if self._last_out_s is None:
+                # The first update: the outputs are where the guard started them (vented),
+                # and there is no time to credit, so a command taken before it (the
+                # commander already publishing at activation) ramps from there.
+                dt = 0.0
+            else:
+                dt = min(max(now_s - self._last_out_s, 0.0), self.max_step_dt_s)
             step = self.slew * dt
             out = tuple(
                 min(max(t, s - step), s + step)

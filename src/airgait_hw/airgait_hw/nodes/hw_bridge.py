@@ -311,6 +311,10 @@ class HwBridgeNode(LifecycleNode):
         self._stop_io()
         self.core.release('shutdown')
 
+    def before_teardown(self):
+        """Vent and close, still at the node's priority (run_node calls it first)."""
+        self.shutdown_bridge()
+
     def destroy_node(self):
         """Vent and close before the node goes away (idempotent)."""
         if not getattr(self, '_destroyed', False):
