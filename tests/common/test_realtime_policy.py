@@ -1,5 +1,6 @@
 """The real-time scheduling block of airgait_common.realtime (no ROS)."""
 
+import contextlib
 import os
 import threading
 
@@ -8,10 +9,9 @@ import pytest
 from airgait_common.realtime import fifo_while, release_realtime
 
 
-@pytest.mark.parametrize(('round_robin', 'policy'), [(False, 'FIFO'), (True, 'RR')])
-def test_every_thread_gets_the_policy_inside_and_its_own_back_after(round_robin, policy):
-    expected = getattr(os, f'SCHED_{policy}')
-    before = os.sched_getscheduler(0)
+@contextlib.contextmanager
+def other_thread():
+    """A second thread of this process for the block; yields its native id."""
     started = threading.Event()
     stop = threading.Event()
     seen = {}
@@ -21,10 +21,21 @@ def test_every_thread_gets_the_policy_inside_and_its_own_back_after(round_robin,
         started.set()
         stop.wait(5.0)
 
-    other = threading.Thread(target=worker)
-    other.start()
+    thread = threading.Thread(target=worker)
+    thread.start()
     started.wait(5.0)
     try:
+        yield seen['tid']
+    finally:
+        stop.set()
+        thread.join(5.0)
+
+
+@pytest.mark.parametrize(('round_robin', 'policy'), [(False, 'FIFO'), (True, 'RR')])
+def test_every_thread_gets_the_policy_inside_and_its_own_back_after(round_robin, policy):
+    expected = getattr(os, f'SCHED_{policy}')
+    before = os.sched_getscheduler(0)
+    with other_thread() as tid_other:
         with fifo_while(20, round_robin=round_robin) as done:
             if 'refused by the OS' in done:
                 # Where the OS grants no real-time scheduling the block says so and runs on.
@@ -32,46 +43,29 @@ def test_every_thread_gets_the_policy_inside_and_its_own_back_after(round_robin,
                 assert os.sched_getscheduler(0) == before
             else:
                 assert done == f'SCHED_{policy} priority 20'
-                for tid in (0, seen['tid']):
+                for tid in (0, tid_other):
                     assert os.sched_getscheduler(tid) & ~os.SCHED_RESET_ON_FORK == expected
                     assert os.sched_getparam(tid).sched_priority == 20
         assert os.sched_getscheduler(0) == before
-        assert os.sched_getscheduler(seen['tid']) == before
-    finally:
-        stop.set()
-        other.join(5.0)
+        assert os.sched_getscheduler(tid_other) == before
 
 
 def test_release_returns_every_thread_to_normal_scheduling():
-    before = {0: (os.sched_getscheduler(0), os.sched_getparam(0))}
-    started = threading.Event()
-    stop = threading.Event()
-    seen = {}
-
-    def worker():
-        seen['tid'] = threading.get_native_id()
-        started.set()
-        stop.wait(5.0)
-
-    other = threading.Thread(target=worker)
-    other.start()
-    started.wait(5.0)
+    policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
     try:
-        granted = 0
-        for tid in (0, seen['tid']):
-            try:
-                os.sched_setscheduler(tid, os.SCHED_RR, os.sched_param(20))
-                granted += 1
-            except PermissionError:
-                pass  # no real-time scheduling here: nothing to release
-        done = release_realtime()
-        assert f'({granted} real-time threads released)' in done
-        for tid in (0, seen['tid']):
-            assert os.sched_getscheduler(tid) == os.SCHED_OTHER
-        # Nothing left to release: a second call changes nothing.
-        assert '(0 real-time threads released)' in release_realtime()
+        with other_thread() as tid_other:
+            granted = 0
+            for tid in (0, tid_other):
+                try:
+                    os.sched_setscheduler(tid, os.SCHED_RR, os.sched_param(20))
+                    granted += 1
+                except PermissionError:
+                    pass  # no real-time scheduling here: nothing to release
+            done = release_realtime()
+            assert f'({granted} real-time threads released)' in done
+            for tid in (0, tid_other):
+                assert os.sched_getscheduler(tid) == os.SCHED_OTHER
+            # Nothing left to release: a second call changes nothing.
+            assert '(0 real-time threads released)' in release_realtime()
     finally:
-        stop.set()
-        other.join(5.0)
-        policy, param = before[0]
         os.sched_setscheduler(0, policy, param)

@@ -144,11 +144,17 @@ def test_controller_killed_mid_walk_holds_then_goes_safe_as_designed(emu, procs,
         f'{(t_vent - t_hold) * 1e3:.1f} ms after it (watchdog {WATCHDOG_S * 1e3:.0f} ms, '
         f'ramp {ramp_pa_per_s:g} Pa/s)'
     )
-    # Held for the watchdog time (to within the bridge's cycle, where the hold's first
-    # frame lies after the command's arrival), falling no later than two cycles and the
-    # allowance after it, and safe within the ramp's bound.
+    # Held for the watchdog time after the last command taken, falling no later than two
+    # cycles and the allowance after it, and safe within the ramp's bound.  The hold's
+    # first frame can lie after the command's arrival (the set-point still slewing onto
+    # it, or the emulator reading that frame late), so the least hold is measured from
+    # the walker's last publish, which its last command, if taken, arrived after; the
+    # emulator's times can only be late, never early.
     cycle_s = 1.0 / RATE_HZ
-    assert t_fall - t_hold >= WATCHDOG_S - 2.0 * cycle_s, t_fall - t_hold
+    said = bridge.output
+    refused_late = 'before the command loss' in said or 'stale command' in said
+    if not refused_late:
+        assert t_fall - t_last_pub >= WATCHDOG_S - 2.0 * cycle_s, t_fall - t_last_pub
     assert t_fall - t_hold <= WATCHDOG_S + 2.0 * cycle_s + ALLOWANCE_S, t_fall - t_hold
     assert t_vent - t_hold <= WATCHDOG_S + ramp_s + 2.0 * cycle_s + ALLOWANCE_S
     # The last command taken is the walker's last, taken no later than the stamp rules
@@ -158,8 +164,7 @@ def test_controller_killed_mid_walk_holds_then_goes_safe_as_designed(emu, procs,
     max_age_s = load_safety_config('').max_command_age_s
     assert t_hold <= t_last_pub + max_age_s + 2.0 * cycle_s + ALLOWANCE_S, t_hold - t_last_pub
     if t_hold < t_last_pub - 2.0 * cycle_s - ALLOWANCE_S:
-        said = bridge.output
-        assert 'before the command loss' in said or 'stale command' in said, said[-2000:]
+        assert refused_late, said[-2000:]
     if ramp_pa_per_s:
         # A ramp, not a step: intermediate set-points on the way down.
         assert len({out for out in falling}) > 10

@@ -71,15 +71,20 @@ def test_the_gaits_own_saturation_leaves_the_gain():
     assert gain.total_saturation > 4.0
 
 
-def test_threshold_floor_cap_and_recovery():
-    gain = SaturationGain(
+def shipped_like(max_hold_s):
+    """The shipped settings of couple_controller.yaml, with ``max_hold_s`` (s)."""
+    return SaturationGain(
         min_gain=0.3,
         threshold=1.0,
         sensitivity=2.0,
         filter_s=0.1,
         recovery_s=0.5,
-        max_hold_s=10.0,
+        max_hold_s=max_hold_s,
     )
+
+
+def test_threshold_floor_cap_and_recovery():
+    gain = shipped_like(max_hold_s=10.0)
     # One enormous jump counts as MAX_STEP_EXCESS steps' worth.
     gain.update(1000.0, 1000.0, DT)
     assert gain.saturation == pytest.approx(DT / (0.1 + DT) * MAX_STEP_EXCESS)
@@ -106,14 +111,7 @@ def test_a_lasting_saturation_releases_the_gain():
     # The gait's own demand: saturated for longer than max_hold_s.  The gain goes back to
     # 1 (over recovery_s) and stays there while the saturation lasts; once it has ended,
     # a new saturation lowers the gain again.
-    gain = SaturationGain(
-        min_gain=0.3,
-        threshold=1.0,
-        sensitivity=2.0,
-        filter_s=0.1,
-        recovery_s=0.5,
-        max_hold_s=1.0,
-    )
+    gain = shipped_like(max_hold_s=1.0)
     over_s = 0.0
     lowest_before_release = 1.0
     for _ in range(400):  # 2 s at the cap

@@ -21,7 +21,7 @@ CYCLES = 7
 STALLS = {'150 ms at 7.5 s': (7.5, 0.15), '200 ms at 8.0 s': (8.0, 0.2)}
 
 
-def walk(stall, seed, **law_overrides):
+def walk(stall, seed, on_step=None, **law_overrides):
     at_s, length_s = stall
     law, plant, params = build(CONFIG_DIR, seed=seed, law_overrides=law_overrides)
     trace = run_closed_loop(
@@ -33,6 +33,7 @@ def walk(stall, seed, **law_overrides):
         control_rate_hz=params['rate_hz'],
         timing_seed=0,
         stalls=[(at_s, at_s + length_s)],
+        on_step=on_step,
     )
     d = trace.data
     keep = d[:, 0] - d[0, 0] >= RAMP_S
@@ -64,23 +65,12 @@ def test_the_gain_falls_and_recovers():
     # The factor itself through a silence: 1 before it, down while the commands saturate
     # the limit, and back to 1 once the walk is back.
     gains = []
-    law, plant, params = build(CONFIG_DIR, seed=1)
-    at_s, length_s = STALLS['150 ms at 7.5 s']
+    at_s, _ = STALLS['150 ms at 7.5 s']
 
     def record(k, t, gait, law):
         gains.append((t, law.saturation_gain.gain))
 
-    run_closed_loop(
-        law,
-        plant,
-        RAMP_S + CYCLES * PERIOD_S,
-        period_s=PERIOD_S,
-        ramp_time_s=RAMP_S,
-        control_rate_hz=params['rate_hz'],
-        timing_seed=0,
-        stalls=[(at_s, at_s + length_s)],
-        on_step=record,
-    )
+    walk(STALLS['150 ms at 7.5 s'], 1, on_step=record)
     t, g = np.array(gains).T
     before = g[(t > RAMP_S + PERIOD_S) & (t < at_s)]
     after = g[(t > at_s) & (t < at_s + 2 * PERIOD_S)]

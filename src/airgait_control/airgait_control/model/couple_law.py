@@ -27,6 +27,11 @@ feed-forward part only (couples and, with ``contraction_source = 'reference'``, 
 of the contractions): the PD error compares the measured state with the reference of the
 same instant, so a leg that follows its reference gets no feedback torque.
 
+Feedback gain on slew saturation (not in the paper; off when ``saturation_min_gain`` is
+1): :meth:`CoupleControlLaw.command` scales the PD correction by a factor that falls while
+the feedback drives the commands into the slew limit, whose phase lag otherwise turns a
+large error into a growing orbit (:mod:`.saturation_gain`).
+
 :meth:`CoupleControlLaw.step` is the stateless scalar hot path (pure Python, a few µs);
 :meth:`CoupleControlLaw.command` adds the stateful lag compensation (time enters as
 ``dt``); :meth:`CoupleControlLaw.step_batch` is the numpy twin of ``step`` over N states.
