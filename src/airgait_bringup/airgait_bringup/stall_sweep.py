@@ -113,7 +113,8 @@ def table(results, period_s=2.0):
     return '\n'.join(lines)
 
 
-def _numbers(text, name):
+def positive_numbers(text, name):
+    """Comma-separated positive finite numbers (an option's value), or an argparse error."""
     try:
         values = [float(v) for v in text.split(',') if v.strip()]
     except ValueError:
@@ -141,13 +142,13 @@ def add_arguments(parser):
     """The options of ``airgait stalls --harness``."""
     parser.add_argument(
         '--silences',
-        type=lambda s: _numbers(s, '--silences'),
+        type=lambda s: positive_numbers(s, '--silences'),
         default=list(SILENCES_MS),
         help='--harness: silences of the controller, ms, comma-separated',
     )
     parser.add_argument(
         '--at',
-        type=lambda s: _numbers(s, '--at'),
+        type=lambda s: positive_numbers(s, '--at'),
         default=list(STARTS_S),
         help='--harness: walk times at which a silence begins, s, comma-separated',
     )

@@ -40,6 +40,8 @@ import subprocess
 import sys
 import time
 
+from airgait_bringup.stall_sweep import add_arguments, positive_numbers
+
 PROBES = ('plain', 'ros', 'ros-tuned')
 
 
@@ -384,6 +386,7 @@ def build_parser(parser=None):
     )
     parser.add_argument(
         '--durations',
+        type=lambda s: positive_numbers(s, '--durations'),
         default='20,50,100,200',
         help='stall lengths for --inject, ms, comma-separated',
     )
@@ -393,8 +396,6 @@ def build_parser(parser=None):
         action='store_true',
         help='silence the controller on purpose on the offline harness instead (a table)',
     )
-    from airgait_bringup.stall_sweep import add_arguments
-
     add_arguments(parser)
     parser.add_argument('--child', choices=PROBES, help=argparse.SUPPRESS)
     return parser
@@ -411,7 +412,7 @@ def main(args):
     if args.inject:
         from airgait_bringup.results import results_folder
 
-        durations = [float(d) for d in args.durations.split(',') if d.strip()]
+        durations = args.durations
         out = results_folder(args.results, 'stalls')
         results = [inject(name, durations, os.path.join(out, name)) for name in args.inject]
         print(inject_table(results))
