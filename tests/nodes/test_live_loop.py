@@ -28,8 +28,10 @@ def test_live_graph_tracks_and_agrees_with_harness(tmp_path):
     from airgait_bringup.experiment import make_law
 
     out = tmp_path / 'run'
+    # Three evaluated cycles: the median of three ignores the one cycle a VM stall spoils
+    # (a median of two is their mean, and one stalled cycle carried it past 4 deg).
     data, period, ramp = run_live(
-        str(out), log=lambda *_: None, cycles=2, overrides={'couple_controller': {'mode': 'mpc'}}
+        str(out), log=lambda *_: None, cycles=3, overrides={'couple_controller': {'mode': 'mpc'}}
     )
     live = summarize(data, period, ramp)
 
@@ -61,7 +63,10 @@ def test_live_graph_tracks_and_agrees_with_harness(tmp_path):
             np.mean((np.interp(t_live[sel] + o, trace.t, ref_off) - ref_live[sel, 0]) ** 2)
             for o in candidates
         ]
-        i = int(np.argmin(errors))
+        # After the ramp the reference repeats every period, so whole periods apart fit
+        # alike (to rounding); the earliest is the live clock's, which starts at zero.
+        errors = np.asarray(errors)
+        i = int(np.flatnonzero(errors <= errors.min() + 1e-12)[0])
         return candidates[i], math.sqrt(errors[i])
 
     window = 1.0
