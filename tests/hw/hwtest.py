@@ -274,9 +274,10 @@ def start_bridge(ns, port, *extra, **safety_changes):
     return Proc(argv)
 
 
-def start_walker(ns, rate_hz=200.0):
+def start_walker(ns, rate_hz=200.0, stall_before_last_s=0.0):
     return Proc(
-        [sys.executable, os.path.join(HERE, 'walker.py'), ns, str(rate_hz)],
+        [sys.executable, os.path.join(HERE, 'walker.py'), ns, str(rate_hz)]
+        + ([str(stall_before_last_s)] if stall_before_last_s else []),
         env=source_env(),
         priority=30,
     )

@@ -69,13 +69,21 @@ def spin_until(executor, predicate, timeout_s, what, *procs):
         executor.spin_once(timeout_sec=0.05)
 
 
-@pytest.mark.parametrize('ramp_pa_per_s', [0.0, 2.0e6], ids=['vent', 'hold-ramp'])
-def test_controller_killed_mid_walk_holds_then_goes_safe_as_designed(emu, procs, ramp_pa_per_s):
+@pytest.mark.parametrize(
+    ('ramp_pa_per_s', 'stall_s'),
+    [(0.0, 0.0), (2.0e6, 0.0), (2.0e6, 0.15)],
+    ids=['vent', 'hold-ramp', 'hold-ramp-after-stall'],
+)
+def test_controller_killed_mid_walk_holds_then_goes_safe_as_designed(
+    emu, procs, ramp_pa_per_s, stall_s
+):
     """SIGKILL of the controller mid-walk: the set-points hold for the watchdog time, then
-    vent at once (ramp 0) or fall down the bounded ramp to safe (shipped)."""
+    vent at once (ramp 0) or fall down the bounded ramp to safe (shipped).  With a stall:
+    the controller falls silent for 150 ms (the bridge trips and ramps down), sends one
+    fresh command (taken: the set-points slew back up onto it), and is killed."""
     ns = unique_ns('kill')
     bridge = start_bridge(ns, emu.port, command_loss_ramp_pa_per_s=ramp_pa_per_s)
-    walker = start_walker(ns)
+    walker = start_walker(ns, stall_before_last_s=stall_s)
     procs += [walker, bridge]
     wait_for(lambda: walking(emu), 20.0, 'the walk to reach the DAQ', bridge, walker, emu)
     t_walk = time.monotonic()
@@ -106,7 +114,14 @@ def test_controller_killed_mid_walk_holds_then_goes_safe_as_designed(emu, procs,
     )
     walker.proc.send_signal(signal.SIGKILL)
     walker.proc.wait(timeout=5)
-    t_last_pub = next(float(line.split()[1]) for line in walker.lines if line.startswith('LAST '))
+    last_line = next(line.split() for line in walker.lines if line.startswith('LAST '))
+    t_last_pub = float(last_line[1])
+    # What the DAQ holds once the last command is taken: its pressures through the clamp
+    # and the calibration, in the protocol's mV.
+    last_mv = tuple(
+        round(v * 1000.0)
+        for v in CAL.outputs([min(max(float(p), 0.0), MAX) for p in last_line[2:8]])
+    )
     ramp_s = MAX / ramp_pa_per_s if ramp_pa_per_s else 0.0
     wait_for(
         lambda: any(not any(out) for _, _, out in emu.applied_since(t_last_pub)),
@@ -116,43 +131,64 @@ def test_controller_killed_mid_walk_holds_then_goes_safe_as_designed(emu, procs,
     time.sleep(0.3)
     after = emu.applied_since(t_last_pub + 0.5 * WATCHDOG_S)
     assert all(src == 'W' for _, src, _ in after)  # the bridge vented, not the DAQ watchdog
-    # The frames around the end: the walk changes the set-points at every command, the
-    # ramp at every cycle, so the hold is the last constant stretch longer than half the
-    # watchdog; from its end on nothing may rise again.
+    # The frames around the end, as distances from the last command's outputs.  From the
+    # frame that first moves towards them (the command taken; the slew onto it may be
+    # long: a stall before that publish tripped the bridge, which ramped down, and the
+    # fresh command slews back up, a legitimate rise that the watchdog can cut short)
+    # every output only nears them, until the first frame that moves away: the fall.
+    # From there nothing may rise again.  Where the bridge refused the last commands as
+    # late, the set-points the walker's last publish found are the ones held.
     trail = emu.applied_since(t_last_pub - 0.5)
     assert not any(trail[-1][2]), 'not vented at the end'
-    runs = []  # [first frame time, output, first frame after it]
-    for t, _, out in trail:
-        if runs and runs[-1][1] == out:
-            continue
-        if runs:
-            runs[-1][2] = t
-        runs.append([t, out, None])
-    t_hold, held, t_fall = next(
-        r for r in reversed(runs) if r[2] and r[2] - r[0] > 0.5 * WATCHDOG_S and any(r[1])
-    )
-    falling = [out for t, _, out in trail if t >= t_fall]
-    assert all(
-        b <= a
-        for prev, nxt in zip(falling, falling[1:], strict=False)
-        for a, b in zip(prev, nxt, strict=True)
-    ), 'pressurized again'
-    t_vent = next(t for t, _, out in trail if t >= t_fall and not any(out))
-    print(
-        f'\nset-points held {(t_fall - t_hold) * 1e3:.1f} ms after the last command taken '
-        f'(from {(t_hold - t_last_pub) * 1e3:+.1f} ms after the last publish), safe '
-        f'{(t_vent - t_hold) * 1e3:.1f} ms after it (watchdog {WATCHDOG_S * 1e3:.0f} ms, '
-        f'ramp {ramp_pa_per_s:g} Pa/s)'
-    )
-    # Held for the watchdog time after the last command taken, falling no later than two
-    # cycles and the allowance after it, and safe within the ramp's bound.  The hold's
-    # first frame can lie after the command's arrival (the set-point still slewing onto
-    # it, or the emulator reading that frame late), so the least hold is measured from
-    # the walker's last publish, which its last command, if taken, arrived after; the
-    # emulator's times can only be late, never early.
-    cycle_s = 1.0 / RATE_HZ
     said = bridge.output
     refused_late = 'before the command loss' in said or 'stale command' in said
+    tail = [(t, out) for t, _, out in trail if t >= t_last_pub]
+    dist = [tuple(abs(a - b) for a, b in zip(out, last_mv, strict=True)) for _, out in tail]
+    nearer = [
+        i
+        for i in range(1, len(tail))
+        if max(dist[i]) <= 1 or any(b < a for a, b in zip(dist[i - 1], dist[i], strict=True))
+    ]
+    if not nearer:
+        assert refused_late, (last_mv, tail[:40], said[-2000:])
+    first = nearer[0] if nearer else 0
+    i_fall = next(
+        i
+        for i in range(first + 1, len(tail))
+        if any(b > a + 1 for a, b in zip(dist[i - 1], dist[i], strict=True))
+    )
+    t_hold, held, t_fall = tail[first][0], tail[i_fall - 1][1], tail[i_fall][0]
+    assert any(held), (t_hold, held)
+    if stall_s:
+        # The stall tripped the bridge (its ramp had lowered the set-points by ~200 kPa a
+        # muscle at the last publish, the pattern moves them by 140 kPa at most in 150 ms)
+        # and the fresh last command, taken, brought them back up to the hold.
+        before = [out for t, _, out in trail if t <= t_last_pub]
+        assert sum(before[-1]) < sum(held), (before[-1], held)
+    falling = tail[i_fall - 1 :]
+    rises = [
+        (round((t - t_last_pub) * 1e3, 1), nxt)
+        for (_, prev), (t, nxt) in zip(falling, falling[1:], strict=False)
+        if any(b > a for a, b in zip(prev, nxt, strict=True))
+    ]
+    assert not rises, (
+        f'pressurized again after the fall at {(t_fall - t_last_pub) * 1e3:+.1f} ms: '
+        f'{rises[:5]} (ms after the last publish, mV); frames '
+        f'{[(round((t - t_last_pub) * 1e3, 1), out) for t, out in tail[:60]]}'
+    )
+    t_vent = next(t for t, _, out in trail if t >= t_fall and not any(out))
+    print(
+        f'\nlast command applied from {(t_hold - t_last_pub) * 1e3:+.1f} ms after its publish, '
+        f'set-points fell at {(t_fall - t_last_pub) * 1e3:+.1f} ms, safe at '
+        f'{(t_vent - t_last_pub) * 1e3:+.1f} ms (watchdog {WATCHDOG_S * 1e3:.0f} ms, '
+        f'ramp {ramp_pa_per_s:g} Pa/s, stall {stall_s * 1e3:.0f} ms)'
+    )
+    # Held for the watchdog time after the last command taken, falling no later than two
+    # cycles and the allowance after it, and safe within the ramp's bound.  The first
+    # frame of that command can lie after its arrival (the emulator reading that frame
+    # late), so the least hold is measured from the walker's last publish, which its last
+    # command, if taken, arrived after; the emulator's times can only be late, never early.
+    cycle_s = 1.0 / RATE_HZ
     if not refused_late:
         assert t_fall - t_last_pub >= WATCHDOG_S - 2.0 * cycle_s, t_fall - t_last_pub
     assert t_fall - t_hold <= WATCHDOG_S + 2.0 * cycle_s + ALLOWANCE_S, t_fall - t_hold
@@ -167,7 +203,7 @@ def test_controller_killed_mid_walk_holds_then_goes_safe_as_designed(emu, procs,
         assert refused_late, said[-2000:]
     if ramp_pa_per_s:
         # A ramp, not a step: intermediate set-points on the way down.
-        assert len({out for out in falling}) > 10
+        assert len({out for _, out in falling}) > 10
     else:
         assert t_vent == t_fall
     assert bridge.proc.poll() is None
