@@ -98,6 +98,15 @@ def test_a_silent_controller_is_reported_as_not_commanding():
     assert c['commanding'] is False and 'no controller_state' in c['status']
 
 
+def test_the_feedback_gain_is_shown_and_a_non_finite_one_is_unknown():
+    state = LiveState(clock=Clock())
+    args = ((0.0, 0.0), (0.0, 0.0), [0.0] * 6, True, 'couple', 'ok', [False] * 6)
+    state.on_controller_state(1.0, *args, 0.42)
+    assert state.frame()['controller']['feedback_gain'] == 0.42
+    state.on_controller_state(2.0, *args, math.nan)
+    assert state.frame()['controller']['feedback_gain'] is None
+
+
 def test_bridge_diagnostics_are_filtered_by_name_and_go_stale():
     clock = Clock()
     state = LiveState(bridge_name='/sim_plant:', clock=clock)

@@ -136,6 +136,8 @@ def test_demo_with_console_keeps_walking_until_ctrl_c(tmp_path):
                 pass
             time.sleep(0.5)
         assert state and state['controller']['commanding'], state
+        # The law's feedback gain, through controller_state (shipped floor 0.3).
+        assert 0.3 <= state['controller']['feedback_gain'] <= 1.0, state['controller']
         assert proc.poll() is None  # still running: the session is the operator's
         os.killpg(proc.pid, signal.SIGINT)
         rest, _ = proc.communicate(timeout=60)

@@ -65,6 +65,7 @@ def _messages(store, trace):
                     clamped=clamped,
                     contraction_clipped=np.zeros(6, dtype=bool),
                     slew_limited=np.zeros(6, dtype=bool),
+                    feedback_gain=1.0,
                     mpc_solved=False,
                     mpc_fallback='',
                     mpc_solve_time_s=0.0,

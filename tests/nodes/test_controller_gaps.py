@@ -62,8 +62,9 @@ def rig():
     r.node, r.clock, r.commands, r.states, r.gen = node, clock, commands, states, gen
     r.t = 0.0
 
-    def advance(seconds, reference=True, joints=True):
-        """Advance time by ``seconds`` in 5 ms steps, feeding the inputs asked for."""
+    def advance(seconds, reference=True, joints=True, offset_rad=(-0.01, 0.02)):
+        """Advance time by ``seconds`` in 5 ms steps, feeding the inputs asked for, with the
+        leg ``offset_rad`` (hip, knee) off the reference."""
         for _ in range(int(round(seconds / DT_S))):
             clock.ns += int(DT_S * 1e9)
             r.t += DT_S
@@ -78,7 +79,7 @@ def rig():
             if joints:
                 js = JointState()
                 js.name = ['hip', 'knee']
-                js.position = [s.hip - 0.01, s.knee + 0.02]  # a leg 0.6/1.1 deg off
+                js.position = [s.hip + offset_rad[0], s.knee + offset_rad[1]]
                 sec = int(r.t)
                 js.header.stamp.sec, js.header.stamp.nanosec = sec, int((r.t - sec) * 1e9)
                 node._on_joint_states(js)
@@ -162,3 +163,28 @@ def test_bridges_off_restore_the_plain_timeout(rig):
     )[0].successful
     rig.advance(0.06, reference=False)
     assert rig.states[-1].status.startswith('gait_reference stale')
+
+
+def test_controller_state_reports_the_feedback_gain_the_law_applies(rig):
+    """A 5 Hz knee disturbance drives the PD correction into the slew limit: the gain
+    falls, never below saturation_min_gain, and controller_state carries it."""
+    from airgait_common.config_files import config_dir
+    from airgait_common.param_spec import node_parameters
+
+    shipped = node_parameters(config_dir(), 'couple_controller')
+    names = [n for n in shipped if n.startswith(('base_', 'kp_', 'kd_', 'saturation_'))]
+    assert 'saturation_min_gain' in names and shipped['saturation_min_gain'] == 0.3
+    done = rig.node.set_parameters([Parameter(n, value=shipped[n]) for n in names])
+    assert all(r.successful for r in done), done
+    _walk_into_steady_gait(rig)  # the leg 0.6 / 1.1 deg off: small corrections
+    assert all(s.feedback_gain == 1.0 for s in rig.states[-100:])
+    for k in range(6):  # a 5 Hz, +-17 deg knee square wave: the feedback swings
+        rig.advance(0.1, offset_rad=(0.0, 0.3 * (-1) ** k))
+    gains = [s.feedback_gain for s in rig.states[-120:]]
+    assert min(gains) < 0.9 and min(gains) >= 0.3 - 1e-12, gains
+    # Back on the reference the gain recovers (time constant 0.5 s: 1 - e^-4 in 2 s).
+    rig.advance(2.0)
+    assert rig.states[-1].feedback_gain > 0.95
+    # Not commanding: the field says 1 (nothing lowered).
+    rig.advance(0.1, joints=False)
+    assert not rig.states[-1].commanding and rig.states[-1].feedback_gain == 1.0

@@ -151,9 +151,22 @@ class LiveState:
     # -- inputs (ROS callbacks) ------------------------------------------------------------
 
     def on_controller_state(
-        self, t_s, reference_rad, measured_rad, pressures_pa, commanding, mode, status, clamped=()
+        self,
+        t_s,
+        reference_rad,
+        measured_rad,
+        pressures_pa,
+        commanding,
+        mode,
+        status,
+        clamped=(),
+        feedback_gain=1.0,
     ):
-        """One controller_state step; a non-finite angle or time is counted and skipped."""
+        """One controller_state step; a non-finite angle or time is counted and skipped.
+
+        ``feedback_gain``: the share of the PD correction the law applied (1 = all); a
+        non-finite value is shown as unknown (None).
+        """
         values = (t_s, *reference_rad, *measured_rad)
         if len(values) != 5 or not all(math.isfinite(v) for v in values):
             with self._lock:
@@ -172,6 +185,7 @@ class LiveState:
                 'mode': str(mode),
                 'commanding': bool(commanding),
                 'status': str(status),
+                'feedback_gain': (float(feedback_gain) if math.isfinite(feedback_gain) else None),
             }
             self._controller_t = self._clock()
             latched = self._bridge is not None and self._bridge['values'].get('estop') == 'latched'

@@ -173,6 +173,7 @@ class ConsoleNode(Node):
             msg.mode,
             msg.status,
             msg.clamped,
+            msg.feedback_gain,
         )
 
     def _on_reference(self, msg):

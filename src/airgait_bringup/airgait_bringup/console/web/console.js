@@ -122,6 +122,10 @@ function updatePanels(f) {
     $('ctl-mode').textContent = c.mode;
     setState($('ctl-commanding'), c.commanding ? 'yes' : 'no', c.commanding ? 'ok' : 'warn');
     $('ctl-status').textContent = c.status;
+    // Below 1 the law is holding back its PD correction on the slew limit.
+    const g = c.feedback_gain;
+    setState($('ctl-gain'), g === null || g === undefined ? '–' : g.toFixed(2),
+      g !== null && g !== undefined && g < 0.995 ? 'warn' : 'ok');
   }
   const b = f.bridge;
   const estopBtn = $('estop');
