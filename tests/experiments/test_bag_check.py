@@ -101,6 +101,27 @@ def test_every_kind_of_loss_is_counted():
     assert losses['pressure_command']['lost'] == 3
 
 
+def test_joint_states_subscribed_after_diagnostics_is_checked_from_its_first_sample():
+    # The recorder matched /diagnostics 0.4 s before joint_states (it subscribes to each
+    # topic as it discovers it): the samples published before that are not losses.  The
+    # window is then ticks 750 to 2750 (the first diagnostics within the recorded samples).
+    topics = _graph_streams()
+    topics['/joint_states'] = topics['/joint_states'][650:]
+    losses = recording_losses(topics)
+    assert losses['joint_states'] == {
+        'published': 2000,
+        'recorded': 2000,
+        'lost': 0,
+        'window_s': pytest.approx(2.0),
+    }
+    # A loss inside that window still counts.
+    topics['/joint_states'] = topics['/joint_states'][:500] + topics['/joint_states'][505:]
+    assert recording_losses(topics)['joint_states']['lost'] == 5
+    # Fewer than two counters within the samples: not checked, and it says why.
+    topics['/joint_states'] = topics['/joint_states'][:300]
+    assert 'within the recorded joint_states' in recording_losses(topics)['joint_states']
+
+
 def test_what_cannot_be_checked_says_why():
     topics = _graph_streams()
     del topics['/diagnostics']

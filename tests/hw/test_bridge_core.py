@@ -339,3 +339,18 @@ def test_without_an_open_device_every_use_is_a_clear_device_error():
     core.cycle((2.5, 2.5), 0.0)
     assert core.guard.estop_reason.startswith('device error: no device is open')
     assert core.device_failed is not None
+
+
+def test_a_slow_loop_is_reported_with_the_rate_its_key_shows():
+    # 498.549 Hz: the key shows 498.5 (to 0.1 Hz), and the message must say what that
+    # figure rounds to (498), not what the raw rate does (499).
+    rig = Rig()
+    rig.core.start_rate(0.0)
+    _commanding(rig, WITHIN, 200)
+    cycles = rig.core.counts['cycles']
+    rate_hz = 0.5 * RATE_HZ - 1.451
+    diag = rig.core.diagnostics(cycles / rate_hz, state='active', backend='fake')
+    assert diag.values['loop_rate_hz'] == f'{rate_hz:.1f}' == f'{0.5 * RATE_HZ - 1.5:.1f}'
+    shown = float(diag.values['loop_rate_hz'])
+    assert diag.message == f'active, commanding, loop at {shown:.0f} of {RATE_HZ:g} Hz'
+    assert f'{shown:.0f}' != f'{rate_hz:.0f}'  # the case that tells the two apart

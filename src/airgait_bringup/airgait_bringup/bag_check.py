@@ -3,10 +3,12 @@
 Three streams, each checked without trusting the recorder:
 
 - ``joint_states``: sim_plant counts what it publishes and puts the count on
-  ``/diagnostics`` (``joint_states_published``).  Between the first and the last recorded
-  diagnostics message the count grew by exactly the number of samples published whose
-  stamps lie between the two diagnostics stamps (one node, one thread: a sample is stamped
-  before it is counted, and a count is stamped after it is read).
+  ``/diagnostics`` (``joint_states_published``).  Between two recorded diagnostics
+  messages the count grew by exactly the number of samples published whose stamps lie
+  between the two diagnostics stamps (one node, one thread: a sample is stamped before it
+  is counted, and a count is stamped after it is read).  The two are the first and the
+  last within the recorded samples' stamps: the recorder subscribes to each topic as it
+  discovers its publisher, so ``/diagnostics`` may be recorded from before joint_states is.
 - ``controller_state``: couple_controller publishes one per step and numbers it
   (``step``): between the first and the last recorded step every number must be there.
 - ``pressure_command``: every commanding controller_state follows the command of its
@@ -76,11 +78,18 @@ def recording_losses(topics):
             f'needs joint_states and two /diagnostics messages with {COUNTER_KEY} (sim_plant)'
         )
     else:
-        (t0, n0), (t1, n1) = min(marks), max(marks)
-        recorded = sum(
-            1 for _, m in topics[names['joint_states']] if t0 < _ns(m.header.stamp) < t1
-        )
-        out['joint_states'] = _entry(n1 - n0, recorded, (t1 - t0) * 1e-9)
+        joint_stamps = [_ns(m.header.stamp) for _, m in topics[names['joint_states']]]
+        lo, hi = min(joint_stamps), max(joint_stamps)
+        inside = sorted(mark for mark in marks if lo <= mark[0] <= hi)
+        if len(inside) < 2:
+            out['joint_states'] = (
+                f'needs two /diagnostics messages with {COUNTER_KEY} (sim_plant) within '
+                'the recorded joint_states'
+            )
+        else:
+            (t0, n0), (t1, n1) = inside[0], inside[-1]
+            recorded = sum(1 for t in joint_stamps if t0 < t < t1)
+            out['joint_states'] = _entry(n1 - n0, recorded, (t1 - t0) * 1e-9)
     states = [m for _, m in topics[names['controller_state']]] if names['controller_state'] else []
     if not states:
         out['controller_state'] = out['pressure_command'] = 'no controller_state recorded'

@@ -594,7 +594,8 @@ class BridgeCore:
         else:
             device_state = 'open' if device is not None else 'closed'
         others = self.commanders.others
-        rate = self.loop_rate_hz
+        # One figure for the message and the key (to 0.1 Hz), so the two never disagree.
+        rate = None if self.loop_rate_hz is None else round(self.loop_rate_hz, 1)
         if fatal_error is not None:
             level, message = Level.ERROR, f'I/O loop failed: {fatal_error}; vented, exiting'
         elif estop is not None:
