@@ -132,22 +132,30 @@ def test_controller_killed_mid_walk_holds_then_goes_safe_as_designed(
     after = emu.applied_since(t_last_pub + 0.5 * WATCHDOG_S)
     assert all(src == 'W' for _, src, _ in after)  # the bridge vented, not the DAQ watchdog
     # The frames around the end, as distances from the last command's outputs.  From the
-    # frame that first moves towards them (the command taken; the slew onto it may be
-    # long: a stall before that publish tripped the bridge, which ramped down, and the
-    # fresh command slews back up, a legitimate rise that the watchdog can cut short)
-    # every output only nears them, until the first frame that moves away: the fall.
-    # From there nothing may rise again.  Where the bridge refused the last commands as
-    # late, the set-points the walker's last publish found are the ones held.
+    # frame where the command is taken (the slew onto it may be long: a stall before that
+    # publish tripped the bridge, which ramped down, and the fresh command slews back up,
+    # a legitimate rise that the watchdog can cut short) every output only nears them,
+    # until the first frame that moves away: the fall.  From there nothing may rise
+    # again.  Where the bridge refused the last commands as late, the set-points the
+    # walker's last publish found are the ones held.
     trail = emu.applied_since(t_last_pub - 0.5)
     assert not any(trail[-1][2]), 'not vented at the end'
     said = bridge.output
     refused_late = 'before the command loss' in said or 'stale command' in said
     tail = [(t, out) for t, _, out in trail if t >= t_last_pub]
     dist = [tuple(abs(a - b) for a, b in zip(out, last_mv, strict=True)) for _, out in tail]
+    # Taken: every output within rounding of the command, or one rising towards it (the
+    # fall's ramp also nears a command below it, but only downwards).
     nearer = [
         i
         for i in range(1, len(tail))
-        if max(dist[i]) <= 1 or any(b < a for a, b in zip(dist[i - 1], dist[i], strict=True))
+        if max(dist[i]) <= 1
+        or any(
+            now > before and d_now < d_before
+            for now, before, d_now, d_before in zip(
+                tail[i][1], tail[i - 1][1], dist[i], dist[i - 1], strict=True
+            )
+        )
     ]
     if not nearer:
         assert refused_late, (last_mv, tail[:40], said[-2000:])
