@@ -87,8 +87,17 @@ def test_floor_pair_exchanges_and_answers(ctx, trigger):
     executor.add_node(node)
     source = _start('source', '--joint-rate-hz', '500', '--reference-rate-hz', '100')
     answer = _start('answer', '--rate-hz', '100', '--trigger', trigger)
+
+    def checkable():
+        # Commands from the first sample this node got on: the answer node may match the
+        # source before this node does (discovery; on a loaded machine this node matched
+        # the source only after 100 commands had come), and its first answers then refer
+        # to samples this node never saw (8 of 100 once, on a quiet machine).
+        first = min(stamps, default=None)
+        return [] if first is None else [c for c in commands if c >= first]
+
     try:
-        assert spin_until(executor, lambda: len(commands) >= 100, timeout_s=30.0), (
+        assert spin_until(executor, lambda: len(checkable()) >= 100, timeout_s=30.0), (
             f'{len(commands)} commands, {len(stamps)} samples'
         )
     finally:
@@ -96,15 +105,10 @@ def test_floor_pair_exchanges_and_answers(ctx, trigger):
         source_counts = _stop(source)
         node.destroy_node()
     # Each command answers a sample the source published (its stamp, as the controller's).
-    # Only commands from the first sample this node got on: the answer node may match the
-    # source before this node does (discovery), and its first answers then refer to
-    # samples this node never saw (8 of 100 once, on a quiet machine).
-    assert stamps, f'no joint_states sample reached the test ({len(commands)} commands)'
-    first = min(stamps)
-    checkable = [c for c in commands if c >= first]
-    answered = [c for c in checkable if c in stamps]
-    assert len(checkable) >= 50, (len(checkable), len(commands))
-    assert len(answered) >= 0.95 * len(checkable)  # best effort: a sample may be lost here
+    checked = checkable()
+    answered = [c for c in checked if c in stamps]
+    assert len(checked) >= 100, (len(checked), len(commands))
+    assert len(answered) >= 0.95 * len(checked)  # best effort: a sample may be lost here
     # One controller_state per step, in order.
     assert states and states == list(range(states[0], states[0] + len(states)))
     assert answer_counts['pressure_command'] == answer_counts['controller_state']
