@@ -381,9 +381,9 @@ class CoupleControllerNode(Node):
             msg.measured_velocity_rad_s = list(qd)
             if ref is not None:
                 msg.tracking_error_rad = [ref.q[0] - q[0], ref.q[1] - q[1]]
-        msg.feedback_gain = 1.0
+        msg.feedback_gain = 1.0  # nothing commanded, nothing lowered
         if out is not None:
-            msg.feedback_gain = float(getattr(out, 'feedback_gain', 1.0))
+            msg.feedback_gain = out.feedback_gain
             msg.couple_c1_nm = out.c1
             msg.couple_c2_nm = out.c2
             msg.joint_torque_nm = [out.tau_hip, out.tau_knee]
