@@ -432,8 +432,14 @@ def test_bridge_latches_the_estop_on_a_watchdog_expiry_and_vents(rig_factory):
         assert rig.spin_until(lambda: rig.node.guard.estop_reason is not None, command=_walk_pa())
         assert 'device watchdog expired' in rig.node.guard.estop_reason
         assert rig.spin_until(lambda: fake.writes[-1] == (0.0,) * 6, command=_walk_pa())
-        rig.spin(0.2, command=_walk_pa())
-        assert all(not any(w) for w in fake.writes[-20:])  # stays vented
+        vented_at = len(fake.writes) - 1
+        # Stays vented: every write from the vent on, however many cycles a loaded machine
+        # runs in this time (not "the last 20": a stalled loop writes fewer, and the last
+        # 20 then reach back into the walk before the latch).
+        assert rig.spin_until(
+            lambda: len(fake.writes) >= vented_at + 20, timeout_s=10.0, command=_walk_pa()
+        )
+        assert all(not any(w) for w in fake.writes[vented_at:])
         assert rig.node.core.device_failed is None  # the device itself is fine
 
 
