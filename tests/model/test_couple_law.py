@@ -434,6 +434,20 @@ def test_dead_time_previews_the_reference_by_taylor(model):
         assert getattr(with_d, name) == pytest.approx(getattr(by_hand, name), rel=1e-12)
 
 
+def test_loop_latency_adds_to_the_dead_time_in_the_preview(model):
+    ref = (0.2, 0.7, 1.5, -2.0, 8.0, -6.0)
+    meas = np.array([(0.1, 0.5, 0.3, -0.4)])
+    both = make_law(model, regulator_dead_time_s=0.02, loop_latency_s=0.01, **G_GAINS)
+    dead = make_law(model, regulator_dead_time_s=0.03, **G_GAINS)
+    shorter = make_law(model, regulator_dead_time_s=0.02, **G_GAINS)
+    out, want = both.step(*flat(*ref, *meas[0])), dead.step(*flat(*ref, *meas[0]))
+    assert out.pressures == pytest.approx(want.pressures, rel=1e-12)
+    assert out.tau_hip == pytest.approx(want.tau_hip, rel=1e-12)
+    assert out.pressures != pytest.approx(shorter.step(*flat(*ref, *meas[0])).pressures)
+    batch = both.step_batch(np.array([ref]), meas)
+    assert batch['pressures'][0] == pytest.approx(want.pressures, rel=1e-12)
+
+
 def test_preview_does_not_bias_the_feedback(model):
     # A leg exactly on its reference needs no correction, dead time or not: the PD error
     # compares the measurement with the reference of the same instant.
@@ -633,6 +647,7 @@ NUMERIC_FIELDS = (
     'biarticular_share',
     'regulator_tau_s',
     'regulator_dead_time_s',
+    'loop_latency_s',
     'lead_filter_s',
     'max_slew_pa_per_s',
     'saturation_min_gain',
@@ -668,6 +683,7 @@ def test_settings_reject_bad_numbers(field, value):
         ({'lead_filter_s': 0.0}, 'lead_filter_s'),
         ({'regulator_tau_s': 1.5}, 'regulator_tau_s'),
         ({'regulator_dead_time_s': 0.6}, 'regulator_dead_time_s'),
+        ({'loop_latency_s': 0.2}, 'loop_latency_s'),
         ({'saturation_min_gain': 0.0}, 'saturation_min_gain'),
         ({'saturation_min_gain': 1.01}, 'saturation_min_gain'),
         ({'saturation_filter_s': 0.0}, 'saturation_filter_s'),

@@ -135,6 +135,29 @@ def test_on_the_orbit_the_command_is_the_plan():
     assert cmd == pytest.approx(plan.commands_pa[k], abs=1e-6) and not any(clamped)
 
 
+def test_lead_takes_the_feed_forward_ahead_and_the_feedback_at_the_phase():
+    gains = np.zeros((N, 6, NX))
+    gains[:, 0, 0] = 1.0e6
+    plan = _plan(gains=gains)
+    tr = PlanTracker(plan)
+    tr.reset(1e5)
+    k = 7
+    q = (plan.states[k, 0] - 0.01, plan.states[k, 1])  # 10 kPa of hip correction
+    # 1.5 steps of lead: halfway between the feed-forward of steps k+1 and k+2; the
+    # feedback still compares the state with the plan's at step k.
+    cmd, _ = tr.command(k / N, q, plan.states[k, 2:4], lead_s=1.5 * DT)
+    u = 0.5 * (plan.commands_pa[k + 1] + plan.commands_pa[k + 2])
+    assert cmd[0] == pytest.approx(u[0] + 1.0e6 * 0.01, rel=1e-12)
+    assert cmd[1:] == pytest.approx(u[1:], rel=1e-12)
+    # Past the end of the cycle it wraps to its start.
+    cmd, _ = tr.command((N - 1) / N, plan.states[N - 1, :2], plan.states[N - 1, 2:4], DT)
+    assert cmd[1:] == pytest.approx(plan.commands_pa[0][1:], rel=1e-12)
+    with pytest.raises(InputError):
+        tr.command(k / N, q, (0.0, 0.0), lead_s=-DT)
+    with pytest.raises(InputError):
+        tr.command(k / N, q, (0.0, 0.0), lead_s=math.nan)
+
+
 def test_feedback_and_its_bounds_by_hand():
     gains = np.zeros((N, 6, NX))
     gains[:, 0, 0] = 1.0e6  # Pa per rad of hip error on muscle 0

@@ -42,8 +42,10 @@ SMOOTHNESS = 1.0
 #: at the 1 s cycle: 8.7 / 2.4 deg on the model after 12 evaluations started from the
 #: shipped plan, against its 0.49 / 0.34 deg.
 PLAN_SLEW_PA_PER_S = 0.0
-#: couple_controller parameters for the start of the search: the law without feedback.
+#: couple_controller parameters for the start of the search: the law without feedback, and
+#: without the live loop's latency, which the lockstep model does not have.
 START_LAW = {
+    'loop_latency_s': 0.0,
     'kp_hip_nm_per_rad': 0.0,
     'kp_knee_nm_per_rad': 0.0,
     'kd_hip_nms_per_rad': 0.0,

@@ -18,8 +18,9 @@ One control step (paper Fig. 5, eqs. 10-21):
 Regulator-lag compensation (not in the paper; off when both times are 0).  The
 electro-pneumatic regulators follow their set-point with a dead time ``d`` and a
 first-order lag ``tau``; the paper's 0.2 s time shift is mostly that lag.  With
-``regulator_dead_time_s = d`` the reference is taken ``d`` ahead (Taylor from its
-position, rate and acceleration), and with ``regulator_tau_s = tau``
+``regulator_dead_time_s`` plus ``loop_latency_s`` (the loop's own sample-to-set-point
+delay) ``= d`` the reference is taken ``d`` ahead (Taylor from its position, rate and
+acceleration), and with ``regulator_tau_s = tau``
 :meth:`CoupleControlLaw.command` adds the inverse of the lag,
 ``p_cmd = p + tau dp/dt`` (the rate through a ``lead_filter_s`` low-pass so sensor
 noise is not amplified without bound), before the final clamp.  The preview moves the
@@ -90,6 +91,11 @@ class LawSettings(SettingsMixin):
         Regulators' first-order time constant to compensate, s (0 = off).
     regulator_dead_time_s : float
         Regulators' dead time to compensate by previewing the reference, s (0 = off).
+    loop_latency_s : float
+        The control loop's own delay from sample to regulator set-point, s (transport,
+        the hold of a control period, the slew limit's lag), previewed with the dead time
+        (0 = off).  Only the couple law's preview: the plans and mode mpc's regulator
+        model count the dead time in whole control steps.
     lead_filter_s : float
         Time constant of the low-pass on the pressure rate of the lag compensation, s.
     max_slew_pa_per_s : float
@@ -116,6 +122,7 @@ class LawSettings(SettingsMixin):
     max_pressure_pa: float = 600000.0
     regulator_tau_s: float = _default('regulator_tau_s')
     regulator_dead_time_s: float = _default('regulator_dead_time_s')
+    loop_latency_s: float = _default('loop_latency_s')
     lead_filter_s: float = _default('lead_filter_s')
     max_slew_pa_per_s: float = 0.0
     saturation_min_gain: float = _default('saturation_min_gain')
@@ -260,7 +267,7 @@ class CoupleControlLaw:
         if feedback_gain != 1.0:
             fb_h *= feedback_gain
             fb_k *= feedback_gain
-        d = s.regulator_dead_time_s
+        d = s.regulator_dead_time_s + s.loop_latency_s
         if d > 0.0:
             # Preview: what the reference will be once this command reaches the muscle.
             half_d2 = 0.5 * d * d
@@ -451,7 +458,7 @@ class CoupleControlLaw:
         kd = np.array([s.kd_hip_nms_per_rad, s.kd_knee_nms_per_rad])
         # Feedback on the error now, before the preview (as in step).
         fb = kp * (ref[:, 0:2] - meas[:, 0:2]) + kd * (ref[:, 2:4] - meas[:, 2:4])
-        d = s.regulator_dead_time_s
+        d = s.regulator_dead_time_s + s.loop_latency_s
         if d > 0.0:
             ref = ref.copy()
             ref[:, 0:2] += d * ref[:, 2:4] + 0.5 * d * d * ref[:, 4:6]

@@ -14,7 +14,10 @@ trajectory-optimization pipeline of robotics, made offline by ``airgait plan``
    and the periodic Riccati recursion give time-varying LQR gains ``K_k``.
 
 At run time this module plays the plan by gait phase:
-``u = clip(U_k + clip(K_k (X_k - x̂), ±max_correction_pa), p_min, p_max)``.  The state
+``u = clip(U_{k+l} + clip(K_k (X_k - x̂), ±max_correction_pa), p_min, p_max)``, with the
+feed-forward taken ``l`` = the loop's own delay (``loop_latency_s``) ahead: the plan is
+made on a lockstep model, and the live loop's sample-to-set-point delay and its slew
+limit otherwise make every planned command act late.  The state
 ``x̂`` (:data:`STATE_LAYOUT`) is the measured angles, the estimated rates, and what the
 regulators hold: the pressures ``p̂`` of a first-order-lag + dead-time model fed with the
 commands actually sent (whichever law sent them, see :meth:`PlanTracker.observe`), and
@@ -337,8 +340,12 @@ class PlanTracker:
             [q[0], q[1], qd[0], qd[1], *self._p, *(v for cmd in self._pending for v in cmd)]
         )
 
-    def command(self, phase, q, qd):
+    def command(self, phase, q, qd, lead_s=0.0):
         """Commands (Pa, six) at gait ``phase`` (cycles) for the measured state.
+
+        ``lead_s`` (s, >= 0): the planned feed-forward is taken that far ahead of ``phase``
+        (the feedback compares the state with the plan's at ``phase``, the measurement's
+        instant).
 
         Returns
         -------
@@ -350,20 +357,16 @@ class PlanTracker:
         InputError
             If an input is not finite.
         """
-        values = (phase, *q, *qd)
-        if not all(map(math.isfinite, values)):
-            raise InputError(f'non-finite plan input: {values}')
+        values = (phase, *q, *qd, lead_s)
+        if not all(map(math.isfinite, values)) or lead_s < 0.0:
+            raise InputError(f'non-finite plan input or negative lead: {values}')
         plan = self.plan
-        # Between two plan steps, blend them: a phase error then costs in proportion,
-        # not a whole step (5 ms is already ~2 deg of state at the 1 s swing).
-        s = phase - plan.phase0
-        x = (s - math.floor(s)) * plan.n_steps
-        k0 = int(math.floor(x)) % plan.n_steps
-        k1 = (k0 + 1) % plan.n_steps
-        w = x - math.floor(x)
+        k0, k1, w = self._steps(phase)
         x_plan = (1.0 - w) * plan.states[k0] + w * plan.states[k1]
-        u_plan = (1.0 - w) * plan.commands_pa[k0] + w * plan.commands_pa[k1]
         gains = (1.0 - w) * plan.gains[k0] + w * plan.gains[k1]
+        if lead_s > 0.0:
+            k0, k1, w = self._steps(phase + lead_s / plan.period_s)
+        u_plan = (1.0 - w) * plan.commands_pa[k0] + w * plan.commands_pa[k1]
         corr = gains @ (x_plan - self.state(q, qd))
         out, clamped = [], []
         lim = self.max_correction_pa
@@ -377,6 +380,18 @@ class PlanTracker:
             out.append(float(v))
             clamped.append(flag)
         return tuple(out), tuple(clamped)
+
+    def _steps(self, phase):
+        """The plan steps around gait ``phase`` (cycles) and the blend weight of the second.
+
+        Between two plan steps the two are blended: a phase error then costs in
+        proportion, not a whole step (5 ms is already ~2 deg of state at the 1 s swing).
+        """
+        plan = self.plan
+        s = phase - plan.phase0
+        x = (s - math.floor(s)) * plan.n_steps
+        k0 = int(math.floor(x)) % plan.n_steps
+        return k0, (k0 + 1) % plan.n_steps, x - math.floor(x)
 
     def observe(self, commands_pa):
         """Advance the regulator model by one control step in which ``commands_pa`` was sent.
@@ -559,7 +574,9 @@ class PlannedCoupleLaw:
             return out
         out = self.couple.command(dt, reference, measured, schedule_gain=False)
         q, qd = measured[:2], measured[2:]
-        pressures, clamped = tracker.command(self._phase, q, qd)
+        pressures, clamped = tracker.command(
+            self._phase, q, qd, lead_s=self.couple.settings.loop_latency_s
+        )
         # Within the slew limit of the last command sent, like the couple law's own.
         # The plan's pressures do not go through the fit's inversion: no contraction
         # was clipped to make them.

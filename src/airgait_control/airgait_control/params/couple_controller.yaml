@@ -126,6 +126,12 @@ couple_controller:
     description: Regulator dead time compensated by previewing the reference (0 = off)
     unit: s
     bounds: [0.0, 0.5]
+  loop_latency_s:
+    type: double
+    default_value: 0.0
+    description: "Loop delay from sample to set-point: the couple law's preview, plan's lead (0 = off)"
+    unit: s
+    bounds: [0.0, 0.1]
   lead_filter_s:
     type: double
     default_value: 0.01
