@@ -208,19 +208,23 @@ def test_demo_metrics_json(tmp_path):
 def test_live_plan_mode_plays_the_1s_plan(tmp_path):
     overrides = {'couple_controller': {'mode': 'plan'}, 'gait_reference': {'period_s': 1.0}}
     data, period, ramp = run_live(
-        str(tmp_path), cycles=4, overrides=overrides, log=lambda *_: None
+        str(tmp_path), cycles=6, overrides=overrides, log=lambda *_: None
     )
     log = (tmp_path / 'logs' / 'couple_controller.log').read_text()
     assert 'plans: 1 s' in log and 'playing the 1 s plan' in log, log
     # Per-cycle RMSE, and its median over the evaluated cycles: a loaded 2-core machine stalls the
-    # graph for 50-130 ms a few times a minute (stale joint_states: the controller stops
-    # commanding, the plant vents), which spoils the cycle it falls in for any controller.
+    # graph for 50-250 ms a few times a minute (stale inputs: the controller stops
+    # commanding, the plant vents), which spoils the cycle it falls in for any controller, and
+    # at the 1 s cycle the one after it too (a 253 ms gait_reference stall under load:
+    # 7.0 / 21.9 and 5.8 / 18.1 deg, then 0.9 / 1.7 deg).  Six cycles keep the median on the
+    # walk's own.
     cycles = summarize(data, period, ramp)['cycle_rmse_deg']
     per_cycle = [
         c for c in zip(cycles['hip'], cycles['knee'], strict=True) if np.all(np.isfinite(c))
     ]
-    assert len(per_cycle) >= 3, per_cycle
+    assert len(per_cycle) >= 5, per_cycle
     median = np.median(np.array(per_cycle), axis=0)
-    # Harness: 0.8 / 1.6 deg.  The couple law on the live graph: 4-6 / 9-11 deg, the plan
-    # without its feedback drifts past 6 deg at the hip: both fail here.
+    # Harness: 0.9 / 1.8 deg; live, loaded: 0.8-0.9 / 1.4-1.6 deg.  The couple law on the live
+    # graph: 14-16 / 28 deg (e-stop), the plan without its feedback drifts past 6 deg at the
+    # hip: both fail here.
     assert median[0] < 3.0 and median[1] < 5.0, (median, per_cycle, log)
