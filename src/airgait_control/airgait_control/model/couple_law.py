@@ -94,8 +94,8 @@ class LawSettings(SettingsMixin):
     loop_latency_s : float
         The control loop's own delay from sample to regulator set-point, s (transport,
         the hold of a control period, the slew limit's lag), previewed with the dead time
-        (0 = off).  Only the couple law's preview: the plans and mode mpc's regulator
-        model count the dead time in whole control steps.
+        (0 = off).  Mode plan takes its feed-forward this far ahead as well; mode mpc's
+        regulator model counts the dead time alone, in whole control steps.
     lead_filter_s : float
         Time constant of the low-pass on the pressure rate of the lag compensation, s.
     max_slew_pa_per_s : float
@@ -131,6 +131,11 @@ class LawSettings(SettingsMixin):
     saturation_filter_s: float = _default('saturation_filter_s')
     saturation_recovery_s: float = _default('saturation_recovery_s')
     saturation_max_hold_s: float = _default('saturation_max_hold_s')
+
+    @property
+    def preview_s(self) -> float:
+        """How far ahead the reference is previewed, s: dead time plus loop latency."""
+        return self.regulator_dead_time_s + self.loop_latency_s
 
     def __post_init__(self):
         """Validate every field; raise ConfigError naming the bad one."""
@@ -267,7 +272,7 @@ class CoupleControlLaw:
         if feedback_gain != 1.0:
             fb_h *= feedback_gain
             fb_k *= feedback_gain
-        d = s.regulator_dead_time_s + s.loop_latency_s
+        d = s.preview_s
         if d > 0.0:
             # Preview: what the reference will be once this command reaches the muscle.
             half_d2 = 0.5 * d * d
@@ -458,7 +463,7 @@ class CoupleControlLaw:
         kd = np.array([s.kd_hip_nms_per_rad, s.kd_knee_nms_per_rad])
         # Feedback on the error now, before the preview (as in step).
         fb = kp * (ref[:, 0:2] - meas[:, 0:2]) + kd * (ref[:, 2:4] - meas[:, 2:4])
-        d = s.regulator_dead_time_s + s.loop_latency_s
+        d = s.preview_s
         if d > 0.0:
             ref = ref.copy()
             ref[:, 0:2] += d * ref[:, 2:4] + 0.5 * d * d * ref[:, 4:6]
