@@ -148,6 +148,39 @@ def test_cli_has_the_bench_options():
     assert args.quick and args.results == 'somewhere' and not args.no_live
 
 
+def test_floor_pair_stands_for_the_shipped_graph(tmp_path):
+    from airgait_bringup.bench_floor import FloorBench
+
+    # The floor takes its rates and priorities from what the nodes start with: the spec's
+    # default where the shipped file sets nothing (publish_rate_hz), the file's value
+    # where it does (realtime_priority).
+    def shipped(package, node):
+        spec = read_yaml(
+            os.path.join(CONFIG_DIR, '..', 'src', package, package, 'params', f'{node}.yaml')
+        )
+        doc = read_yaml(os.path.join(CONFIG_DIR, f'{node}.yaml'))
+        overrides = next(iter(doc.values()))['ros__parameters']
+        return lambda key: overrides.get(key, spec[node][key]['default_value'])
+
+    plant = shipped('airgait_sim', 'sim_plant')
+    ref = shipped('airgait_control', 'gait_reference')
+    ctrl = shipped('airgait_control', 'couple_controller')
+    bench_ = FloorBench(str(tmp_path), log=lambda _: None, domain_id=0)
+    bench_.config = CONFIG_DIR
+    (source,) = bench_.base_specs()
+    assert source.options == {
+        'role': 'source',
+        'joint_rate_hz': plant('publish_rate_hz'),
+        'reference_rate_hz': ref('rate_hz'),
+        'executor': plant('executor'),
+        'realtime_priority': plant('realtime_priority'),
+    }
+    assert source.options['realtime_priority'] == 30
+    answer = bench_.controller_spec(200.0, 'events', 'timer', 'couple')
+    assert answer.options['realtime_priority'] == ctrl('realtime_priority')
+    assert answer.command()[1:3] == ['-m', 'airgait_bringup.floor']
+
+
 def _synthetic_run(cpu_share, latency_ms, rate_hz=200.0, joint_hz=1000.0):
     lat = {'median': latency_ms, 'p99': 4 * latency_ms, 'min': 0.0, 'max': 9.0, 'n': 10}
     return {

@@ -13,7 +13,7 @@ import os
 import sys
 
 from airgait_bringup.bench_live import LiveBench
-from airgait_common.config_files import read_yaml
+from airgait_common.param_spec import node_parameters
 
 # The control traffic each process publishes or takes (what the floor reproduces); a
 # graph process's other messages (sim/true_joint_states, /diagnostics) count as its cost.
@@ -35,10 +35,6 @@ FLOOR_OF = {
     'gait_reference': 'floor_source',
     'couple_controller': 'floor_answer',
 }
-
-
-def _parameters(config, name):
-    return next(iter(read_yaml(os.path.join(config, f'{name}.yaml')).values()))['ros__parameters']
 
 
 class FloorSpec:
@@ -74,8 +70,8 @@ class FloorBench(LiveBench):
 
     def base_specs(self):
         """floor_source at sim_plant's joint_states rate and gait_reference's rate."""
-        plant = _parameters(self.config, 'sim_plant')
-        ref = _parameters(self.config, 'gait_reference')
+        plant = node_parameters(self.config, 'sim_plant')
+        ref = node_parameters(self.config, 'gait_reference')
         return [
             FloorSpec(
                 'floor_source',
@@ -84,14 +80,14 @@ class FloorBench(LiveBench):
                     'joint_rate_hz': plant['publish_rate_hz'],
                     'reference_rate_hz': ref['rate_hz'],
                     'executor': plant['executor'],
-                    'realtime_priority': plant.get('realtime_priority', 0),
+                    'realtime_priority': plant['realtime_priority'],
                 },
             )
         ]
 
     def controller_spec(self, rate_hz, executor, trigger, mode):
         """floor_answer at this rate, executor and trigger (the mode has no floor)."""
-        ctrl = _parameters(self.config, 'couple_controller')
+        ctrl = node_parameters(self.config, 'couple_controller')
         return FloorSpec(
             'floor_answer',
             {
@@ -99,7 +95,7 @@ class FloorBench(LiveBench):
                 'rate_hz': float(rate_hz),
                 'trigger': trigger,
                 'executor': executor,
-                'realtime_priority': ctrl.get('realtime_priority', 0),
+                'realtime_priority': ctrl['realtime_priority'],
             },
         )
 
