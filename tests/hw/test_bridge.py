@@ -559,6 +559,26 @@ def test_joint_states_at_the_device_rate_with_sensor_qos(rig_factory):
     assert pubs and pubs[0].qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
 
 
+def test_decimated_joint_states_every_reading_still_checked(rig_factory):
+    rig = rig_factory('decimated', rate_hz=1000.0, joint_states_decimation=5)
+    rig.device.volts = volts(0.2, 0.5)
+    rig.activate()
+    rig.spin(0.3)
+    rig.joints.clear()
+    cycles0 = rig.node.core.counts['cycles']
+    rig.spin(1.0)
+    cycles = rig.node.core.counts['cycles'] - cycles0
+    stamps = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in rig.joints])
+    # The device still cycles at 1 kHz; joint_states comes every fifth reading, 5 ms apart.
+    assert cycles > 500
+    assert np.median(np.diff(stamps)) == pytest.approx(5e-3, rel=0.1)
+    assert len(stamps) <= cycles / 5 + 2
+    # Every reading, published or not, passes the interlock: an open wire latches.
+    rig.device.volts = (0.0, rig.device.volts[1])
+    assert rig.spin_until(lambda: rig.node.guard.estop_reason is not None, 2.0)
+    assert 'open wire' in rig.node.guard.estop_reason
+
+
 # -- one commander ---------------------------------------------------------------------------
 
 

@@ -149,6 +149,8 @@ class HwBridgeNode(LifecycleNode):
         safety_path, self.calibration_file = v['safety_config'], v['calibration_file']
         self.allow_nominal_calibration = v['allow_nominal_calibration']
         self.diagnostics_rate_hz = v['diagnostics_rate_hz']
+        self.joint_states_decimation = v['joint_states_decimation']
+        self._readings = 0
         # The one safety configuration; the ADC rails come with the calibration.
         try:
             self.safety = load_safety_config(safety_path)
@@ -262,7 +264,10 @@ class HwBridgeNode(LifecycleNode):
         self.core.active = True
         self._start_io()
         self._state = 'active'
-        self.get_logger().info(f'active: I/O at {self.rate_hz:g} Hz')
+        self.get_logger().info(
+            f'active: I/O at {self.rate_hz:g} Hz, joint_states at '
+            f'{self.rate_hz / self.joint_states_decimation:g} Hz'
+        )
         return SUCCESS
 
     @_transition
@@ -385,6 +390,9 @@ class HwBridgeNode(LifecycleNode):
         return self.get_clock().now().nanoseconds
 
     def _publish_angles(self, angles):
+        self._readings += 1
+        if (self._readings - 1) % self.joint_states_decimation:
+            return  # every reading was checked; joint_states at the rate the control needs
         msg = JointState()
         ns = self._ros_now_ns()
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)

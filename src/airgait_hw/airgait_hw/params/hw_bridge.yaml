@@ -15,9 +15,15 @@ hw_bridge:
   rate_hz:
     type: double
     default_value: 1000.0
-    description: Device I/O and joint_states rate
+    description: "Device I/O rate: readings, interlocks, set-point updates (joint_states at it / joint_states_decimation)"
     unit: Hz
     bounds: [10.0, 5000.0]
+    read_only: true
+  joint_states_decimation:
+    type: int
+    default_value: 1
+    description: "Publish joint_states at every N-th device cycle (1 = every one); every reading is still checked by the interlocks and the set-points still updated every device cycle"
+    bounds: [1, 100]
     read_only: true
   safety_config:
     type: string

@@ -47,9 +47,15 @@ sim_plant:
   publish_rate_hz:
     type: double
     default_value: 1000.0
-    description: joint_states publication rate
+    description: "Tick rate of the simulated device: set-point updates, interlock checks, plant steps due (joint_states at it / joint_states_decimation)"
     unit: Hz
     bounds: [10.0, 2000.0]
+    read_only: true
+  joint_states_decimation:
+    type: int
+    default_value: 1
+    description: "Publish joint_states at every N-th tick (1 = every one); every tick still steps the plant, updates the set-points and checks the reading"
+    bounds: [1, 100]
     read_only: true
   initial_hip_rad:
     type: double
