@@ -80,7 +80,13 @@ class BenchPlan:
     mpc_calls: int = 1500
     live_configs: tuple = tuple(
         (r, e, t) for t in TRIGGERS for e in EXECUTORS for r in RATES_HZ
-    ) + ((200.0, 'events', 'timer', 'mpc'),)
+    ) + (
+        (200.0, 'events', 'timer', 'mpc'),
+        # joint_states at the control's rate: sim_plant still steps the plant, its guard
+        # and interlocks at 1 kHz and publishes at 200 Hz; the controller steps on each
+        # sample.
+        (200.0, 'events', 'joint_states', 'couple', 200.0),
+    )
     live_s: float = 10.0
     live_warmup_s: float = 1.0
 
@@ -100,6 +106,7 @@ class BenchPlan:
                 (500.0, 'events', 'timer'),
                 (500.0, 'events', 'joint_states'),
                 (200.0, 'events', 'timer', 'mpc'),
+                (200.0, 'events', 'joint_states', 'couple', 200.0),
             ),
             live_s=3.0,
             live_warmup_s=0.5,

@@ -12,7 +12,7 @@ import dataclasses
 import os
 import sys
 
-from airgait_bringup.bench_live import LiveBench
+from airgait_bringup.bench_live import LiveBench, config_fields
 from airgait_common.param_spec import node_parameters
 
 # The control traffic each process publishes or takes (what the floor reproduces); a
@@ -61,8 +61,15 @@ class FloorBench(LiveBench):
 
     logs = os.path.join('logs', 'floor')
 
-    def __init__(self, out_dir, log=print, domain_id=None, start_timeout_s=30.0):
-        super().__init__(out_dir, log, domain_id, start_timeout_s)
+    def __init__(
+        self,
+        out_dir,
+        log=print,
+        domain_id=None,
+        start_timeout_s=30.0,
+        joint_states_hz=None,
+    ):
+        super().__init__(out_dir, log, domain_id, start_timeout_s, joint_states_hz)
         # The floor runs the sources of the package the bench imported.
         package_root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
         path = self.env.get('PYTHONPATH', '')
@@ -77,7 +84,7 @@ class FloorBench(LiveBench):
                 'floor_source',
                 {
                     'role': 'source',
-                    'joint_rate_hz': plant['publish_rate_hz'],
+                    'joint_rate_hz': self.joint_states_hz or plant['publish_rate_hz'],
                     'reference_rate_hz': ref['rate_hz'],
                     'executor': plant['executor'],
                     'realtime_priority': plant['realtime_priority'],
@@ -100,21 +107,32 @@ class FloorBench(LiveBench):
         )
 
 
+def floor_key(config):
+    """``(rate_hz, executor, trigger, joint_states_hz)``: what a floor run stands for."""
+    rate, executor, trigger, _, joint_hz = config_fields(config)
+    return rate, executor, trigger, joint_hz
+
+
 def floor_configs(live_configs):
-    """The distinct (rate, executor, trigger) of the graph's configurations."""
-    seen = []
-    for rate, executor, trigger, *_ in live_configs:
-        if (rate, executor, trigger) not in seen:
-            seen.append((rate, executor, trigger))
-    return seen
+    """The distinct floor keys (:func:`floor_key`) of the graph's configurations."""
+    return list(dict.fromkeys(floor_key(c) for c in live_configs))
 
 
 def live_floor(out_dir, plan, log=print):
     """The floor at every configuration of ``plan``; a failed one is recorded with its error."""
     runs = []
-    with FloorBench(out_dir, log) as bench:
+    keys = floor_configs(plan.live_configs)
+    for joint_hz in dict.fromkeys(k[3] for k in keys):
+        mine = [k for k in keys if k[3] == joint_hz]
+        runs += _live_floor_at(out_dir, plan, mine, joint_hz, log)
+    return runs
+
+
+def _live_floor_at(out_dir, plan, keys, joint_hz, log):
+    runs = []
+    with FloorBench(out_dir, log, joint_states_hz=joint_hz) as bench:
         log(f'  rclpy floor on ROS_DOMAIN_ID {bench.domain_id} (LOCALHOST)')
-        for rate, executor, trigger in floor_configs(plan.live_configs):
+        for rate, executor, trigger, _ in keys:
             log(f'  floor {rate:g} Hz, {executor}, trigger {trigger}: {plan.live_s:g} s')
             try:
                 runs.append(
@@ -130,6 +148,7 @@ def live_floor(out_dir, plan, log=print):
                         'executor': executor,
                         'trigger': trigger,
                         'mode': 'floor',
+                        'joint_states_set_hz': joint_hz,
                         'error': str(exc),
                     }
                 )
@@ -148,8 +167,8 @@ def interleaved(out_dir, plan, log=print):
 
     floors, graphs = [], []
     for key in floor_configs(plan.live_configs):
-        floors += live_floor(out_dir, dataclasses.replace(plan, live_configs=(key,)), log)
-        mine = tuple(c for c in plan.live_configs if tuple(c[:3]) == key)
+        mine = tuple(c for c in plan.live_configs if floor_key(c) == key)
+        floors += live_floor(out_dir, dataclasses.replace(plan, live_configs=mine[:1]), log)
         graphs += live_graph(out_dir, dataclasses.replace(plan, live_configs=mine), log)
     return floors, graphs
 
@@ -176,10 +195,12 @@ def cpu_us_per_message(run):
 
 
 def matching_floor(run, floor_runs):
-    """The floor run at ``run``'s rate, executor and trigger (None if there is none)."""
+    """The floor run at ``run``'s rates, executor and trigger (None if there is none)."""
     for floor in floor_runs:
-        if 'error' not in floor and all(
-            floor[k] == run[k] for k in ('rate_nominal_hz', 'executor', 'trigger')
+        if (
+            'error' not in floor
+            and all(floor[k] == run[k] for k in ('rate_nominal_hz', 'executor', 'trigger'))
+            and floor.get('joint_states_set_hz') == run.get('joint_states_set_hz')
         ):
             return floor
     return None

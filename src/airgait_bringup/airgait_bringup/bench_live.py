@@ -21,6 +21,19 @@ TRIGGERS = ('timer', 'joint_states')
 _POLL_S = 0.005  # how often the bench takes the messages waiting for it
 
 
+def config_fields(config):
+    """``(rate_hz, executor, trigger, mode, joint_states_hz)`` of a live configuration.
+
+    A configuration is ``(rate_hz, executor, trigger[, mode[, joint_states_hz]])``: mode
+    ``couple`` and sim_plant's shipped ``publish_rate_hz`` (``None``) unless it says
+    otherwise.
+    """
+    rate, executor, trigger, *rest = config
+    mode = rest[0] if rest else 'couple'
+    joint_hz = float(rest[1]) if len(rest) > 1 and rest[1] is not None else None
+    return float(rate), executor, trigger, mode, joint_hz
+
+
 def _proc_cpu_s(pid='self'):
     """CPU time (user + system) a process has used, s."""
     with open(f'/proc/{pid}/stat', encoding='ascii') as handle:
@@ -171,8 +184,17 @@ class LiveBench:
 
     logs = 'logs'  # folder of the process logs under out_dir
 
-    def __init__(self, out_dir, log=print, domain_id=None, start_timeout_s=30.0):
+    def __init__(
+        self,
+        out_dir,
+        log=print,
+        domain_id=None,
+        start_timeout_s=30.0,
+        joint_states_hz=None,
+    ):
         self.out_dir = out_dir
+        # sim_plant's joint_states rate (None: as shipped), a whole fraction of its ticks.
+        self.joint_states_hz = joint_states_hz
         self.log = log
         # A free id of its own (locked while the bench runs), whatever the shell's is.
         self._claim = claim_domain_id({}) if domain_id is None else None
@@ -265,8 +287,25 @@ class LiveBench:
         """The processes that run through every configuration: gait_reference, sim_plant."""
         from airgait_bringup.graph import NodeSpec
 
+        rate = None
+        if self.joint_states_hz is not None:
+            from airgait_common.param_spec import node_parameters
+
+            tick_hz = node_parameters(self.config, 'sim_plant')['publish_rate_hz']
+            decimation = round(tick_hz / self.joint_states_hz)
+            if decimation < 1 or abs(tick_hz / decimation - self.joint_states_hz) > 1e-6:
+                raise ValueError(
+                    f'joint_states at {self.joint_states_hz:g} Hz: not a whole fraction of '
+                    f"sim_plant's {tick_hz:g} Hz ticks"
+                )
+            rate = {'joint_states_decimation': decimation}
         return [
-            NodeSpec(pkg, name, [os.path.join(self.config, f'{name}.yaml')])
+            NodeSpec(
+                pkg,
+                name,
+                [os.path.join(self.config, f'{name}.yaml')],
+                rate if name == 'sim_plant' else None,
+            )
             for pkg, name in (('airgait_control', 'gait_reference'), ('airgait_sim', 'sim_plant'))
         ]
 
@@ -289,6 +328,8 @@ class LiveBench:
 
         spec = self.controller_spec(rate_hz, executor, trigger, mode)
         label = f'{trigger}-{executor}-{rate_hz:g}hz-{mode}'
+        if self.joint_states_hz is not None:
+            label += f'-js{self.joint_states_hz:g}hz'
         ctrl = NodeGraph([spec], os.path.join(self.out_dir, self.logs, label), self.env)
         ctrl.start()
         try:
@@ -319,6 +360,7 @@ class LiveBench:
                 'executor': executor,
                 'trigger': trigger,
                 'mode': mode,
+                'joint_states_set_hz': self.joint_states_hz,
                 'seconds': wall,
                 'reference_hz': self.reference_hz,
                 'cpu_share': {k: float(v) for k, v in cpu.items()},
@@ -343,6 +385,8 @@ def _write_timing(out_dir, run, log):
         f'{run["trigger"]}-{run["executor"]}-{run["rate_nominal_hz"]:g}hz-'
         f'{run.get("mode", "couple")}'
     )
+    if run.get('joint_states_set_hz') is not None:
+        label += f'-js{run["joint_states_set_hz"]:g}hz'
     try:
         profile = profile_from_commands(
             commands, run['rate_nominal_hz'], run['seconds'], source=f'airgait bench, {label}'
@@ -356,12 +400,24 @@ def _write_timing(out_dir, run, log):
 
 
 def live_graph(out_dir, plan, log=print):
-    """Every live configuration of ``plan``; a failed one is recorded with its error."""
+    """Every live configuration of ``plan``; a failed one is recorded with its error.
+
+    The base graph is started once per joint_states rate the configurations use.
+    """
     runs = []
-    with LiveBench(out_dir, log) as bench:
-        log(f'  live graph on ROS_DOMAIN_ID {bench.domain_id} (LOCALHOST)')
-        for rate, executor, trigger, *mode in plan.live_configs:
-            mode = mode[0] if mode else 'couple'
+    configs = [config_fields(c) for c in plan.live_configs]
+    for joint_hz in dict.fromkeys(c[4] for c in configs):
+        mine = [c for c in configs if c[4] == joint_hz]
+        runs += _live_graph_at(out_dir, plan, mine, joint_hz, log)
+    return runs
+
+
+def _live_graph_at(out_dir, plan, configs, joint_hz, log):
+    runs = []
+    with LiveBench(out_dir, log, joint_states_hz=joint_hz) as bench:
+        shown = 'as shipped' if joint_hz is None else f'at {joint_hz:g} Hz'
+        log(f'  live graph on ROS_DOMAIN_ID {bench.domain_id} (LOCALHOST), joint_states {shown}')
+        for rate, executor, trigger, mode, _ in configs:
             log(
                 f'  couple_controller {rate:g} Hz, {executor}, trigger {trigger}, mode {mode}: '
                 f'{plan.live_s:g} s'
@@ -387,6 +443,7 @@ def live_graph(out_dir, plan, log=print):
                         'executor': executor,
                         'trigger': trigger,
                         'mode': mode,
+                        'joint_states_set_hz': joint_hz,
                         'error': str(exc),
                     }
                 )

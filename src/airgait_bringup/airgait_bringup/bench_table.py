@@ -152,7 +152,7 @@ def table_rows(results):
         )
     rows += _floor_rows(results.get('floor', []))
     for run in results.get('live', []):
-        label = f'live {run["rate_nominal_hz"]:g} Hz {run["trigger"]}/{run["executor"]}'
+        label = _label('live', run)
         if run.get('mode', 'couple') != 'couple':
             label += f' mode {run["mode"]}'
         if 'error' in run:
@@ -212,6 +212,13 @@ def table_rows(results):
     return rows
 
 
+def _label(kind, run):
+    """``live 200 Hz timer/events``, plus ``js 200 Hz`` when the run set sim_plant's rate."""
+    label = f'{kind} {run["rate_nominal_hz"]:g} Hz {run["trigger"]}/{run["executor"]}'
+    joint_hz = run.get('joint_states_set_hz')
+    return label + (f' js {joint_hz:g} Hz' if joint_hz is not None else '')
+
+
 def _short(name):
     return (
         name.replace('couple_controller', 'ctrl')
@@ -226,7 +233,7 @@ def _floor_rows(floor_runs):
 
     rows = []
     for run in floor_runs:
-        label = f'floor {run["rate_nominal_hz"]:g} Hz {run["trigger"]}/{run["executor"]}'
+        label = _label('floor', run)
         if 'error' in run:
             rows.append(_row(label, '', verdict='FAIL', note=run['error'].splitlines()[0]))
             continue
@@ -378,7 +385,9 @@ def closing_notes(results):
         f'{r["trigger"]}/{r["executor"]} '
         f'{1e6 * r["cpu_share"]["couple_controller"] / max(r["rate_hz"], 1.0):.0f} µs'
         for r in live
-        if r['rate_nominal_hz'] == TARGET_RATE_HZ and 'couple_controller' in r['cpu_share']
+        if r['rate_nominal_hz'] == TARGET_RATE_HZ
+        and 'couple_controller' in r['cpu_share']
+        and r.get('joint_states_set_hz') is None
     ]
     if per_step:
         law = results.get('model', {}).get('command_us', {}).get('median', float('nan'))
@@ -397,11 +406,16 @@ def closing_notes(results):
             f'interval, 1 ms at 1 kHz): sample -> publish median {side:.2f} ms; '
             f'trigger joint_states computes as a sample arrives'
         )
-    slow = [r['joint_states_hz'] for r in live if r['joint_states_hz'] < 0.95 * 1000.0]
+
+    def published_hz(r):
+        return r.get('joint_states_set_hz') or 1000.0
+
+    slow = [r for r in live if r['joint_states_hz'] < 0.95 * published_hz(r)]
     if slow:
         notes.append(
-            f'sim_plant published joint_states at {min(slow):.0f}-{max(slow):.0f} Hz '
-            f'instead of 1000 Hz in {len(slow)} of {len(live)} runs (its timer '
-            'misses ticks when it is not scheduled in time)'
+            f'sim_plant published joint_states below 95 % of its rate in {len(slow)} of '
+            f'{len(live)} runs ('
+            + ', '.join(f'{r["joint_states_hz"]:.0f} of {published_hz(r):.0f} Hz' for r in slow)
+            + '; its timer misses ticks when it is not scheduled in time)'
         )
     return notes
