@@ -8,7 +8,6 @@ regulators vent on an e-stop.
 """
 
 import math
-import threading
 import time
 from array import array
 
@@ -108,17 +107,7 @@ class SimPlantNode(Node):
         self._estop_vented_at = None
         self._wall0 = None
         self._failed = False
-        # The device loop is a thread of its own, as hw_bridge's I/O loop is: an rclpy
-        # timer at 1 kHz costs this process a quarter of a core in dispatch alone
-        # (`airgait bench`, floor_source).  The executor's callbacks (commands, e-stop,
-        # reset, reference) and the loop share the guard and the plant under one lock.
-        self._lock = threading.Lock()
-        self._loop_stop = threading.Event()
-        self._loop_thread = None
-        # Started from the executor's first spin, so a node built and never spun (a test
-        # that drives _tick itself) has no loop.  Cancelled at once; a period of 0 would
-        # keep the events executor busy on the cancelled timer.
-        self._starter = self.create_timer(0.01, self._start_loop, clock=self._steady)
+        self._timer = self.create_timer(1.0 / rate, self._tick, clock=self._steady)
         self.create_timer(1.0 / diag_rate, self.publish_diagnostics, clock=self._steady)
         who = f', subject {v["subject"]}' if subject is not None else ''
         self.get_logger().info(
@@ -134,61 +123,18 @@ class SimPlantNode(Node):
                 throttle_duration_sec=1.0,
             )
             return
-        with self._lock:
-            self.plant.subject.set_gait(self.plant.t, msg.phase, msg.period_s)
-
-    def _loop(self):
-        """Tick at ``publish_rate_hz`` on a deadline schedule until the node goes away."""
-        period = 1.0 / self._rate_hz
-        deadline = time.monotonic()
-        while not self._loop_stop.is_set():
-            try:
-                self._tick()
-            except Exception as exc:  # noqa: BLE001 - any failure stops the simulation
-                if not self._loop_stop.is_set() and self.context.ok():
-                    self.get_logger().fatal(f'simulated device loop failed: {exc!r}')
-                    self._failed = True
-                return
-            deadline += period
-            delay = deadline - time.monotonic()
-            if delay > 0.0:
-                # A plain sleep: Event.wait costs 55 µs of CPU per call here, five times
-                # the sleep; the stop flag is read at every cycle anyway.
-                time.sleep(delay)
-            elif delay < -period:
-                deadline = time.monotonic()  # far behind (a stall): the plant catches up
-
-    def _start_loop(self):
-        self._starter.cancel()
-        if self._loop_thread is None and not self._loop_stop.is_set():
-            self._loop_thread = threading.Thread(
-                target=self._loop, name='sim_plant_device', daemon=True
-            )
-            self._loop_thread.start()
-
-    def stop_loop(self):
-        """Stop the device loop (idempotent); a test then drives :meth:`_tick` itself."""
-        if hasattr(self, '_loop_stop'):
-            self._loop_stop.set()
-        thread, self._loop_thread = getattr(self, '_loop_thread', None), None
-        if thread is not None and thread is not threading.current_thread():
-            thread.join(timeout=2.0)
-
-    def destroy_node(self):
-        """Stop the device loop (if the set-up got as far as making one), then the node."""
-        self.stop_loop()
-        super().destroy_node()
+        self.plant.subject.set_gait(self.plant.t, msg.phase, msg.period_s)
 
     def _on_command(self, msg):
         now = self._now()
         sample = sample_time(msg.header.stamp, self._ros_now_ns(), now)
-        with self._lock:
-            problem = self.safety.offer(msg.pressure_pa, now, sample)
+        problem = self.safety.offer(msg.pressure_pa, now, sample)
         if problem:
             self.get_logger().warning(f'command dropped: {problem}', throttle_duration_sec=1.0)
 
-    def _step_device(self):
-        """Update the set-points, run the plant steps due, check the reading; the reading."""
+    def _tick(self):
+        if self._failed:
+            return
         now = self._now()
         if self._wall0 is None:
             self._wall0 = now - self.plant.t
@@ -208,24 +154,14 @@ class SimPlantNode(Node):
         except PlantDivergedError as exc:
             self._failed = True
             self.get_logger().error(f'plant diverged, stopping the simulation: {exc}')
-            return None
+            return
+        sec, nanosec = divmod(self._ros_now_ns(), 1_000_000_000)
         q_meas = self.plant.measured_angles()
         problem = self.safety.check_reading((float(q_meas[0]), float(q_meas[1])))
         if problem and self.guard.estop_reason == problem:
             self.get_logger().error(
                 f'EMERGENCY STOP: {problem}; vented', throttle_duration_sec=5.0
             )
-        return q_meas
-
-    def _tick(self):
-        """One cycle of the simulated device: guard, plant, interlock, then joint_states."""
-        if self._failed:
-            return
-        with self._lock:
-            q_meas = self._step_device()
-        if q_meas is None:
-            return
-        sec, nanosec = divmod(self._ros_now_ns(), 1_000_000_000)
         if self._ticks % self._decimation:
             return  # every reading was checked; joint_states at the rate the control needs
         msg = JointState(name=['hip', 'knee'])
@@ -244,18 +180,13 @@ class SimPlantNode(Node):
             self._true_pub.publish(true)
 
     def _on_estop(self, request, response):
-        with self._lock:
-            self.guard.latch_estop('operator request (~/estop)')
+        self.guard.latch_estop('operator request (~/estop)')
         self.get_logger().error('EMERGENCY STOP: operator request; regulators vented')
         response.success = True
         response.message = 'emergency stop latched'
         return response
 
     def _on_reset(self, request, response):
-        with self._lock:
-            return self._reset(response)
-
-    def _reset(self, response):
         reason = self.guard.estop_reason
         if reason is None:
             response.success, response.message = True, 'no emergency stop latched'
