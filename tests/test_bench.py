@@ -239,3 +239,30 @@ def test_floor_ratios_by_hand():
     assert verdicts['live 200 Hz timer/events: CPU / floor'] == 'MISS'
     assert verdicts['live 200 Hz timer/events: e2e latency / floor'] == 'PASS'
     assert 'floor 200 Hz timer/events: CPU' in verdicts
+
+
+def test_live_configurations_group_by_joint_states_rate():
+    from airgait_bringup.bench_floor import floor_configs
+
+    configs = (
+        (200.0, 'events', 'timer'),
+        (200.0, 'events', 'joint_states', 'couple', 200.0),
+        (500.0, 'events', 'timer', 'mpc'),
+    )
+    fields = [bench_live.config_fields(c) for c in configs]
+    assert fields == [
+        (200.0, 'events', 'timer', 'couple', None),
+        (200.0, 'events', 'joint_states', 'couple', 200.0),
+        (500.0, 'events', 'timer', 'mpc', None),
+    ]
+    groups = bench_live.by_joint_rate(fields, lambda c: c[4])
+    assert [(hz, len(items)) for hz, items in groups] == [(None, 2), (200.0, 1)]
+    # One floor per rate, executor, trigger and joint_states rate; the mode has none.
+    assert floor_configs(configs) == [
+        (200.0, 'events', 'timer', None),
+        (200.0, 'events', 'joint_states', 200.0),
+        (500.0, 'events', 'timer', None),
+    ]
+    failed = bench_live.failed_run(200, 'events', 'timer', 'floor', 200.0, RuntimeError('x'))
+    rows = bench_table.table_rows({'budgets': bench_table.budgets(CONFIG_DIR), 'floor': [failed]})
+    assert rows[-1]['verdict'] == 'FAIL' and 'js 200 Hz' in rows[-1]['figure']

@@ -12,7 +12,7 @@ import dataclasses
 import os
 import sys
 
-from airgait_bringup.bench_live import LiveBench, config_fields
+from airgait_bringup.bench_live import LiveBench, by_joint_rate, config_fields, failed_run
 from airgait_common.param_spec import node_parameters
 
 # The control traffic each process publishes or takes (what the floor reproduces); a
@@ -121,9 +121,7 @@ def floor_configs(live_configs):
 def live_floor(out_dir, plan, log=print):
     """The floor at every configuration of ``plan``; a failed one is recorded with its error."""
     runs = []
-    keys = floor_configs(plan.live_configs)
-    for joint_hz in dict.fromkeys(k[3] for k in keys):
-        mine = [k for k in keys if k[3] == joint_hz]
+    for joint_hz, mine in by_joint_rate(floor_configs(plan.live_configs), lambda k: k[3]):
         runs += _live_floor_at(out_dir, plan, mine, joint_hz, log)
     return runs
 
@@ -142,16 +140,7 @@ def _live_floor_at(out_dir, plan, keys, joint_hz, log):
                 )
             except RuntimeError as exc:
                 log(f'    failed: {exc}')
-                runs.append(
-                    {
-                        'rate_nominal_hz': float(rate),
-                        'executor': executor,
-                        'trigger': trigger,
-                        'mode': 'floor',
-                        'joint_states_set_hz': joint_hz,
-                        'error': str(exc),
-                    }
-                )
+                runs.append(failed_run(rate, executor, trigger, 'floor', joint_hz, exc))
     return runs
 
 

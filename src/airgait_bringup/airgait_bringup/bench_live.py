@@ -399,6 +399,26 @@ def _write_timing(out_dir, run, log):
     run['timing_profile'] = path
 
 
+def by_joint_rate(items, joint_hz_of):
+    """``(joint_hz, [item, ...])`` per distinct joint_states rate, in first-seen order."""
+    groups = {}
+    for item in items:
+        groups.setdefault(joint_hz_of(item), []).append(item)
+    return list(groups.items())
+
+
+def failed_run(rate_hz, executor, trigger, mode, joint_hz, exc):
+    """The record of a configuration that could not be measured."""
+    return {
+        'rate_nominal_hz': float(rate_hz),
+        'executor': executor,
+        'trigger': trigger,
+        'mode': mode,
+        'joint_states_set_hz': joint_hz,
+        'error': str(exc),
+    }
+
+
 def live_graph(out_dir, plan, log=print):
     """Every live configuration of ``plan``; a failed one is recorded with its error.
 
@@ -406,8 +426,7 @@ def live_graph(out_dir, plan, log=print):
     """
     runs = []
     configs = [config_fields(c) for c in plan.live_configs]
-    for joint_hz in dict.fromkeys(c[4] for c in configs):
-        mine = [c for c in configs if c[4] == joint_hz]
+    for joint_hz, mine in by_joint_rate(configs, lambda c: c[4]):
         runs += _live_graph_at(out_dir, plan, mine, joint_hz, log)
     return runs
 
@@ -437,14 +456,5 @@ def _live_graph_at(out_dir, plan, configs, joint_hz, log):
                 _write_timing(out_dir, runs[-1], log)
             except RuntimeError as exc:
                 log(f'    failed: {exc}')
-                runs.append(
-                    {
-                        'rate_nominal_hz': float(rate),
-                        'executor': executor,
-                        'trigger': trigger,
-                        'mode': mode,
-                        'joint_states_set_hz': joint_hz,
-                        'error': str(exc),
-                    }
-                )
+                runs.append(failed_run(rate, executor, trigger, mode, joint_hz, exc))
     return runs
