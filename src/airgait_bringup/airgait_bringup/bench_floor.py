@@ -61,15 +61,8 @@ class FloorBench(LiveBench):
 
     logs = os.path.join('logs', 'floor')
 
-    def __init__(
-        self,
-        out_dir,
-        log=print,
-        domain_id=None,
-        start_timeout_s=30.0,
-        joint_states_hz=None,
-    ):
-        super().__init__(out_dir, log, domain_id, start_timeout_s, joint_states_hz)
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)  # LiveBench's arguments
         # The floor runs the sources of the package the bench imported.
         package_root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
         path = self.env.get('PYTHONPATH', '')
