@@ -162,7 +162,7 @@ class SimPlantNode(Node):
             self.get_logger().error(
                 f'EMERGENCY STOP: {problem}; vented', throttle_duration_sec=5.0
             )
-        if self._ticks % self._decimation:
+        if (self._ticks - 1) % self._decimation:
             return  # every reading was checked; joint_states at the rate the control needs
         msg = JointState(name=['hip', 'knee'])
         msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
