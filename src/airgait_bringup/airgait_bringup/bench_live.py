@@ -34,6 +34,12 @@ def config_fields(config):
     return float(rate), executor, trigger, mode, joint_hz
 
 
+def run_label(trigger, executor, rate_hz, mode, joint_hz=None):
+    """``timer-events-200hz-couple`` (``-js200hz`` with a joint_states rate): logs, files."""
+    label = f'{trigger}-{executor}-{rate_hz:g}hz-{mode}'
+    return label if joint_hz is None else f'{label}-js{joint_hz:g}hz'
+
+
 def _proc_cpu_s(pid='self'):
     """CPU time (user + system) a process has used, s."""
     with open(f'/proc/{pid}/stat', encoding='ascii') as handle:
@@ -327,9 +333,7 @@ class LiveBench:
         from airgait_bringup.graph import NodeGraph
 
         spec = self.controller_spec(rate_hz, executor, trigger, mode)
-        label = f'{trigger}-{executor}-{rate_hz:g}hz-{mode}'
-        if self.joint_states_hz is not None:
-            label += f'-js{self.joint_states_hz:g}hz'
+        label = run_label(trigger, executor, rate_hz, mode, self.joint_states_hz)
         ctrl = NodeGraph([spec], os.path.join(self.out_dir, self.logs, label), self.env)
         ctrl.start()
         try:
@@ -381,12 +385,13 @@ def _write_timing(out_dir, run, log):
     from airgait_bringup.live_timing import profile_from_commands, write_profile
 
     commands = run.pop('raw_commands')
-    label = (
-        f'{run["trigger"]}-{run["executor"]}-{run["rate_nominal_hz"]:g}hz-'
-        f'{run.get("mode", "couple")}'
+    label = run_label(
+        run['trigger'],
+        run['executor'],
+        run['rate_nominal_hz'],
+        run.get('mode', 'couple'),
+        run.get('joint_states_set_hz'),
     )
-    if run.get('joint_states_set_hz') is not None:
-        label += f'-js{run["joint_states_set_hz"]:g}hz'
     try:
         profile = profile_from_commands(
             commands, run['rate_nominal_hz'], run['seconds'], source=f'airgait bench, {label}'
