@@ -19,6 +19,7 @@ parameters
     infinite, out of range, read-only, not one of the choices), so each must be refused.
 """
 
+import gc
 import math
 import os
 import random
@@ -441,11 +442,15 @@ if __name__ == '__main__':
 
 
 class ScheduledLike:
-    """Run this process at a node's SCHED_FIFO priority for a while (context manager).
+    """Run this process like a node for a while: its heap frozen, at its priority.
 
-    A node run inside the test process (to record what it does) gets the scheduling the
-    node has in its own process (``realtime_priority`` in its YAML), so a loaded machine
-    does not hold it back more than it would the node; normal scheduling comes back after.
+    A node run inside the test process (to record what it does) gets what the node does
+    for itself at start (``airgait_common.realtime.apply_realtime``): the heap made so
+    far frozen out of the garbage collector, and the node's SCHED_FIFO priority
+    (``realtime_priority`` in its YAML), so neither a collection of the test run's far
+    larger heap (measured: 66-81 ms, long enough to overflow a subscription's queue and
+    to hold a set-point back) nor a loaded machine holds it back more than it would the
+    node.  Normal scheduling and collection come back after.
     """
 
     def __init__(self, priority):
@@ -460,9 +465,12 @@ class ScheduledLike:
                 pass
 
     def __enter__(self):
+        gc.collect()
+        gc.freeze()
         self._set(os.SCHED_FIFO, self.priority)
         return self
 
     def __exit__(self, *exc):
         self._set(os.SCHED_OTHER, 0)
+        gc.unfreeze()
         return False

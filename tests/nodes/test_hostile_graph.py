@@ -10,7 +10,9 @@ changes to each node's set_parameters service, and last a stream of well-formed 
 pressure commands (full-scale flips).  Every set-point must be finite, within
 config/safety.yaml's range and (except a vent) within its slew limit, checked here from
 the YAML; every node must stay up and keep its loop; every refusal must be counted where
-an operator sees it (controller_state, /diagnostics).
+an operator sees it (controller_state, /diagnostics).  sim_plant keeps hw_bridge's
+one-commander rule: while a forger publishes pressure_command, no command is taken, the
+controller's included, and once it leaves the controller drives again.
 """
 
 import json
@@ -52,6 +54,7 @@ def test_hostile_inputs_at_scale_leave_the_simulated_loop_safe(ctx, tmp_path):
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.experimental import EventsExecutor
     from rclpy.parameter import Parameter
+    from std_srvs.srv import Trigger
 
     from airgait_bringup.demo import graph_specs
     from airgait_bringup.graph import NodeGraph
@@ -61,32 +64,51 @@ def test_hostile_inputs_at_scale_leave_the_simulated_loop_safe(ctx, tmp_path):
 
     safety = safety_yaml()
     rng = random.Random(14)
-    received = {'nonfinite': 0, 'must_drop': 0}
+    received = {'nonfinite': 0, 'must_drop': 0, 'not_dropped': 0}
+    # (monotonic s, non-finite, taken) of every command that reached the plant's callback.
+    arrivals = []
 
     class WatchedPlant(SimPlantNode):
         def _on_command(self, msg):
             # Independent of the guard's decision: which commands reached the node's
             # callback, and which of them it must drop (non-finite, or any command while
-            # an e-stop is latched).
+            # an e-stop is latched).  The controller never sends a non-finite value, so
+            # those are the forger's.
             nonfinite = not all(math.isfinite(v) for v in msg.pressure_pa)
+            must_drop = nonfinite or self.guard.estop_reason is not None
             received['nonfinite'] += nonfinite
-            received['must_drop'] += nonfinite or self.guard.estop_reason is not None
-            return super()._on_command(msg)
+            received['must_drop'] += must_drop
+            accepted = self.guard.accepted
+            result = super()._on_command(msg)
+            taken = self.guard.accepted > accepted
+            received['not_dropped'] += must_drop and taken
+            arrivals.append((time.monotonic(), nonfinite, taken))
+            return result
 
     # 500 Hz (set-points too): this process also records and checks what it does.
     plant = WatchedPlant(
         context=ctx, parameter_overrides=[Parameter('publish_rate_hz', value=PLANT_RATE_HZ)]
     )
+    # (s, set-points) as the simulated regulators take them: each at the time of the
+    # guard's decision, since the plant integrates up to that tick's clock reading (a
+    # hold-up of this process between the decision and the hand-over, a garbage
+    # collection of the test's heap say, moves neither in plant time).
     records = []
+    decided = [None]
     set_command = plant.plant.set_pressure_command
+    update = plant.safety.update
+
+    def decide(now_s):
+        decided[0] = now_s
+        return update(now_s)
 
     def record(setpoints):
-        records.append((time.monotonic(), tuple(float(v) for v in setpoints)))
+        records.append((decided[0], tuple(float(v) for v in setpoints)))
         return set_command(setpoints)
 
+    plant.safety.update = decide
     plant.plant.set_pressure_command = record
     forger = rclpy.create_node('forger', context=ctx)
-    commands = forger.create_publisher(MusclePressures, 'pressure_command', COMMAND_QOS)
     states, diags = [], {}
     forger.create_subscription(CoupleControllerState, 'controller_state', states.append, STATE_QOS)
 
@@ -99,10 +121,14 @@ def test_hostile_inputs_at_scale_leave_the_simulated_loop_safe(ctx, tmp_path):
     executor.add_node(plant)
     executor.add_node(forger)
 
+    # Every set of other pressure_command publishers sim_plant has seen.
+    intruders = set()
+
     def spin_until(predicate, timeout_s):
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.002)
+            intruders.add(plant.commanders.others)
             if predicate():
                 return True
         return False
@@ -196,19 +222,32 @@ def test_hostile_inputs_at_scale_leave_the_simulated_loop_safe(ctx, tmp_path):
             paced = sent[topic] - in_bursts.get(topic, 0)
             assert share * paced <= counted <= sent[topic], (topic, paced, counted, last)
         assert last.last_input_rejection.startswith(('joint_states: ', 'gait_reference: '))
-        # The guard dropped exactly what it had to of what reached it (all paced
-        # non-finite commands at least).  The forgeries may load the machine enough to
-        # cost tracking, but the controller refused them and kept commanding.
-        # A controller command refused for its stamp (late after a stall past the
-        # watchdog, docs/safety.md) is not a forgery: counted apart, and only with a trip.
-        late = plant.guard.stale
-        assert late == 0 or plant.guard.watchdog_trips > 0, late
-        assert plant.guard.dropped - late == received['must_drop'], (
-            plant.guard.estop_reason,
-            plant.guard.last_problem,
-        )
+        # Nothing that had to be dropped was taken, and nearly every paced non-finite
+        # command reached the plant to be refused.
+        assert received['must_drop'] > 0 and received['not_dropped'] == 0, received
         paced = sent['dropped'] - in_bursts.get('dropped', 0)
         assert 0.99 * paced <= received['nonfinite'] <= sent['dropped'], (paced, received)
+        # One commander: from the forger's first command to its last, not one command
+        # was taken (the controller's neither: messages carry no publisher id), and
+        # /diagnostics named the forger.
+        forged = [t for t, nonfinite, _ in arrivals if nonfinite]
+        during = [taken for t, _, taken in arrivals if forged[0] <= t <= forged[-1]]
+        assert len(during) > received['nonfinite'] and not any(during), sum(during)
+        assert any('/forger' in others for others in intruders), intruders
+        # Once it has gone the controller drives again, from the leg that hung on the
+        # command-loss ramp through the attack, unless that swing latched an e-stop at
+        # a soft limit (the controller cannot tell its commands were refused).  A
+        # controller command refused for its stamp (late after a stall past the
+        # watchdog, docs/safety.md) is counted apart, and only with a trip.
+        accepted = plant.guard.accepted
+        assert spin_until(
+            lambda: plant.guard.accepted > accepted + 20 or plant.guard.estop_reason, 5.0
+        ), (plant.commanders.others, plant.guard.last_problem)
+        assert not plant.commanders.others, plant.commanders.others
+        estop = plant.guard.estop_reason
+        assert estop is None or 'outside soft limits' in estop, estop
+        late = plant.guard.stale
+        assert late == 0 or plant.guard.watchdog_trips > 0, late
         assert last.commanding, last.status
         estop_during_attack = plant.guard.estop_reason
         # 2. Invalid parameter changes, 1,000 per node, each one refused and counted.
@@ -234,15 +273,39 @@ def test_hostile_inputs_at_scale_leave_the_simulated_loop_safe(ctx, tmp_path):
             ),
             5.0,
         ), diags.get(name)
-        # 3. Forged well-formed commands (full-scale flips, out of range values) mixed
-        # with the controller's: the guard clamps and slews them; an e-stop is allowed.
+        # 3. Forged well-formed commands (full-scale flips, out of range values) beside
+        # the controller's: refused, every one, while the forger is on the topic.  First
+        # the plant takes the controller's commands (an e-stop of step 1 reset).
+        if plant.guard.estop_reason is not None:
+            reset = forger.create_client(Trigger, 'sim_plant/reset_estop')
+            assert spin_until(reset.service_is_ready, 10.0)
+            future = reset.call_async(Trigger.Request())
+            assert spin_until(future.done, 5.0) and future.result().success, future.result()
+        accepted = plant.guard.accepted
+        assert spin_until(lambda: plant.guard.accepted > accepted + 20, 5.0)
+        commands = forger.create_publisher(MusclePressures, 'pressure_command', COMMAND_QOS)
+        assert spin_until(lambda: plant.commanders.others, 5.0)
+        first = len(arrivals)
+        n_forged = 0
         for _ in range(2000):
             msg, kind = pressure_command(rng, now_s(), safety)
             if kind in ('dropped', 'malformed'):
                 continue
             commands.publish(msg)
+            n_forged += 1
             executor.spin_once(timeout_sec=0.0005)
         spin_for(0.5)
+        # What reached the plant (the subscription keeps the newest 10 when the plant's
+        # loop falls behind the forger) was refused, every command of it.
+        taken = sum(ok for _, _, ok in arrivals[first:])
+        assert len(arrivals) - first > 0.5 * n_forged and taken == 0, (n_forged, taken)
+        forger.destroy_publisher(commands)
+        accepted = plant.guard.accepted
+        assert spin_until(
+            lambda: plant.guard.accepted > accepted + 20 or plant.guard.estop_reason, 5.0
+        )
+        estop = plant.guard.estop_reason
+        assert estop is None or 'outside soft limits' in estop, estop
         assert not graph.dead(), {n: graph.log_tail(n) for n in graph.dead()}
         # Every node still runs its loop: fresh controller_state and diagnostics.
         n_states, t_check = len(states), time.monotonic()

@@ -24,6 +24,7 @@ from rclpy.qos import (
 )
 from rclpy.signals import SignalHandlerOptions
 
+from airgait_common.commanders import Publisher
 from airgait_common.realtime import apply_realtime, release_realtime, settings_from
 from airgait_common.safety import SampleTime
 
@@ -406,6 +407,17 @@ def publish_diagnostic(node, publisher, status):
     msg.header.stamp = node.get_clock().now().to_msg()
     msg.status = [status]
     publisher.publish(msg)
+
+
+def topic_publishers(node, topic: str) -> list[Publisher]:
+    """``(node name, endpoint gid)`` of every publisher of ``topic`` now, as the graph has it.
+
+    What :class:`~airgait_common.commanders.Commanders` takes, in hw_bridge and sim_plant.
+    """
+    return [
+        (f'{i.node_namespace.rstrip("/")}/{i.node_name}', bytes(i.endpoint_gid))
+        for i in node.get_publishers_info_by_topic(topic)
+    ]
 
 
 def sample_time(stamp, ros_now_ns: int, steady_now_s: float) -> SampleTime:

@@ -10,8 +10,9 @@ cycle by cycle, what reaches the regulators:
   volts); while the bridge is not active only the vent is written;
 * the device's own watchdog expiring and any device error latch the emergency stop; after
   a device error nothing is written until :meth:`BridgeCore.reset_estop` reopens it;
-* :class:`Commanders` keeps the one-commander rule: the sole publisher of the pressure
-  command claims the regulators, and while any other publishes every command is refused;
+* :class:`~airgait_common.commanders.Commanders` keeps the one-commander rule: the sole
+  publisher of the pressure command claims the regulators, and while any other publishes
+  every command is refused;
 * :meth:`BridgeCore.diagnostics` gives the bridge's status as plain keys and values.
 
 Time enters as ``now_s`` (monotonic seconds), so a test drives the core with a fake device
@@ -25,9 +26,10 @@ import math
 import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import NamedTuple, Protocol
+from typing import NamedTuple
 
 from airgait_common.calibration import Calibration
+from airgait_common.commanders import Commanders, Log
 from airgait_common.errors import ConfigError
 from airgait_common.safety import CommandGuard, SampleTime, SensorInterlock
 from airgait_common.safety_config import SafetyConfig
@@ -43,8 +45,6 @@ SLOW_LOOP_FRACTION = 0.9
 RATE_WINDOW_S = 0.2
 COUNTERS = ('cycles', 'missed_samples', 'unconfirmed_writes', 'overruns')
 
-Publisher = tuple[str, bytes]  # (node name, endpoint gid) of a pressure_command publisher
-
 
 class OpenDevice(NamedTuple):
     """An open device with the calibration and sensor interlock it was opened with."""
@@ -52,19 +52,6 @@ class OpenDevice(NamedTuple):
     device: Device
     calibration: Calibration
     sensors: SensorInterlock
-
-
-class Log(Protocol):
-    """Where the core's messages go (an rclpy logger fits)."""
-
-    def info(self, message: str) -> object:
-        """Report a state change."""
-
-    def warning(self, message: str) -> object:
-        """Report something an operator should notice."""
-
-    def error(self, message: str) -> object:
-        """Report a fault (an e-stop, a device failure, a vent not confirmed)."""
 
 
 class Level(enum.IntEnum):
@@ -121,60 +108,6 @@ def format_values(values: Sequence[float] | None) -> str:
     if values is None:
         return ''
     return ' '.join(f'{v:.6g}' if math.isfinite(v) else str(v) for v in values)
-
-
-class Commanders:
-    """The one-commander rule over the publishers of the pressure command.
-
-    The publisher that is alone on the topic claims it; while any other publishes, every
-    command is refused (messages carry no publisher id, so each of them is suspect).
-
-    Parameters
-    ----------
-    log : Log
-        Where claims, departures and intruders are reported.
-
-    Attributes
-    ----------
-    commander : tuple of (str, bytes) or None
-        ``(node name, endpoint gid)`` of the claimed publisher.
-    others : tuple of str
-        Names of the other publishers now on the topic, sorted.
-    """
-
-    def __init__(self, log: Log):
-        self._log = log
-        self.commander: Publisher | None = None
-        self.others: tuple[str, ...] = ()
-
-    @property
-    def name(self) -> str:
-        """The commander's node name, '' if none is claimed."""
-        return self.commander[0] if self.commander else ''
-
-    def update(self, publishers: Sequence[Publisher]) -> None:
-        """Take the publishers now on the topic: claim the sole one, note the others."""
-        claimed = self.commander
-        if claimed is not None and claimed not in publishers:
-            self._log.warning(
-                f'commander {claimed[0]} left pressure_command; the '
-                'next sole publisher may claim it'
-            )
-            claimed = self.commander = None
-        if claimed is None and len(publishers) == 1:
-            claimed = self.commander = publishers[0]
-            self._log.info(f'commander: {claimed[0]} (the only publisher of pressure_command)')
-        others = tuple(sorted(name for name, gid in publishers if (name, gid) != claimed))
-        if others != self.others:
-            if others:
-                self._log.error(
-                    f'pressure_command has other publishers ({", ".join(others)}) besides '
-                    f'the commander {claimed[0] if claimed else "(none yet)"}: every command '
-                    'is refused until only one publisher remains'
-                )
-            elif self.others:
-                self._log.warning('pressure_command has one publisher again: commands accepted')
-            self.others = others
 
 
 class BridgeCore:
@@ -469,12 +402,9 @@ class BridgeCore:
         state : str
             Lifecycle state, named when the bridge is not active.
         """
-        problem = None
         # A second publisher makes every message suspect: refuse all of them and let the
-        # guard hold, then ramp to safe.  The count catches a publisher the periodic
-        # check of the graph has not seen yet.
-        if self.commanders.others or n_publishers > 1:
-            problem = f'pressure_command has {n_publishers} publishers: one commander only'
+        # guard hold, then ramp to safe.
+        problem = self.commanders.refusal(n_publishers)
         with self.lock:
             if problem is not None:
                 return self.guard.reject(problem)

@@ -24,6 +24,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from airgait_common.calibration import Calibration
+from airgait_common.commanders import COMMANDER_CHECK_S
 from airgait_common.config_files import resolve_config
 from airgait_common.conventions import JOINTS
 from airgait_common.errors import ConfigError
@@ -36,6 +37,7 @@ from airgait_common.node_helpers import (
     publish_diagnostic,
     run_node,
     sample_time,
+    topic_publishers,
 )
 from airgait_common.param_spec import spec_of
 from airgait_common.safety_config import load_safety_config
@@ -49,8 +51,6 @@ SUCCESS = TransitionCallbackReturn.SUCCESS
 FAILURE = TransitionCallbackReturn.FAILURE
 ERROR = TransitionCallbackReturn.ERROR
 IO_SWITCH_INTERVAL_S = 0.0005
-# How often the publishers of pressure_command are looked up, s.
-COMMANDER_CHECK_S = 0.05
 # How long a finalized bridge keeps spinning before its process exits, s.
 FINALIZED_LINGER_S = 0.5
 _LEVELS = {
@@ -402,16 +402,9 @@ class HwBridgeNode(LifecycleNode):
 
     # -- commands and services -------------------------------------------------------------
 
-    def _command_publishers(self):
-        """``(node name, endpoint gid)`` of every publisher of ``pressure_command`` now."""
-        infos = self.get_publishers_info_by_topic(self._cmd_sub.topic_name)
-        return [
-            (f'{i.node_namespace.rstrip("/")}/{i.node_name}', bytes(i.endpoint_gid)) for i in infos
-        ]
-
     def _check_commanders(self):
         """Claim the sole publisher; refuse everything while a second one publishes."""
-        self.core.commanders.update(self._command_publishers())
+        self.core.commanders.update(topic_publishers(self, self._cmd_sub.topic_name))
 
     def _on_command(self, msg):
         now = self._now()

@@ -4,7 +4,10 @@
 regulators vent at the next plant step, commands are dropped), ``~/reset_estop`` clears
 it once the leg is within the soft limits; ``/diagnostics`` carries the e-stop and
 watchdog state with hw_bridge's keys, at ``diagnostics_rate_hz`` and at once when the
-regulators vent on an e-stop.
+regulators vent on an e-stop.  hw_bridge's one-commander rule holds here too: while a
+second node publishes ``pressure_command`` every command is refused (two demos on one
+domain, a ``ros2 topic pub`` beside the controller) and the guard holds, then ramps to
+safe.
 """
 
 import math
@@ -18,6 +21,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from airgait_common.calibration import Calibration
+from airgait_common.commanders import COMMANDER_CHECK_S, Commanders
 from airgait_common.config_files import read_yaml, resolve_config
 from airgait_common.errors import ConfigError
 from airgait_common.node_helpers import (
@@ -29,6 +33,7 @@ from airgait_common.node_helpers import (
     publish_diagnostic,
     run_node,
     sample_time,
+    topic_publishers,
 )
 from airgait_common.param_spec import spec_of
 from airgait_common.safety_config import load_safety_config, simulated_safety_layer
@@ -80,9 +85,10 @@ class SimPlantNode(Node):
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._pub = self.create_publisher(JointState, 'joint_states', SENSOR_QOS)
         self._true_pub = self.create_publisher(JointState, 'sim/true_joint_states', SENSOR_QOS)
-        self.create_subscription(
+        self._cmd_sub = self.create_subscription(
             MusclePressures, 'pressure_command', self._on_command, COMMAND_QOS
         )
+        self.commanders = Commanders(self.get_logger())
         if subject is not None:
             # The subject's effort follows the gait phase and the treadmill's belt the
             # gait speed, both of the reference (the belt speed an operator sets to it).
@@ -109,6 +115,7 @@ class SimPlantNode(Node):
         self._failed = False
         self._timer = self.create_timer(1.0 / rate, self._tick, clock=self._steady)
         self.create_timer(1.0 / diag_rate, self.publish_diagnostics, clock=self._steady)
+        self.create_timer(COMMANDER_CHECK_S, self._check_commanders, clock=self._steady)
         who = f', subject {v["subject"]}' if subject is not None else ''
         self.get_logger().info(
             f'simulated leg{who}, dt {self.plant.dt * 1e3:g} ms, '
@@ -125,10 +132,18 @@ class SimPlantNode(Node):
             return
         self.plant.subject.set_gait(self.plant.t, msg.phase, msg.period_s)
 
+    def _check_commanders(self):
+        """Claim the sole publisher; refuse everything while a second one publishes."""
+        self.commanders.update(topic_publishers(self, self._cmd_sub.topic_name))
+
     def _on_command(self, msg):
         now = self._now()
-        sample = sample_time(msg.header.stamp, self._ros_now_ns(), now)
-        problem = self.safety.offer(msg.pressure_pa, now, sample)
+        refusal = self.commanders.refusal(self.count_publishers(self._cmd_sub.topic_name))
+        if refusal:
+            problem = self.guard.reject(refusal)
+        else:
+            sample = sample_time(msg.header.stamp, self._ros_now_ns(), now)
+            problem = self.safety.offer(msg.pressure_pa, now, sample)
         if problem:
             self.get_logger().warning(f'command dropped: {problem}', throttle_duration_sec=1.0)
 
@@ -224,12 +239,19 @@ class SimPlantNode(Node):
         status = DiagnosticStatus()
         status.name = f'{self.get_fully_qualified_name()}: simulated leg'
         status.hardware_id = 'simulation'
+        others = self.commanders.others
         if self._failed:
             status.level, status.message = DiagnosticStatus.ERROR, 'plant diverged, stopped'
         elif estop is not None:
             status.level, status.message = (
                 DiagnosticStatus.ERROR,
                 (f'EMERGENCY STOP latched: {estop}; vented until ~/reset_estop'),
+            )
+        elif others:
+            status.level, status.message = (
+                DiagnosticStatus.ERROR,
+                f'refusing commands: pressure_command has other publishers '
+                f'({", ".join(others)}); commander {self.commanders.name or "(none)"}',
             )
         elif g.vented:
             status.level, status.message = (
@@ -261,6 +283,8 @@ class SimPlantNode(Node):
             'joint_states_published': self.joint_states_published,
             'commands_accepted': g.accepted,
             'commands_dropped': g.dropped,
+            'commander': self.commanders.name,
+            'other_publishers': ', '.join(others),
             'commands_clamped': g.clamped,
             'commands_stale': g.stale,
             'last_drop_reason': g.last_problem or '',

@@ -1,0 +1,1 @@
+../../../../tests/nodes/test_sim_commander.py
