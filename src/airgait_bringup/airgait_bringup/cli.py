@@ -261,6 +261,7 @@ def main(argv=None):
         if hasattr(stream, 'reconfigure'):
             stream.reconfigure(line_buffering=True)
     args = build_parser().parse_args(argv)
+    from airgait_bringup.domain import DomainBusyError
     from airgait_bringup.results import ToolError
     from airgait_common.errors import ConfigError
 
@@ -269,7 +270,7 @@ def main(argv=None):
     except KeyboardInterrupt:
         print(f'\nairgait {args.command}: interrupted; every node was stopped')
         return 130
-    except (ToolError, ConfigError, FileNotFoundError) as exc:
+    except (ToolError, ConfigError, FileNotFoundError, DomainBusyError) as exc:
         print(f'airgait {args.command}: failed: {exc}')
         return 1
 

@@ -7,12 +7,19 @@ domain ids 0-101 as safe on Linux (higher ids collide with the ephemeral port ra
 ``fcntl.flock`` on ``<lock_dir>/airgait-ros-domain-<id>.lock`` for as long as it lives;
 the kernel drops the lock when the process ends, however it ends, so a crashed run never
 leaves an id taken.
+
+A graph the tools start (:func:`claim_graph_domain`) runs on the shell's ``ROS_DOMAIN_ID``
+(0 without one), where the user's ``ros2 topic echo`` looks, and holds the same lock: a
+second graph on that domain (two demos in two terminals would drive one simulated leg
+from two controllers) is refused before any node starts.
 """
 
 import fcntl
 import os
 import tempfile
 from typing import NamedTuple
+
+from airgait_common.errors import ConfigError
 
 FIRST_ID = 1
 LAST_ID = 101
@@ -106,3 +113,49 @@ def claim_domain_id(environ=None, lock_dir: str | None = None) -> DomainClaim:
         if handle is not None:
             return DomainClaim(domain_id, handle, False)
     raise DomainBusyError(f'every ROS domain id {FIRST_ID}-{LAST_ID} is held by another run')
+
+
+def _ancestors() -> list[int]:
+    """Pids of this process's ancestors, parent first (Linux ``/proc``; none elsewhere)."""
+    pids, pid = [], os.getppid()
+    while pid > 1 and pid not in pids:
+        pids.append(pid)
+        try:
+            with open(f'/proc/{pid}/stat', encoding='ascii', errors='replace') as handle:
+                pid = int(handle.read().rsplit(')', 1)[1].split()[1])
+        except (OSError, ValueError, IndexError):
+            break
+    return pids
+
+
+def claim_graph_domain(environ=None, lock_dir: str | None = None) -> DomainClaim:
+    """Claim the domain a graph started from this process runs on.
+
+    That is ``ROS_DOMAIN_ID`` of ``environ`` (the graph's environment), or ROS's default 0
+    without one.  A run that holds it already and is this process or one of its
+    ancestors (a test run, a bench that started this tool) shares it: the claim then has
+    no handle of its own.
+
+    Raises
+    ------
+    DomainBusyError
+        Another run holds the domain (another graph is running on it).
+    ConfigError
+        ``ROS_DOMAIN_ID`` is not an integer in 0-232.
+    """
+    environ = os.environ if environ is None else environ
+    lock_dir = lock_dir or tempfile.gettempdir()
+    wanted = environ.get('ROS_DOMAIN_ID', '').strip() or '0'
+    try:
+        return claim_domain_id({'ROS_DOMAIN_ID': wanted}, lock_dir)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    except DomainBusyError:
+        domain_id = int(wanted)
+        pid = holder(domain_id, lock_dir)
+        if pid.isdigit() and int(pid) in _ancestors():
+            return DomainClaim(domain_id, None, True)
+        raise DomainBusyError(
+            f'ROS_DOMAIN_ID={domain_id} is in use by another AIRGAIT graph (pid {pid or "?"}):'
+            ' stop it, or give this one a free domain (ROS_DOMAIN_ID=1 to 101)'
+        ) from None

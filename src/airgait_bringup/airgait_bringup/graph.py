@@ -14,6 +14,8 @@ import subprocess
 import threading
 import time
 
+from airgait_bringup.domain import claim_graph_domain
+
 _PR_SET_PDEATHSIG = 1
 
 
@@ -76,11 +78,21 @@ class NodeGraph:
         self.prefix = list(prefix)
         self.procs = {}
         self._logs = {}
+        self.domain = None
 
     def start(self):
-        """Start every node; raise FileNotFoundError if an executable is missing."""
-        os.makedirs(self.log_dir, exist_ok=True)
+        """Start every node on the environment's ROS domain, claimed for it.
+
+        Raises
+        ------
+        FileNotFoundError
+            An executable is missing.
+        airgait_bringup.domain.DomainBusyError
+            Another graph runs on that domain (nothing is started).
+        """
         commands = [(spec.name, self.prefix + spec.command()) for spec in self.specs]
+        self.domain = claim_graph_domain(self.env)
+        os.makedirs(self.log_dir, exist_ok=True)
         for name, argv in commands:
             log = open(os.path.join(self.log_dir, f'{name}.log'), 'wb')  # noqa: SIM115
             self._logs[name] = log
