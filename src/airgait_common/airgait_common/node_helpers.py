@@ -1,5 +1,6 @@
 """What every AIRGAIT node shares: parameter declaration, QoS per stream, the run loop."""
 
+import faulthandler
 import signal
 import sys
 import threading
@@ -46,6 +47,8 @@ STATE_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
+# Longest the middleware's teardown of a node may take before the process ends anyway, s.
+TEARDOWN_TIMEOUT_S = 5.0
 _FLOAT = ParameterType.PARAMETER_DOUBLE
 # Values of a node's read-only ``executor`` parameter (see run_node).
 EXECUTORS = ('single_threaded', 'events')
@@ -358,10 +361,15 @@ def run_node(
                 # What must still happen at the node's priority (hw_bridge: vent, close).
                 before_teardown()
         released = release_realtime()
+        # The middleware's teardown has hung here once in some hundred stops (a node
+        # left running until SIGKILL): past the bound, every thread's stack goes to the
+        # log and the process ends with status 1 rather than lingering.
+        faulthandler.dump_traceback_later(TEARDOWN_TIMEOUT_S, exit=True)
         if node is not None:
             node.get_logger().info(f'teardown: {released}')
             node.destroy_node()
         rclpy.try_shutdown()
+        faulthandler.cancel_dump_traceback_later()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     return status
