@@ -417,6 +417,30 @@ def publish_diagnostic(node, publisher, status):
     publisher.publish(msg)
 
 
+class StallTrace:
+    """Every thread's Python stack in the node's log when its loop stops stepping.
+
+    :meth:`step` is called at every step of the loop; a step that does not come within
+    ``after_s`` of the last one makes faulthandler's watchdog (a C thread, so it writes
+    while the stalled thread holds the GIL) write the stack of every thread to stderr,
+    the node's log: where the loop was held, for the stalls that stop a node alone while
+    the rest of the graph runs.  ``after_s`` 0 turns it off.  One per process
+    (faulthandler has one watchdog).
+    """
+
+    def __init__(self, after_s: float):
+        self.after_s = float(after_s)
+
+    def step(self) -> None:
+        """The loop stepped: re-arm the watchdog."""
+        if self.after_s > 0.0:
+            faulthandler.dump_traceback_later(self.after_s)
+
+    def stop(self) -> None:
+        """Disarm (the node is going away)."""
+        faulthandler.cancel_dump_traceback_later()
+
+
 def topic_publishers(node, topic: str) -> list[Publisher]:
     """``(node name, endpoint gid)`` of every publisher of ``topic`` now, as the graph has it.
 

@@ -35,6 +35,13 @@ couple_controller:
     default_value: ""
     description: "CPU ids the process runs on, e.g. '1' or '0,1' (empty = any)"
     read_only: true
+  stall_trace_s:
+    type: double
+    default_value: 0.2
+    description: "A control step that does not come within this long of the last writes every thread's Python stack to the log: where the loop was held (0 = off)"
+    unit: s
+    bounds: [0.0, 10.0]
+    read_only: true
   trigger:
     type: string
     default_value: timer

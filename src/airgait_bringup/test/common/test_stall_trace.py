@@ -1,0 +1,1 @@
+../../../../tests/common/test_stall_trace.py
