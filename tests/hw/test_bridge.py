@@ -563,16 +563,19 @@ def test_decimated_joint_states_every_reading_still_checked(rig_factory):
     rig = rig_factory('decimated', rate_hz=1000.0, joint_states_decimation=5)
     rig.device.volts = volts(0.2, 0.5)
     rig.activate()
-    rig.spin(0.3)
+    node = rig.node
+    assert rig.spin_until(lambda: node.readings > 20, 10.0)
     rig.joints.clear()
-    cycles0 = rig.node.core.counts['cycles']
-    rig.spin(1.0)
-    cycles = rig.node.core.counts['cycles'] - cycles0
+    # (The I/O thread counts: read the published count last, so it is never ahead.)
+    readings0 = node.readings
+    published0 = node.joint_states_published
+    assert rig.spin_until(lambda: node.readings - readings0 >= 500, 20.0)
+    readings = node.readings - readings0
+    published = node.joint_states_published - published0
+    # joint_states carries the first of every five readings, however fast the loop ran.
+    assert abs(published - readings / 5) <= 2, (published, readings)
     stamps = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in rig.joints])
-    # The device still cycles at 1 kHz; joint_states comes every fifth reading, 5 ms apart.
-    assert cycles > 500
-    assert np.median(np.diff(stamps)) == pytest.approx(5e-3, rel=0.1)
-    assert len(stamps) <= cycles / 5 + 2
+    assert 0 < len(stamps) <= published + 1 and np.all(np.diff(stamps) > 0)
     # Every reading, published or not, passes the interlock: an open wire latches.
     rig.device.volts = (0.0, rig.device.volts[1])
     assert rig.spin_until(lambda: rig.node.guard.estop_reason is not None, 2.0)

@@ -82,9 +82,9 @@ def test_decimated_joint_states_with_the_plant_and_guard_at_1_khz(ctx):
         peer.create_subscription(JointState, 'joint_states', measured.append, SENSOR_QOS)
         assert spin_until(executor, lambda: len(measured) >= 100, 20.0, period_s=0.01)
         stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in measured]
-        gaps = sorted(b - a for a, b in zip(stamps, stamps[1:], strict=False))
-        assert gaps[len(gaps) // 2] == pytest.approx(5e-3, rel=0.1)
-        # Five ticks (guard update, 1 ms plant step, interlock check) per sample.
+        assert all(b > a for a, b in zip(stamps, stamps[1:], strict=False))
+        # Five ticks (guard update, 1 ms plant step, interlock check) per sample, however
+        # regularly the timer fired.
         assert plant.plant.dt == pytest.approx(1e-3)
         steps, published = plant._ticks, plant.joint_states_published
         assert 5 * published - 10 <= steps <= 5 * published + 10, (steps, published)

@@ -150,7 +150,9 @@ class HwBridgeNode(LifecycleNode):
         self.allow_nominal_calibration = v['allow_nominal_calibration']
         self.diagnostics_rate_hz = v['diagnostics_rate_hz']
         self.joint_states_decimation = v['joint_states_decimation']
-        self._readings = 0
+        # Readings checked and joint_states published so far (the I/O thread counts).
+        self.readings = 0
+        self.joint_states_published = 0
         # The one safety configuration; the ADC rails come with the calibration.
         try:
             self.safety = load_safety_config(safety_path)
@@ -390,8 +392,8 @@ class HwBridgeNode(LifecycleNode):
         return self.get_clock().now().nanoseconds
 
     def _publish_angles(self, angles):
-        self._readings += 1
-        if (self._readings - 1) % self.joint_states_decimation:
+        self.readings += 1
+        if (self.readings - 1) % self.joint_states_decimation:
             return  # every reading was checked; joint_states at the rate the control needs
         msg = JointState()
         ns = self._ros_now_ns()
@@ -399,6 +401,7 @@ class HwBridgeNode(LifecycleNode):
         msg.name = list(JOINTS)
         msg.position = [float(a) for a in angles]
         self._pub.publish(msg)
+        self.joint_states_published += 1
 
     # -- commands and services -------------------------------------------------------------
 
