@@ -13,6 +13,7 @@ import yaml
 from conftest import REPO_ROOT
 
 from airgait_common.calibration import Calibration
+from airgait_common.commanders import Commanders
 from airgait_common.conventions import MUSCLES
 from airgait_common.safety import SampleTime
 from airgait_common.safety_config import load_safety_config
@@ -324,6 +325,23 @@ def test_a_second_publisher_refuses_every_command():
     assert 'one commander only' in rig.core.command(WITHIN, 0.0, SampleTime(0.0, 0.0), 1, 'active')
     rig.core.commanders.update([('/ctl', b'1')])
     assert rig.core.command(WITHIN, 0.0, SampleTime(0.0, 0.0), 1, 'active') is None
+
+
+def test_the_commander_is_its_endpoint_whose_node_name_may_come_later():
+    log = Log()
+    commanders = Commanders(log)
+    unknown = '_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_'
+    commanders.update([(unknown, b'1')])
+    assert commanders.commander == (unknown, b'1')
+    # The graph learns the node's name: the same endpoint, not a departure and a newcomer.
+    commanders.update([('/couple_controller', b'1')])
+    assert commanders.commander == ('/couple_controller', b'1')
+    assert commanders.others == () and not any('left' in m for _, m in log.lines)
+    # Another endpoint of the same name is another publisher.
+    commanders.update([('/couple_controller', b'1'), ('/couple_controller', b'2')])
+    assert commanders.others == ('/couple_controller',) and commanders.refusal(2)
+    commanders.update([])
+    assert commanders.commander is None and any('left' in m for _, m in log.lines)
 
 
 def test_without_an_open_device_every_use_is_a_clear_device_error():

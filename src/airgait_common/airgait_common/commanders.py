@@ -63,18 +63,28 @@ class Commanders:
         return self.commander[0] if self.commander else ''
 
     def update(self, publishers: Sequence[Publisher]) -> None:
-        """Take the publishers now on the topic: claim the sole one, note the others."""
+        """Take the publishers now on the topic: claim the sole one, note the others.
+
+        A publisher is its endpoint gid: the graph can list an endpoint before it knows
+        the node that owns it (``_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_``), and the
+        claim then only takes the name when it arrives.
+        """
         claimed = self.commander
-        if claimed is not None and claimed not in publishers:
-            self._log.warning(
-                f'commander {claimed[0]} left pressure_command; the '
-                'next sole publisher may claim it'
-            )
-            claimed = self.commander = None
+        if claimed is not None:
+            now = next((p for p in publishers if p[1] == claimed[1]), None)
+            if now is None:
+                self._log.warning(
+                    f'commander {claimed[0]} left pressure_command; the '
+                    'next sole publisher may claim it'
+                )
+            elif now[0] != claimed[0]:
+                self._log.info(f'commander: {now[0]} (was listed as {claimed[0]})')
+            claimed = self.commander = now
         if claimed is None and len(publishers) == 1:
             claimed = self.commander = publishers[0]
             self._log.info(f'commander: {claimed[0]} (the only publisher of pressure_command)')
-        others = tuple(sorted(name for name, gid in publishers if (name, gid) != claimed))
+        gid = claimed[1] if claimed else None
+        others = tuple(sorted(name for name, g in publishers if g != gid))
         if others != self.others:
             if others:
                 self._log.error(
