@@ -566,16 +566,23 @@ def test_decimated_joint_states_every_reading_still_checked(rig_factory):
     node = rig.node
     assert rig.spin_until(lambda: node.readings > 20, 10.0)
     rig.joints.clear()
-    # (The I/O thread counts: read the published count last, so it is never ahead.)
+    # The I/O thread counts and stamps: a window of the ROS clock around the counts.
+    t0_s = node.get_clock().now().nanoseconds * 1e-9
     readings0 = node.readings
     published0 = node.joint_states_published
     assert rig.spin_until(lambda: node.readings - readings0 >= 500, 20.0)
     readings = node.readings - readings0
     published = node.joint_states_published - published0
+    t1_s = node.get_clock().now().nanoseconds * 1e-9
     # joint_states carries the first of every five readings, however fast the loop ran.
     assert abs(published - readings / 5) <= 2, (published, readings)
+    rig.spin(0.2)  # what was in flight at t1
     stamps = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in rig.joints])
-    assert 0 < len(stamps) <= published + 1 and np.all(np.diff(stamps) > 0)
+    inside = stamps[(stamps >= t0_s) & (stamps <= t1_s)]
+    assert 0 < len(inside) <= published + 2 and np.all(np.diff(stamps) > 0), (
+        len(inside),
+        published,
+    )
     # Every reading, published or not, passes the interlock: an open wire latches.
     rig.device.volts = (0.0, rig.device.volts[1])
     assert rig.spin_until(lambda: rig.node.guard.estop_reason is not None, 2.0)

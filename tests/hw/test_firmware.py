@@ -111,9 +111,16 @@ def test_the_firmware_watchdog_vents_all_outputs_on_time(watchdog_ms, trials):
         try:
             delays = []
             for trial in range(trials):
+                n_logged = len(daq.device_log)
                 kind, _, (status,) = raw.ask('W', trial, (1000, 2000, 3000, 4000, 5000, 10000))
                 assert kind == 'K'
-                t_w = daq.device_log[-1][0]
+                # This W's own entry: on a loaded machine the harness can log it after the
+                # reply, behind the previous trial's vent.
+                deadline = time.monotonic() + 5.0
+                while not [e for e in daq.device_log[n_logged:] if e[1] == 'W']:
+                    assert time.monotonic() < deadline, daq.device_log[n_logged:]
+                    time.sleep(0.001)
+                t_w = next(e for e in daq.device_log[n_logged:] if e[1] == 'W')[0]
                 time.sleep(watchdog_ms / 1000.0 + 0.05)
                 vents = [e for e in daq.device_log if e[0] >= t_w and e[1] == 'watchdog']
                 assert len(vents) == 1 and vents[0][2] == (0,) * 6, daq.log[-3:]
