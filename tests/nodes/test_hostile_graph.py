@@ -202,13 +202,18 @@ def test_hostile_inputs_at_scale_leave_the_simulated_loop_safe(ctx, tmp_path):
         spin_for(1.0)
         assert not graph.dead(), {n: graph.log_tail(n) for n in graph.dead()}
         last = states[-1]
+        # The commands that reached the plant from the forger's first to its last (the
+        # controller never sends a non-finite value: those are the forger's).
+        forged = [t for t, nonfinite, _ in arrivals if nonfinite]
+        during = [taken for t, _, taken in arrivals if forged[0] <= t <= forged[-1]]
         print(
             f'{total} hostile messages in {result["seconds"]:.1f} s; controller refused '
             f'{last.joint_states_rejected}/{sent["joint_states"]} joint_states, '
             f'{last.gait_reference_rejected}/{sent["gait_reference"]} gait_reference; '
-            f'sim_plant dropped {plant.guard.dropped} of {received["nonfinite"]} '
-            f'non-finite commands received ({sent["dropped"]} sent), '
-            f'{sent["malformed"]} undecodable never reached it; in bursts {in_bursts}'
+            f'sim_plant took {sum(during)} of the {len(during)} commands received while '
+            f'the forger published ({received["nonfinite"]} non-finite of '
+            f"{sent['dropped']} sent, the rest the controller's), {sent['malformed']} "
+            f'undecodable never reached it; in bursts {in_bursts}'
         )
         # Every sample the controller received was refused and counted: no more than
         # were sent, and nearly every paced one.  A burst overflows the subscriptions'
@@ -230,8 +235,6 @@ def test_hostile_inputs_at_scale_leave_the_simulated_loop_safe(ctx, tmp_path):
         # One commander: from the forger's first command to its last, not one command
         # was taken (the controller's neither: messages carry no publisher id), and
         # /diagnostics named the forger.
-        forged = [t for t, nonfinite, _ in arrivals if nonfinite]
-        during = [taken for t, _, taken in arrivals if forged[0] <= t <= forged[-1]]
         assert len(during) > received['nonfinite'] and not any(during), sum(during)
         assert any('/forger' in others for others in intruders), intruders
         # Once it has gone the controller drives again, from the leg that hung on the
