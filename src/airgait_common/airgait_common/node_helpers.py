@@ -4,6 +4,7 @@ import faulthandler
 import signal
 import sys
 import threading
+import time
 
 import rclpy
 from rcl_interfaces.msg import (
@@ -420,25 +421,31 @@ def publish_diagnostic(node, publisher, status):
 class StallTrace:
     """Every thread's Python stack in the node's log when its loop stops stepping.
 
-    :meth:`step` is called at every step of the loop; a step that does not come within
-    ``after_s`` of the last one makes faulthandler's watchdog (a C thread, so it writes
-    while the stalled thread holds the GIL) write the stack of every thread to stderr,
-    the node's log: where the loop was held, for the stalls that stop a node alone while
-    the rest of the graph runs.  ``after_s`` 0 turns it off.  One per process
-    (faulthandler has one watchdog).
+    :meth:`step` is called at every step of the loop; when no step comes for
+    ``after_s`` (at least three quarters of it), faulthandler's watchdog (a C thread, so
+    it writes while the stalled thread holds the GIL) writes the stack of every thread to
+    stderr, the node's log: where the loop was held, for the stalls that stop a node alone
+    while the rest of the graph runs.  Re-arming costs about 60 µs (the watchdog thread is
+    made anew), so a step re-arms only once a quarter of ``after_s`` has passed since the
+    last.  ``after_s`` 0 turns it off.  One per process (faulthandler has one watchdog).
     """
 
     def __init__(self, after_s: float):
         self.after_s = float(after_s)
+        self._armed_s = None
 
     def step(self) -> None:
-        """The loop stepped: re-arm the watchdog."""
+        """The loop stepped: re-arm the watchdog if a quarter of its time has passed."""
         if self.after_s > 0.0:
-            faulthandler.dump_traceback_later(self.after_s)
+            now_s = time.monotonic()
+            if self._armed_s is None or now_s - self._armed_s >= 0.25 * self.after_s:
+                faulthandler.dump_traceback_later(self.after_s)
+                self._armed_s = now_s
 
     def stop(self) -> None:
         """Disarm (the node is going away)."""
         faulthandler.cancel_dump_traceback_later()
+        self._armed_s = None
 
 
 def topic_publishers(node, topic: str) -> list[Publisher]:

@@ -38,7 +38,7 @@ couple_controller:
   stall_trace_s:
     type: double
     default_value: 0.2
-    description: "A control step that does not come within this long of the last writes every thread's Python stack to the log: where the loop was held (0 = off)"
+    description: "No control step for this long (at least three quarters of it) writes every thread's Python stack to the log: where the loop was held (0 = off)"
     unit: s
     bounds: [0.0, 10.0]
     read_only: true
