@@ -110,6 +110,8 @@ class HwBridgeNode(LifecycleNode):
         self._cmd_sub = self.create_subscription(
             MusclePressures, 'pressure_command', self._on_command, COMMAND_QOS
         )
+        # Resolved once: it is looked up at every command (one commander).
+        self._cmd_topic = self._cmd_sub.topic_name
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_service(Trigger, '~/reset_estop', self._on_reset)
         self.create_service(Trigger, '~/estop', self._on_estop)
@@ -407,7 +409,7 @@ class HwBridgeNode(LifecycleNode):
 
     def _check_commanders(self):
         """Claim the sole publisher; refuse everything while a second one publishes."""
-        self.core.commanders.update(topic_publishers(self, self._cmd_sub.topic_name))
+        self.core.commanders.update(topic_publishers(self, self._cmd_topic))
 
     def _on_command(self, msg):
         now = self._now()
@@ -420,7 +422,7 @@ class HwBridgeNode(LifecycleNode):
             msg.pressure_pa,
             now,
             sample,
-            self.count_publishers(self._cmd_sub.topic_name),
+            self.count_publishers(self._cmd_topic),
             self._state,
         )
         if problem:

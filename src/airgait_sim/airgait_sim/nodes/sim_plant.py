@@ -88,6 +88,8 @@ class SimPlantNode(Node):
         self._cmd_sub = self.create_subscription(
             MusclePressures, 'pressure_command', self._on_command, COMMAND_QOS
         )
+        # Resolved once: it is looked up at every command (one commander).
+        self._cmd_topic = self._cmd_sub.topic_name
         self.commanders = Commanders(self.get_logger())
         if subject is not None:
             # The subject's effort follows the gait phase and the treadmill's belt the
@@ -134,11 +136,11 @@ class SimPlantNode(Node):
 
     def _check_commanders(self):
         """Claim the sole publisher; refuse everything while a second one publishes."""
-        self.commanders.update(topic_publishers(self, self._cmd_sub.topic_name))
+        self.commanders.update(topic_publishers(self, self._cmd_topic))
 
     def _on_command(self, msg):
         now = self._now()
-        refusal = self.commanders.refusal(self.count_publishers(self._cmd_sub.topic_name))
+        refusal = self.commanders.refusal(self.count_publishers(self._cmd_topic))
         if refusal:
             problem = self.guard.reject(refusal)
         else:
