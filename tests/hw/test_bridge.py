@@ -156,7 +156,8 @@ def test_shutdown_transition_ends_the_spin_loop_with_status_0(rig_factory):
     result = {}
     stop = threading.Event()
     thread = threading.Thread(
-        target=lambda: result.update(status=spin_bridge(rig.node, executor, stop)), daemon=True
+        target=lambda: result.update(status=spin_bridge(rig.node, executor, stop, lambda: None)),
+        daemon=True,
     )
     thread.start()
     try:
@@ -461,7 +462,7 @@ def test_bug_in_the_io_loop_vents_and_exits(rig_factory):
     assert 'ZeroDivisionError' in rig.node.fatal_error
     assert dev.written[-1] == VENT_V
     t0 = time.monotonic()
-    assert spin_bridge(rig.node, rig.executor, threading.Event()) == 1
+    assert spin_bridge(rig.node, rig.executor, threading.Event(), lambda: None) == 1
     assert time.monotonic() - t0 < 0.5
 
 

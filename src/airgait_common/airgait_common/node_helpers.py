@@ -50,6 +50,9 @@ STATE_QOS = QoSProfile(
 
 # Longest the middleware's teardown of a node may take before the process ends anyway, s.
 TEARDOWN_TIMEOUT_S = 5.0
+# Longest one spin_once of run_node's loop waits for work, s: how soon a stop is seen, and
+# why an idle node never trips its stall trace (whose shortest useful time is above it).
+SPIN_TIMEOUT_S = 0.05
 _FLOAT = ParameterType.PARAMETER_DOUBLE
 # Values of a node's read-only ``executor`` parameter (see run_node).
 EXECUTORS = ('single_threaded', 'events')
@@ -297,7 +300,9 @@ def run_node(
     middleware's teardown, so a middleware thread spinning at a real-time priority cannot
     keep the process from ending.  A node
     that cannot start (bad parameter, missing config) prints one line naming the
-    problem and exits with status 2.
+    problem and exits with status 2.  A node that declares ``stall_trace_s`` gets a
+    :class:`StallTrace` on its executor's loop: a callback that holds the thread that long
+    (or the thread kept off the CPU) writes every thread's stack to the node's log.
 
     Parameters
     ----------
@@ -310,8 +315,9 @@ def run_node(
     prepare : callable, optional
         ``prepare(node)`` once the node is built, before spinning (e.g. autostart).
     spin : callable, optional
-        ``spin(node, executor, stop) -> status`` replaces the default loop; it must
-        return when the ``stop`` event is set.
+        ``spin(node, executor, stop, stepped) -> status`` replaces the default loop; it
+        must return when the ``stop`` event is set, and call ``stepped()`` before each
+        ``spin_once`` (the stall trace).
 
     Returns
     -------
@@ -345,11 +351,24 @@ def run_node(
             node.get_logger().info(f'scheduling: {apply_realtime(settings_from(values))}')
         if prepare is not None:
             prepare(node)
-        if spin is not None:
-            status = spin(node, executor, stop)
-        else:
-            while not stop.is_set() and rclpy.ok():
-                executor.spin_once(timeout_sec=0.05)
+        trace = StallTrace(
+            node.get_parameter('stall_trace_s').value if node.has_parameter('stall_trace_s') else 0
+        )
+        if 0.0 < trace.after_s < 2.0 * SPIN_TIMEOUT_S:
+            raise StartupError(
+                node.get_name(),
+                f'stall_trace_s {trace.after_s:g} s: 0 (off) or at least '
+                f'{2.0 * SPIN_TIMEOUT_S:g} s (an idle executor steps every {SPIN_TIMEOUT_S:g} s)',
+            )
+        try:
+            if spin is not None:
+                status = spin(node, executor, stop, trace.step)
+            else:
+                while not stop.is_set() and rclpy.ok():
+                    trace.step()
+                    executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+        finally:
+            trace.stop()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except StartupError as exc:

@@ -30,7 +30,6 @@ from airgait_common.node_helpers import (
     STATE_QOS,
     ParameterChangeCount,
     ParameterSet,
-    StallTrace,
     guarded_setup,
     run_node,
 )
@@ -118,7 +117,6 @@ class CoupleControllerNode(Node):
             CoupleControllerState, 'controller_state', STATE_QOS
         )
         self._period = 1.0 / rate
-        self._stall_trace = StallTrace(v['stall_trace_s'])
         self._on_sample = trigger == 'joint_states'
         if self._on_sample:
             self._timer = self.create_timer(_WATCHDOG_PERIOD_S, self._watchdog, clock=self._steady)
@@ -271,15 +269,7 @@ class CoupleControllerNode(Node):
             bridged.append(f'joint_states predicted {joint_age_s * 1e3:.0f} ms')
         return ref, q, qd, ', '.join(bridged)
 
-    def destroy_node(self):
-        """Disarm the stall trace, then destroy the node."""
-        trace = getattr(self, '_stall_trace', None)
-        if trace is not None:
-            trace.stop()
-        return super().destroy_node()
-
     def _tick(self):
-        self._stall_trace.step()
         now_ns = self._last_tick_ns = self._steady.now().nanoseconds
         self._step += 1
         inputs = self._inputs(now_ns)

@@ -38,7 +38,7 @@ couple_controller:
   stall_trace_s:
     type: double
     default_value: 0.2
-    description: "No control step for this long (at least three quarters of it) writes every thread's Python stack to the log: where the loop was held (0 = off)"
+    description: "The executor's thread held this long (at least three quarters of it), in one callback or off the CPU, writes every thread's Python stack to the log: where the node was held (0 = off)"
     unit: s
     bounds: [0.0, 10.0]
     read_only: true

@@ -467,7 +467,7 @@ class HwBridgeNode(LifecycleNode):
         publish_diagnostic(self, self._diag_pub, self.diagnostic_status())
 
 
-def spin_bridge(node, executor, stop):
+def spin_bridge(node, executor, stop, stepped):
     """Spin until a stop is asked or the I/O loop failed; return the exit status.
 
     A stop is SIGINT/SIGTERM (``stop``), rclpy shutting down, or the lifecycle
@@ -476,6 +476,7 @@ def spin_bridge(node, executor, stop):
     """
     finalized_at = None
     while not stop.is_set() and rclpy.ok(context=executor.context) and node.fatal_error is None:
+        stepped()
         executor.spin_once(timeout_sec=0.02)
         if node.state == 'finalized':
             if finalized_at is None:

@@ -51,6 +51,13 @@ hw_bridge:
     default_value: ""
     description: "CPU ids the process runs on, e.g. '1' or '0,1' (empty = any)"
     read_only: true
+  stall_trace_s:
+    type: double
+    default_value: 0.2
+    description: "The executor's thread held this long (at least three quarters of it), in one callback or off the CPU, writes every thread's Python stack to the log: where the node was held (0 = off)"
+    unit: s
+    bounds: [0.0, 10.0]
+    read_only: true
   diagnostics_rate_hz:
     type: double
     default_value: 2.0
