@@ -39,9 +39,10 @@ bool[6] contraction_clipped
 # Per muscle: the command was held back at the bridge's slew limit (safety.yaml), so it
 # moved no faster than hw_bridge passes set-points.
 bool[6] slew_limited
-# Share of the PD correction applied this step, in [saturation_min_gain, 1]: below 1 while
-# the couple law lowers its feedback on the slew limit (couple_controller's saturation_*
-# parameters); 1 in the other modes and when nothing is commanded.
+# Share of the feedback correction applied this step, in [saturation_min_gain, 1]: below 1
+# while the couple law lowers its PD feedback, or a plan its LQR correction, on the slew
+# limit (couple_controller's saturation_* parameters); 1 in the other modes and when nothing
+# is commanded.
 float64 feedback_gain
 
 # Mode mpc: whether this step's command is the solved QP's; if not, why the couple law's

@@ -39,6 +39,17 @@ from airgait_common.errors import ConfigError, InputError
 
 from .couple_law import ControlOutput
 from .inputs import Measured, Reference
+from .saturation_gain import SaturationGain, slew_excess
+
+#: Saturation (steps' worth of the slew limit) at which the plan's LQR correction begins
+#: to lose gain (:mod:`.saturation_gain`; the couple law's ``saturation_threshold`` is 1).
+#: Harness, shared loop, 1 s plan, seed 1, the controller silent 335 ms (what a stall of
+#: its process does live) from each tenth of the cycle: with the gain fixed, a stall from
+#: phase 0.2 left the walk on a 7-9 / 21-35 deg orbit for good; with the gain at threshold
+#: 1, every walk was back on its steady figures the cycle after the stall's, but the steady
+#: walk tracked to 1.00 / 1.78 deg against 0.90 / 1.66; at 2, back the cycle after from
+#: every phase, and 0.90 / 1.57 deg steady; at 3, 0.94 / 1.62.
+PLAN_SATURATION_THRESHOLD = 2.0
 
 #: Components of the plan's state vector, in order (SI: rad, rad/s, Pa).
 STATE_LAYOUT = (
@@ -295,6 +306,7 @@ class PlanTracker:
             raise ConfigError('PlanTracker: reference_tolerance_rad must be > 0')
         self.reference_tolerance_rad = float(reference_tolerance_rad)
         self._alpha = -math.expm1(-plan.control_dt_s / plan.regulator_tau_s)
+        self.last_feedforward_pa = None
         self.reset()
 
     def reset(self, pressures_pa=0.0):
@@ -340,12 +352,13 @@ class PlanTracker:
             [q[0], q[1], qd[0], qd[1], *self._p, *(v for cmd in self._pending for v in cmd)]
         )
 
-    def command(self, phase, q, qd, lead_s=0.0):
+    def command(self, phase, q, qd, lead_s=0.0, gain=1.0):
         """Commands (Pa, six) at gait ``phase`` (cycles) for the measured state.
 
         ``lead_s`` (s, >= 0): the planned feed-forward is taken that far ahead of ``phase``
         (the feedback compares the state with the plan's at ``phase``, the measurement's
-        instant).
+        instant).  ``gain`` (in (0, 1]) scales the LQR correction (the saturation gain).
+        The planned feed-forward of this step stays in :attr:`last_feedforward_pa`.
 
         Returns
         -------
@@ -357,9 +370,11 @@ class PlanTracker:
         InputError
             If an input is not finite.
         """
-        values = (phase, *q, *qd, lead_s)
-        if not all(map(math.isfinite, values)) or lead_s < 0.0:
-            raise InputError(f'non-finite plan input or negative lead: {values}')
+        values = (phase, *q, *qd, lead_s, gain)
+        if not all(map(math.isfinite, values)) or lead_s < 0.0 or not 0.0 < gain <= 1.0:
+            raise InputError(
+                f'non-finite plan input, negative lead or gain outside (0, 1]: {values}'
+            )
         plan = self.plan
         k0, k1, w = self._steps(phase)
         x_plan = (1.0 - w) * plan.states[k0] + w * plan.states[k1]
@@ -367,7 +382,8 @@ class PlanTracker:
         if lead_s > 0.0:
             k0, k1, w = self._steps(phase + lead_s / plan.period_s)
         u_plan = (1.0 - w) * plan.commands_pa[k0] + w * plan.commands_pa[k1]
-        corr = gains @ (x_plan - self.state(q, qd))
+        self.last_feedforward_pa = tuple(min(max(float(u), self.p_lo), self.p_hi) for u in u_plan)
+        corr = gain * (gains @ (x_plan - self.state(q, qd)))
         out, clamped = [], []
         lim = self.max_correction_pa
         for u, c in zip(u_plan, corr, strict=True):
@@ -420,7 +436,10 @@ class PlannedCoupleLaw:
     matches one of the plans, that plan's commands replace its pressures, and otherwise
     ``fallback`` commands.  A plan engages when the reference is within the tracker's
     ``reference_tolerance_rad`` of the plan's and lets go past twice that, so the end of
-    an amplitude ramp does not toggle between plan and fallback every few steps.
+    an amplitude ramp does not toggle between plan and fallback every few steps.  The
+    plan's LQR correction loses gain while it drives the commands into the slew limit
+    (:attr:`plan_gain`, the couple law's ``saturation_*`` settings at
+    :data:`PLAN_SATURATION_THRESHOLD`), and starts at full gain each time a plan engages.
 
     Parameters
     ----------
@@ -500,6 +519,8 @@ class PlannedCoupleLaw:
         self._period = None
         self.active_period_s = None
         self._regulator = (s.regulator_tau_s, s.regulator_dead_time_s)
+        self._gain_settings = None
+        self.plan_gain = self._saturation_gain()
 
     @property
     def settings(self):
@@ -511,6 +532,30 @@ class PlannedCoupleLaw:
         """Periods (s) of the loaded plans."""
         return tuple(t.plan.period_s for t in self.trackers)
 
+    def _saturation_gain(self):
+        """The plan feedback's :class:`.saturation_gain.SaturationGain`.
+
+        On the couple law's ``saturation_*`` settings but its threshold
+        (:data:`PLAN_SATURATION_THRESHOLD`); made anew, from the last one's state, when
+        they change.
+        """
+        s = self.couple.settings
+        values = (
+            s.saturation_min_gain,
+            PLAN_SATURATION_THRESHOLD,
+            s.saturation_sensitivity,
+            s.saturation_filter_s,
+            s.saturation_recovery_s,
+            s.saturation_max_hold_s,
+        )
+        if values != self._gain_settings:
+            gain = SaturationGain(*values)
+            previous = getattr(self, 'plan_gain', None)
+            if previous is not None:
+                gain.carry_on(previous)
+            self.plan_gain, self._gain_settings = gain, values
+        return self.plan_gain
+
     def reset(self):
         """Forget the law's history (couple lag compensator, phase), not the regulators'.
 
@@ -519,6 +564,7 @@ class PlannedCoupleLaw:
         """
         self.fallback.reset()
         self.couple.reset()
+        self.plan_gain.reset()
         self._phase = self._period = None
         self.active_period_s = None
 
@@ -574,18 +620,32 @@ class PlannedCoupleLaw:
             return out
         out = self.couple.command(dt, reference, measured, schedule_gain=False)
         q, qd = measured[:2], measured[2:]
+        scheduler = self._saturation_gain()
+        if self.active_period_s is None:
+            # Engaging (again): the LQR correction starts at full gain.
+            scheduler.reset()
+        gain = scheduler.gain if scheduler.active else 1.0
         pressures, clamped = tracker.command(
-            self._phase, q, qd, lead_s=self.couple.settings.loop_latency_s
+            self._phase, q, qd, lead_s=self.couple.settings.loop_latency_s, gain=gain
         )
         # Within the slew limit of the last command sent, like the couple law's own.
         # The plan's pressures do not go through the fit's inversion: no contraction
         # was clipped to make them.
         slew = self.couple.slew
+        if scheduler.active:
+            # The LQR correction in a rate limit is the couple law's feedback again: a
+            # large error (the leg after a command loss) drives it into the same fast
+            # orbit on the limit, which the plan's feed-forward does not leave.
+            total, own = slew_excess(
+                pressures, tracker.last_feedforward_pa, slew.base_pa, slew.step_pa
+            )
+            scheduler.update(total, own, dt)
         out = out._replace(
             pressures=slew.replace(pressures),
             clamped=clamped,
             slew_limited=slew.last_limited,
             contraction_clipped=(False,) * N_MUSCLES,
+            feedback_gain=gain,
         )
         self.active_period_s = tracker.plan.period_s
         self.observe(out.pressures)

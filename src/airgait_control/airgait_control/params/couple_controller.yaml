@@ -152,13 +152,13 @@ couple_controller:
   saturation_min_gain:
     type: double
     default_value: 1.0
-    description: "Least factor on the feedback torque while the commands saturate the slew limit (1 = off)"
+    description: "Least factor on the feedback (the couple law's PD torque, a plan's LQR correction) while the commands saturate the slew limit (1 = off)"
     unit: "1"
     bounds: [0.05, 1.0]
   saturation_threshold:
     type: double
     default_value: 1.0
-    description: Filtered slew saturation (steps' worth of the limit) at which the feedback gain begins to fall
+    description: "Filtered slew saturation (steps' worth of the limit) at which the couple law's feedback gain begins to fall (a plan's: at 2)"
     unit: "1"
     bounds: [0.0, 5.0]
   saturation_sensitivity:

@@ -1,0 +1,1 @@
+../../../../tests/sim/test_plan_stall_recovery.py
