@@ -46,7 +46,8 @@ bool[6] slew_limited
 float64 feedback_gain
 
 # Mode mpc: whether this step's command is the solved QP's; if not, why the couple law's
-# was sent instead (infeasible, unsolved, timeout, non-finite, error); the QP's solve and
+# was sent instead (infeasible, unsolved, timeout, non-finite, error, or overrun: not
+# solved at all, in the back-off after a timeout); the QP's solve and
 # the whole step's time (s) and its iterations.  mpc_fallbacks counts the steps that fell
 # back since start (all modes show it).
 bool mpc_solved

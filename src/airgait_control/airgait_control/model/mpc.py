@@ -57,6 +57,9 @@ limited again after the solver; an infeasible or unsolved problem, a step (wall 
 past ``mpc_budget_s`` or a non-finite number falls back to the couple law's command for
 that step (the safety layer's slew limit still applies to it)
 (:attr:`MpcStepInfo.fallback` says why, :attr:`PredictiveCoupleLaw.fallbacks` counts).
+After a step past the budget the law backs off: it does not solve for
+:data:`OVERRUN_BACKOFF_S` (``overrun``), so a host too slow for the QP runs the couple law
+at its own cost instead of solving every step too late.
 
 :class:`PredictiveCoupleLaw` has the interface of
 :class:`~.couple_law.CoupleControlLaw` (``command``, ``reset``, ``settings``).
@@ -87,7 +90,19 @@ _EPS_QD = 1.0e-3
 #: Longest gap (control steps) over which the regulator model is advanced by elapse().
 _MAX_LATE_STEPS = 20
 #: Fallback reasons, in the order of :attr:`PredictiveCoupleLaw.fallback_counts`.
-FALLBACK_REASONS = ('infeasible', 'unsolved', 'timeout', 'non-finite', 'error')
+#: ``overrun``: a step not solved at all, in the back-off after a timeout.
+FALLBACK_REASONS = ('infeasible', 'unsolved', 'timeout', 'non-finite', 'error', 'overrun')
+#: Back-off after a step past ``mpc_budget_s``, s: the law does not solve for this long
+#: (the couple law commands), twice as long after each timeout that ends a back-off, back
+#: to the first once a step is solved within the budget.  A host too slow for the QP at
+#: the control rate otherwise spends every step on a solve it then throws away: on the
+#: 2-core VM at 2.5x its usual slowness (mpc step 3.0 ms median, 5.5 ms p99), the live
+#: graph at the 2 s cycle walked to 16 / 28 deg RMSE that way, and to 5 / 15 deg with every
+#: step on the couple law's command but the QP still solved, where the couple law alone
+#: walked to 1.2 / 0.8 deg.
+OVERRUN_BACKOFF_S = (0.05, 2.0)
+#: Rounding of the back-off's count-down by ``dt``, s.
+_BACKOFF_EPS_S = 1.0e-9
 
 
 @dataclasses.dataclass(frozen=True)
@@ -231,6 +246,9 @@ class PredictiveCoupleLaw:
         self.fallbacks = 0
         self.fallback_counts = dict.fromkeys(FALLBACK_REASONS, 0)
         self.solves = 0
+        self._backoff_left_s = 0.0
+        self._backoff_s = OVERRUN_BACKOFF_S[0]
+        self._backoff_ended = False
         self.last = MpcStepInfo(False, 'not run', '', 0, 0.0, 0.0, 0.0)
         self._regulator_key = None
         self.set_settings(settings or MpcSettings())
@@ -350,6 +368,9 @@ class PredictiveCoupleLaw:
         self.couple.reset()
         self._z = None
         self._x_pred = None
+        self._backoff_left_s = 0.0
+        self._backoff_s = OVERRUN_BACKOFF_S[0]
+        self._backoff_ended = False
 
     def reset_regulators(self, pressures_pa=0.0):
         """Assume the regulators hold ``pressures_pa`` (Pa, one or six), settled."""
@@ -462,7 +483,12 @@ class PredictiveCoupleLaw:
         solve_s = 0.0
         pred_err = 0.0
         u_mpc: np.ndarray | None = None
+        budget = self.mpc_settings.mpc_budget_s
+        backing_off = self._backoff_left_s > _BACKOFF_EPS_S
         try:
+            if backing_off:
+                self._backoff_left_s -= dt
+                raise _Fallback('overrun', f'not solved for {self._backoff_s:g} s after a timeout')
             if key != self._regulator_key:
                 self._build()
             if self._phase is None or self._period is None:
@@ -473,9 +499,17 @@ class PredictiveCoupleLaw:
         except (InputError, ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
             fallback, status = 'error', str(exc)
         step_s = self._clock() - t0
-        budget = self.mpc_settings.mpc_budget_s
         if not fallback and budget > 0.0 and step_s > budget:
             fallback = 'timeout'
+        if not backing_off:
+            if fallback == 'timeout' and budget > 0.0:
+                # A timeout right after a back-off doubles the next one.
+                if self._backoff_ended:
+                    self._backoff_s = min(2.0 * self._backoff_s, OVERRUN_BACKOFF_S[1])
+                self._backoff_left_s = self._backoff_s
+            elif not fallback:
+                self._backoff_s = OVERRUN_BACKOFF_S[0]
+        self._backoff_ended = backing_off and self._backoff_left_s <= _BACKOFF_EPS_S
         if fallback:
             self._x_pred = None
             self.fallbacks += 1
