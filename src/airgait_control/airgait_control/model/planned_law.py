@@ -45,10 +45,11 @@ from .saturation_gain import SaturationGain, slew_excess
 #: to lose gain (:mod:`.saturation_gain`; the couple law's ``saturation_threshold`` is 1).
 #: Harness, shared loop, 1 s plan, seed 1, the controller silent 335 ms (what a stall of
 #: its process does live) from each tenth of the cycle: with the gain fixed, a stall from
-#: phase 0.2 left the walk on a 7-9 / 21-35 deg orbit for good; with the gain at threshold
-#: 1, every walk was back on its steady figures the cycle after the stall's, but the steady
-#: walk tracked to 1.00 / 1.78 deg against 0.90 / 1.66; at 2, back the cycle after from
-#: every phase, and 0.90 / 1.57 deg steady; at 3, 0.94 / 1.62.
+#: phase 0.2 left the walk on a 7-9 / 21-35 deg orbit for good.  At threshold 1 (phases
+#: 0, 0.2, 0.3, 0.6, 0.8) every walk was back on its steady figures by the second cycle
+#: after the stall's, but the two cycles before it tracked to 1.00 / 1.78 deg against
+#: 0.90 / 1.66 with the gain fixed; at 2 the same recovery from every tenth, and 0.90 /
+#: 1.57 deg before it; at 3 (phases 0.3, 0.8), 0.94 / 1.62.
 PLAN_SATURATION_THRESHOLD = 2.0
 
 #: Components of the plan's state vector, in order (SI: rad, rad/s, Pa).
