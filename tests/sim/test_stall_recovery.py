@@ -4,6 +4,12 @@ The controller falls silent 100-200 ms mid-walk (a stall of its process); the br
 then ramps the muscles towards safe; the law commands again on the next sample.  With the
 feedback gain held fixed, the silence below ends in an e-stop on the hip's soft limit; the
 shipped saturation gain (``model/saturation_gain.py``) brings the walk back.
+
+The 1 s plan (``mode: plan``) after a 335 ms silence (as measured on the live graph): far
+off its orbit, the plan's LQR correction asks for more than the slew limit passes, and the
+limit's phase lag turns it into a fast orbit of every muscle on the limit.  From early
+swing the walk stayed there for good with the correction at full gain; the plan's
+saturation gain (``model/planned_law.py``, ``PLAN_SATURATION_THRESHOLD``) lowers it.
 """
 
 import numpy as np
@@ -21,23 +27,24 @@ CYCLES = 7
 STALLS = {'150 ms at 7.5 s': (7.5, 0.15), '200 ms at 8.0 s': (8.0, 0.2)}
 
 
-def walk(stall, seed, on_step=None, **law_overrides):
+def walk(stall, seed, on_step=None, period_s=PERIOD_S, cycles=CYCLES, **law_overrides):
+    """A walk (ramp of one cycle) with the controller silent ``stall`` = (at_s, length_s)."""
     at_s, length_s = stall
     law, plant, params = build(CONFIG_DIR, seed=seed, law_overrides=law_overrides)
     trace = run_closed_loop(
         law,
         plant,
-        RAMP_S + CYCLES * PERIOD_S,
-        period_s=PERIOD_S,
-        ramp_time_s=RAMP_S,
+        period_s * (1 + cycles),
+        period_s=period_s,
+        ramp_time_s=period_s,
         control_rate_hz=params['rate_hz'],
         timing_seed=0,
         stalls=[(at_s, at_s + length_s)],
         on_step=on_step,
     )
     d = trace.data
-    keep = d[:, 0] - d[0, 0] >= RAMP_S
-    return trace, cycle_rmse_deg(d[keep, 0], d[keep, 1:3], d[keep, 3:5], PERIOD_S)
+    keep = d[:, 0] - d[0, 0] >= period_s
+    return trace, cycle_rmse_deg(d[keep, 0], d[keep, 1:3], d[keep, 3:5], period_s)
 
 
 @pytest.mark.parametrize('seed', [1, 2, 3])
@@ -78,3 +85,35 @@ def test_the_gain_falls_and_recovers():
     assert after.min() < 0.5, after.min()
     assert after.min() >= 0.3 - 1e-12  # saturation_min_gain of the shipped config
     assert g[t > t[-1] - 1.0].min() > 0.95
+
+
+PLAN = {'mode': 'plan', 'use_biarticular': True, 'mpc_budget_s': 0.0}
+PLAN_PERIOD_S = 1.0
+PLAN_SILENCE_S = 0.335
+
+
+def plan_walk(phase, **law_overrides):
+    """The 1 s plan, silent from ``phase`` into the fourth cycle after the ramp (index 3)."""
+    at_s = PLAN_PERIOD_S * (1 + 3 + phase)
+    return walk(
+        (at_s, PLAN_SILENCE_S), 1, period_s=PLAN_PERIOD_S, cycles=8, **PLAN, **law_overrides
+    )
+
+
+@pytest.mark.parametrize('phase', (0.2, 0.3))
+def test_the_1s_plan_is_back_two_cycles_after_a_silence(phase):
+    trace, cycles = plan_walk(phase)
+    assert trace.loop['stalls'] == 1 and trace.loop['watchdog_trips'] >= 1, trace.loop
+    assert trace.loop['estop'] is None, trace.loop
+    # Steady, before the silence: 0.9 / 1.6 deg.  From the second cycle after the
+    # silence's: 0.8-1.0 deg hip, 1.5-2.1 deg knee per cycle (the gain fixed, from phase
+    # 0.2: 8-9 deg hip, 26-35 deg knee).
+    steady = np.array([cycles['hip'][1:3], cycles['knee'][1:3]]).mean(axis=1)
+    assert steady[0] < 1.2 and steady[1] < 2.0, steady
+    assert max(cycles['hip'][5:]) < 1.5 and max(cycles['knee'][5:]) < 2.6, cycles
+
+
+def test_the_plan_with_its_correction_at_full_gain_stays_off_its_orbit():
+    # Why the plan's correction is scheduled: the same silence with saturation_min_gain 1.
+    trace, cycles = plan_walk(0.2, saturation_min_gain=1.0)
+    assert np.median(cycles['knee'][5:]) > 10.0, cycles

@@ -1,1 +1,0 @@
-../../../../tests/sim/test_plan_stall_recovery.py
