@@ -502,7 +502,7 @@ class PredictiveCoupleLaw:
         if not fallback and budget > 0.0 and step_s > budget:
             fallback = 'timeout'
         if not backing_off:
-            if fallback == 'timeout' and budget > 0.0:
+            if fallback == 'timeout':  # only with a budget (else no time limit)
                 # A timeout right after a back-off doubles the next one.
                 if self._backoff_ended:
                     self._backoff_s = min(2.0 * self._backoff_s, OVERRUN_BACKOFF_S[1])

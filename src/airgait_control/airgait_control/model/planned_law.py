@@ -359,7 +359,8 @@ class PlanTracker:
         ``lead_s`` (s, >= 0): the planned feed-forward is taken that far ahead of ``phase``
         (the feedback compares the state with the plan's at ``phase``, the measurement's
         instant).  ``gain`` (in (0, 1]) scales the LQR correction (the saturation gain).
-        The planned feed-forward of this step stays in :attr:`last_feedforward_pa`.
+        The planned feed-forward of this step (Pa, before clamping) stays in
+        :attr:`last_feedforward_pa`.
 
         Returns
         -------
@@ -383,7 +384,7 @@ class PlanTracker:
         if lead_s > 0.0:
             k0, k1, w = self._steps(phase + lead_s / plan.period_s)
         u_plan = (1.0 - w) * plan.commands_pa[k0] + w * plan.commands_pa[k1]
-        self.last_feedforward_pa = tuple(min(max(float(u), self.p_lo), self.p_hi) for u in u_plan)
+        self.last_feedforward_pa = u_plan
         corr = gain * (gains @ (x_plan - self.state(q, qd)))
         out, clamped = [], []
         lim = self.max_correction_pa
@@ -637,9 +638,9 @@ class PlannedCoupleLaw:
             # The LQR correction in a rate limit is the couple law's feedback again: a
             # large error (the leg after a command loss) drives it into the same fast
             # orbit on the limit, which the plan's feed-forward does not leave.
-            total, own = slew_excess(
-                pressures, tracker.last_feedforward_pa, slew.base_pa, slew.step_pa
-            )
+            lo, hi = tracker.p_lo, tracker.p_hi
+            feedforward = [min(max(float(u), lo), hi) for u in tracker.last_feedforward_pa]
+            total, own = slew_excess(pressures, feedforward, slew.base_pa, slew.step_pa)
             scheduler.update(total, own, dt)
         out = out._replace(
             pressures=slew.replace(pressures),
