@@ -225,7 +225,9 @@ class PredictiveCoupleLaw:
     preview : ReferencePreview, optional
         How the reference is previewed over the horizon.
     clock : callable, optional
-        Monotonic seconds for the solve budget (default ``time.perf_counter``).
+        Monotonic seconds for the solve budget (default ``time.perf_counter``).  The
+        solver's own time limit runs on the host's clock, so with another clock (a
+        simulated host) the budget is judged on that clock alone.
     """
 
     def __init__(self, couple, control_dt_s, settings=None, preview=None, clock=None):
@@ -240,6 +242,8 @@ class PredictiveCoupleLaw:
         self.dt = float(control_dt_s)
         self.preview = preview or ReferencePreview()
         self._clock = clock or time.perf_counter
+        # OSQP stops on the real clock; under an injected clock only that clock may decide.
+        self._solver_time_limit = clock is None
         # The nominal pressures along the reference: the couple law's model without its
         # own preview or feedback (the MPC predicts the delay itself).
         self._nominal = CoupleControlLaw(couple.dynamics, couple.geometry, couple.fit)
@@ -342,7 +346,9 @@ class PredictiveCoupleLaw:
             eps_rel=1e-4,
             adaptive_rho=True,
             check_termination=5,
-            time_limit=s.mpc_budget_s if s.mpc_budget_s > 0.0 else 1.0e10,
+            time_limit=(
+                s.mpc_budget_s if s.mpc_budget_s > 0.0 and self._solver_time_limit else 1.0e10
+            ),
         )
         self._m = a.shape[0]
 
