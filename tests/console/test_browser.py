@@ -180,17 +180,17 @@ def test_charts_update_live_at_20_hz_and_within_200_ms(live):
     js = (
         'const s = window.consoleStats; return [s.frames, s.draws, s.samples, '
         's.lags.slice(), document.getElementById("chart-knee").toDataURL(), '
-        'window.__maxGap];'
+        'window.__maxGap, s.frameScriptS, s.drawScriptS];'
     )
     window_s = 5.0
     attempt = 0
     while attempt < 4:  # measure again while the VM stalled the graph or the browser
         attempt += 1
         d.execute_script(GAP_MONITOR + 'window.consoleStats.lags = [];')
-        f0, d0, n0, _, img0, _ = d.execute_script(js)
+        f0, d0, n0, _, img0, _, fs0, ds0 = d.execute_script(js)
         t0 = time.time()
         time.sleep(window_s)
-        f1, d1, n1, lags, img1, gap_ms = d.execute_script(js)
+        f1, d1, n1, lags, img1, gap_ms, fs1, ds1 = d.execute_script(js)
         t1 = time.time()
         wait_for(
             lambda t=t1: any(t_d > t + 1.0 for t_d, _ in w.diagnostics),
@@ -209,8 +209,9 @@ def test_charts_update_live_at_20_hz_and_within_200_ms(live):
     print(
         f'frames {frame_rate:.1f} Hz, redraws {draw_rate:.1f} Hz, samples '
         f'{(n1 - n0) / window_s:.0f}/s, lag median {1e3 * np.median(lags):.0f} ms, '
-        f'p95 {1e3 * np.percentile(lags, 95):.0f} ms (attempt {attempt}; '
-        f'{stalled or "no stall"})'
+        f'p95 {1e3 * np.percentile(lags, 95):.0f} ms; script {1e3 * (fs1 - fs0) / (t1 - t0):.0f} '
+        f'ms/s on frames, {1e3 * (ds1 - ds0) / (t1 - t0):.0f} ms/s on redraws (attempt '
+        f'{attempt}; {stalled or "no stall"})'
     )
     assert frame_rate >= 20.0 and draw_rate >= 20.0, (
         f'{frame_rate:.1f} frames/s, {draw_rate:.1f} redraws/s; {stalled or "no stall"}'
@@ -220,6 +221,76 @@ def test_charts_update_live_at_20_hz_and_within_200_ms(live):
     assert img0 != img1  # the knee chart scrolled
     # Sample stamp to arrival in the page (one clock: this machine's).
     assert np.median(lags) <= 0.2, (np.median(lags), stalled or 'no stall')
+
+
+# A chart fed 200 samples/s for 12 s (a 1 Hz sine with a one-sample spike at t = 7 s and a
+# gap from 8 to 8.5 s), its pen's path recorded; the samples as pixels with it.
+CHART_PATH_JS = """
+const canvas = document.createElement('canvas');
+canvas.width = 900; canvas.height = 210;
+const chart = new LineChart(canvas, {windowS: 10, yMin: -15, yMax: 35,
+  series: [{name: 'a', color: '#000', width: 2}]});
+const samples = [];
+for (let k = 0; k <= 2400; k++) {
+  const t = k / 200;
+  let v = 10 * Math.sin(2 * Math.PI * t);
+  if (k === 1400) v = 30;
+  if (t > 8 && t < 8.5) v = null;
+  chart.push(t, [v]);
+  samples.push([t, v]);
+}
+const ops = [];
+const ctx = chart.ctx;
+const moveTo = ctx.moveTo.bind(ctx), lineTo = ctx.lineTo.bind(ctx);
+// Only the series' pen (black); the grid is drawn in grey.
+ctx.moveTo = (x, y) => { if (ctx.strokeStyle === '#000000') ops.push(['m', x, y]); moveTo(x, y); };
+ctx.lineTo = (x, y) => { if (ctx.strokeStyle === '#000000') ops.push(['l', x, y]); lineTo(x, y); };
+chart.draw(12.0);
+const left = 48, right = 8, top = 8, bottom = 22;
+const [lo, hi] = chart._range(2.0);
+const px = samples.filter(([t, v]) => t >= 2.0 && v !== null).map(([t, v]) => [
+  left + (t - 2.0) / 10 * (900 - left - right),
+  top + (hi - v) / (hi - lo) * (210 - top - bottom)]);
+return [ops, px];
+"""
+
+
+def _polyline_distance(points, runs):
+    """Each point's distance (px) to the nearest segment of the drawn runs."""
+    best = np.full(len(points), np.inf)
+    for run in runs:
+        a, b = run[:-1], run[1:]
+        if len(run) == 1:
+            a = b = run
+        d = b - a
+        length2 = np.maximum((d**2).sum(axis=1), 1e-12)
+        rel = points[:, None, :] - a[None, :, :]
+        u = np.clip((rel * d[None]).sum(axis=2) / length2[None], 0.0, 1.0)
+        near = a[None] + u[..., None] * d[None]
+        best = np.minimum(best, np.sqrt(((points[:, None, :] - near) ** 2).sum(axis=2)).min(1))
+    return best
+
+
+def test_chart_draws_fewer_points_within_a_pixel_of_every_sample(live):
+    ops, px = live['driver'].execute_script(CHART_PATH_JS)
+    px = np.array(px)
+    runs, run = [], []
+    for op, x, y in ops:
+        if op == 'm' and run:
+            runs.append(np.array(run))
+            run = []
+        run.append((x, y))
+    runs.append(np.array(run))
+    drawn = sum(len(r) for r in runs)
+    # Two runs (the gap splits the line), a third fewer points than the 1900 samples shown
+    # (at 0.43 px a sample, a point in three at most is a pixel on).
+    assert len(runs) == 2
+    assert drawn < 0.7 * len(px), (drawn, len(px))
+    # Every sample within a pixel of the line as drawn, the spike's peak on it.
+    assert _polyline_distance(px, runs).max() < 1.0 + 1e-9
+    assert px[:, 1].min() == pytest.approx(min(r[:, 1].min() for r in runs), abs=1e-9)
+    # The line ends on the last sample of each run.
+    assert runs[-1][-1] == pytest.approx(px[-1], abs=1e-9)
 
 
 def test_speed_change_reaches_gait_reference(live):

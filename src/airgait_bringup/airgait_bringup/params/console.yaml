@@ -1,6 +1,12 @@
 # Parameter specification of the console node (airgait_common.param_spec); the shipped
 # config/console.yaml sets only what differs.
 console:
+  executor:
+    type: string
+    default_value: events
+    description: "rclpy executor that spins this node (events: a fraction of the per-message cost of single_threaded at 200 Hz controller_state)"
+    choices: [single_threaded, events]
+    read_only: true
   host:
     type: string
     default_value: 127.0.0.1

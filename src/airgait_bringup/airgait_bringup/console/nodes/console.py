@@ -38,9 +38,11 @@ from airgait_msgs.msg import CoupleControllerState, GaitReference
 NODE_NAME = 'console'
 
 # Best effort and shallow: a console that falls behind loses samples, never slows a
-# publisher in the loop.
+# publisher in the loop.  The depth bounds how far behind it can show the leg: the
+# oldest queued sample is taken first, so a console short of CPU shows the leg at most
+# 20 samples late: 0.1 s at 200 Hz controller_state.
 WATCH_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.BEST_EFFORT
+    history=HistoryPolicy.KEEP_LAST, depth=20, reliability=ReliabilityPolicy.BEST_EFFORT
 )
 
 #: The run-time parameters the page's controls set, per node role, and their types.

@@ -15,25 +15,35 @@ class LineChart {
     this.draws = 0;
   }
 
-  /** Append samples [t, v0, v1, ...] with t rising; older than the window are dropped. */
+  /** Append samples [t, v0, v1, ...] with t rising; a second past the window they go. */
   push(t, vals) {
     const last = this.t.length ? this.t[this.t.length - 1] : -Infinity;
     if (!(t > last)) return;
     this.t.push(t);
     vals.forEach((v, i) => this.values[i].push(v));
-    const cut = t - this.windowS;
-    let n = 0;
-    while (n < this.t.length && this.t[n] < cut) n++;
-    if (n > 0) { this.t.splice(0, n); this.values.forEach((a) => a.splice(0, n)); }
+    // Trimmed in batches (a second's worth past the window), not at every sample: each
+    // trim moves the whole history.
+    const cut = t - this.windowS - 1;
+    if (this.t[0] < cut) {
+      let n = 0;
+      while (n < this.t.length && this.t[n] < t - this.windowS) n++;
+      this.t.splice(0, n); this.values.forEach((a) => a.splice(0, n));
+    }
   }
 
   clear() { this.t = []; this.values = this.series.map(() => []); }
 
-  _range() {
+  /** The y range of the fixed scale and of the data from time `t0` (s) on. */
+  _range(t0) {
     let lo = this.yMin, hi = this.yMax;
-    for (const arr of this.values) for (const v of arr) {
-      if (v === null) continue;
-      if (v < lo) lo = v; if (v > hi) hi = v;
+    let k0 = 0;
+    while (k0 < this.t.length && this.t[k0] < t0) k0++;
+    for (const arr of this.values) {
+      for (let k = k0; k < arr.length; k++) {
+        const v = arr[k];
+        if (v === null) continue;
+        if (v < lo) lo = v; if (v > hi) hi = v;
+      }
     }
     return [lo, hi];
   }
@@ -42,8 +52,8 @@ class LineChart {
     const { ctx, canvas } = this;
     const w = canvas.width, h = canvas.height, left = 48, right = 8, top = 8, bottom = 22;
     ctx.clearRect(0, 0, w, h);
-    const [lo, hi] = this._range();
     const t1 = tNow, t0 = tNow - this.windowS;
+    const [lo, hi] = this._range(t0);
     const x = (t) => left + (t - t0) / (t1 - t0) * (w - left - right);
     const y = (v) => top + (hi - v) / (hi - lo) * (h - top - bottom);
     ctx.font = '12px system-ui, sans-serif';
@@ -63,12 +73,23 @@ class LineChart {
       const vals = this.values[i];
       ctx.strokeStyle = s.color; ctx.lineWidth = s.width || 2;
       ctx.beginPath();
-      let pen = false;
-      for (let k = 0; k < this.t.length; k++) {
+      // A point less than a pixel from the last one drawn adds nothing to the line but
+      // its cost (200 samples/s over a 10 s window is more than two per pixel column);
+      // the last point of a run is always drawn, so the line ends where the data do.
+      let pen = false, px = 0, py = 0;
+      const n = this.t.length;
+      for (let k = 0; k < n; k++) {
         const v = vals[k];
         if (v === null || this.t[k] < t0) { pen = false; continue; }
-        if (pen) ctx.lineTo(x(this.t[k]), y(v)); else ctx.moveTo(x(this.t[k]), y(v));
-        pen = true;
+        const xk = x(this.t[k]), yk = y(v);
+        if (!pen) {
+          ctx.moveTo(xk, yk);
+        } else {
+          const endOfRun = k === n - 1 || vals[k + 1] === null;
+          if (!endOfRun && (xk - px) ** 2 + (yk - py) ** 2 < 1) continue;
+          ctx.lineTo(xk, yk);
+        }
+        pen = true; px = xk; py = yk;
       }
       ctx.stroke();
     });

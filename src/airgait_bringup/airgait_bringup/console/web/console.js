@@ -12,6 +12,8 @@ const $ = (id) => document.getElementById(id);
 const stats = window.consoleStats = {
   frames: 0, samples: 0, lastSampleT: null, lastFrameAt: null, lags: [], draws: 0,
   connected: false, lastFrame: null,
+  // Script time (s) spent on frames (parse, charts' data, panels) and on redraws.
+  frameScriptS: 0, drawScriptS: 0,
 };
 
 let charts = null;
@@ -21,6 +23,8 @@ let drawPending = false;
 let latestT = null;
 let lastFrame = null;
 let inputsFilled = false;
+let lagShownAt = -Infinity;
+const LAG_TEXT_PERIOD_S = 0.25;
 
 async function api(method, path, body) {
   const opts = { method, headers: { 'X-Airgait-Token': TOKEN } };
@@ -47,10 +51,17 @@ function fmt(v, digits, unit) {
   return (v === null || v === undefined) ? '–' : `${v.toFixed(digits)} ${unit}`;
 }
 
+// Panels are written only where their text changes: an unchanged write still costs the
+// page a style and layout pass, at every frame.
+function setText(el, text) {
+  if (el.textContent !== text) el.textContent = text;
+}
+
 function setState(el, text, level) {
-  el.textContent = text;
-  el.className = level === 'ok' ? 'state-ok' : level === 'warn' ? 'state-warn'
+  setText(el, text);
+  const cls = level === 'ok' ? 'state-ok' : level === 'warn' ? 'state-warn'
     : level === 'bad' ? 'state-bad' : '';
+  if (el.className !== cls) el.className = cls;
 }
 
 // -- live stream --------------------------------------------------------------------------
@@ -58,12 +69,18 @@ function setState(el, text, level) {
 function connect() {
   const es = new EventSource('/api/stream' + (TOKEN ? `?token=${encodeURIComponent(TOKEN)}` : ''));
   es.onopen = () => { stats.connected = true; };
-  es.onmessage = (ev) => onFrame(JSON.parse(ev.data));
+  es.onmessage = (ev) => onMessage(ev.data);
   es.onerror = () => {
     stats.connected = false;
     $('link').textContent = 'no live data: reconnecting…';
     $('link').className = 'pill bad';
   };
+}
+
+function onMessage(data) {
+  const t0 = performance.now();
+  onFrame(JSON.parse(data));
+  stats.frameScriptS += (performance.now() - t0) / 1000;
 }
 
 function onFrame(f) {
@@ -88,11 +105,16 @@ function onFrame(f) {
     }
   }
   const age = f.latest_sample_s === null ? null : now - f.latest_sample_s;
-  $('link').textContent = age === null ? 'live: no controller_state yet'
-    : age > 1 ? `live: last sample ${age.toFixed(1)} s ago` : 'live';
-  $('link').className = 'pill ' + (age !== null && age < 1 ? 'ok' : 'bad');
-  $('lag').textContent = age === null ? '' : `${(age * 1000).toFixed(0)} ms behind · ` +
-    `${f.stream ? f.stream.clients : 0} page(s)`;
+  setText($('link'), age === null ? 'live: no controller_state yet'
+    : age > 1 ? `live: last sample ${age.toFixed(1)} s ago` : 'live');
+  const linkCls = 'pill ' + (age !== null && age < 1 ? 'ok' : 'bad');
+  if ($('link').className !== linkCls) $('link').className = linkCls;
+  // The lag as a number for a person to read: four times a second, not at every frame.
+  if (now - lagShownAt >= LAG_TEXT_PERIOD_S) {
+    lagShownAt = now;
+    setText($('lag'), age === null ? '' : `${(age * 1000).toFixed(0)} ms behind · ` +
+      `${f.stream ? f.stream.clients : 0} page(s)`);
+  }
   updatePanels(f);
   dirty = true;
   // One redraw per frame as frames arrive (the stream sets the refresh rate, and a tab
@@ -104,6 +126,7 @@ function onFrame(f) {
 function redraw() {
   drawPending = false;
   if (dirty && latestT !== null) {
+    const t0 = performance.now();
     charts.forEach((c) => c.draw(latestT));
     const f = lastFrame;
     const cmd = f.pressure_command_pa, est = f.pressure_estimate_pa;
@@ -111,6 +134,7 @@ function redraw() {
     pressureChart.draw(groups, f.clamped);
     stats.draws++;
     dirty = false;
+    stats.drawScriptS += (performance.now() - t0) / 1000;
   }
 }
 
@@ -119,9 +143,9 @@ function redraw() {
 function updatePanels(f) {
   const c = f.controller;
   if (c) {
-    $('ctl-mode').textContent = c.mode;
+    setText($('ctl-mode'), c.mode);
     setState($('ctl-commanding'), c.commanding ? 'yes' : 'no', c.commanding ? 'ok' : 'warn');
-    $('ctl-status').textContent = c.status;
+    setText($('ctl-status'), c.status);
     // Below 1 the law is holding back its PD correction on the slew limit.
     const g = c.feedback_gain;
     setState($('ctl-gain'), g === null || g === undefined ? '–' : g.toFixed(2),
@@ -131,41 +155,41 @@ function updatePanels(f) {
   const estopBtn = $('estop');
   if (b) {
     const v = b.values;
-    $('bridge-name').textContent = b.name;
+    setText($('bridge-name'), b.name);
     setState($('br-message'), b.stale ? `no /diagnostics for ${b.age_s.toFixed(0)} s` : b.message,
       b.stale ? 'bad' : ['ok', 'warn', 'bad', 'bad'][b.level] || 'bad');
-    $('br-lifecycle').textContent = v.lifecycle_state || '–';
+    setText($('br-lifecycle'), v.lifecycle_state || '–');
     setState($('br-watchdog'), v.watchdog || '–', v.watchdog === 'commanding' ? 'ok' : 'warn');
     const latched = v.estop === 'latched';
     setState($('br-estop'), latched ? `LATCHED: ${v.estop_reason}` : (v.estop || '–'),
       latched ? 'bad' : 'ok');
-    $('br-rate').textContent = v.loop_rate_hz ? `${v.loop_rate_hz} Hz (of ${v.nominal_rate_hz || '?'})` : '–';
+    setText($('br-rate'), v.loop_rate_hz ? `${v.loop_rate_hz} Hz (of ${v.nominal_rate_hz || '?'})` : '–');
     estopBtn.classList.toggle('latched', latched);
     $('banner').classList.toggle('hidden', !latched);
-    if (latched) $('banner').textContent = `EMERGENCY STOP LATCHED (${v.estop_reason}): all muscles vented.`;
+    if (latched) setText($('banner'), `EMERGENCY STOP LATCHED (${v.estop_reason}): all muscles vented.`);
   }
   const m = f.metrics || {};
   for (const j of ['hip', 'knee']) {
-    $(`trk-${j}-rmse`).textContent = m[j] ? fmt(m[j].rmse_deg, 2, '°') : '–';
-    $(`trk-${j}-shift`).textContent = m[j] ? fmt(m[j].time_shift_ms, 0, 'ms') : '–';
+    setText($(`trk-${j}-rmse`), m[j] ? fmt(m[j].rmse_deg, 2, '°') : '–');
+    setText($(`trk-${j}-shift`), m[j] ? fmt(m[j].time_shift_ms, 0, 'ms') : '–');
   }
-  $('trk-window').textContent = m.window_s ? `last ${m.cycles} cycles (${m.window_s.toFixed(1)} s)` : '';
-  $('trk-status').textContent = m.status === 'ok' ? '' : (m.status || '');
+  setText($('trk-window'), m.window_s ? `last ${m.cycles} cycles (${m.window_s.toFixed(1)} s)` : '');
+  setText($('trk-status'), m.status === 'ok' ? '' : (m.status || ''));
   const gait = (f.controls || {}).gait, ctl = (f.controls || {}).controller;
   if (gait && gait.values) {
     const walking = gait.values.walking;
-    $('walk-state').textContent = walking === true ? 'walking' : walking === false ? 'standing' : '';
+    setText($('walk-state'), walking === true ? 'walking' : walking === false ? 'standing' : '');
     const latched = b && b.values.estop === 'latched';
     $('reset-open').disabled = !(latched && walking === false);
     $('reset-open').title = latched && walking !== false ? 'stop walking first' : '';
     for (const [name, r] of Object.entries(gait.ranges || {})) {
       const el = $(`rg-${name}`);
-      if (el && r.min !== undefined) el.textContent = `${r.min}–${r.max}`;
+      if (el && r.min !== undefined) setText(el, `${r.min}–${r.max}`);
     }
   }
   if (ctl && ctl.ranges && ctl.ranges.base_force_n) {
     const r = ctl.ranges.base_force_n;
-    $('rg-base_force_n').textContent = `${r.min}–${r.max}`;
+    setText($('rg-base_force_n'), `${r.min}–${r.max}`);
   }
   if (!inputsFilled && gait && ctl && gait.values.period_s !== undefined &&
       ctl.values.mode !== undefined) {
@@ -176,7 +200,7 @@ function updatePanels(f) {
     inputsFilled = true;
   }
   const rec = f.recording;
-  $('rec-state').textContent = rec ? `recording ${rec.name} (${(Date.now() / 1000 - rec.started_unix_s).toFixed(0)} s)` : '';
+  setText($('rec-state'), rec ? `recording ${rec.name} (${(Date.now() / 1000 - rec.started_unix_s).toFixed(0)} s)` : '');
   $('rec-start').disabled = !!rec;
   $('rec-stop').disabled = !rec;
 }
