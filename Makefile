@@ -10,7 +10,8 @@ RUN := source ./activate &&
 RESULTS ?= results
 
 .PHONY: help setup build firmware demo test test-fast test-live colcon-test lint bench \
-	bench-nidaqmx clean distclean stress soak two-hosts test-two-hosts test-under-stress
+	bench-nidaqmx clean distclean stress soak two-hosts test-two-hosts test-ni-driver \
+	test-under-stress
 
 # The two lanes of the suite (markers in pytest.ini): fast = ROS-free, no wall clock;
 # live = nodes, rclpy contexts and real-time device links.  PYTEST_ARGS narrows a run
@@ -37,6 +38,7 @@ help:
 	@echo 'make two-hosts  the graph on two network namespaces, link cuts (root)'
 	@echo 'make test-under-stress  make test RUNS times (5) on a clean clone, both cores loaded'
 	@echo 'make test-two-hosts  the opt-in two-host test (root)'
+	@echo "make test-ni-driver  the opt-in test on NI's simulated devices (NI-DAQmx driver)"
 	@echo 'make clean  remove build/ install/ log/ (keeps .venv)'
 
 $(VENV_STAMP): requirements.txt tools/setup_venv.sh tools/patch_ros_wheels.py
@@ -54,7 +56,7 @@ demo: $(BUILD_STAMP)
 
 # The serial DAQ firmware and its simavr harness (tests/hw/test_firmware.py runs them).
 # tools/setup_avr.sh installs gcc-avr, avr-libc and simavr where it can (root, apt) and
-# says why not elsewhere; then the firmware tests skip with that reason.
+# says why not elsewhere; then the firmware tests fail with that reason.
 firmware:
 	bash tools/setup_avr.sh
 	@if command -v avr-gcc >/dev/null && [ -f /usr/include/simavr/sim_avr.h ]; then \
@@ -73,7 +75,7 @@ test-fast: $(BUILD_STAMP)
 	$(call lane,$(FAST_LANE))
 
 # The live lane also runs the firmware on simavr and the console in a real browser; both
-# set-up scripts install what they can and say why not otherwise (the tests then skip).
+# set-up scripts install what they can and say why not otherwise (the tests then fail).
 test-live: $(BUILD_STAMP) firmware
 	bash tools/setup_browser.sh
 	$(call lane,$(LIVE_LANE))
@@ -111,8 +113,12 @@ two-hosts: $(BUILD_STAMP)
 test-under-stress:
 	bash tools/test_under_stress.sh $(or $(RUNS),5)
 
+# The opt-in tests (tests/conftest.py: collected only when -m names their marker).
 test-two-hosts: $(BUILD_STAMP)
-	$(RUN) AIRGAIT_TWO_HOSTS=1 $(PYTEST) -m live $(PYTEST_ARGS) tests/experiments/test_two_hosts.py
+	$(RUN) $(PYTEST) -m two_hosts $(PYTEST_ARGS) tests
+
+test-ni-driver: $(BUILD_STAMP)
+	$(RUN) $(PYTEST) -m ni_driver $(PYTEST_ARGS) tests
 
 # Python cost of one NI back-end I/O cycle on nidaqmx's layer, no NI driver needed.
 bench-nidaqmx: $(VENV_STAMP)

@@ -12,6 +12,7 @@ run.  ``make test-fast`` runs neither, ``make test-live`` runs both.
 """
 
 import os
+import re
 import sys
 
 import pytest
@@ -115,6 +116,16 @@ def pytest_configure(config):
     config.addinivalue_line(
         'markers', 'timing: runs against the wall clock: real-time processes, device-link timeouts'
     )
+    for name, what in OPT_IN_MARKS.items():
+        config.addinivalue_line('markers', f'{name}: opt-in, {what}')
+
+
+#: Tests that need what a machine may lack; collected only when ``-m`` names their marker
+#: (their own make target), and then they fail, not skip, where it is missing.
+OPT_IN_MARKS = {
+    'two_hosts': 'root and network namespaces (`make test-two-hosts`)',
+    'ni_driver': "NI's NI-DAQmx driver and its simulated devices (`make test-ni-driver`)",
+}
 
 
 def pytest_report_header(config):
@@ -123,7 +134,16 @@ def pytest_report_header(config):
 
 
 def pytest_collection_modifyitems(config, items):
-    """A live or timing test without its own timeout is a collection error."""
+    """Opt-in tests are deselected unless asked for; a live or timing test without its own
+    timeout is a collection error."""
+    asked = set(re.findall(r'\w+', config.option.markexpr or ''))
+    kept, dropped = [], []
+    for item in items:
+        opt_in = [m for m in OPT_IN_MARKS if item.get_closest_marker(m)]
+        (dropped if opt_in and not asked.intersection(opt_in) else kept).append(item)
+    if dropped:
+        config.hook.pytest_deselected(items=dropped)
+        items[:] = kept
     missing = [
         item.nodeid
         for item in items

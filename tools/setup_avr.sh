@@ -2,7 +2,7 @@
 # Install the AVR toolchain and emulator that build and test the serial DAQ firmware
 # (firmware/serial_daq): gcc-avr, avr-libc, simavr from Debian's packages.  Idempotent: does
 # nothing when they are already there.  Installing needs root (CI runs as root); elsewhere it
-# says what is missing and exits 0, and the firmware tests skip with that reason.
+# says what is missing and exits 0, and the firmware tests fail with that reason.
 set -uo pipefail
 PKGS=(gcc-avr avr-libc binutils-avr simavr libsimavr-dev libelf-dev pkg-config)
 
@@ -16,11 +16,11 @@ if have_all; then
 fi
 if [ "$(id -u)" != 0 ]; then
   echo "setup_avr: avr-gcc/simavr missing and not root: run 'sudo apt-get install" \
-    "${PKGS[*]}'; the firmware tests are skipped until then" >&2
+    "${PKGS[*]}'; the firmware tests fail until then" >&2
   exit 0
 fi
 if ! command -v apt-get >/dev/null 2>&1; then
-  echo 'setup_avr: no apt-get on this machine; the firmware tests are skipped' >&2
+  echo 'setup_avr: no apt-get on this machine; the firmware tests will fail' >&2
   exit 0
 fi
 echo "setup_avr: installing ${PKGS[*]}"
@@ -29,7 +29,7 @@ if ! apt-get install -y -q --no-install-recommends "${PKGS[@]}" >/tmp/setup_avr.
   apt-get update -q >>/tmp/setup_avr.log 2>&1 || true
   if ! apt-get install -y -q --no-install-recommends "${PKGS[@]}" >>/tmp/setup_avr.log 2>&1; then
     echo 'setup_avr: apt-get install failed (see /tmp/setup_avr.log); the firmware tests' \
-      'are skipped' >&2
+      'will fail' >&2
     exit 0
   fi
 fi

@@ -2,7 +2,7 @@
 
 No browser or driver is ever downloaded: chromium and chromedriver come from the system
 (tools/setup_browser.sh installs Debian's packages where it can), Selenium from
-requirements.txt.  :func:`browser_problem` says why there is no browser, for the skip.
+requirements.txt.  :func:`browser_problem` says why there is no browser, for the failure.
 """
 
 import os

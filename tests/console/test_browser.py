@@ -25,11 +25,7 @@ from airgait_bringup.graph import NodeGraph, NodeSpec
 from airgait_common.config_files import config_dir
 
 PROBLEM = browser_problem()
-pytestmark = [
-    pytest.mark.live,
-    pytest.mark.skipif(PROBLEM is not None, reason=f'no browser: {PROBLEM}'),
-    pytest.mark.timeout(240),
-]
+pytestmark = [pytest.mark.live, pytest.mark.timeout(240)]
 SHOTS = os.environ.get('AIRGAIT_CONSOLE_SCREENSHOTS')
 
 
@@ -99,6 +95,8 @@ PLANT_RATE_HZ = 500.0
 
 @pytest.fixture(scope='module')
 def live(tmp_path_factory):
+    if PROBLEM is not None:  # the console is under test: no browser is a failure, not a pass
+        pytest.fail(f'no browser: {PROBLEM}')
     tmp = tmp_path_factory.mktemp('console')
     port = _free_port()
     # The page is under test, not the plant: sim_plant at 500 Hz leaves the renderer the

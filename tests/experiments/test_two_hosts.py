@@ -1,8 +1,9 @@
 """The graph on two hosts (network namespaces joined by a veth pair) through link cuts.
 
-Opt-in: it needs root and changes the machine's network namespaces (its own two only),
-so it runs with ``AIRGAIT_TWO_HOSTS=1`` (``make test-two-hosts``) and is skipped with the
-reason elsewhere.  The figures are also printed by ``airgait two-hosts``.
+Opt-in (marker ``two_hosts``, ``make test-two-hosts``): it needs root and changes the
+machine's network namespaces (its own two only), so other runs do not collect it; asked
+for where namespaces cannot be made, it fails with the reason.  The figures are also
+printed by ``airgait two-hosts``.
 """
 
 import os
@@ -57,18 +58,14 @@ def test_cut_figures_short_cut_does_not_reach_safe():
 
 
 @pytest.mark.live
+@pytest.mark.two_hosts
 @pytest.mark.timeout(240)
 def test_link_cuts_vent_by_design_and_commanding_resumes(tmp_path):
-    if os.environ.get('AIRGAIT_TWO_HOSTS') != '1':
-        pytest.skip(
-            'opt-in: needs root and network namespaces; set AIRGAIT_TWO_HOSTS=1 '
-            '(make test-two-hosts)'
-        )
     from airgait_bringup.two_hosts import format_figures, run, why_unavailable
 
     problem = why_unavailable()
     if problem:
-        pytest.skip(f'two hosts unavailable here: {problem}')
+        pytest.fail(f'two hosts unavailable here: {problem}')
     import yaml
     from conftest import CONFIG_DIR
 

@@ -12,7 +12,7 @@ AVCC (the band-gap check sees it), an output stage fault a loop-back reading 10 
 output commanded to 0 V.
 
 ``firmware()`` builds the firmware and harness (``make -C firmware/serial_daq``) once per
-session, or calls ``pytest.skip`` with the reason where the AVR toolchain or simavr is not
+session, or fails the test with the reason where the AVR toolchain or simavr is not
 installed (``tools/setup_avr.sh`` installs them; ``make test`` runs it).
 """
 
@@ -65,10 +65,10 @@ def toolchain_missing():
 
 
 def firmware():
-    """Build (once) and return the build directory, or skip with the reason."""
+    """Build (once) and return the build directory, or fail with the reason."""
     why = toolchain_missing()
     if why:
-        pytest.skip(why)
+        pytest.fail(why)
     if 'ok' not in _built:
         result = subprocess.run(
             ['make', '-s', '-C', FIRMWARE_DIR], capture_output=True, text=True, timeout=300

@@ -14,7 +14,6 @@ pytestmark = [pytest.mark.live, pytest.mark.timeout(120)]
 
 def test_no_ni_driver_on_this_machine_is_a_clear_error():
     # The nidaqmx package is installed (requirements.txt) but NI's driver is not.
-    pytest.importorskip('nidaqmx')
     device = make_device('nidaqmx')
     with pytest.raises(DeviceError, match='NI-DAQmx driver is not installed'):
         device.open()

@@ -4,8 +4,8 @@
 libnidaqmx), as nidaqmx-python's own unit tests do: Task, WatchdogTask, Device and the
 stream readers/writers are nidaqmx's code.  The tests assert the DAQmx calls themselves
 (order, channels, enums, timeouts), the watchdog's life and what happens on DAQmx errors,
-on the back-end and through hw_bridge.  The last test runs on NI's simulated devices where
-the NI-DAQmx driver is installed.
+on the back-end and through hw_bridge.  The last test runs on NI's simulated devices; it
+needs NI's driver, so only ``make test-ni-driver`` collects it (marker ``ni_driver``).
 """
 
 import os
@@ -22,7 +22,6 @@ from airgait_hw.devices.nidaq import NidaqmxDevice
 
 pytestmark = [pytest.mark.live, pytest.mark.timeout(180)]
 
-pytest.importorskip('nidaqmx')
 pytest_plugins = ['hwtest']
 
 AI = 'cDAQ1Mod1/ai0,cDAQ1Mod1/ai1'
@@ -490,10 +489,11 @@ def _ni_driver_missing():
     return ''
 
 
-def test_on_ni_simulated_devices_where_the_driver_exists():
+@pytest.mark.ni_driver
+def test_on_ni_simulated_devices():
     why = _ni_driver_missing()
     if why:
-        pytest.skip(why)
+        pytest.fail(why)
     subprocess.run(
         ['nidaqmxconfig', '--import', SIMULATED_INI, '--replace'], check=True, timeout=120
     )

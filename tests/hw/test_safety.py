@@ -88,7 +88,8 @@ def test_bad_command_is_dropped_counted_and_last_safe_setpoint_kept(bad, why):
 
 
 def test_numpy_arrays_are_accepted():
-    np = pytest.importorskip('numpy')
+    import numpy as np
+
     g = guard()
     assert g.accept(np.array(OK), 0.0) is None
     assert g.update(0.0) == OK
