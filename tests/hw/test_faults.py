@@ -69,6 +69,23 @@ def spin_until(executor, predicate, timeout_s, what, *procs):
         executor.spin_once(timeout_sec=0.05)
 
 
+def _daq_vent_report(emu, after, bridge):
+    """Why the DAQ's own watchdog vented: how long the host had been silent before it (on
+    the DAQ's clock where it has one; past the watchdog means the host stopped writing),
+    and the bridge's log (a stall trace of its executor, if it was held)."""
+    wall = emu.log
+    own = emu.device_log if hasattr(emu, 'device_log') else wall
+    lines = []
+    for i, (t, src, out) in enumerate(wall[: len(own)]):
+        if src != 'W' and t >= after[0][0]:
+            last_w = next((own[j][0] for j in range(i - 1, -1, -1) if own[j][1] == 'W'), None)
+            silent = (
+                'no write before' if last_w is None else f'{1e3 * (own[i][0] - last_w):.1f} ms'
+            )
+            lines.append(f'{src} vent to {out}, the host silent {silent} before it')
+    return f'DAQ watchdog {DAQ_WATCHDOG_MS} ms: ' + '; '.join(lines) + '\n' + bridge.output[-3000:]
+
+
 @pytest.mark.parametrize(
     ('ramp_pa_per_s', 'stall_s'),
     [(0.0, 0.0), (2.0e6, 0.0), (2.0e6, 0.15)],
@@ -130,7 +147,8 @@ def test_controller_killed_mid_walk_holds_then_goes_safe_as_designed(
     )
     time.sleep(0.3)
     after = emu.applied_since(t_last_pub + 0.5 * WATCHDOG_S)
-    assert all(src == 'W' for _, src, _ in after)  # the bridge vented, not the DAQ watchdog
+    # The bridge vented, not the DAQ's own watchdog.
+    assert all(src == 'W' for _, src, _ in after), _daq_vent_report(emu, after, bridge)
     # The frames around the end, as distances from the last command's outputs.  From the
     # frame where the command is taken (the slew onto it may be long: a stall before that
     # publish tripped the bridge, which ramped down, and the fresh command slews back up,
