@@ -43,7 +43,11 @@ N_PRESSURE = 3000
 N_PARAMETERS = 1000
 BURST = 100  # messages in one burst, at the start of every BURST_EVERY
 BURST_EVERY = 1000
-PACE_S = 0.001  # s between paced messages
+# s between paced messages.  The refusals are counted, not the controller's throughput:
+# at 1 ms the controller took about 950 joint_states/s (the forger's and sim_plant's
+# 500 Hz), and on this VM at its slower times (the harness at 10x real time, 25x at
+# others) its best-effort queue lost 12 % of the forger's paced samples before any count.
+PACE_S = 0.002
 AMPLITUDE = 0.7  # gait_reference amplitude_scale
 PERIOD_S = 3.0  # and period_s
 PLANT_RATE_HZ = 500.0  # sim_plant's step and joint_states rate here
@@ -219,7 +223,8 @@ def test_hostile_inputs_at_scale_leave_the_simulated_loop_safe(ctx, tmp_path):
         # were sent, and nearly every paced one.  A burst overflows the subscriptions'
         # queues (5 deep for joint_states, 10 for gait_reference; the newest win), and
         # joint_states is best effort by design (SENSOR_QOS), so a paced sample can be
-        # lost too while the sim's 500 Hz stream shares that queue (measured: up to 1 %).
+        # lost too while the sim's 500 Hz stream shares that queue (measured: up to 1 %
+        # at 1 ms pacing on a fast host).
         for topic, counted, share in (
             ('joint_states', last.joint_states_rejected, 0.9),
             ('gait_reference', last.gait_reference_rejected, 0.99),
