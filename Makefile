@@ -11,7 +11,7 @@ RESULTS ?= results
 
 .PHONY: help setup build firmware demo test test-fast test-live colcon-test lint bench \
 	bench-nidaqmx clean distclean stress soak two-hosts test-two-hosts test-ni-driver \
-	test-under-stress
+	bench-console test-under-stress
 
 # The two lanes of the suite (markers in pytest.ini): fast = ROS-free, no wall clock;
 # live = nodes, rclpy contexts and real-time device links.  PYTEST_ARGS narrows a run
@@ -39,6 +39,7 @@ help:
 	@echo 'make test-under-stress  make test RUNS times (5) on a clean clone, both cores loaded'
 	@echo 'make test-two-hosts  the opt-in two-host test (root)'
 	@echo "make test-ni-driver  the opt-in test on NI's simulated devices (NI-DAQmx driver)"
+	@echo "make bench-console  the console page's refresh rate and lag in a browser"
 	@echo 'make clean  remove build/ install/ log/ (keeps .venv)'
 
 $(VENV_STAMP): requirements.txt tools/setup_venv.sh tools/patch_ros_wheels.py
@@ -119,6 +120,12 @@ test-two-hosts: $(BUILD_STAMP)
 
 test-ni-driver: $(BUILD_STAMP)
 	$(RUN) $(PYTEST) -m ni_driver $(PYTEST_ARGS) tests
+
+# The console page's refresh rate and lag in headless chromium on the live graph (figures
+# printed; the 20 Hz / 200 ms targets asserted).
+bench-console: $(BUILD_STAMP)
+	bash tools/setup_browser.sh
+	$(RUN) $(PYTEST) -s -m console_bench $(PYTEST_ARGS) tests
 
 # Python cost of one NI back-end I/O cycle on nidaqmx's layer, no NI driver needed.
 bench-nidaqmx: $(VENV_STAMP)

@@ -123,14 +123,20 @@ def pytest_configure(config):
 #: Tests that need what a machine may lack; collected only when ``-m`` names their marker
 #: (their own make target), and then they fail, not skip, where it is missing.
 OPT_IN_MARKS = {
-    'two_hosts': 'root and network namespaces (`make test-two-hosts`)',
-    'ni_driver': "NI's NI-DAQmx driver and its simulated devices (`make test-ni-driver`)",
+    'two_hosts': 'root and network namespaces, make test-two-hosts',
+    'ni_driver': "NI's NI-DAQmx driver and its simulated devices, make test-ni-driver",
+    'console_bench': "the console page's refresh rate and lag in a browser, make bench-console",
 }
 
 
 def pytest_report_header(config):
     how = 'from the environment' if DOMAIN.explicit else 'claimed'
-    return f'ROS_DOMAIN_ID={DOMAIN.domain_id} ({how}, LOCALHOST discovery)'
+    asked = set(re.findall(r'\w+', config.option.markexpr or ''))
+    left_out = [f'{name} ({what})' for name, what in OPT_IN_MARKS.items() if name not in asked]
+    return [
+        f'ROS_DOMAIN_ID={DOMAIN.domain_id} ({how}, LOCALHOST discovery)',
+        'opt-in tests not collected: ' + '; '.join(left_out) if left_out else 'opt-in: all',
+    ]
 
 
 def pytest_collection_modifyitems(config, items):

@@ -173,22 +173,46 @@ def _vm_stalled(watcher, t0, t1, browser_gap_ms, nominal_hz=PLANT_RATE_HZ):
     return ''
 
 
+STATS_JS = (
+    'const s = window.consoleStats; return [s.frames, s.draws, s.samples, '
+    's.lags.slice(), document.getElementById("chart-knee").toDataURL(), '
+    'window.__maxGap, s.frameScriptS, s.drawScriptS, s.lastSampleT];'
+)
+
+
+def test_charts_follow_the_live_stream(live):
+    # What the page does with the stream, whatever this VM's speed: frames arrive and are
+    # drawn, controller_state samples reach the charts, the knee chart scrolls, and the
+    # newest sample in the page is the graph's newest (the page calls itself live while
+    # it is under 1 s old).  Its refresh rate and lag are figures of `make bench-console`.
+    d = live['driver']
+    f0, d0, n0, _, img0, _, _, _, _ = d.execute_script(STATS_JS)
+    time.sleep(3.0)
+    f1, d1, n1, _, img1, _, _, _, last_t = d.execute_script(STATS_JS)
+    assert f1 > f0 and d1 > d0 and n1 > n0, (f1 - f0, d1 - d0, n1 - n0)
+    assert img0 != img1
+    assert time.time() - last_t < 1.0, time.time() - last_t
+    assert d.find_element('id', 'link').text == 'live'
+    if SHOTS:  # a full chart of walking for the README
+        _clear_plant_estop(live)
+        time.sleep(11.0)
+        shot(d, 'console-walking.png')
+
+
+@pytest.mark.console_bench
 def test_charts_update_live_at_20_hz_and_within_200_ms(live):
+    """The refresh figures (`make bench-console`): frames and redraws per second, samples
+    per second, sample-to-page lag, the page's script time."""
     d, w = live['driver'], live['watcher']
-    js = (
-        'const s = window.consoleStats; return [s.frames, s.draws, s.samples, '
-        's.lags.slice(), document.getElementById("chart-knee").toDataURL(), '
-        'window.__maxGap, s.frameScriptS, s.drawScriptS];'
-    )
     window_s = 5.0
     attempt = 0
     while attempt < 4:  # measure again while the VM stalled the graph or the browser
         attempt += 1
         d.execute_script(GAP_MONITOR + 'window.consoleStats.lags = [];')
-        f0, d0, n0, _, img0, _, fs0, ds0 = d.execute_script(js)
+        f0, d0, n0, _, img0, _, fs0, ds0, _ = d.execute_script(STATS_JS)
         t0 = time.time()
         time.sleep(window_s)
-        f1, d1, n1, lags, img1, gap_ms, fs1, ds1 = d.execute_script(js)
+        f1, d1, n1, lags, img1, gap_ms, fs1, ds1, _ = d.execute_script(STATS_JS)
         t1 = time.time()
         wait_for(
             lambda t=t1: any(t_d > t + 1.0 for t_d, _ in w.diagnostics),
@@ -198,18 +222,14 @@ def test_charts_update_live_at_20_hz_and_within_200_ms(live):
         stalled = _vm_stalled(w, t0, t1, gap_ms)
         if not stalled:
             break
-    if SHOTS:  # a full chart of walking for the README
-        _clear_plant_estop(live)
-        time.sleep(11.0)
-        shot(d, 'console-walking.png')
     frame_rate = (f1 - f0) / (t1 - t0)
     draw_rate = (d1 - d0) / (t1 - t0)
     print(
-        f'frames {frame_rate:.1f} Hz, redraws {draw_rate:.1f} Hz, samples '
+        f'\nconsole refresh: frames {frame_rate:.1f} Hz, redraws {draw_rate:.1f} Hz, samples '
         f'{(n1 - n0) / window_s:.0f}/s, lag median {1e3 * np.median(lags):.0f} ms, '
         f'p95 {1e3 * np.percentile(lags, 95):.0f} ms; script {1e3 * (fs1 - fs0) / (t1 - t0):.0f} '
         f'ms/s on frames, {1e3 * (ds1 - ds0) / (t1 - t0):.0f} ms/s on redraws (attempt '
-        f'{attempt}; {stalled or "no stall"})'
+        f'{attempt}; {stalled or "no stall"}; load average {os.getloadavg()[0]:.1f})'
     )
     assert frame_rate >= 20.0 and draw_rate >= 20.0, (
         f'{frame_rate:.1f} frames/s, {draw_rate:.1f} redraws/s; {stalled or "no stall"}'
