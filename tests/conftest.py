@@ -101,6 +101,22 @@ def write_safety_config(folder, **changes):
     return path
 
 
+class SlowHost:
+    """A clock for mode mpc on which every step takes ``solve_s`` (s): a host too slow for
+    the QP.  Each ``PredictiveCoupleLaw.command`` reads it twice (start and end)."""
+
+    def __init__(self, solve_s):
+        self.solve_s = solve_s
+        self.now = 0.0
+        self.reads = 0
+
+    def __call__(self):
+        self.reads += 1
+        if self.reads % 2 == 0:
+            self.now += self.solve_s
+        return self.now
+
+
 # Hypothesis draws the same examples on every run (a seed from each test), so the suite is
 # deterministic; a failure it finds once is found on every run until it is fixed.
 settings.register_profile('airgait', derandomize=True, database=None)

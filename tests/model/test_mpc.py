@@ -6,7 +6,7 @@ import os
 
 import numpy as np
 import pytest
-from conftest import CONFIG_DIR, flat
+from conftest import CONFIG_DIR, SlowHost, flat
 
 from airgait_common.errors import ConfigError, InputError
 from airgait_control.model.couple_law import CoupleControlLaw, LawSettings
@@ -288,21 +288,6 @@ def test_a_late_step_advances_the_regulator_model_by_the_time_elapsed(model):
     assert late.elapse(DT) == 0 and late.elapse(math.nan) == 0
 
 
-class _SlowHost:
-    """A clock on which every solve takes ``solve_s`` (each command() reads it twice)."""
-
-    def __init__(self, solve_s):
-        self.solve_s = solve_s
-        self.now = 0.0
-        self.reads = 0
-
-    def __call__(self):
-        self.reads += 1
-        if self.reads % 2 == 0:
-            self.now += self.solve_s
-        return self.now
-
-
 def _walk_on(law, steps, clock=None, slow_until=None):
     gen = GaitGenerator(period_s=2.0, amplitude_scale=1.0, ramp_time_s=0.5)
     outs = []
@@ -319,7 +304,7 @@ def test_a_host_too_slow_for_the_qp_backs_off(model):
     # Every solve takes 10 ms against a 4 ms budget.  The rule: after a timeout no solve
     # for 0.05 s (10 steps), doubled after each timeout that ends a back-off: attempts at
     # steps 0, 11, 32, 73, 154 and 315 of 400, every other step 'overrun'.
-    clock = _SlowHost(0.010)
+    clock = SlowHost(0.010)
     law = PredictiveCoupleLaw(_couple(model), DT, MpcSettings(mpc_budget_s=0.004), clock=clock)
     outs = _walk_on(law, 400)
     attempts = [k for k, (_, info) in enumerate(outs) if info.fallback == 'timeout']
@@ -332,7 +317,7 @@ def test_a_host_too_slow_for_the_qp_backs_off(model):
 def test_the_back_off_ends_once_a_solve_is_in_time(model):
     # Slow for the first 40 steps (attempts at 0, 11 and 32; the back-off then runs to
     # step 72), in time afterwards: the solve at 73 is in time and every step solves again.
-    clock = _SlowHost(0.010)
+    clock = SlowHost(0.010)
     law = PredictiveCoupleLaw(_couple(model), DT, MpcSettings(mpc_budget_s=0.004), clock=clock)
     outs = _walk_on(law, 120, clock, slow_until=40)
     fallbacks = [info.fallback for _, info in outs]

@@ -10,11 +10,16 @@ off its orbit, the plan's LQR correction asks for more than the slew limit passe
 limit's phase lag turns it into a fast orbit of every muscle on the limit.  From early
 swing the walk stayed there for good with the correction at full gain; the plan's
 saturation gain (``model/planned_law.py``, ``PLAN_SATURATION_THRESHOLD``) lowers it.
+
+Mode mpc on a host too slow for its QP (every solve past the budget, so every step but the
+few it tries again in is the couple law's) after the same 335 ms at the 2 s cycle: with
+the couple law at full gain, a 5-7 / 15-20 deg orbit from three of five phases; it runs
+with the couple law's saturation gain in its back-off (``model/mpc.py``).
 """
 
 import numpy as np
 import pytest
-from conftest import CONFIG_DIR
+from conftest import CONFIG_DIR, SlowHost
 
 from airgait_bringup.demo import cycle_rmse_deg
 from airgait_sim.harness import build, run_closed_loop
@@ -117,3 +122,34 @@ def test_the_plan_with_its_correction_at_full_gain_stays_off_its_orbit():
     # Why the plan's correction is scheduled: the same silence with saturation_min_gain 1.
     trace, cycles = plan_walk(0.2, saturation_min_gain=1.0)
     assert np.median(cycles['knee'][5:]) > 10.0, cycles
+
+
+MPC = {'mode': 'mpc', 'use_biarticular': True, 'mpc_budget_s': 0.004}
+
+
+def slow_mpc_walk(phase, **law_overrides):
+    """Mode mpc, every solve 10 ms against its 4 ms budget, silent 335 ms from ``phase``
+    into the third cycle after the ramp (index 2)."""
+
+    def slow_host(k, t, gait, law):
+        if k == 0:
+            law.use_clock(SlowHost(0.010))
+
+    at_s = PERIOD_S * (1 + 2 + phase)
+    return walk((at_s, PLAN_SILENCE_S), 1, on_step=slow_host, **MPC, **law_overrides)
+
+
+@pytest.mark.parametrize('phase', (0.0, 0.6))
+def test_mpc_on_a_slow_host_comes_back_after_a_silence(phase):
+    trace, cycles = slow_mpc_walk(phase)
+    assert trace.loop['stalls'] == 1 and trace.loop['estop'] is None, trace.loop
+    # From the third cycle after the silence's: 1.0-1.3 deg hip, 0.7-0.9 deg knee, as the
+    # couple law walks (with the couple law at full gain: 4.6-6.6 deg hip, 11-20 deg knee).
+    assert max(cycles['hip'][5:]) < 1.5 and max(cycles['knee'][5:]) < 1.5, cycles
+
+
+def test_mpc_on_a_slow_host_at_full_gain_stays_off_its_orbit():
+    # Why the back-off runs the couple law's saturation gain: the same silence with
+    # saturation_min_gain 1.
+    trace, cycles = slow_mpc_walk(0.6, saturation_min_gain=1.0)
+    assert np.median(cycles['knee'][4:]) > 5.0, cycles

@@ -241,9 +241,10 @@ class PredictiveCoupleLaw:
         self.couple = couple
         self.dt = float(control_dt_s)
         self.preview = preview or ReferencePreview()
-        self._clock = clock or time.perf_counter
-        # OSQP stops on the real clock; under an injected clock only that clock may decide.
-        self._solver_time_limit = clock is None
+        self._clock = time.perf_counter
+        self._solver_time_limit = True
+        if clock is not None:
+            self.use_clock(clock)
         # The nominal pressures along the reference: the couple law's model without its
         # own preview or feedback (the MPC predicts the delay itself).
         self._nominal = CoupleControlLaw(couple.dynamics, couple.geometry, couple.fit)
@@ -259,6 +260,18 @@ class PredictiveCoupleLaw:
         self.reset_regulators(couple.settings.min_pressure_pa)
 
     # -- set-up -------------------------------------------------------------------------
+
+    def use_clock(self, clock) -> None:
+        """Judge the solve budget on ``clock`` (monotonic s), e.g. a simulated host.
+
+        OSQP's own time limit runs on the real clock, so it is off from here on: only
+        ``clock`` decides whether a step was in time.  Takes effect at the next QP build.
+        """
+        if not callable(clock):
+            raise ConfigError(f'clock: expected a callable, got {type(clock).__name__}')
+        self._clock = clock
+        self._solver_time_limit = False
+        self._regulator_key = None
 
     @property
     def settings(self):
@@ -474,7 +487,13 @@ class PredictiveCoupleLaw:
             those at the slew limit.
         """
         t0 = self._clock()
-        out = self.couple.command(dt, reference, measured, schedule_gain=False)
+        backing_off = self._backoff_left_s > _BACKOFF_EPS_S
+        # In a back-off the couple law's command is what is sent: it runs as in mode couple,
+        # its feedback scaled by its saturation gain.  At full gain, a host too slow for the
+        # QP (every step in back-off) walked the harness after a 335 ms controller stall at
+        # the 2 s cycle onto a 5-7 / 15-20 deg orbit from three of five phases, where the
+        # couple law recovers within three cycles.
+        out = self.couple.command(dt, reference, measured, schedule_gain=backing_off)
         self.elapse(dt)
         law = self.couple.settings
         key = (
@@ -490,7 +509,6 @@ class PredictiveCoupleLaw:
         pred_err = 0.0
         u_mpc: np.ndarray | None = None
         budget = self.mpc_settings.mpc_budget_s
-        backing_off = self._backoff_left_s > _BACKOFF_EPS_S
         try:
             if backing_off:
                 self._backoff_left_s -= dt
