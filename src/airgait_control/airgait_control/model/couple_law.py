@@ -348,8 +348,9 @@ class CoupleControlLaw:
         schedule_gain : bool
             Scale the feedback by :attr:`saturation_gain` and update it from this step's
             command (:mod:`.saturation_gain`).  A law that sends something else than this
-            command (the predictive law, a plan) passes False: the feedback is then at
-            full gain, and the gain learns nothing from a command that was not sent.
+            command (the predictive law, a plan) passes False on those steps: the feedback
+            is then at full gain, and the gain learns nothing from a command that was not
+            sent.
 
         Returns
         -------
@@ -382,7 +383,7 @@ class CoupleControlLaw:
         if s.regulator_tau_s > 0.0:
             lo, hi = s.min_pressure_pa, s.max_pressure_pa
             led = self._feedforward_lead.apply(feedforward, dt, s.regulator_tau_s, s.lead_filter_s)
-            feedforward = [min(max(v, lo), hi) for v in led]
+            feedforward = tuple(min(max(v, lo), hi) for v in led)
         total, own = slew_excess(asked, feedforward, self.slew.base_pa, self.slew.step_pa)
         self.saturation_gain.update(total, own, dt)
 

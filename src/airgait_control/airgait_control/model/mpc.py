@@ -68,6 +68,7 @@ at its own cost instead of solving every step too late.
 import dataclasses
 import math
 import time
+from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
@@ -261,7 +262,7 @@ class PredictiveCoupleLaw:
 
     # -- set-up -------------------------------------------------------------------------
 
-    def use_clock(self, clock) -> None:
+    def use_clock(self, clock: Callable[[], float]) -> None:
         """Judge the solve budget on ``clock`` (monotonic s), e.g. a simulated host.
 
         OSQP's own time limit runs on the real clock, so it is off from here on: only
@@ -491,7 +492,7 @@ class PredictiveCoupleLaw:
         # In a back-off the couple law's command is what is sent: it runs as in mode couple,
         # its feedback scaled by its saturation gain.  At full gain, a host too slow for the
         # QP (every step in back-off) walked the harness after a 335 ms controller stall at
-        # the 2 s cycle onto a 5-7 / 15-20 deg orbit from three of five phases, where the
+        # the 2 s cycle onto a 5-7 / 11-20 deg orbit from three of five phases, where the
         # couple law recovers within three cycles.
         out = self.couple.command(dt, reference, measured, schedule_gain=backing_off)
         self.elapse(dt)
