@@ -145,9 +145,14 @@ OPT_IN_MARKS = {
 }
 
 
+def _marks_asked(config):
+    """The names in ``-m``'s expression: an opt-in test is collected when its mark is one."""
+    return set(re.findall(r'\w+', config.option.markexpr or ''))
+
+
 def pytest_report_header(config):
     how = 'from the environment' if DOMAIN.explicit else 'claimed'
-    asked = set(re.findall(r'\w+', config.option.markexpr or ''))
+    asked = _marks_asked(config)
     left_out = [f'{name} ({what})' for name, what in OPT_IN_MARKS.items() if name not in asked]
     return [
         f'ROS_DOMAIN_ID={DOMAIN.domain_id} ({how}, LOCALHOST discovery)',
@@ -158,7 +163,7 @@ def pytest_report_header(config):
 def pytest_collection_modifyitems(config, items):
     """Opt-in tests are deselected unless asked for; a live or timing test without its own
     timeout is a collection error."""
-    asked = set(re.findall(r'\w+', config.option.markexpr or ''))
+    asked = _marks_asked(config)
     kept, dropped = [], []
     for item in items:
         opt_in = [m for m in OPT_IN_MARKS if item.get_closest_marker(m)]

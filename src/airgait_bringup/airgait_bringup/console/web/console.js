@@ -57,11 +57,14 @@ function setText(el, text) {
   if (el.textContent !== text) el.textContent = text;
 }
 
+function setClass(el, cls) {
+  if (el.className !== cls) el.className = cls;
+}
+
 function setState(el, text, level) {
   setText(el, text);
-  const cls = level === 'ok' ? 'state-ok' : level === 'warn' ? 'state-warn'
-    : level === 'bad' ? 'state-bad' : '';
-  if (el.className !== cls) el.className = cls;
+  setClass(el, level === 'ok' ? 'state-ok' : level === 'warn' ? 'state-warn'
+    : level === 'bad' ? 'state-bad' : '');
 }
 
 // -- live stream --------------------------------------------------------------------------
@@ -107,8 +110,7 @@ function onFrame(f) {
   const age = f.latest_sample_s === null ? null : now - f.latest_sample_s;
   setText($('link'), age === null ? 'live: no controller_state yet'
     : age > 1 ? `live: last sample ${age.toFixed(1)} s ago` : 'live');
-  const linkCls = 'pill ' + (age !== null && age < 1 ? 'ok' : 'bad');
-  if ($('link').className !== linkCls) $('link').className = linkCls;
+  setClass($('link'), 'pill ' + (age !== null && age < 1 ? 'ok' : 'bad'));
   // The lag as a number for a person to read: four times a second, not at every frame.
   if (now - lagShownAt >= LAG_TEXT_PERIOD_S) {
     lagShownAt = now;
